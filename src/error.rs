@@ -1,0 +1,81 @@
+//! The crate's one error type. Variants carry the field, the value and what is allowed,
+//! so that a message tells the user what to change.
+
+/// Errors returned by every fallible function of the crate.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A parameter or config value outside its allowed range.
+    #[error("invalid {field} = {value}: expected {allowed}")]
+    InvalidParameter {
+        field: String,
+        value: String,
+        allowed: String,
+    },
+    /// An array of the wrong length or shape.
+    #[error("wrong shape for {what}: expected {expected}, got {got}")]
+    Shape {
+        what: String,
+        expected: String,
+        got: String,
+    },
+    /// NaN or infinity where a finite number is required.
+    #[error("non-finite value in {what} at {index}: {value}")]
+    NonFinite {
+        what: String,
+        index: String,
+        value: f64,
+    },
+    /// A numerical method failed (no convergence, singular system, ...).
+    #[error("numerical failure in {what}: {detail}")]
+    Numerical { what: String, detail: String },
+    /// A config file that cannot be parsed or has unknown keys.
+    #[error("config {path}: {detail}")]
+    Config { path: String, detail: String },
+    /// An I/O error on a named path.
+    #[error("I/O error on {path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Plot rendering failed.
+    #[error("plot {path}: {detail}")]
+    Plot { path: String, detail: String },
+}
+
+/// Result with the crate's [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    /// Shorthand for [`Error::InvalidParameter`].
+    pub fn invalid(field: &str, value: impl std::fmt::Display, allowed: &str) -> Self {
+        Error::InvalidParameter {
+            field: field.to_string(),
+            value: value.to_string(),
+            allowed: allowed.to_string(),
+        }
+    }
+
+    /// Shorthand for [`Error::Shape`].
+    pub fn shape(what: &str, expected: impl std::fmt::Display, got: impl std::fmt::Display) -> Self {
+        Error::Shape {
+            what: what.to_string(),
+            expected: expected.to_string(),
+            got: got.to_string(),
+        }
+    }
+
+    /// Shorthand for [`Error::Numerical`].
+    pub fn numerical(what: &str, detail: impl std::fmt::Display) -> Self {
+        Error::Numerical {
+            what: what.to_string(),
+            detail: detail.to_string(),
+        }
+    }
+}
+
+// Errors cross threads (sweeps run on a pool).
+const _: fn() = || {
+    fn assert_send_sync<T: Send + Sync>() {}
+    assert_send_sync::<Error>();
+};

@@ -1,0 +1,2 @@
+//! The reservoir protocol: masks, multiplexing, features and readouts.
+pub mod readout;
