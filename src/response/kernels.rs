@@ -1,0 +1,393 @@
+//! The paper's response functions G_ij(t) (Methods, `green.function`) and their exact
+//! integrals over the theta slots of a piecewise-constant input.
+//!
+//! Everything here is in the theory's reduced units: time in tau0 = 1/(gamma mu0 Ms),
+//! length in the exchange length l0, field in Ms. With p = alpha + i and the reduced field
+//! h = H0/Ms - 1, the kernels are (prefactors as printed, so G_ii(0) = 1/(2 pi)):
+//!
+//! * exchange, `Giiexchange`: (1/2pi) e^{-h p t} (1 - e^{-a^2 / (4 p t)})
+//! * exchange, `Gijexchange`: (a^2/2pi) e^{-h p t} e^{-R^2 / (4 p t)} / (2 p t)
+//! * dipole, `Giidipole`: (1/2pi) e^{-h p t} (s - 1)/s, s = sqrt(1 + a^2 / (q p t)^2), q = d/4
+//! * dipole, `Gijdipole`: (a^2/2pi) e^{-h p t} / ((q p t)^2 (1 + R^2/(q p t)^2)^{3/2})
+//! * Gaussian, `Greenfunction.Gaussian`: exp(-(t - R/v)^2 / (2 w^2)) (real)
+//!
+//! The dipole kernels have a near-singular front at t = R / q (the wave arriving at speed
+//! q = d/4, i.e. gamma mu0 Ms d / 4 in SI) whose width is ~alpha t: point sampling misses it,
+//! so each slot integral K[l] = int_{l theta}^{(l+1) theta} G(t) dt is computed by adaptive
+//! Gauss-Kronrod quadrature with the front as a breakpoint. The exchange kernels oscillate
+//! without bound as t -> 0 (phase R^2/(4t)); on [0, 1] they are integrated in u = 1/t, where
+//! the oscillation is uniform, with the tail beyond u = U taken by integration by parts.
+
+use super::quadrature::integrate;
+use crate::{Error, Result};
+use num_complex::Complex64 as C64;
+use std::f64::consts::PI;
+
+/// Which response function the device uses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum KernelKind {
+    /// Exchange-dominated propagation (`Giiexchange`, `Gijexchange`).
+    Exchange,
+    /// Dipole-dominated forward-volume waves (`Giidipole`, `Gijdipole`): the default.
+    Dipole,
+    /// A Gaussian pulse travelling at `speed` (m/s) with time width `width` (s).
+    Gaussian { speed: f64, width: f64 },
+}
+
+impl KernelKind {
+    /// The name used on the command line and in outputs.
+    pub fn name(&self) -> &'static str {
+        match self {
+            KernelKind::Exchange => "exchange",
+            KernelKind::Dipole => "dipole",
+            KernelKind::Gaussian { .. } => "gaussian",
+        }
+    }
+}
+
+/// One response function G(t) between two contacts a distance `r` apart (reduced units).
+#[derive(Debug, Clone, Copy)]
+pub struct PairKernel {
+    kind: KernelKind,
+    /// h p = h (alpha + i).
+    hp: C64,
+    p: C64,
+    /// Contact radius a / l0.
+    a: f64,
+    /// Distance R / l0.
+    r: f64,
+    /// Dipole front speed q = d / (4 l0) in l0 per tau0.
+    q: f64,
+    /// Gaussian centre R/v and width w, in tau0.
+    centre: f64,
+    width: f64,
+}
+
+impl PairKernel {
+    /// A kernel in reduced units: `h` reduced field, `alpha` damping, `a`, `r` and `d`
+    /// contact radius, distance and thickness in l0; for the Gaussian, `centre` and `width`
+    /// in tau0.
+    pub fn new(kind: KernelKind, h: f64, alpha: f64, a: f64, r: f64, d: f64, centre: f64, width: f64) -> Self {
+        let p = C64::new(alpha, 1.0);
+        PairKernel {
+            kind,
+            hp: p * h,
+            p,
+            a,
+            r,
+            q: d / 4.0,
+            centre,
+            width,
+        }
+    }
+
+    fn is_self(&self) -> bool {
+        self.r == 0.0
+    }
+
+    /// G(t) at reduced time t >= 0 (the limits at t = 0 are returned at t = 0).
+    pub fn eval(&self, t: f64) -> C64 {
+        match self.kind {
+            KernelKind::Gaussian { .. } => {
+                let x = (t - self.centre) / self.width;
+                C64::new((-0.5 * x * x).exp(), 0.0)
+            }
+            _ if t <= 0.0 => {
+                if self.is_self() {
+                    C64::new(1.0 / (2.0 * PI), 0.0)
+                } else {
+                    C64::new(0.0, 0.0)
+                }
+            }
+            KernelKind::Exchange => {
+                let decay = (-self.hp * t).exp();
+                let pt = self.p * t;
+                if self.is_self() {
+                    decay * (1.0 - (-(self.a * self.a) / (4.0 * pt)).exp()) / (2.0 * PI)
+                } else {
+                    decay * (-(self.r * self.r) / (4.0 * pt)).exp() * (self.a * self.a)
+                        / (2.0 * PI * 2.0 * pt)
+                }
+            }
+            KernelKind::Dipole => {
+                let decay = (-self.hp * t).exp();
+                let z = self.p * (self.q * t);
+                let z2 = z * z;
+                if self.is_self() {
+                    let s = (1.0 + self.a * self.a / z2).sqrt();
+                    decay * (s - 1.0) / s / (2.0 * PI)
+                } else {
+                    let w = 1.0 + self.r * self.r / z2;
+                    // w^{3/2} on the principal branch: w sqrt(w) = exp(1.5 Log w). Im w < 0
+                    // for every t > 0 (alpha > 0), so the branch is continuous in t.
+                    decay * (self.a * self.a) / (2.0 * PI * z2 * w * w.sqrt())
+                }
+            }
+        }
+    }
+
+    /// Times where G is near-singular or peaked (breakpoints for the quadrature).
+    fn fronts(&self) -> Vec<f64> {
+        match self.kind {
+            KernelKind::Dipole => {
+                let reach = if self.is_self() { self.a } else { self.r };
+                vec![reach / self.q]
+            }
+            KernelKind::Gaussian { .. } => {
+                let c = self.centre;
+                let w = self.width;
+                vec![c - 8.0 * w, c - 2.0 * w, c, c + 2.0 * w, c + 8.0 * w]
+            }
+            KernelKind::Exchange => vec![],
+        }
+    }
+
+    /// int_{t0}^{t1} G(t) dt, exact to ~1e-12 relative (adaptive quadrature).
+    ///
+    /// # Errors
+    /// [`Error::Numerical`] if the quadrature cannot meet its tolerance.
+    pub fn integral(&self, t0: f64, t1: f64) -> Result<C64> {
+        if t1 <= t0 {
+            return Ok(C64::new(0.0, 0.0));
+        }
+        match self.kind {
+            KernelKind::Exchange => self.exchange_integral(t0, t1),
+            _ => {
+                let panels = 2 + ((t1 - t0) * self.hp.im.abs() / PI).ceil() as usize;
+                self.quad(&|t| self.eval(t), t0, t1, &self.fronts(), panels)
+            }
+        }
+    }
+
+    fn quad<F: Fn(f64) -> C64>(&self, f: &F, a: f64, b: f64, brk: &[f64], panels: usize) -> Result<C64> {
+        let q = integrate(f, a, b, brk, panels, 1e-16, 1e-12, 400_000);
+        if !q.converged && q.error > 1e-10 * q.value.norm().max(1e-6) {
+            return Err(Error::numerical(
+                "response kernel slot integral",
+                format!(
+                    "{} kernel, R = {:.3} l0, t in [{t0}, {t1}] tau0: error estimate {:e} for value {:e}",
+                    self.kind.name(),
+                    self.r,
+                    q.error,
+                    q.value.norm(),
+                    t0 = a,
+                    t1 = b
+                ),
+            ));
+        }
+        Ok(q.value)
+    }
+
+    /// Exchange kernels are written as A e^{-h p t} e^{-c/t} t^{-n} (+ for G_ii the plain
+    /// decay (1/2pi) e^{-h p t}, integrated in closed form).
+    fn exchange_integral(&self, t0: f64, t1: f64) -> Result<C64> {
+        let (amp, c, n, plain) = if self.is_self() {
+            let plain = ((-self.hp * t0).exp() - (-self.hp * t1).exp()) / self.hp / (2.0 * PI);
+            (C64::new(-1.0 / (2.0 * PI), 0.0), self.a * self.a / (4.0 * self.p), 0, plain)
+        } else {
+            (
+                self.a * self.a / (4.0 * PI * self.p),
+                self.r * self.r / (4.0 * self.p),
+                1,
+                C64::new(0.0, 0.0),
+            )
+        };
+        let hp = self.hp;
+        let f = move |t: f64| -> C64 {
+            if t <= 0.0 {
+                return C64::new(0.0, 0.0);
+            }
+            amp * (-hp * t - c / t).exp() * t.powi(-n)
+        };
+        let t_split = 1.0_f64.min(t1);
+        let mut total = plain;
+        if t1 > t_split.max(t0) {
+            let a = t0.max(t_split);
+            // Phase of e^{-c/t}: |Im c| / t; count its turns to seed the panels.
+            let turns = c.im.abs() * (1.0 / a - 1.0 / t1) / (2.0 * PI) + (t1 - a) * hp.im.abs() / (2.0 * PI);
+            total += self.quad(&f, a, t1, &[], 2 + (2.0 * turns).ceil() as usize)?;
+        }
+        if t0 < t_split {
+            total += self.exchange_head(amp, c, n, t0, t_split)?;
+        }
+        Ok(total)
+    }
+
+    /// int_{t0}^{t1} A e^{-h p t - c/t} t^{-n} dt for t1 <= 1, in u = 1/t:
+    /// int_{1/t1}^{1/t0} A e^{-h p/u - c u} u^{n-2} du (t0 = 0: up to infinity).
+    fn exchange_head(&self, amp: C64, c: C64, n: i32, t0: f64, t1: f64) -> Result<C64> {
+        let hp = self.hp;
+        let m = n - 2;
+        let g = move |u: f64| -> C64 { amp * (-hp / u).exp() * u.powi(m) };
+        let f = move |u: f64| -> C64 { g(u) * (-c * u).exp() };
+        let u0 = 1.0 / t1;
+        // Beyond U the integrand is e^{-c u} times a slowly varying g: integrate by parts.
+        let u_far = if c.re > 0.0 { (46.0 / c.re).min(2000.0) } else { 2000.0 };
+        let u1 = if t0 > 0.0 { (1.0 / t0).min(u_far.max(u0)) } else { u_far.max(u0) };
+        let turns = (u1 - u0) * c.im.abs() / (2.0 * PI);
+        let mut total = self.quad(&f, u0, u1, &[], 2 + (1.5 * turns).ceil() as usize)?;
+        if t0 == 0.0 || 1.0 / t0 > u1 {
+            let big_u = u1;
+            let gu = g(big_u);
+            let r1 = hp / (big_u * big_u) + m as f64 / big_u;
+            let d1 = gu * r1;
+            let d2 = gu * (r1 * r1 - 2.0 * hp / big_u.powi(3) - m as f64 / (big_u * big_u));
+            let tail = (-c * big_u).exp() * (gu / c + d1 / (c * c) + d2 / (c * c * c));
+            total += tail;
+            if t0 > 0.0 {
+                // Remove the part beyond 1/t0 (negligible in practice; kept for exactness).
+                let big_v = 1.0 / t0;
+                let gv = g(big_v);
+                let r1 = hp / (big_v * big_v) + m as f64 / big_v;
+                total -= (-c * big_v).exp() * (gv / c + gv * r1 / (c * c));
+            }
+        }
+        Ok(total)
+    }
+}
+
+/// Slot integrals of every distance class, truncated where they become negligible.
+#[derive(Debug, Clone)]
+pub struct SlotKernels {
+    /// Distance of each class, in m (class 0 is the contact itself).
+    pub distances: Vec<f64>,
+    /// taps[c][l] = int_{l theta}^{(l+1) theta} G_c(t) dt, reduced units (tau0).
+    pub taps: Vec<Vec<C64>>,
+    /// Relative cut-off on |K| that set the history length.
+    pub rel_cutoff: f64,
+    /// Estimated L1 mass of the truncated tail, relative to the kept L1 mass.
+    pub tail_rel_l1: f64,
+    /// True when the history hit `max_slots` before the cut-off.
+    pub capped: bool,
+}
+
+impl SlotKernels {
+    /// History length in slots.
+    pub fn len(&self) -> usize {
+        self.taps.first().map_or(0, Vec::len)
+    }
+
+    /// True when there are no taps.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Computes the slot integrals for the given pair kernels (one per class), slot length
+/// `theta` (tau0), keeping slots until every class has stayed below `rel_cutoff` times the
+/// largest |K| for 16 slots past the last front, or until `max_slots`.
+///
+/// # Errors
+/// Propagates quadrature failures.
+pub fn slot_kernels(
+    classes: &[PairKernel],
+    distances: Vec<f64>,
+    theta: f64,
+    rel_cutoff: f64,
+    max_slots: usize,
+) -> Result<SlotKernels> {
+    const RUN: usize = 16;
+    let last_front = classes
+        .iter()
+        .flat_map(|k| k.fronts())
+        .fold(0.0_f64, f64::max);
+    let mut taps: Vec<Vec<C64>> = vec![Vec::new(); classes.len()];
+    let mut largest = 0.0_f64;
+    let mut quiet = 0usize;
+    let mut l = 0usize;
+    let mut capped = false;
+    loop {
+        let t0 = l as f64 * theta;
+        let mut slot_max = 0.0_f64;
+        for (c, k) in classes.iter().enumerate() {
+            let v = k.integral(t0, t0 + theta)?;
+            slot_max = slot_max.max(v.norm());
+            taps[c].push(v);
+        }
+        largest = largest.max(slot_max);
+        l += 1;
+        if t0 > last_front && slot_max < rel_cutoff * largest {
+            quiet += 1;
+            if quiet >= RUN {
+                break;
+            }
+        } else {
+            quiet = 0;
+        }
+        if l >= max_slots {
+            capped = true;
+            break;
+        }
+    }
+    let keep = if capped { l } else { l - RUN };
+    for t in &mut taps {
+        t.truncate(keep.max(1));
+    }
+    let tail_rel_l1 = tail_estimate(classes, &taps, theta);
+    Ok(SlotKernels {
+        distances,
+        taps,
+        rel_cutoff,
+        tail_rel_l1,
+        capped,
+    })
+}
+
+/// Tail L1 mass beyond the kept slots relative to the kept mass, from the late-time
+/// envelope |G| ~ C e^{-alpha h t} t^{-n} (n = 2 dipole, 1 exchange) fitted to the last slot.
+fn tail_estimate(classes: &[PairKernel], taps: &[Vec<C64>], theta: f64) -> f64 {
+    let mut kept = 0.0;
+    let mut tail = 0.0;
+    for (k, t) in classes.iter().zip(taps) {
+        kept += t.iter().map(|v| v.norm()).sum::<f64>();
+        let n = match k.kind {
+            KernelKind::Dipole => 2.0,
+            KernelKind::Exchange => 1.0,
+            KernelKind::Gaussian { .. } => continue,
+        };
+        let len = t.len();
+        let last = t[len.saturating_sub(RUN_ENVELOPE)..]
+            .iter()
+            .map(|v| v.norm())
+            .fold(0.0, f64::max);
+        let decay = k.hp.re * theta; // alpha h theta per slot
+        let t_last = len as f64 - 0.5;
+        // Sum of last * (t_last/(t_last+j))^n e^{-decay j}, j >= 1, bounded numerically.
+        let mut j = 1.0;
+        let mut term = f64::INFINITY;
+        while term > 1e-18 * last.max(1e-300) && j < 1e7 {
+            term = last * (t_last / (t_last + j)).powf(n) * (-decay * j).exp();
+            tail += term;
+            j += 1.0;
+        }
+    }
+    if kept > 0.0 { tail / kept } else { 0.0 }
+}
+
+const RUN_ENVELOPE: usize = 8;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::Material;
+
+    fn default_kernel(kind: KernelKind, r_nm: f64) -> PairKernel {
+        let m = Material::default();
+        let l0 = m.exchange_length();
+        PairKernel::new(kind, m.reduced_field(), m.alpha, 20e-9 / l0, r_nm * 1e-9 / l0, m.thickness / l0, 0.0, 1.0)
+    }
+
+    #[test]
+    fn limits_as_printed() {
+        for kind in [KernelKind::Dipole, KernelKind::Exchange] {
+            let g = default_kernel(kind, 0.0);
+            let g0 = g.eval(1e-9);
+            assert!((g0 - C64::new(1.0 / (2.0 * PI), 0.0)).norm() < 1e-6, "{kind:?} G_ii(0) = {g0}");
+            let gij = default_kernel(kind, 191.3).eval(1e-9);
+            assert!(gij.norm() < 1e-6, "{kind:?} G_ij(0) = {gij}");
+            // decay at long times (1e6 tau0 ~ 4.5 us)
+            assert!(default_kernel(kind, 0.0).eval(1e6).norm() < 1e-12);
+            assert!(default_kernel(kind, 191.3).eval(1e6).norm() < 1e-12);
+        }
+    }
+}

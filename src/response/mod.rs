@@ -1,0 +1,3 @@
+//! The paper's response-function device model (DESIGN §4, Methods `green.function`).
+pub mod kernels;
+pub mod quadrature;
