@@ -57,7 +57,11 @@ impl Error {
     }
 
     /// Shorthand for [`Error::Shape`].
-    pub fn shape(what: &str, expected: impl std::fmt::Display, got: impl std::fmt::Display) -> Self {
+    pub fn shape(
+        what: &str,
+        expected: impl std::fmt::Display,
+        got: impl std::fmt::Display,
+    ) -> Self {
         Error::Shape {
             what: what.to_string(),
             expected: expected.to_string(),

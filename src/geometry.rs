@@ -25,7 +25,11 @@ impl ContactRing {
             return Err(Error::invalid("np", n_contacts, "1 <= np <= 64"));
         }
         if !(radius.is_finite() && radius > 0.0) {
-            return Err(Error::invalid("contact_radius", radius, "a finite value > 0 m"));
+            return Err(Error::invalid(
+                "contact_radius",
+                radius,
+                "a finite value > 0 m",
+            ));
         }
         if !(r0.is_finite() && r0 >= 0.0) {
             return Err(Error::invalid("r0", r0, "a finite value >= 0 m"));
@@ -87,7 +91,13 @@ mod tests {
     fn distances_of_the_default_ring() {
         let ring = ContactRing::new(8, 250e-9, 20e-9).unwrap();
         let (d, class) = ring.distance_classes();
-        let expect = [0.0, 191.341_716_182_544_87, 353.553_390_593_273_6, 461.939_766_255_643_4, 500.0];
+        let expect = [
+            0.0,
+            191.341_716_182_544_87,
+            353.553_390_593_273_6,
+            461.939_766_255_643_4,
+            500.0,
+        ];
         for (a, b) in d.iter().zip(expect) {
             assert!((a * 1e9 - b).abs() < 1e-9, "{a} vs {b}");
         }

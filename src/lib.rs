@@ -1,4 +1,8 @@
 //! swrc: a streaming spin-wave reservoir emulator.
+pub mod bench;
+pub mod cli;
+pub mod config;
+pub mod device;
 pub mod error;
 pub mod geometry;
 pub mod linalg;
@@ -6,6 +10,7 @@ pub mod physics;
 pub mod plot;
 pub mod reservoir;
 pub mod response;
+pub mod sweep;
 pub mod tasks;
 
 pub use error::{Error, Result};

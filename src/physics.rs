@@ -141,7 +141,10 @@ mod tests {
         // response_kernels/*.json: sigma_per_u = 2 jc / j0 = 0.01042043976952228.
         let m = Material::default();
         let s = 2.0 * reference_current_density(20e-9) / m.current_unit();
-        assert!((s - 0.010_420_439_769_522_28).abs() < 1e-12, "sigma per U {s}");
+        assert!(
+            (s - 0.010_420_439_769_522_28).abs() < 1e-12,
+            "sigma per U {s}"
+        );
     }
 
     #[test]

@@ -1,1 +1,1219 @@
-//! (placeholder, being written)
+//! PNG figures: line plots, heat maps with a colour bar, and attractor panels.
+//!
+//! Rendering uses plotters' bitmap backend with an embedded font (DejaVu Sans,
+//! `assets/DejaVuSans.ttf`, registered once as `"sans-serif"`), so figures need no
+//! system fonts at run time. Every figure is first drawn into memory and only
+//! written to its path when drawing succeeded, so a failed call leaves no
+//! half-drawn file behind.
+//!
+//! Inputs are validated at the boundary: lengths must match and series must not
+//! be empty. Non-finite points (and non-positive ones on a log axis) are skipped;
+//! lines break where a point is skipped. Every rendering failure becomes
+//! [`Error::Plot`] with the path and plotters' message.
+//!
+//! ```no_run
+//! use swrc::plot::{line_plot, Series};
+//! let s = Series::new("MC_k", vec![1.0, 2.0, 3.0], vec![0.9, 0.7, 0.2]);
+//! line_plot("mc.png".as_ref(), "Memory function", "delay k", "MC_k", &[s], false)?;
+//! # Ok::<(), swrc::Error>(())
+//! ```
+
+use std::ops::Range;
+use std::path::Path;
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
+use plotters::coord::ranged1d::{KeyPointHint, NoDefaultFormatting, Ranged, ValueFormatter};
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use crate::{Error, Result};
+
+/// Pixel size (width, height) of [`line_plot`] figures.
+pub const LINE_PLOT_SIZE: (u32, u32) = (1024, 720);
+/// Pixel size (width, height) of [`heat_map`] figures.
+pub const HEAT_MAP_SIZE: (u32, u32) = (1100, 800);
+/// Pixel size (width, height) of [`attractor_plot`] figures.
+pub const ATTRACTOR_PLOT_SIZE: (u32, u32) = (1400, 680);
+
+/// Largest grid (per axis) for which [`heat_map`] prints each cell's value and
+/// puts a tick at every grid value.
+pub const HEAT_MAP_ANNOTATE_MAX: usize = 12;
+
+/// The embedded font (DejaVu Sans; licence in `assets/DejaVuSans-LICENSE.txt`).
+static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+/// Family name the font is registered under; plotters' defaults use it too.
+const FONT: &str = "sans-serif";
+
+const TITLE_SIZE: u32 = 28;
+const DESC_SIZE: u32 = 20;
+const TICK_SIZE: u32 = 16;
+const LEGEND_SIZE: u32 = 17;
+const CELL_TEXT_SIZE: u32 = 14;
+
+/// One labelled curve: `y[i]` against `x[i]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Legend text.
+    pub label: String,
+    /// Abscissae.
+    pub x: Vec<f64>,
+    /// Ordinates, one per abscissa.
+    pub y: Vec<f64>,
+}
+
+impl Series {
+    /// A series from its label and coordinates (lengths are checked when plotted).
+    pub fn new(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>) -> Self {
+        Self {
+            label: label.into(),
+            x,
+            y,
+        }
+    }
+}
+
+/// Lines with point markers and a legend, one colour per series.
+///
+/// With `log_x` the x axis is logarithmic (decade ticks; 1-2-5 ticks when the
+/// range spans less than two decades) and points with `x <= 0` are skipped. The
+/// y range is padded by 5 %; the legend goes into the emptiest corner.
+///
+/// # Errors
+///
+/// [`Error::InvalidParameter`] for a path not ending in `.png`, no series, or a
+/// series with no drawable point; [`Error::Shape`] for a series with `x` and `y`
+/// of different lengths or no points; [`Error::Plot`] when rendering or writing
+/// the file fails.
+pub fn line_plot(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    log_x: bool,
+) -> Result<()> {
+    check_png_path(path)?;
+    if series.is_empty() {
+        return Err(Error::invalid("series", 0, "at least one series"));
+    }
+    let mut runs_per_series = Vec::with_capacity(series.len());
+    for s in series {
+        runs_per_series.push(drawable_runs(s, log_x, false)?);
+    }
+    let all = || runs_per_series.iter().flatten().flatten();
+    let x_axis = Axis::fit(all().map(|p| p.0), log_x, 0.02);
+    let y_axis = Axis::fit(all().map(|p| p.1), false, 0.05);
+    render(path, LINE_PLOT_SIZE, |root| {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, (FONT, TITLE_SIZE))
+            .margin(20)
+            .x_label_area_size(65)
+            .y_label_area_size(95)
+            .build_cartesian_2d(x_axis.clone(), y_axis.clone())?;
+        configure_mesh(&mut chart, x_label, y_label, true)?;
+        for (i, (s, runs)) in series.iter().zip(&runs_per_series).enumerate() {
+            let color = palette(i);
+            for run in runs {
+                chart.draw_series(LineSeries::new(run.iter().copied(), color.stroke_width(2)))?;
+            }
+            chart
+                .draw_series(
+                    runs.iter()
+                        .flatten()
+                        .map(|&p| Circle::new(p, 4, color.filled())),
+                )?
+                .label(s.label.as_str())
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new(vec![(-12, 0), (12, 0)], color.stroke_width(2))
+                        + Circle::new((0, 0), 4, color.filled())
+                });
+        }
+        let corner = emptiest_corner(&x_axis, &y_axis, all().copied());
+        chart
+            .configure_series_labels()
+            .position(corner)
+            .margin(12)
+            .legend_area_size(30)
+            .label_font((FONT, LEGEND_SIZE))
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK.mix(0.6))
+            .draw()?;
+        Ok(())
+    })
+}
+
+/// A colour-coded grid `z[iy][ix]` over (`x_values[ix]`, `y_values[iy]`), with a
+/// colour bar and an optional overlay line.
+///
+/// Each grid point gets one cell; cell edges lie half-way between neighbouring
+/// grid values (in log space on a log axis), and the outer cells extend by half
+/// their inner neighbour's spacing, so non-uniform grids tile without gaps. The
+/// colour scale (viridis) spans the finite values of `z`; non-finite cells are
+/// drawn grey. When the grid has at most [`HEAT_MAP_ANNOTATE_MAX`] values per axis,
+/// each cell shows its value and each grid value gets a tick. The `overlay`
+/// (e.g. a fitted ridge line) is drawn on top in red and named in a legend.
+///
+/// # Errors
+///
+/// [`Error::InvalidParameter`] for a path not ending in `.png`, grid values that
+/// are not finite and strictly increasing (or not positive on a log axis), a
+/// `z` with no finite value, or an overlay with no drawable point;
+/// [`Error::Shape`] when `z` is not `y_values.len()` rows of `x_values.len()`
+/// values, an axis is empty, or the overlay's lengths differ; [`Error::Plot`]
+/// when rendering or writing the file fails.
+#[allow(clippy::too_many_arguments)]
+pub fn heat_map(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    x_values: &[f64],
+    y_values: &[f64],
+    z: &[Vec<f64>],
+    log_x: bool,
+    log_y: bool,
+    overlay: Option<&Series>,
+) -> Result<()> {
+    check_png_path(path)?;
+    check_grid("x_values", x_values, log_x)?;
+    check_grid("y_values", y_values, log_y)?;
+    if z.len() != y_values.len() {
+        return Err(Error::shape(
+            "z rows",
+            format!("{} (one per y value)", y_values.len()),
+            z.len(),
+        ));
+    }
+    for (iy, row) in z.iter().enumerate() {
+        if row.len() != x_values.len() {
+            return Err(Error::shape(
+                &format!("z[{iy}]"),
+                format!("{} (one per x value)", x_values.len()),
+                row.len(),
+            ));
+        }
+    }
+    let (z_min, z_max) = finite_range(z.iter().flatten().copied())
+        .ok_or_else(|| Error::invalid("z", "no finite value", "at least one finite value"))?;
+    let overlay_runs = match overlay {
+        Some(s) => Some((s, drawable_runs(s, log_x, log_y)?)),
+        None => None,
+    };
+    let x_edges = cell_edges(x_values, log_x);
+    let y_edges = cell_edges(y_values, log_y);
+    let annotate =
+        x_values.len() <= HEAT_MAP_ANNOTATE_MAX && y_values.len() <= HEAT_MAP_ANNOTATE_MAX;
+    let mut x_axis = Axis::new(x_edges[0], x_edges[x_values.len()], log_x);
+    let mut y_axis = Axis::new(y_edges[0], y_edges[y_values.len()], log_y);
+    if annotate {
+        x_axis.fixed_ticks = Some(x_values.to_vec());
+        y_axis.fixed_ticks = Some(y_values.to_vec());
+    }
+    let bar_axis = Axis::fit([z_min, z_max].into_iter(), false, 0.0);
+    let (bar_lo, bar_hi) = (bar_axis.lo, bar_axis.hi);
+    let top_margin = 20;
+    let x_area = 65;
+
+    render(path, HEAT_MAP_SIZE, |root| {
+        root.fill(&WHITE)?;
+        let body = root.margin(10, 0, 0, 0).titled(title, (FONT, TITLE_SIZE))?;
+        let (w, _) = body.dim_in_pixel();
+        let (main, bar) = body.split_horizontally(w.saturating_sub(160));
+
+        let mut chart = ChartBuilder::on(&main)
+            .margin(top_margin)
+            .margin_right(10)
+            .x_label_area_size(x_area)
+            .y_label_area_size(95)
+            .build_cartesian_2d(x_axis.clone(), y_axis.clone())?;
+        let xe = &x_edges;
+        chart.draw_series(z.iter().enumerate().flat_map(|(iy, row)| {
+            let (y0, y1) = (y_edges[iy], y_edges[iy + 1]);
+            row.iter().enumerate().map(move |(ix, &v)| {
+                let color = if v.is_finite() {
+                    viridis(normalise(v, bar_lo, bar_hi))
+                } else {
+                    RGBColor(190, 190, 190)
+                };
+                Rectangle::new([(xe[ix], y0), (xe[ix + 1], y1)], color.filled())
+            })
+        }))?;
+        configure_mesh(&mut chart, x_label, y_label, false)?;
+        if annotate {
+            for (iy, row) in z.iter().enumerate() {
+                let yc = y_axis.centre(y_edges[iy], y_edges[iy + 1]);
+                for (ix, &v) in row.iter().enumerate() {
+                    let xc = x_axis.centre(x_edges[ix], x_edges[ix + 1]);
+                    let (text, color) = if v.is_finite() {
+                        let bright = luminance(viridis(normalise(v, bar_lo, bar_hi))) > 0.5;
+                        (format_sig(v, 3), if bright { BLACK } else { WHITE })
+                    } else {
+                        ("n/a".to_string(), BLACK)
+                    };
+                    let style = TextStyle::from((FONT, CELL_TEXT_SIZE))
+                        .color(&color)
+                        .pos(Pos::new(HPos::Center, VPos::Center));
+                    chart.draw_series(std::iter::once(Text::new(text, (xc, yc), style)))?;
+                }
+            }
+        }
+        if let Some((s, runs)) = &overlay_runs {
+            let red = RGBColor(230, 30, 30);
+            for run in runs {
+                chart.draw_series(LineSeries::new(run.iter().copied(), red.stroke_width(3)))?;
+            }
+            chart
+                .draw_series(
+                    runs.iter()
+                        .flatten()
+                        .map(|&p| Circle::new(p, 4, red.filled())),
+                )?
+                .label(s.label.as_str())
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new(vec![(-12, 0), (12, 0)], red.stroke_width(3))
+                        + Circle::new((0, 0), 4, red.filled())
+                });
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .margin(10)
+                .legend_area_size(30)
+                .label_font((FONT, LEGEND_SIZE))
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK.mix(0.6))
+                .draw()?;
+        }
+
+        // Colour bar: same vertical extent as the plotting area on the left.
+        let mut bar_chart = ChartBuilder::on(&bar)
+            .margin_top(top_margin)
+            .margin_bottom(top_margin)
+            .margin_left(10)
+            .margin_right(10)
+            .x_label_area_size(x_area)
+            .right_y_label_area_size(85)
+            .build_cartesian_2d(0.0..1.0, bar_axis.clone())?;
+        let steps = 256;
+        bar_chart.draw_series((0..steps).map(|k| {
+            let t0 = k as f64 / steps as f64;
+            let t1 = (k + 1) as f64 / steps as f64;
+            let v0 = bar_lo + t0 * (bar_hi - bar_lo);
+            let v1 = bar_lo + t1 * (bar_hi - bar_lo);
+            Rectangle::new([(0.0, v0), (1.0, v1)], viridis(0.5 * (t0 + t1)).filled())
+        }))?;
+        bar_chart
+            .configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_labels(8)
+            .label_style((FONT, TICK_SIZE))
+            .axis_style(BLACK.mix(0.8))
+            .draw()?;
+        bar_chart.draw_series(std::iter::once(Rectangle::new(
+            [(0.0, bar_lo), (1.0, bar_hi)],
+            BLACK.mix(0.8).stroke_width(1),
+        )))?;
+        Ok(())
+    })
+}
+
+/// Two panels side by side, the true trajectory (left) and the free-running
+/// prediction (right), as thin lines in the same plane and with the same axis
+/// ranges, so the two attractors can be compared by eye.
+///
+/// The ranges cover the truth and the free run, but extend at most one truth-width
+/// beyond the truth on each side: a diverged free run is clipped (its panel title
+/// then says so) instead of shrinking the truth to a dot.
+///
+/// # Errors
+///
+/// [`Error::InvalidParameter`] for a path not ending in `.png` or a trajectory
+/// with no finite point; [`Error::Shape`] for an empty trajectory;
+/// [`Error::Plot`] when rendering or writing the file fails.
+pub fn attractor_plot(
+    path: &Path,
+    title: &str,
+    truth: &[(f64, f64)],
+    free_run: &[(f64, f64)],
+    x_label: &str,
+    y_label: &str,
+) -> Result<()> {
+    check_png_path(path)?;
+    let truth_runs = point_runs("truth", truth)?;
+    let free_runs = point_runs("free_run", free_run)?;
+    let truth_pts = || truth_runs.iter().flatten();
+    let free_pts = || free_runs.iter().flatten();
+    let capped = |sel: fn(&(f64, f64)) -> f64| {
+        // finite_range is Some: both trajectories have a finite point.
+        let (lo, hi) = finite_range(truth_pts().map(sel)).unwrap_or((0.0, 1.0));
+        let (flo, fhi) = finite_range(free_pts().map(sel)).unwrap_or((lo, hi));
+        let width = (hi - lo).max(f64::MIN_POSITIVE);
+        let (cap_lo, cap_hi) = (lo - width, hi + width);
+        let clipped = flo < cap_lo || fhi > cap_hi;
+        ((lo.min(flo).max(cap_lo), hi.max(fhi).min(cap_hi)), clipped)
+    };
+    let ((x_lo, x_hi), x_clip) = capped(|p| p.0);
+    let ((y_lo, y_hi), y_clip) = capped(|p| p.1);
+    let x_axis = Axis::fit([x_lo, x_hi].into_iter(), false, 0.04);
+    let y_axis = Axis::fit([y_lo, y_hi].into_iter(), false, 0.04);
+    let free_title = if x_clip || y_clip {
+        "free run (clipped to the range)"
+    } else {
+        "free run"
+    };
+    render(path, ATTRACTOR_PLOT_SIZE, |root| {
+        root.fill(&WHITE)?;
+        let body = root.margin(10, 0, 0, 0).titled(title, (FONT, TITLE_SIZE))?;
+        let panels = body.split_evenly((1, 2));
+        let parts = [
+            ("truth", &truth_runs, RGBColor(20, 60, 170)),
+            (free_title, &free_runs, RGBColor(200, 40, 30)),
+        ];
+        for (panel, (name, runs, color)) in panels.iter().zip(parts) {
+            let mut chart = ChartBuilder::on(panel)
+                .caption(name, (FONT, DESC_SIZE + 2))
+                .margin(15)
+                .x_label_area_size(60)
+                .y_label_area_size(80)
+                .build_cartesian_2d(x_axis.clone(), y_axis.clone())?;
+            configure_mesh(&mut chart, x_label, y_label, true)?;
+            for run in runs.iter() {
+                chart.draw_series(LineSeries::new(run.iter().copied(), color.stroke_width(1)))?;
+            }
+        }
+        Ok(())
+    })
+}
+
+// ---------------------------------------------------------------------------
+// Rendering plumbing.
+
+type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
+
+/// Registers the embedded font once; later calls return the first outcome.
+fn ensure_font() -> std::result::Result<(), String> {
+    static REGISTERED: OnceLock<std::result::Result<(), String>> = OnceLock::new();
+    REGISTERED
+        .get_or_init(|| {
+            plotters::style::register_font(FONT, FontStyle::Normal, FONT_BYTES)
+                .map_err(|_| "the embedded font assets/DejaVuSans.ttf is not a valid font".into())
+        })
+        .clone()
+}
+
+/// Draws into an in-memory RGB buffer with `draw`, then writes the PNG to `path`.
+fn render<F>(path: &Path, (w, h): (u32, u32), draw: F) -> Result<()>
+where
+    F: FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> DrawResult,
+{
+    let plot_err = |detail: String| Error::Plot {
+        path: path.display().to_string(),
+        detail,
+    };
+    ensure_font().map_err(plot_err)?;
+    let mut buffer = vec![255u8; 3 * w as usize * h as usize];
+    {
+        let backend = BitMapBackend::with_buffer_and_format(&mut buffer, (w, h))
+            .map_err(|e| plot_err(e.to_string()))?;
+        let root = backend.into_drawing_area();
+        draw(&root).map_err(|e| plot_err(e.to_string()))?;
+        root.present().map_err(|e| plot_err(e.to_string()))?;
+    }
+    let mut file = BitMapBackend::new(path, (w, h));
+    file.blit_bitmap((0, 0), (w, h), &buffer)
+        .map_err(|e| plot_err(e.to_string()))?;
+    file.present()
+        .map_err(|e| plot_err(format!("cannot write the PNG: {e}")))
+}
+
+/// Axis styling shared by all charts.
+fn configure_mesh(
+    chart: &mut ChartContext<'_, BitMapBackend<'_>, Cartesian2d<Axis, Axis>>,
+    x_label: &str,
+    y_label: &str,
+    grid: bool,
+) -> DrawResult {
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(x_label)
+        .y_desc(y_label)
+        .x_labels(10)
+        .y_labels(10)
+        .label_style((FONT, TICK_SIZE))
+        .axis_desc_style((FONT, DESC_SIZE))
+        .axis_style(BLACK.mix(0.8))
+        .light_line_style(TRANSPARENT)
+        .bold_line_style(BLACK.mix(0.12));
+    if !grid {
+        mesh.disable_mesh();
+    }
+    mesh.draw()?;
+    Ok(())
+}
+
+fn check_png_path(path: &Path) -> Result<()> {
+    let is_png = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if is_png {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            "plot path",
+            path.display(),
+            "a file name ending in .png",
+        ))
+    }
+}
+
+/// Splits a series into runs of consecutive drawable points (finite, and positive
+/// on log axes).
+fn drawable_runs(s: &Series, log_x: bool, log_y: bool) -> Result<Vec<Vec<(f64, f64)>>> {
+    let what = format!("series '{}'", s.label);
+    if s.x.len() != s.y.len() {
+        return Err(Error::shape(
+            &format!("{what} y"),
+            format!("{} values (length of x)", s.x.len()),
+            s.y.len(),
+        ));
+    }
+    if s.x.is_empty() {
+        return Err(Error::shape(&what, "at least 1 point", 0));
+    }
+    let ok = |v: f64, log: bool| v.is_finite() && (!log || v > 0.0);
+    let runs = split_runs(s.x.iter().zip(&s.y).map(|(&x, &y)| (x, y)), |p| {
+        ok(p.0, log_x) && ok(p.1, log_y)
+    });
+    if runs.is_empty() {
+        let allowed = if log_x || log_y {
+            "at least one finite point, positive on log axes"
+        } else {
+            "at least one finite point"
+        };
+        return Err(Error::invalid(&what, "no drawable point", allowed));
+    }
+    Ok(runs)
+}
+
+fn point_runs(what: &str, pts: &[(f64, f64)]) -> Result<Vec<Vec<(f64, f64)>>> {
+    if pts.is_empty() {
+        return Err(Error::shape(what, "at least 1 point", 0));
+    }
+    let runs = split_runs(pts.iter().copied(), |p| p.0.is_finite() && p.1.is_finite());
+    if runs.is_empty() {
+        return Err(Error::invalid(
+            what,
+            "no finite point",
+            "at least one finite point",
+        ));
+    }
+    Ok(runs)
+}
+
+fn split_runs(
+    pts: impl Iterator<Item = (f64, f64)>,
+    keep: impl Fn(&(f64, f64)) -> bool,
+) -> Vec<Vec<(f64, f64)>> {
+    let mut runs = Vec::new();
+    let mut current = Vec::new();
+    for p in pts {
+        if keep(&p) {
+            current.push(p);
+        } else if !current.is_empty() {
+            runs.push(std::mem::take(&mut current));
+        }
+    }
+    if !current.is_empty() {
+        runs.push(current);
+    }
+    runs
+}
+
+fn check_grid(what: &str, v: &[f64], log: bool) -> Result<()> {
+    if v.is_empty() {
+        return Err(Error::shape(what, "at least 1 value", 0));
+    }
+    if let Some((i, x)) = v
+        .iter()
+        .enumerate()
+        .find(|(_, x)| !x.is_finite() || (log && **x <= 0.0))
+    {
+        let allowed = if log {
+            "finite and positive values (log axis)"
+        } else {
+            "finite values"
+        };
+        return Err(Error::invalid(&format!("{what}[{i}]"), x, allowed));
+    }
+    if let Some(i) = v.windows(2).position(|w| w[1] <= w[0]) {
+        return Err(Error::invalid(
+            &format!("{what}[{}]", i + 1),
+            v[i + 1],
+            &format!("strictly increasing values (previous is {})", v[i]),
+        ));
+    }
+    Ok(())
+}
+
+/// Cell edges (value space) for grid values: midpoints in (log) space, outer
+/// edges half a spacing out; a single value gets a cell of width 1 (one decade).
+fn cell_edges(values: &[f64], log: bool) -> Vec<f64> {
+    let t: Vec<f64> = values
+        .iter()
+        .map(|&v| if log { v.log10() } else { v })
+        .collect();
+    let n = t.len();
+    let mut e = Vec::with_capacity(n + 1);
+    if n == 1 {
+        let half = if log { 0.5 } else { 0.5 * t[0].abs().max(1.0) };
+        e.extend([t[0] - half, t[0] + half]);
+    } else {
+        e.push(t[0] - 0.5 * (t[1] - t[0]));
+        e.extend(t.windows(2).map(|w| 0.5 * (w[0] + w[1])));
+        e.push(t[n - 1] + 0.5 * (t[n - 1] - t[n - 2]));
+    }
+    if log {
+        e.iter().map(|x| 10f64.powf(*x)).collect()
+    } else {
+        e
+    }
+}
+
+fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    values
+        .filter(|v| v.is_finite())
+        .fold(None, |acc, v| match acc {
+            None => Some((v, v)),
+            Some((lo, hi)) => Some((lo.min(v), hi.max(v))),
+        })
+}
+
+fn normalise(v: f64, lo: f64, hi: f64) -> f64 {
+    if hi > lo {
+        ((v - lo) / (hi - lo)).clamp(0.0, 1.0)
+    } else {
+        0.5
+    }
+}
+
+/// Picks the legend corner with the fewest data points near it.
+fn emptiest_corner(
+    x: &Axis,
+    y: &Axis,
+    pts: impl Iterator<Item = (f64, f64)>,
+) -> SeriesLabelPosition {
+    // counts for [upper right, upper left, lower right, lower left]
+    let mut counts = [0usize; 4];
+    for (px, py) in pts {
+        let (u, v) = (x.fraction(px), y.fraction(py));
+        let right = u > 0.55;
+        let left = u < 0.45;
+        let upper = v > 0.6;
+        let lower = v < 0.4;
+        counts[0] += usize::from(right && upper);
+        counts[1] += usize::from(left && upper);
+        counts[2] += usize::from(right && lower);
+        counts[3] += usize::from(left && lower);
+    }
+    let best = (0..4).min_by_key(|&i| counts[i]).unwrap_or(0);
+    [
+        SeriesLabelPosition::UpperRight,
+        SeriesLabelPosition::UpperLeft,
+        SeriesLabelPosition::LowerRight,
+        SeriesLabelPosition::LowerLeft,
+    ][best]
+        .clone()
+}
+
+/// Distinct colours (Tableau 10) for the series of a line plot.
+fn palette(i: usize) -> RGBColor {
+    const COLORS: [(u8, u8, u8); 10] = [
+        (31, 119, 180),
+        (255, 127, 14),
+        (44, 160, 44),
+        (214, 39, 40),
+        (148, 103, 189),
+        (140, 86, 75),
+        (227, 119, 194),
+        (127, 127, 127),
+        (188, 189, 34),
+        (23, 190, 207),
+    ];
+    let (r, g, b) = COLORS[i % COLORS.len()];
+    RGBColor(r, g, b)
+}
+
+/// The viridis colour map at `t` in [0, 1] (ten samples of matplotlib's map,
+/// linearly interpolated).
+fn viridis(t: f64) -> RGBColor {
+    const STOPS: [(u8, u8, u8); 10] = [
+        (0x44, 0x01, 0x54),
+        (0x48, 0x28, 0x78),
+        (0x3e, 0x4a, 0x89),
+        (0x31, 0x68, 0x8e),
+        (0x26, 0x82, 0x8e),
+        (0x1f, 0x9e, 0x89),
+        (0x35, 0xb7, 0x79),
+        (0x6d, 0xcd, 0x59),
+        (0xb4, 0xde, 0x2c),
+        (0xfd, 0xe7, 0x25),
+    ];
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let s = t * (STOPS.len() - 1) as f64;
+    let i = (s.floor() as usize).min(STOPS.len() - 2);
+    let f = s - i as f64;
+    let mix = |a: u8, b: u8| (a as f64 + f * (b as f64 - a as f64)).round() as u8;
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+fn luminance(c: RGBColor) -> f64 {
+    (0.299 * c.0 as f64 + 0.587 * c.1 as f64 + 0.114 * c.2 as f64) / 255.0
+}
+
+/// `v` with `sig` significant digits, in scientific notation when very small or
+/// large.
+fn format_sig(v: f64, sig: usize) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let e = v.abs().log10().floor() as i32;
+    if (-3..5).contains(&e) {
+        let decimals = (sig as i32 - 1 - e).max(0) as usize;
+        format!("{v:.decimals$}")
+    } else {
+        format!("{v:.prec$e}", prec = sig.saturating_sub(1))
+    }
+}
+
+/// Tick label: the value rounded to 7 significant digits, printed in its
+/// shortest form (scientific notation when very small or large).
+fn format_tick(v: f64) -> String {
+    let r: f64 = format!("{v:.6e}").parse().unwrap_or(v);
+    if r == 0.0 {
+        "0".to_string()
+    } else if (1e-3..1e5).contains(&r.abs()) {
+        format!("{r}")
+    } else {
+        format!("{r:e}")
+    }
+}
+
+// ---------------------------------------------------------------------------
+// A linear or logarithmic axis with its own tick choice.
+
+/// One axis: value range, scale and optional fixed tick positions.
+///
+/// plotters' own log axis puts no tick on a range inside one decade; this one
+/// falls back to 1-2-5 and then linear ticks.
+#[derive(Debug, Clone)]
+struct Axis {
+    lo: f64,
+    hi: f64,
+    log: bool,
+    fixed_ticks: Option<Vec<f64>>,
+}
+
+impl Axis {
+    fn new(lo: f64, hi: f64, log: bool) -> Self {
+        Self {
+            lo,
+            hi,
+            log,
+            fixed_ticks: None,
+        }
+    }
+
+    /// Range covering `values` (finite ones; positive ones on a log axis), padded
+    /// by `pad` of its width on each side (in log space for log axes); degenerate
+    /// ranges are widened.
+    fn fit(values: impl Iterator<Item = f64>, log: bool, pad: f64) -> Self {
+        let t = values
+            .filter(|v| !log || *v > 0.0)
+            .map(|v| if log { v.log10() } else { v });
+        let (mut lo, mut hi) = finite_range(t).unwrap_or((0.0, 1.0));
+        if hi - lo <= 1e-12 * lo.abs().max(hi.abs()) || hi <= lo {
+            let half = if log {
+                0.5
+            } else if lo == 0.0 {
+                1.0
+            } else {
+                0.1 * lo.abs()
+            };
+            lo -= half;
+            hi += half;
+        } else {
+            let w = hi - lo;
+            lo -= pad * w;
+            hi += pad * w;
+        }
+        if log {
+            Self::new(10f64.powf(lo), 10f64.powf(hi), true)
+        } else {
+            Self::new(lo, hi, false)
+        }
+    }
+
+    fn transform(&self, v: f64) -> f64 {
+        if self.log { v.log10() } else { v }
+    }
+
+    /// Position of `v` along the axis, 0 at `lo` and 1 at `hi`.
+    fn fraction(&self, v: f64) -> f64 {
+        let (a, b) = (self.transform(self.lo), self.transform(self.hi));
+        (self.transform(v) - a) / (b - a)
+    }
+
+    /// Visual centre of the interval [a, b] (geometric mean on log axes).
+    fn centre(&self, a: f64, b: f64) -> f64 {
+        if self.log {
+            (a * b).sqrt()
+        } else {
+            0.5 * (a + b)
+        }
+    }
+
+    fn ticks(&self, max_n: usize) -> Vec<f64> {
+        let max_n = max_n.max(2);
+        let inside = |v: &f64| {
+            let tol = 1e-9 * (self.hi - self.lo).abs();
+            *v >= self.lo - tol && *v <= self.hi + tol
+        };
+        if let Some(fixed) = &self.fixed_ticks {
+            let step = fixed.len().div_ceil(max_n).max(1);
+            return fixed.iter().copied().filter(inside).step_by(step).collect();
+        }
+        if self.log {
+            let (a, b) = (self.lo.log10(), self.hi.log10());
+            let mantissa_ticks = |mantissas: &[f64]| -> Vec<f64> {
+                (a.floor() as i32..=b.ceil() as i32)
+                    .flat_map(|k| mantissas.iter().map(move |m| m * 10f64.powi(k)))
+                    .filter(inside)
+                    .collect()
+            };
+            // 1-2-5 ticks when they fit, else every (few) decade(s), else
+            // denser mantissas inside a single decade, else linear ticks.
+            let one_two_five = mantissa_ticks(&[1.0, 2.0, 5.0]);
+            if one_two_five.len() >= 3 && one_two_five.len() <= max_n {
+                return one_two_five;
+            }
+            let (k0, k1) = (a.ceil() as i32, b.floor() as i32);
+            if k1 > k0 {
+                let decades = (k1 - k0 + 1) as usize;
+                let step = decades.div_ceil(max_n).max(1);
+                return (k0..=k1).step_by(step).map(|k| 10f64.powi(k)).collect();
+            }
+            let dense = mantissa_ticks(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0]);
+            if dense.len() >= 3 && dense.len() <= max_n {
+                return dense;
+            }
+        }
+        linear_ticks(self.lo, self.hi, max_n)
+    }
+}
+
+/// "Nice" ticks (1, 2, 2.5 or 5 times a power of ten apart) inside [lo, hi].
+fn linear_ticks(lo: f64, hi: f64, max_n: usize) -> Vec<f64> {
+    let span = hi - lo;
+    if !span.is_finite() || span <= 0.0 {
+        return vec![lo];
+    }
+    let raw = span / max_n.max(1) as f64;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 2.5, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * mag);
+    let k0 = (lo / step - 1e-9).ceil() as i64;
+    let k1 = (hi / step + 1e-9).floor() as i64;
+    (k0..=k1).map(|k| k as f64 * step).collect()
+}
+
+impl Ranged for Axis {
+    type FormatOption = NoDefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        let f = self.fraction(*value);
+        let len = (limit.1 - limit.0) as f64;
+        let f = if f.is_nan() {
+            0.0
+        } else {
+            f.clamp(-10.0, 11.0)
+        };
+        limit.0 + (len * f).round() as i32
+    }
+
+    fn key_points<Hint: KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        self.ticks(hint.max_num_points())
+    }
+
+    fn range(&self) -> Range<f64> {
+        self.lo..self.hi
+    }
+}
+
+impl ValueFormatter<f64> for Axis {
+    fn format(value: &f64) -> String {
+        format_tick(*value)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::PathBuf;
+
+    /// A fresh temporary directory, removed when dropped.
+    struct TempDir(PathBuf);
+
+    impl TempDir {
+        fn new(name: &str) -> Self {
+            let dir = std::env::temp_dir().join(format!("swrc-plot-{}-{name}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
+            std::fs::create_dir_all(&dir).expect("create temp dir");
+            TempDir(dir)
+        }
+        fn file(&self, name: &str) -> PathBuf {
+            self.0.join(name)
+        }
+    }
+
+    impl Drop for TempDir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    /// Checks the PNG signature and IHDR size, returns the file length.
+    fn check_png(path: &Path, (w, h): (u32, u32)) -> usize {
+        let bytes = std::fs::read(path).expect("read PNG back");
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "PNG signature");
+        assert_eq!(&bytes[12..16], b"IHDR");
+        let be =
+            |i: usize| u32::from_be_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
+        assert_eq!((be(16), be(20)), (w, h), "IHDR width, height");
+        bytes.len()
+    }
+
+    /// Size of an all-white PNG of the same dimensions, the "blank" baseline.
+    fn blank_size(dir: &TempDir, size: (u32, u32)) -> usize {
+        let p = dir.file("blank.png");
+        render(&p, size, |root| {
+            root.fill(&WHITE)?;
+            Ok(())
+        })
+        .expect("blank render");
+        check_png(&p, size)
+    }
+
+    /// When SWRC_PLOT_KEEP names a directory, a copy of each test figure goes
+    /// there for inspection.
+    fn keep(path: &Path) {
+        if let Some(dir) = std::env::var_os("SWRC_PLOT_KEEP")
+            && let Some(name) = path.file_name()
+        {
+            let _ = std::fs::copy(path, Path::new(&dir).join(name));
+        }
+    }
+
+    fn mc_like(n: usize, scale: f64) -> Vec<f64> {
+        (0..n)
+            .map(|k| 1.0 / (1.0 + ((k as f64 - scale) / 4.0).exp()))
+            .collect()
+    }
+
+    #[test]
+    fn line_plot_writes_png() {
+        let dir = TempDir::new("line");
+        let p = dir.file("line.png");
+        let k: Vec<f64> = (1..=60).map(|k| k as f64).collect();
+        let mut noisy = mc_like(60, 30.0);
+        noisy[10] = f64::NAN; // skipped, line breaks there
+        let series = [
+            Series::new("micromagnetics", k.clone(), noisy),
+            Series::new("response function", k.clone(), mc_like(60, 22.0)),
+            Series::new("isolated (G_ij = 0)", k, mc_like(60, 12.0)),
+        ];
+        line_plot(
+            &p,
+            "Memory function MC_k",
+            "delay k",
+            "MC_k",
+            &series,
+            false,
+        )
+        .unwrap();
+        let len = check_png(&p, LINE_PLOT_SIZE);
+        assert!(len > 3 * blank_size(&dir, LINE_PLOT_SIZE), "{len} bytes");
+        keep(&p);
+
+        let p_log = dir.file("line_log.png");
+        let theta: Vec<f64> = (0..15).map(|i| 0.01 * 1.5f64.powi(i)).collect();
+        let mc: Vec<f64> = theta.iter().map(|t| 60.0 * (-t).exp()).collect();
+        let s = Series::new("MC", theta, mc);
+        line_plot(&p_log, "MC vs theta", "theta (ns)", "MC", &[s], true).unwrap();
+        check_png(&p_log, LINE_PLOT_SIZE);
+        keep(&p_log);
+    }
+
+    #[test]
+    fn heat_map_writes_png() {
+        let dir = TempDir::new("heat");
+        let p = dir.file("heat.png");
+        // Non-uniform, log-spaced grid with a ridge.
+        let x = vec![0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0];
+        let y = vec![5e-7, 1e-6, 2e-6, 5e-6, 1e-5, 2e-5];
+        let z: Vec<Vec<f64>> = y
+            .iter()
+            .map(|&l| {
+                x.iter()
+                    .map(|&t| {
+                        60.0 * (-((l / 1e-6f64).log10() - (t / 0.1f64).log10()).powi(2)).exp()
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut z = z;
+        z[0][7] = f64::NAN;
+        let ridge = Series::new("L = v tau0", vec![0.05, 1.0], vec![5e-7, 1e-5]);
+        heat_map(
+            &p,
+            "MC over (theta, L)",
+            "theta (ns)",
+            "contact distance L (m)",
+            &x,
+            &y,
+            &z,
+            true,
+            true,
+            Some(&ridge),
+        )
+        .unwrap();
+        let len = check_png(&p, HEAT_MAP_SIZE);
+        assert!(len > 3 * blank_size(&dir, HEAT_MAP_SIZE), "{len} bytes");
+        keep(&p);
+
+        // A larger linear grid: no cell text, nice ticks.
+        let p2 = dir.file("heat_big.png");
+        let xs: Vec<f64> = (0..30).map(|i| i as f64 * 0.1).collect();
+        let ys: Vec<f64> = (0..20).map(|i| i as f64).collect();
+        let z2: Vec<Vec<f64>> = ys
+            .iter()
+            .map(|&b| {
+                xs.iter()
+                    .map(|&a| (a * 2.0).sin() * (b * 0.3).cos())
+                    .collect()
+            })
+            .collect();
+        heat_map(
+            &p2,
+            "linear grid",
+            "a",
+            "b",
+            &xs,
+            &ys,
+            &z2,
+            false,
+            false,
+            None,
+        )
+        .unwrap();
+        check_png(&p2, HEAT_MAP_SIZE);
+        keep(&p2);
+    }
+
+    #[test]
+    fn attractor_plot_writes_png() {
+        use crate::tasks::lorenz_system::{DT, LorenzParams, integrate};
+        let dir = TempDir::new("attractor");
+        let p = dir.file("attractor.png");
+        let params = LorenzParams::default();
+        let truth: Vec<(f64, f64)> = integrate(&params, [1.0, 1.0, 20.0], DT, 3000)
+            .iter()
+            .skip(400)
+            .map(|v| (v[0], v[2]))
+            .collect();
+        let free: Vec<(f64, f64)> = integrate(&params, [1.0, 1.0, 20.001], DT, 3000)
+            .iter()
+            .skip(400)
+            .map(|v| (0.9 * v[0], v[2]))
+            .collect();
+        attractor_plot(
+            &p,
+            "Lorenz attractor, A1-A3 plane",
+            &truth,
+            &free,
+            "A1",
+            "A3",
+        )
+        .unwrap();
+        let len = check_png(&p, ATTRACTOR_PLOT_SIZE);
+        assert!(
+            len > 3 * blank_size(&dir, ATTRACTOR_PLOT_SIZE),
+            "{len} bytes"
+        );
+        keep(&p);
+
+        // A diverging free run is clipped, not an error.
+        let mut diverged = free.clone();
+        diverged.push((1e6, -1e6));
+        diverged.push((f64::INFINITY, 0.0));
+        let p2 = dir.file("attractor_diverged.png");
+        attractor_plot(&p2, "diverged", &truth, &diverged, "A1", "A3").unwrap();
+        check_png(&p2, ATTRACTOR_PLOT_SIZE);
+    }
+
+    #[test]
+    fn bad_inputs_are_errors_not_panics() {
+        let dir = TempDir::new("bad");
+        let p = dir.file("x.png");
+        let ok = Series::new("a", vec![1.0, 2.0], vec![1.0, 2.0]);
+        let short = Series::new("b", vec![1.0, 2.0], vec![1.0]);
+        let empty = Series::new("c", vec![], vec![]);
+        let nan = Series::new("d", vec![f64::NAN], vec![1.0]);
+        let neg = Series::new("e", vec![-1.0, 0.0], vec![1.0, 2.0]);
+        let plot = |s: &[Series], log| line_plot(&p, "t", "x", "y", s, log);
+        assert!(matches!(
+            plot(&[], false),
+            Err(Error::InvalidParameter { .. })
+        ));
+        assert!(matches!(
+            plot(&[ok.clone(), short], false),
+            Err(Error::Shape { .. })
+        ));
+        assert!(matches!(plot(&[empty], false), Err(Error::Shape { .. })));
+        assert!(matches!(
+            plot(&[nan], false),
+            Err(Error::InvalidParameter { .. })
+        ));
+        assert!(matches!(
+            plot(std::slice::from_ref(&neg), true),
+            Err(Error::InvalidParameter { .. })
+        ));
+        assert!(plot(&[neg], false).is_ok());
+        assert!(matches!(
+            line_plot(
+                &dir.file("x.jpg"),
+                "t",
+                "x",
+                "y",
+                std::slice::from_ref(&ok),
+                false
+            ),
+            Err(Error::InvalidParameter { .. })
+        ));
+        // Unwritable path: the image encoder's error surfaces as Error::Plot.
+        let missing = dir.file("no/such/dir/x.png");
+        match line_plot(&missing, "t", "x", "y", std::slice::from_ref(&ok), false) {
+            Err(Error::Plot { path, detail }) => {
+                assert!(path.contains("no/such/dir"));
+                assert!(!detail.is_empty());
+            }
+            other => panic!("expected Error::Plot, got {other:?}"),
+        }
+        assert!(!missing.exists());
+
+        let x = [1.0, 2.0];
+        let y = [1.0, 2.0, 3.0];
+        let z = vec![vec![0.0; 2]; 3];
+        let hm = |x: &[f64], y: &[f64], z: &[Vec<f64>], lx| {
+            heat_map(&p, "t", "x", "y", x, y, z, lx, false, None)
+        };
+        assert!(hm(&x, &y, &z, false).is_ok());
+        assert!(matches!(
+            hm(&x, &y, &z[..2], false),
+            Err(Error::Shape { .. })
+        ));
+        let ragged = vec![vec![0.0; 2], vec![0.0; 1], vec![0.0; 2]];
+        assert!(matches!(
+            hm(&x, &y, &ragged, false),
+            Err(Error::Shape { .. })
+        ));
+        assert!(matches!(
+            hm(&[2.0, 1.0], &y, &z, false),
+            Err(Error::InvalidParameter { .. })
+        ));
+        assert!(matches!(
+            hm(&[0.0, 1.0], &y, &z, true),
+            Err(Error::InvalidParameter { .. })
+        ));
+        assert!(matches!(
+            hm(&[], &y, &[vec![], vec![], vec![]], false),
+            Err(Error::Shape { .. })
+        ));
+        let all_nan = vec![vec![f64::NAN; 2]; 3];
+        assert!(matches!(
+            hm(&x, &y, &all_nan, false),
+            Err(Error::InvalidParameter { .. })
+        ));
+        // Single cell, constant value: fine.
+        assert!(
+            heat_map(
+                &p,
+                "t",
+                "x",
+                "y",
+                &[3.0],
+                &[1e-6],
+                &[vec![7.0]],
+                true,
+                true,
+                None
+            )
+            .is_ok()
+        );
+
+        assert!(matches!(
+            attractor_plot(&p, "t", &[], &[(0.0, 0.0)], "x", "y"),
+            Err(Error::Shape { .. })
+        ));
+        assert!(matches!(
+            attractor_plot(&p, "t", &[(0.0, 0.0)], &[(f64::NAN, 0.0)], "x", "y"),
+            Err(Error::InvalidParameter { .. })
+        ));
+    }
+
+    #[test]
+    fn ticks_and_labels() {
+        assert_eq!(
+            linear_ticks(0.0, 1.0, 5),
+            vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]
+        );
+        assert_eq!(format_tick(0.6000000000000001), "0.6");
+        assert_eq!(format_tick(3.0000000000000004e-11), "3e-11");
+        assert_eq!(format_tick(100.0), "100");
+        assert_eq!(format_tick(0.0), "0");
+        assert_eq!(format_sig(0.123456, 3), "0.123");
+        assert_eq!(format_sig(59.87, 3), "59.9");
+        assert_eq!(format_sig(1.5e-6, 3), "1.50e-6");
+        // Decade ticks over many decades, 1-2-5 within one.
+        let a = Axis::new(1e-3, 1e2, true);
+        assert_eq!(a.ticks(10).len(), 6);
+        let b = Axis::new(0.15, 0.9, true);
+        let t = b.ticks(10);
+        let want = [0.2, 0.3, 0.4, 0.5, 0.6, 0.8];
+        assert_eq!(t.len(), want.len());
+        assert!(
+            t.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12),
+            "{t:?}"
+        );
+        assert_eq!(b.ticks(3), vec![0.25, 0.5, 0.75]);
+        // Cell edges: geometric midpoints on a log axis.
+        let e = cell_edges(&[1.0, 100.0], true);
+        assert!((e[1] - 10.0).abs() < 1e-12 && (e[0] - 0.1).abs() < 1e-12);
+        assert_eq!(
+            cell_edges(&[0.0, 1.0, 3.0], false),
+            vec![-0.5, 0.5, 2.0, 4.0]
+        );
+    }
+}

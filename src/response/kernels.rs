@@ -67,7 +67,16 @@ impl PairKernel {
     /// A kernel in reduced units: `h` reduced field, `alpha` damping, `a`, `r` and `d`
     /// contact radius, distance and thickness in l0; for the Gaussian, `centre` and `width`
     /// in tau0.
-    pub fn new(kind: KernelKind, h: f64, alpha: f64, a: f64, r: f64, d: f64, centre: f64, width: f64) -> Self {
+    pub fn new(
+        kind: KernelKind,
+        h: f64,
+        alpha: f64,
+        a: f64,
+        r: f64,
+        d: f64,
+        centre: f64,
+        width: f64,
+    ) -> Self {
         let p = C64::new(alpha, 1.0);
         PairKernel {
             kind,
@@ -142,7 +151,7 @@ impl PairKernel {
         }
     }
 
-    /// int_{t0}^{t1} G(t) dt, exact to ~1e-12 relative (adaptive quadrature).
+    /// int_{t0}^{t1} G(t) dt, exact to ~1e-11 relative (adaptive quadrature).
     ///
     /// # Errors
     /// [`Error::Numerical`] if the quadrature cannot meet its tolerance.
@@ -159,8 +168,15 @@ impl PairKernel {
         }
     }
 
-    fn quad<F: Fn(f64) -> C64>(&self, f: &F, a: f64, b: f64, brk: &[f64], panels: usize) -> Result<C64> {
-        let q = integrate(f, a, b, brk, panels, 1e-16, 1e-12, 400_000);
+    fn quad<F: Fn(f64) -> C64>(
+        &self,
+        f: &F,
+        a: f64,
+        b: f64,
+        brk: &[f64],
+        panels: usize,
+    ) -> Result<C64> {
+        let q = integrate(f, a, b, brk, panels, 1e-15, 1e-11, 50_000);
         if !q.converged && q.error > 1e-10 * q.value.norm().max(1e-6) {
             return Err(Error::numerical(
                 "response kernel slot integral",
@@ -183,7 +199,12 @@ impl PairKernel {
     fn exchange_integral(&self, t0: f64, t1: f64) -> Result<C64> {
         let (amp, c, n, plain) = if self.is_self() {
             let plain = ((-self.hp * t0).exp() - (-self.hp * t1).exp()) / self.hp / (2.0 * PI);
-            (C64::new(-1.0 / (2.0 * PI), 0.0), self.a * self.a / (4.0 * self.p), 0, plain)
+            (
+                C64::new(-1.0 / (2.0 * PI), 0.0),
+                self.a * self.a / (4.0 * self.p),
+                0,
+                plain,
+            )
         } else {
             (
                 self.a * self.a / (4.0 * PI * self.p),
@@ -204,7 +225,8 @@ impl PairKernel {
         if t1 > t_split.max(t0) {
             let a = t0.max(t_split);
             // Phase of e^{-c/t}: |Im c| / t; count its turns to seed the panels.
-            let turns = c.im.abs() * (1.0 / a - 1.0 / t1) / (2.0 * PI) + (t1 - a) * hp.im.abs() / (2.0 * PI);
+            let turns = c.im.abs() * (1.0 / a - 1.0 / t1) / (2.0 * PI)
+                + (t1 - a) * hp.im.abs() / (2.0 * PI);
             total += self.quad(&f, a, t1, &[], 2 + (2.0 * turns).ceil() as usize)?;
         }
         if t0 < t_split {
@@ -222,8 +244,16 @@ impl PairKernel {
         let f = move |u: f64| -> C64 { g(u) * (-c * u).exp() };
         let u0 = 1.0 / t1;
         // Beyond U the integrand is e^{-c u} times a slowly varying g: integrate by parts.
-        let u_far = if c.re > 0.0 { (46.0 / c.re).min(2000.0) } else { 2000.0 };
-        let u1 = if t0 > 0.0 { (1.0 / t0).min(u_far.max(u0)) } else { u_far.max(u0) };
+        let u_far = if c.re > 0.0 {
+            (46.0 / c.re).min(2000.0)
+        } else {
+            2000.0
+        };
+        let u1 = if t0 > 0.0 {
+            (1.0 / t0).min(u_far.max(u0))
+        } else {
+            u_far.max(u0)
+        };
         let turns = (u1 - u0) * c.im.abs() / (2.0 * PI);
         let mut total = self.quad(&f, u0, u1, &[], 2 + (1.5 * turns).ceil() as usize)?;
         if t0 == 0.0 || 1.0 / t0 > u1 {
@@ -374,7 +404,16 @@ mod tests {
     fn default_kernel(kind: KernelKind, r_nm: f64) -> PairKernel {
         let m = Material::default();
         let l0 = m.exchange_length();
-        PairKernel::new(kind, m.reduced_field(), m.alpha, 20e-9 / l0, r_nm * 1e-9 / l0, m.thickness / l0, 0.0, 1.0)
+        PairKernel::new(
+            kind,
+            m.reduced_field(),
+            m.alpha,
+            20e-9 / l0,
+            r_nm * 1e-9 / l0,
+            m.thickness / l0,
+            0.0,
+            1.0,
+        )
     }
 
     #[test]
@@ -382,7 +421,10 @@ mod tests {
         for kind in [KernelKind::Dipole, KernelKind::Exchange] {
             let g = default_kernel(kind, 0.0);
             let g0 = g.eval(1e-9);
-            assert!((g0 - C64::new(1.0 / (2.0 * PI), 0.0)).norm() < 1e-6, "{kind:?} G_ii(0) = {g0}");
+            assert!(
+                (g0 - C64::new(1.0 / (2.0 * PI), 0.0)).norm() < 1e-6,
+                "{kind:?} G_ii(0) = {g0}"
+            );
             let gij = default_kernel(kind, 191.3).eval(1e-9);
             assert!(gij.norm() < 1e-6, "{kind:?} G_ij(0) = {gij}");
             // decay at long times (1e6 tau0 ~ 4.5 us)

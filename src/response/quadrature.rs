@@ -146,10 +146,7 @@ pub fn integrate<F: Fn(f64) -> C64>(
         let mid = 0.5 * (worst.a + worst.b);
         if mid <= worst.a || mid >= worst.b {
             // Interval at machine resolution: nothing more to gain here.
-            heap.push(Piece {
-                err: 0.0,
-                ..worst
-            });
+            heap.push(Piece { err: 0.0, ..worst });
             err -= worst.err;
             continue;
         }
@@ -187,12 +184,34 @@ mod tests {
 
     #[test]
     fn polynomial_and_oscillation_are_exact() {
-        let q = integrate(&|x| C64::new(x * x * x, 0.0), 0.0, 2.0, &[], 1, 1e-14, 1e-14, 100);
+        let q = integrate(
+            &|x| C64::new(x * x * x, 0.0),
+            0.0,
+            2.0,
+            &[],
+            1,
+            1e-14,
+            1e-14,
+            100,
+        );
         assert!((q.value.re - 4.0).abs() < 1e-13);
         // int_0^{10} e^{i 7 x} dx = (e^{70 i} - 1) / (7 i)
-        let q = integrate(&|x| C64::new(0.0, 7.0 * x).exp(), 0.0, 10.0, &[], 4, 1e-14, 1e-13, 10_000);
+        let q = integrate(
+            &|x| C64::new(0.0, 7.0 * x).exp(),
+            0.0,
+            10.0,
+            &[],
+            4,
+            1e-14,
+            1e-13,
+            10_000,
+        );
         let exact = (C64::new(0.0, 70.0).exp() - 1.0) / C64::new(0.0, 7.0);
-        assert!((q.value - exact).norm() < 1e-12, "{:?} vs {exact:?}", q.value);
+        assert!(
+            (q.value - exact).norm() < 1e-12,
+            "{:?} vs {exact:?}",
+            q.value
+        );
         assert!(q.converged);
     }
 
@@ -203,6 +222,10 @@ mod tests {
         let f = |x: f64| C64::new(1.0 / ((x - 1.0).powi(2) + eps * eps), 0.0);
         let q = integrate(&f, 0.0, 2.0, &[1.0], 1, 1e-12, 1e-12, 10_000);
         let exact = 2.0 * (1.0 / eps).atan() / eps;
-        assert!(((q.value.re - exact) / exact).abs() < 1e-11, "{} vs {exact}", q.value.re);
+        assert!(
+            ((q.value.re - exact) / exact).abs() < 1e-11,
+            "{} vs {exact}",
+            q.value.re
+        );
     }
 }

@@ -1,0 +1,81 @@
+//! Command-line flags shared by `swrc run` and `swrc sweep`: each overrides the config file
+//! (or the defaults), and the result is validated as a whole.
+
+use crate::Result;
+use crate::config::RunConfig;
+use std::path::PathBuf;
+
+/// Device and protocol flags (DESIGN §2, §3); unset flags keep the config's value.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct DeviceArgs {
+    /// Device model.
+    #[arg(long)]
+    pub backend: Option<String>,
+    /// Response function: dipole, exchange or gaussian.
+    #[arg(long)]
+    pub kernel: Option<String>,
+    /// Remove propagation: G_ij = 0 for i != j (Fig. 4c).
+    #[arg(long)]
+    pub isolated: bool,
+    /// Physical nodes Np.
+    #[arg(long)]
+    pub np: Option<usize>,
+    /// Virtual nodes Nv.
+    #[arg(long)]
+    pub nv: Option<usize>,
+    /// Slot duration theta in s.
+    #[arg(long)]
+    pub theta: Option<f64>,
+    /// Gilbert damping.
+    #[arg(long)]
+    pub alpha: Option<f64>,
+    /// Radius of the contact circle in m.
+    #[arg(long)]
+    pub r0: Option<f64>,
+    /// Gaussian kernel speed in m/s.
+    #[arg(long)]
+    pub speed: Option<f64>,
+    /// Gaussian kernel width in s.
+    #[arg(long)]
+    pub width: Option<f64>,
+    /// Readout features: linear, quadratic or xz.
+    #[arg(long)]
+    pub readout: Option<String>,
+    /// Seed of masks and inputs.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// TOML file with any RunConfig keys; flags override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+impl DeviceArgs {
+    /// Config file (or defaults) with the flags applied, validated.
+    ///
+    /// # Errors
+    /// Config file errors and the first invalid field.
+    pub fn resolve(&self) -> Result<RunConfig> {
+        let mut c = match &self.config {
+            Some(p) => RunConfig::from_toml_file(p)?,
+            None => RunConfig::default(),
+        };
+        if let Some(v) = &self.backend {
+            c.backend = v.clone();
+        }
+        if let Some(v) = &self.kernel {
+            c.kernel = v.clone();
+        }
+        if self.isolated {
+            c.isolated = true;
+        }
+        macro_rules! set {
+            ($($f:ident),*) => { $( if let Some(v) = self.$f.clone() { c.$f = v; } )* };
+        }
+        set!(np, nv, theta, alpha, r0, width, readout, seed);
+        if self.speed.is_some() {
+            c.speed = self.speed;
+        }
+        c.validate()?;
+        Ok(c)
+    }
+}

@@ -1,0 +1,358 @@
+//! Run configuration: one struct read from TOML (`--config FILE.toml`) and overridden by
+//! command-line flags, validated field by field (DESIGN §8). Unknown keys are rejected.
+
+use crate::geometry::ContactRing;
+use crate::physics::{Material, reference_current_density};
+use crate::reservoir::features::FeatureKind;
+use crate::response::device::ResponseSpec;
+use crate::response::kernels::KernelKind;
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+
+/// Every setting of a run. Defaults are the paper's (DESIGN §2, §3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Device model: `response` (the response-function theory).
+    pub backend: String,
+    /// Response function: `dipole`, `exchange` or `gaussian`.
+    pub kernel: String,
+    /// G_ij = 0 for i != j (Fig. 4c).
+    pub isolated: bool,
+    /// Physical nodes (contacts) Np.
+    pub np: usize,
+    /// Virtual nodes per input step Nv.
+    pub nv: usize,
+    /// Slot duration theta, s.
+    pub theta: f64,
+    /// Gilbert damping.
+    pub alpha: f64,
+    /// Radius of the contact circle R0, m.
+    pub r0: f64,
+    /// Contact radius a, m.
+    pub contact_radius: f64,
+    /// Gaussian kernel speed v, m/s (default: the dipole group velocity gamma mu0 Ms d / 4).
+    pub speed: Option<f64>,
+    /// Gaussian kernel width w, s.
+    pub width: f64,
+    /// Readout features: `linear`, `quadratic` or `xz`.
+    pub readout: String,
+    /// Seed of the masks and the input series.
+    pub seed: u64,
+    /// Saturation magnetisation, A/m.
+    pub ms: f64,
+    /// Exchange stiffness, J/m.
+    pub aex: f64,
+    /// External field mu0 H0, T.
+    pub mu0_h0: f64,
+    /// Gyromagnetic ratio, rad/(s T).
+    pub gamma: f64,
+    /// Film thickness, m.
+    pub thickness: f64,
+    /// Kernel history cut-off on |K| relative to its largest slot integral.
+    pub kernel_cutoff: f64,
+    /// Burn-in steps.
+    pub burn_in: usize,
+    /// Training steps.
+    pub train: usize,
+    /// Test steps.
+    pub test: usize,
+    /// Relative singular-value cut-off of the least-squares readout.
+    pub rcond: f64,
+    /// Largest delay of the memory capacity.
+    pub mc_max_delay: usize,
+    /// IPC: delays 0..K-1 of the degree-2 targets.
+    pub ipc_delays: usize,
+    /// IPC: chi-square threshold p-value.
+    pub ipc_p: f64,
+    /// Lorenz: number of trajectories (the VPT is their median).
+    pub lorenz_trajectories: usize,
+    /// Lorenz: ridge penalty of the readout (0: pseudo-inverse with `rcond`).
+    pub lorenz_ridge: f64,
+    /// Lorenz: error threshold of the valid prediction time.
+    pub lorenz_threshold: f64,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        let m = Material::default();
+        RunConfig {
+            backend: "response".into(),
+            kernel: "dipole".into(),
+            isolated: false,
+            np: 8,
+            nv: 8,
+            theta: 0.2e-9,
+            alpha: m.alpha,
+            r0: 250e-9,
+            contact_radius: 20e-9,
+            speed: None,
+            width: 0.2e-9,
+            readout: "quadratic".into(),
+            seed: 1,
+            ms: m.ms,
+            aex: m.aex,
+            mu0_h0: m.mu0_h0,
+            gamma: m.gamma,
+            thickness: m.thickness,
+            kernel_cutoff: 1e-9,
+            burn_in: 1000,
+            train: 5000,
+            test: 5000,
+            rcond: 1e-10,
+            mc_max_delay: 100,
+            ipc_delays: 30,
+            ipc_p: 1e-4,
+            lorenz_trajectories: 5,
+            lorenz_ridge: 1e-6,
+            lorenz_threshold: 0.4,
+        }
+    }
+}
+
+impl RunConfig {
+    /// Reads a TOML file; keys not listed in [`RunConfig`] are errors.
+    ///
+    /// # Errors
+    /// [`Error::Io`] or [`Error::Config`] (with the key and the parser's message).
+    pub fn from_toml_file(path: &std::path::Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let cfg: RunConfig = toml::from_str(&text).map_err(|e| Error::Config {
+            path: path.display().to_string(),
+            detail: e.to_string(),
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The material with this config's values.
+    pub fn material(&self) -> Material {
+        Material {
+            ms: self.ms,
+            aex: self.aex,
+            alpha: self.alpha,
+            mu0_h0: self.mu0_h0,
+            gamma: self.gamma,
+            thickness: self.thickness,
+            ..Material::default()
+        }
+    }
+
+    /// The response function named by `kernel` (with `speed`, `width` for the Gaussian).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for an unknown kernel name.
+    pub fn kernel_kind(&self) -> Result<KernelKind> {
+        match self.kernel.as_str() {
+            "dipole" => Ok(KernelKind::Dipole),
+            "exchange" => Ok(KernelKind::Exchange),
+            "gaussian" => Ok(KernelKind::Gaussian {
+                speed: self.speed_or_default(),
+                width: self.width,
+            }),
+            other => Err(Error::invalid(
+                "kernel",
+                other,
+                "one of dipole, exchange, gaussian",
+            )),
+        }
+    }
+
+    /// The Gaussian kernel speed: `speed` or the dipole group velocity.
+    pub fn speed_or_default(&self) -> f64 {
+        self.speed
+            .unwrap_or_else(|| self.material().group_velocity())
+    }
+
+    /// Readout feature kind.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for an unknown name.
+    pub fn features(&self) -> Result<FeatureKind> {
+        FeatureKind::parse(&self.readout)
+    }
+
+    /// 2 jc: current density per unit masked input, A/m^2.
+    pub fn current_per_input(&self) -> f64 {
+        2.0 * reference_current_density(self.contact_radius)
+    }
+
+    /// The response-device spec.
+    ///
+    /// # Errors
+    /// Any invalid field.
+    pub fn response_spec(&self) -> Result<ResponseSpec> {
+        let ring = ContactRing::new(self.np, self.r0, self.contact_radius)?;
+        let mut spec = ResponseSpec::new(ring, self.theta, self.kernel_kind()?);
+        spec.material = self.material();
+        spec.isolated = self.isolated;
+        spec.rel_cutoff = self.kernel_cutoff;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    /// Checks every field; the error names the field, the value and the allowed range.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for the first bad field.
+    pub fn validate(&self) -> Result<()> {
+        if self.backend != "response" {
+            return Err(Error::invalid("backend", &self.backend, "response"));
+        }
+        self.kernel_kind()?;
+        self.features()?;
+        if self.nv == 0 || self.nv > 256 {
+            return Err(Error::invalid("nv", self.nv, "1 <= nv <= 256"));
+        }
+        if let Some(v) = self.speed {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::invalid("speed", v, "a finite speed > 0 m/s"));
+            }
+        }
+        if !(self.width.is_finite() && self.width > 0.0) {
+            return Err(Error::invalid("width", self.width, "a finite width > 0 s"));
+        }
+        if self.train < 10 {
+            return Err(Error::invalid("train", self.train, "at least 10 steps"));
+        }
+        if self.test < 10 {
+            return Err(Error::invalid("test", self.test, "at least 10 steps"));
+        }
+        if self.burn_in + self.train + self.test > 10_000_000 {
+            return Err(Error::invalid(
+                "burn_in + train + test",
+                self.burn_in + self.train + self.test,
+                "at most 10000000 steps",
+            ));
+        }
+        if !(self.rcond > 0.0 && self.rcond < 1.0) {
+            return Err(Error::invalid("rcond", self.rcond, "0 < rcond < 1"));
+        }
+        if self.mc_max_delay == 0 || self.mc_max_delay >= self.train {
+            return Err(Error::invalid(
+                "mc_max_delay",
+                self.mc_max_delay,
+                "1 <= mc_max_delay < train",
+            ));
+        }
+        if self.ipc_delays < 2 || self.ipc_delays > 200 {
+            return Err(Error::invalid(
+                "ipc_delays",
+                self.ipc_delays,
+                "2 <= ipc_delays <= 200",
+            ));
+        }
+        if !(self.ipc_p > 0.0 && self.ipc_p < 1.0) {
+            return Err(Error::invalid("ipc_p", self.ipc_p, "0 < ipc_p < 1"));
+        }
+        if self.lorenz_trajectories == 0 || self.lorenz_trajectories > 100 {
+            return Err(Error::invalid(
+                "lorenz_trajectories",
+                self.lorenz_trajectories,
+                "1 <= lorenz_trajectories <= 100",
+            ));
+        }
+        if !(self.lorenz_ridge.is_finite() && self.lorenz_ridge >= 0.0) {
+            return Err(Error::invalid(
+                "lorenz_ridge",
+                self.lorenz_ridge,
+                "a finite value >= 0",
+            ));
+        }
+        if !(self.lorenz_threshold.is_finite() && self.lorenz_threshold > 0.0) {
+            return Err(Error::invalid(
+                "lorenz_threshold",
+                self.lorenz_threshold,
+                "a finite value > 0",
+            ));
+        }
+        // Ring, theta, material, cut-off.
+        self.response_spec()?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err(f: impl FnOnce(&mut RunConfig)) -> String {
+        let mut c = RunConfig::default();
+        f(&mut c);
+        c.validate().unwrap_err().to_string()
+    }
+
+    #[test]
+    fn defaults_are_valid() {
+        RunConfig::default().validate().unwrap();
+    }
+
+    #[test]
+    fn every_error_names_its_field() {
+        let cases: Vec<(&str, Box<dyn FnOnce(&mut RunConfig)>)> = vec![
+            ("backend", Box::new(|c| c.backend = "spice".into())),
+            ("kernel", Box::new(|c| c.kernel = "cubic".into())),
+            ("readout", Box::new(|c| c.readout = "cubic".into())),
+            ("np", Box::new(|c| c.np = 0)),
+            ("nv", Box::new(|c| c.nv = 0)),
+            ("theta", Box::new(|c| c.theta = -1.0)),
+            ("alpha", Box::new(|c| c.alpha = 2.0)),
+            ("r0", Box::new(|c| c.r0 = 10e-9)),
+            ("contact_radius", Box::new(|c| c.contact_radius = 0.0)),
+            ("speed", Box::new(|c| c.speed = Some(-3.0))),
+            ("width", Box::new(|c| c.width = f64::NAN)),
+            ("ms", Box::new(|c| c.ms = 0.0)),
+            ("aex", Box::new(|c| c.aex = -1.0)),
+            ("mu0_h0", Box::new(|c| c.mu0_h0 = 0.5)),
+            ("gamma", Box::new(|c| c.gamma = 0.0)),
+            ("thickness", Box::new(|c| c.thickness = 0.0)),
+            ("rel_cutoff", Box::new(|c| c.kernel_cutoff = 2.0)),
+            ("train", Box::new(|c| c.train = 3)),
+            ("test", Box::new(|c| c.test = 3)),
+            ("rcond", Box::new(|c| c.rcond = 0.0)),
+            ("mc_max_delay", Box::new(|c| c.mc_max_delay = 0)),
+            ("ipc_delays", Box::new(|c| c.ipc_delays = 1)),
+            ("ipc_p", Box::new(|c| c.ipc_p = 1.5)),
+            (
+                "lorenz_trajectories",
+                Box::new(|c| c.lorenz_trajectories = 0),
+            ),
+            ("lorenz_ridge", Box::new(|c| c.lorenz_ridge = -1.0)),
+            ("lorenz_threshold", Box::new(|c| c.lorenz_threshold = 0.0)),
+        ];
+        for (field, f) in cases {
+            let e = err(f);
+            assert!(e.contains(field), "error for {field} does not name it: {e}");
+            assert!(
+                e.contains("expected"),
+                "error for {field} gives no range: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn toml_unknown_keys_and_bad_values_are_rejected() {
+        let dir = std::env::temp_dir().join(format!("swrc-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("a.toml");
+        std::fs::write(&p, "theta = 1e-10\nthetta = 2\n").unwrap();
+        let e = RunConfig::from_toml_file(&p).unwrap_err().to_string();
+        assert!(e.contains("thetta"), "{e}");
+        std::fs::write(&p, "np = \"eight\"\n").unwrap();
+        assert!(
+            RunConfig::from_toml_file(&p)
+                .unwrap_err()
+                .to_string()
+                .contains("np")
+        );
+        std::fs::write(&p, "alpha = 0.5e-2\nkernel = \"exchange\"\n").unwrap();
+        let c = RunConfig::from_toml_file(&p).unwrap();
+        assert_eq!(c.alpha, 5e-3);
+        assert_eq!(c.kernel, "exchange");
+        assert!(RunConfig::from_toml_file(&dir.join("missing.toml")).is_err());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

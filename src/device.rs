@@ -1,0 +1,95 @@
+//! The device interface every backend implements (DESIGN §4).
+//!
+//! A device has Np contacts. It takes a waveform segment — any number of slots of duration
+//! theta, one current density per contact and slot, row-major `[slot][contact]`, in A/m^2 —
+//! and returns the magnetisation m = (m_x, m_y, m_z) averaged over each contact at the end
+//! of every slot, in the same layout. Everything downstream (masks, features, readouts,
+//! tasks, nodes, recorder) sees only this trait.
+
+use crate::{Error, Result};
+
+/// Per-contact magnetisation at the end of each slot, `[slot][contact]` row-major.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ContactStates {
+    /// Number of contacts Np (the row length).
+    pub n_contacts: usize,
+    /// m_x, `n_slots * n_contacts` values.
+    pub mx: Vec<f64>,
+    /// m_y.
+    pub my: Vec<f64>,
+    /// m_z.
+    pub mz: Vec<f64>,
+}
+
+impl ContactStates {
+    /// Empty states for `n_contacts` contacts.
+    pub fn new(n_contacts: usize) -> Self {
+        ContactStates {
+            n_contacts,
+            ..Default::default()
+        }
+    }
+
+    /// Number of slots held.
+    pub fn n_slots(&self) -> usize {
+        self.mx.len().checked_div(self.n_contacts).unwrap_or(0)
+    }
+
+    /// Resizes to `n_slots` slots (contents unspecified until written).
+    pub fn resize(&mut self, n_slots: usize) {
+        let n = n_slots * self.n_contacts;
+        self.mx.resize(n, 0.0);
+        self.my.resize(n, 0.0);
+        self.mz.resize(n, 0.0);
+    }
+}
+
+/// A spin-wave device: currents in, per-contact magnetisation out.
+pub trait Device: Send {
+    /// Number of contacts Np.
+    fn n_contacts(&self) -> usize;
+    /// Slot duration theta in s.
+    fn slot_duration(&self) -> f64;
+    /// Backend name (`response`, `llg`).
+    fn backend(&self) -> &'static str;
+    /// Advances the device through `currents` (`[slot][contact]`, A/m^2; the length must be
+    /// a multiple of Np) and writes m at the end of each slot into `out` (resized to fit).
+    ///
+    /// # Errors
+    /// [`Error::Shape`] when the length is not a multiple of Np, [`Error::NonFinite`] for
+    /// NaN or infinite currents; the device state is unchanged then. Backends may also
+    /// report solver failures; no state that failed is ever returned as data.
+    fn process(&mut self, currents: &[f64], out: &mut ContactStates) -> Result<()>;
+    /// Returns to the initial state m = e_z with no history.
+    fn reset(&mut self);
+    /// Simulated time since the last reset, in s.
+    fn simulated_time(&self) -> f64;
+}
+
+/// Checks a segment at the device boundary and returns its number of slots.
+///
+/// # Errors
+/// [`Error::Shape`] or [`Error::NonFinite`] as described in [`Device::process`].
+pub fn validate_segment(currents: &[f64], n_contacts: usize) -> Result<usize> {
+    if n_contacts == 0 || currents.len() % n_contacts != 0 {
+        return Err(Error::shape(
+            "current segment",
+            format!("a multiple of {n_contacts} values ([slot][contact])"),
+            currents.len(),
+        ));
+    }
+    if let Some(i) = currents.iter().position(|v| !v.is_finite()) {
+        return Err(Error::NonFinite {
+            what: "current density".into(),
+            index: format!("slot {}, contact {}", i / n_contacts, i % n_contacts),
+            value: currents[i],
+        });
+    }
+    Ok(currents.len() / n_contacts)
+}
+
+// Devices move into node threads.
+const _: fn() = || {
+    fn assert_send<T: Send + ?Sized>() {}
+    assert_send::<Box<dyn Device>>();
+};

@@ -1,0 +1,254 @@
+//! Streaming convolution of complex channels with long kernels: a zero-latency direct head
+//! for the first B taps plus uniformly partitioned FFT convolution (overlap-add with a
+//! frequency-domain delay line) for the rest.
+//!
+//! The per-slot cost is O(B + P) per channel with P = L/B partitions, and does not grow
+//! with the number of slots already processed. Outputs are exact up to floating-point
+//! round-off (no truncation beyond the kernel's own length L).
+
+use num_complex::Complex64 as C64;
+use rustfft::{Fft, FftPlanner};
+use std::sync::Arc;
+
+/// `channels` independent complex convolutions y_c = k_{kernel_of[c]} * x_c, one slot at a time.
+pub struct PartitionedConvolution {
+    block: usize,
+    channels: usize,
+    /// Number of FFT partitions (taps [B, L) split into blocks of B).
+    parts: usize,
+    kernel_of: Vec<usize>,
+    /// head[k][l], l < B: the direct taps of kernel k.
+    head: Vec<Vec<C64>>,
+    /// spectra[k][(p * 2B) + bin]: FFT_{2B} of taps [(p+1)B, (p+2)B) of kernel k.
+    spectra: Vec<Vec<C64>>,
+    /// hist[c][0..2B]: previous block then the current one (time domain).
+    hist: Vec<Vec<C64>>,
+    /// fdl[c][(slot * 2B) + bin]: ring of the last `parts` input block spectra.
+    fdl: Vec<Vec<C64>>,
+    fdl_head: usize,
+    /// FFT-path output for the current block and the overflow into the next.
+    cur: Vec<Vec<C64>>,
+    next: Vec<Vec<C64>>,
+    pos: usize,
+    fft: Arc<dyn Fft<f64>>,
+    ifft: Arc<dyn Fft<f64>>,
+    buf: Vec<C64>,
+    acc: Vec<C64>,
+    scratch: Vec<C64>,
+}
+
+impl PartitionedConvolution {
+    /// Builds the convolution for `kernels` (each any length >= 1), with channel c using
+    /// kernel `kernel_of[c]`, and direct-head / partition size `block` (>= 1).
+    pub fn new(kernels: &[Vec<C64>], kernel_of: Vec<usize>, block: usize) -> Self {
+        let block = block.max(1);
+        let len = kernels.iter().map(Vec::len).max().unwrap_or(1).max(1);
+        let parts = len.saturating_sub(block).div_ceil(block);
+        let n = 2 * block;
+        let mut planner = FftPlanner::new();
+        let fft = planner.plan_fft_forward(n);
+        let ifft = planner.plan_fft_inverse(n);
+        let scratch_len = fft
+            .get_inplace_scratch_len()
+            .max(ifft.get_inplace_scratch_len());
+        let mut scratch = vec![C64::new(0.0, 0.0); scratch_len];
+        let head = kernels
+            .iter()
+            .map(|k| {
+                let mut h = k[..k.len().min(block)].to_vec();
+                h.resize(block, C64::new(0.0, 0.0));
+                h
+            })
+            .collect();
+        let spectra = kernels
+            .iter()
+            .map(|k| {
+                let mut s = vec![C64::new(0.0, 0.0); parts * n];
+                for p in 0..parts {
+                    let seg = &mut s[p * n..(p + 1) * n];
+                    let lo = (p + 1) * block;
+                    for (m, v) in seg.iter_mut().take(block).enumerate() {
+                        if let Some(&tap) = k.get(lo + m) {
+                            // Fold the 1/N of the inverse FFT into the kernel spectrum.
+                            *v = tap / n as f64;
+                        }
+                    }
+                    fft.process_with_scratch(seg, &mut scratch);
+                }
+                s
+            })
+            .collect();
+        let channels = kernel_of.len();
+        let zeros = |len: usize| vec![vec![C64::new(0.0, 0.0); len]; channels];
+        PartitionedConvolution {
+            block,
+            channels,
+            parts,
+            kernel_of,
+            head,
+            spectra,
+            hist: zeros(n),
+            fdl: zeros(parts.max(1) * n),
+            fdl_head: 0,
+            cur: zeros(block),
+            next: zeros(block),
+            pos: 0,
+            fft,
+            ifft,
+            buf: vec![C64::new(0.0, 0.0); n],
+            acc: vec![C64::new(0.0, 0.0); n],
+            scratch,
+        }
+    }
+
+    /// Number of channels.
+    pub fn channels(&self) -> usize {
+        self.channels
+    }
+
+    /// Clears the history (state as after construction).
+    pub fn reset(&mut self) {
+        for v in self
+            .hist
+            .iter_mut()
+            .chain(&mut self.fdl)
+            .chain(&mut self.cur)
+            .chain(&mut self.next)
+        {
+            v.fill(C64::new(0.0, 0.0));
+        }
+        self.pos = 0;
+        self.fdl_head = 0;
+    }
+
+    /// Feeds one slot: `x[c]` is the input of channel c, `y[c]` receives its output.
+    /// Both slices must have `channels()` entries (checked by the caller).
+    pub fn push(&mut self, x: &[C64], y: &mut [C64]) {
+        let b = self.block;
+        let at = b + self.pos;
+        for c in 0..self.channels {
+            let hist = &mut self.hist[c];
+            hist[at] = x[c];
+            let h = &self.head[self.kernel_of[c]];
+            // hist[at - l] for l = 0..B-1 reaches back into the previous block.
+            let window = &hist[at + 1 - b..=at];
+            let mut s = self.cur[c][self.pos];
+            for (tap, v) in h.iter().zip(window.iter().rev()) {
+                s += tap * v;
+            }
+            y[c] = s;
+        }
+        self.pos += 1;
+        if self.pos == b {
+            self.end_block();
+        }
+    }
+
+    fn end_block(&mut self) {
+        let b = self.block;
+        let n = 2 * b;
+        self.pos = 0;
+        if self.parts == 0 {
+            for c in 0..self.channels {
+                self.hist[c].copy_within(b..n, 0);
+            }
+            return;
+        }
+        self.fdl_head = (self.fdl_head + 1) % self.parts;
+        for c in 0..self.channels {
+            // Spectrum of the block just completed goes into the delay line.
+            self.buf[..b].copy_from_slice(&self.hist[c][b..n]);
+            self.buf[b..].fill(C64::new(0.0, 0.0));
+            self.fft
+                .process_with_scratch(&mut self.buf, &mut self.scratch);
+            let slot = self.fdl_head * n;
+            self.fdl[c][slot..slot + n].copy_from_slice(&self.buf);
+            self.hist[c].copy_within(b..n, 0);
+        }
+        for c in 0..self.channels {
+            // Output block m = b + 1: sum_p K_p X_{m - p}, p = 1..parts.
+            self.acc.fill(C64::new(0.0, 0.0));
+            let spec = &self.spectra[self.kernel_of[c]];
+            let fdl = &self.fdl[c];
+            for p in 0..self.parts {
+                let slot = (self.fdl_head + self.parts - p) % self.parts;
+                let k = &spec[p * n..(p + 1) * n];
+                let xs = &fdl[slot * n..(slot + 1) * n];
+                for ((a, kk), xx) in self.acc.iter_mut().zip(k).zip(xs) {
+                    *a += kk * xx;
+                }
+            }
+            self.ifft
+                .process_with_scratch(&mut self.acc, &mut self.scratch);
+            for m in 0..b {
+                self.cur[c][m] = self.next[c][m] + self.acc[m];
+                self.next[c][m] = self.acc[b + m];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
+    }
+
+    #[test]
+    fn equals_the_direct_sum() {
+        let mut seed = 7;
+        for (len, block) in [(1, 4), (5, 8), (37, 4), (100, 8), (64, 16), (3, 1)] {
+            let kernels: Vec<Vec<C64>> = (0..2)
+                .map(|_| {
+                    (0..len)
+                        .map(|_| C64::new(lcg(&mut seed), lcg(&mut seed)))
+                        .collect()
+                })
+                .collect();
+            let kernel_of = vec![0, 1, 1];
+            let mut conv = PartitionedConvolution::new(&kernels, kernel_of.clone(), block);
+            let steps = 300;
+            let xs: Vec<Vec<C64>> = (0..steps)
+                .map(|_| {
+                    (0..3)
+                        .map(|_| C64::new(lcg(&mut seed), lcg(&mut seed)))
+                        .collect()
+                })
+                .collect();
+            let mut y = vec![C64::new(0.0, 0.0); 3];
+            let mut worst = 0.0_f64;
+            for s in 0..steps {
+                conv.push(&xs[s], &mut y);
+                for c in 0..3 {
+                    let k = &kernels[kernel_of[c]];
+                    let mut direct = C64::new(0.0, 0.0);
+                    for (l, tap) in k.iter().enumerate() {
+                        if l <= s {
+                            direct += tap * xs[s - l][c];
+                        }
+                    }
+                    worst = worst.max((direct - y[c]).norm());
+                }
+            }
+            assert!(worst < 1e-12, "len {len} block {block}: worst {worst:e}");
+        }
+    }
+
+    #[test]
+    fn reset_restarts_from_rest() {
+        let k = vec![vec![C64::new(1.0, 0.0); 20]];
+        let mut conv = PartitionedConvolution::new(&k, vec![0], 4);
+        let mut y = [C64::new(0.0, 0.0)];
+        for _ in 0..13 {
+            conv.push(&[C64::new(1.0, 0.0)], &mut y);
+        }
+        conv.reset();
+        conv.push(&[C64::new(2.0, 0.0)], &mut y);
+        assert!((y[0] - C64::new(2.0, 0.0)).norm() < 1e-14);
+    }
+}

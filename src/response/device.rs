@@ -1,0 +1,378 @@
+//! The response-function device: m_i(t) = sum_j int G_ij(t - s) sigma_j(s) ds (DESIGN §4),
+//! with sigma_j = J_j / j0 piecewise constant over each theta slot, so that at the end of
+//! slot n, m_i = sum_j sum_l K_ij[l] sigma_j[n - l] with the exact slot integrals K.
+//!
+//! The contacts sit on a ring, so K_ij depends only on (j - i) mod Np: the coupling is
+//! circulant and a DFT over the contact index diagonalises it. Each spatial mode q is then
+//! one scalar convolution with K~_q[l] = sum_d K_d[l] e^{2 pi i d q / Np}, run by
+//! [`PartitionedConvolution`] at a per-slot cost independent of the elapsed history.
+//!
+//! Truncation: the history is cut after the last slot whose |K| exceeds `rel_cutoff`
+//! (default 1e-9) of the largest slot integral; [`ResponseDevice::tail_rel_l1`] estimates
+//! the dropped L1 mass of the kernels (~4e-7 at the defaults, L ~ 1000 slots), which bounds the relative
+//! error of every output.
+//!
+//! m_z follows from the second-order relation m_z = 1 - (m_x^2 + m_y^2) / 2.
+
+use super::convolution::PartitionedConvolution;
+use super::kernels::{KernelKind, PairKernel, SlotKernels, slot_kernels};
+use crate::device::{ContactStates, Device, validate_segment};
+use crate::geometry::ContactRing;
+use crate::physics::Material;
+use crate::{Error, Result};
+use num_complex::Complex64 as C64;
+use std::f64::consts::PI;
+
+/// Everything that defines a response-function device, in SI units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResponseSpec {
+    /// Film and drive.
+    pub material: Material,
+    /// Contacts.
+    pub ring: ContactRing,
+    /// Slot duration theta in s.
+    pub theta: f64,
+    /// Response function.
+    pub kernel: KernelKind,
+    /// Fig. 4c variant: G_ij = 0 for i != j.
+    pub isolated: bool,
+    /// History cut-off on |K| relative to its largest slot integral.
+    pub rel_cutoff: f64,
+    /// Upper bound on the history length in slots.
+    pub max_history_slots: usize,
+}
+
+impl ResponseSpec {
+    /// The paper's defaults with the given ring and slot duration.
+    pub fn new(ring: ContactRing, theta: f64, kernel: KernelKind) -> Self {
+        ResponseSpec {
+            material: Material::default(),
+            ring,
+            theta,
+            kernel,
+            isolated: false,
+            rel_cutoff: 1e-9,
+            max_history_slots: 1 << 16,
+        }
+    }
+
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the first bad field.
+    pub fn validate(&self) -> Result<()> {
+        self.material.validate()?;
+        if !(self.theta.is_finite() && self.theta >= 1e-12 && self.theta <= 1e-7) {
+            return Err(Error::invalid(
+                "theta",
+                self.theta,
+                "1e-12 s <= theta <= 1e-7 s",
+            ));
+        }
+        if let KernelKind::Gaussian { speed, width } = self.kernel {
+            if !(speed.is_finite() && speed > 0.0) {
+                return Err(Error::invalid("speed", speed, "a finite speed > 0 m/s"));
+            }
+            if !(width.is_finite() && width > 0.0) {
+                return Err(Error::invalid("width", width, "a finite width > 0 s"));
+            }
+        }
+        if !(self.rel_cutoff > 0.0 && self.rel_cutoff < 1.0) {
+            return Err(Error::invalid(
+                "rel_cutoff",
+                self.rel_cutoff,
+                "0 < rel_cutoff < 1",
+            ));
+        }
+        if self.max_history_slots == 0 || self.max_history_slots > 1 << 22 {
+            return Err(Error::invalid(
+                "max_history_slots",
+                self.max_history_slots,
+                "1 ..= 4194304 slots",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The slot integrals of each distance class (reduced units).
+    ///
+    /// # Errors
+    /// Invalid spec or quadrature failure.
+    pub fn slot_kernels(&self) -> Result<SlotKernels> {
+        self.validate()?;
+        let m = &self.material;
+        let l0 = m.exchange_length();
+        let tau0 = m.tau0();
+        let (distances, _) = self.ring.distance_classes();
+        let used: Vec<f64> = if self.isolated { vec![0.0] } else { distances };
+        let classes: Vec<PairKernel> = used
+            .iter()
+            .map(|&r| {
+                let (centre, width) = match self.kernel {
+                    KernelKind::Gaussian { speed, width } => (r / speed / tau0, width / tau0),
+                    _ => (0.0, 1.0),
+                };
+                PairKernel::new(
+                    self.kernel,
+                    m.reduced_field(),
+                    m.alpha,
+                    self.ring.radius / l0,
+                    r / l0,
+                    m.thickness / l0,
+                    centre,
+                    width,
+                )
+            })
+            .collect();
+        slot_kernels(
+            &classes,
+            used,
+            self.theta / tau0,
+            self.rel_cutoff,
+            self.max_history_slots,
+        )
+    }
+}
+
+/// The response-function backend of [`Device`].
+pub struct ResponseDevice {
+    spec: ResponseSpec,
+    np: usize,
+    /// 1 / j0: reduced drive per A/m^2.
+    sigma_per_current: f64,
+    /// w[a * np + b] = e^{2 pi i a b / np}.
+    twiddle: Vec<C64>,
+    conv: PartitionedConvolution,
+    history_slots: usize,
+    tail_rel_l1: f64,
+    capped: bool,
+    slots: u64,
+    modes_in: Vec<C64>,
+    modes_out: Vec<C64>,
+}
+
+impl ResponseDevice {
+    /// Builds the device: computes the slot integrals and their spectra once.
+    ///
+    /// # Errors
+    /// Invalid spec or quadrature failure.
+    pub fn new(spec: ResponseSpec) -> Result<Self> {
+        let kernels = spec.slot_kernels()?;
+        let np = spec.ring.n_contacts;
+        let (_, class_of_offset) = spec.ring.distance_classes();
+        let twiddle: Vec<C64> = (0..np * np)
+            .map(|k| {
+                C64::from_polar(
+                    1.0,
+                    2.0 * PI * ((k / np) * (k % np) % np) as f64 / np as f64,
+                )
+            })
+            .collect();
+        // K~_q = sum_d K_{class(d)} w^{d q}; modes q and np - q share a kernel.
+        let len = kernels.len();
+        let n_unique = np / 2 + 1;
+        let mode_kernels: Vec<Vec<C64>> = (0..n_unique)
+            .map(|q| {
+                (0..len)
+                    .map(|l| {
+                        if spec.isolated {
+                            kernels.taps[0][l]
+                        } else {
+                            (0..np)
+                                .map(|d| kernels.taps[class_of_offset[d]][l] * twiddle[d * np + q])
+                                .sum()
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let kernel_of = (0..np).map(|q| q.min(np - q)).collect();
+        let conv = PartitionedConvolution::new(&mode_kernels, kernel_of, 32);
+        Ok(ResponseDevice {
+            sigma_per_current: 1.0 / spec.material.current_unit(),
+            np,
+            twiddle,
+            conv,
+            history_slots: len,
+            tail_rel_l1: kernels.tail_rel_l1,
+            capped: kernels.capped,
+            slots: 0,
+            modes_in: vec![C64::new(0.0, 0.0); np],
+            modes_out: vec![C64::new(0.0, 0.0); np],
+            spec,
+        })
+    }
+
+    /// The spec the device was built from.
+    pub fn spec(&self) -> &ResponseSpec {
+        &self.spec
+    }
+
+    /// History length L in slots.
+    pub fn history_slots(&self) -> usize {
+        self.history_slots
+    }
+
+    /// Estimated relative L1 mass of the kernel tail dropped by the truncation.
+    pub fn tail_rel_l1(&self) -> f64 {
+        self.tail_rel_l1
+    }
+
+    /// Whether the history hit `max_history_slots` before the cut-off.
+    pub fn history_capped(&self) -> bool {
+        self.capped
+    }
+}
+
+impl Device for ResponseDevice {
+    fn n_contacts(&self) -> usize {
+        self.np
+    }
+
+    fn slot_duration(&self) -> f64 {
+        self.spec.theta
+    }
+
+    fn backend(&self) -> &'static str {
+        "response"
+    }
+
+    fn process(&mut self, currents: &[f64], out: &mut ContactStates) -> Result<()> {
+        let n_slots = validate_segment(currents, self.np)?;
+        let np = self.np;
+        out.n_contacts = np;
+        out.resize(n_slots);
+        let inv_np = 1.0 / np as f64;
+        for s in 0..n_slots {
+            let row = &currents[s * np..(s + 1) * np];
+            // x~_q = sum_j sigma_j w^{-j q}
+            for q in 0..np {
+                let mut acc = C64::new(0.0, 0.0);
+                for (j, &cur) in row.iter().enumerate() {
+                    acc += self.twiddle[j * np + q].conj() * (cur * self.sigma_per_current);
+                }
+                self.modes_in[q] = acc;
+            }
+            self.conv.push(&self.modes_in, &mut self.modes_out);
+            for i in 0..np {
+                let mut m = C64::new(0.0, 0.0);
+                for q in 0..np {
+                    m += self.twiddle[i * np + q] * self.modes_out[q];
+                }
+                m *= inv_np;
+                let k = s * np + i;
+                out.mx[k] = m.re;
+                out.my[k] = m.im;
+                out.mz[k] = 1.0 - 0.5 * m.norm_sqr();
+            }
+        }
+        self.slots += n_slots as u64;
+        Ok(())
+    }
+
+    fn reset(&mut self) {
+        self.conv.reset();
+        self.slots = 0;
+    }
+
+    fn simulated_time(&self) -> f64 {
+        self.slots as f64 * self.spec.theta
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small_spec(isolated: bool) -> ResponseSpec {
+        let ring = ContactRing::new(4, 150e-9, 20e-9).unwrap();
+        let mut s = ResponseSpec::new(ring, 0.2e-9, KernelKind::Dipole);
+        s.isolated = isolated;
+        s.material.alpha = 5e-3; // short history keeps the direct sum cheap
+        s
+    }
+
+    /// The circulant/FFT device equals the direct sum over contacts, slots and taps.
+    #[test]
+    fn device_equals_direct_sum() {
+        for isolated in [false, true] {
+            let spec = small_spec(isolated);
+            let k = spec.slot_kernels().unwrap();
+            let mut dev = ResponseDevice::new(spec.clone()).unwrap();
+            let np = 4;
+            let slots = 400;
+            let mut seed = 3u64;
+            let currents: Vec<f64> = (0..slots * np)
+                .map(|_| {
+                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+                    ((seed >> 11) as f64 / (1u64 << 53) as f64) * 3e11
+                })
+                .collect();
+            let mut out = ContactStates::new(np);
+            // Feed in uneven segments: the result must not depend on the split.
+            let mut got = ContactStates::new(np);
+            let mut at = 0;
+            for seg in [7usize, 1, 64, 128, 200] {
+                dev.process(&currents[at * np..(at + seg) * np], &mut out)
+                    .unwrap();
+                got.mx.extend_from_slice(&out.mx);
+                got.my.extend_from_slice(&out.my);
+                got.mz.extend_from_slice(&out.mz);
+                at += seg;
+            }
+            let j0 = spec.material.current_unit();
+            let (_, class) = spec.ring.distance_classes();
+            let mut worst = 0.0_f64;
+            let mut scale = 0.0_f64;
+            for s in 0..slots {
+                for i in 0..np {
+                    let mut m = C64::new(0.0, 0.0);
+                    for j in 0..np {
+                        let d = (j + np - i) % np;
+                        if isolated && d != 0 {
+                            continue;
+                        }
+                        let taps = &k.taps[if isolated { 0 } else { class[d] }];
+                        for (l, tap) in taps.iter().enumerate().take(s + 1) {
+                            m += tap * (currents[(s - l) * np + j] / j0);
+                        }
+                    }
+                    let g = C64::new(got.mx[s * np + i], got.my[s * np + i]);
+                    worst = worst.max((g - m).norm());
+                    scale = scale.max(m.norm());
+                    let mz = 1.0 - 0.5 * m.norm_sqr();
+                    assert!((got.mz[s * np + i] - mz).abs() < 1e-14);
+                }
+            }
+            assert!(
+                worst < 1e-12 * scale,
+                "isolated {isolated}: worst {worst:e} of {scale:e}"
+            );
+        }
+    }
+
+    #[test]
+    fn bad_segments_are_rejected_and_state_is_kept() {
+        let mut dev = ResponseDevice::new(small_spec(false)).unwrap();
+        let mut out = ContactStates::new(4);
+        assert!(dev.process(&[1.0; 5], &mut out).is_err());
+        let e = dev
+            .process(&[1.0, f64::NAN, 0.0, 0.0], &mut out)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("contact 1"), "{e}");
+        assert_eq!(dev.simulated_time(), 0.0);
+    }
+
+    #[test]
+    fn default_history_is_about_1000_slots_with_a_small_tail() {
+        // A 1e-9 cut-off on |K| keeps ~1000 slots (200 ns) at the defaults; the reference
+        // implementation kept 931 with a tail of 6.4e-7.
+        let ring = ContactRing::new(8, 250e-9, 20e-9).unwrap();
+        let dev = ResponseDevice::new(ResponseSpec::new(ring, 0.2e-9, KernelKind::Dipole)).unwrap();
+        let l = dev.history_slots();
+        assert!((931..1200).contains(&l), "history {l} slots");
+        assert!(dev.tail_rel_l1() < 1e-6, "tail {}", dev.tail_rel_l1());
+        assert!(!dev.history_capped());
+    }
+}

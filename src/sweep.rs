@@ -1,0 +1,398 @@
+//! `swrc sweep`: one- and two-parameter studies of MC, IPC and NARMA10 (Fig. 3(b), 5(c,d)).
+//!
+//! Grid points run on a small thread pool (one per core); results go to `sweep.csv`,
+//! `sweep.json` and one PNG per task (a line plot for one parameter, a heat map for two).
+//! For two parameters the ridge of each task's figure (the best first-parameter value for
+//! every value of the second) is fitted in log-log and drawn on the heat map.
+
+use crate::config::RunConfig;
+use crate::plot::{Series, heat_map, line_plot};
+use crate::tasks::experiment::{run_ipc, run_mc, run_narma10};
+use crate::{Error, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Flags of `swrc sweep`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct SweepArgs {
+    /// Tasks, comma separated: mc, ipc, narma10.
+    #[arg(long, value_delimiter = ',', required = true)]
+    pub task: Vec<String>,
+    /// First parameter: theta, alpha, r0, np, nv, speed or width.
+    #[arg(long)]
+    pub param: String,
+    /// Values of the first parameter, comma separated.
+    #[arg(long, value_delimiter = ',', required = true)]
+    pub values: Vec<f64>,
+    /// Optional second parameter.
+    #[arg(long)]
+    pub param2: Option<String>,
+    /// Values of the second parameter.
+    #[arg(long, value_delimiter = ',')]
+    pub values2: Vec<f64>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Worker threads (default: the number of cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub device: crate::cli::DeviceArgs,
+}
+
+const PARAMS: &str = "one of theta, alpha, r0, np, nv, speed, width";
+const TASKS: &str = "a comma-separated list of mc, ipc, narma10";
+
+/// Sets parameter `name` of `cfg` to `v`.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] for an unknown name or a non-integer count.
+pub fn set_param(cfg: &mut RunConfig, name: &str, v: f64) -> Result<()> {
+    let count = |field: &str| -> Result<usize> {
+        if v.fract() == 0.0 && v >= 1.0 && v <= 1e6 {
+            Ok(v as usize)
+        } else {
+            Err(Error::invalid(field, v, "a positive integer"))
+        }
+    };
+    match name {
+        "theta" => cfg.theta = v,
+        "alpha" => cfg.alpha = v,
+        "r0" => cfg.r0 = v,
+        "np" => cfg.np = count("np")?,
+        "nv" => cfg.nv = count("nv")?,
+        "speed" => cfg.speed = Some(v),
+        "width" => cfg.width = v,
+        other => return Err(Error::invalid("param", other, PARAMS)),
+    }
+    Ok(())
+}
+
+/// One grid point's figures.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SweepPoint {
+    pub x: f64,
+    pub y: Option<f64>,
+    pub mc: Option<f64>,
+    pub ipc: Option<f64>,
+    pub ipc_rank: Option<usize>,
+    pub nrmse: Option<f64>,
+    pub nrmse_paper: Option<f64>,
+    pub rank: Option<usize>,
+}
+
+/// Runs the sweep and writes its files.
+///
+/// # Errors
+/// Invalid flags (named), run failures, I/O and plot errors.
+pub fn run_sweep(args: &SweepArgs) -> Result<()> {
+    let base = args.device.resolve()?;
+    for t in &args.task {
+        if !["mc", "ipc", "narma10"].contains(&t.as_str()) {
+            return Err(Error::invalid("task", t, TASKS));
+        }
+    }
+    let ys: Vec<Option<f64>> = match &args.param2 {
+        Some(_) if args.values2.is_empty() => {
+            return Err(Error::invalid(
+                "values2",
+                "(none)",
+                "at least one value for --param2",
+            ));
+        }
+        Some(_) => args.values2.iter().map(|&v| Some(v)).collect(),
+        None => vec![None],
+    };
+    // Validate every grid point before spending time on any.
+    let mut grid = Vec::new();
+    for y in &ys {
+        for &x in &args.values {
+            let mut cfg = base.clone();
+            set_param(&mut cfg, &args.param, x)?;
+            if let (Some(p2), Some(y)) = (&args.param2, y) {
+                set_param(&mut cfg, p2, *y)?;
+            }
+            cfg.validate()?;
+            grid.push((x, *y, cfg));
+        }
+    }
+    std::fs::create_dir_all(&args.out).map_err(|source| Error::Io {
+        path: args.out.display().to_string(),
+        source,
+    })?;
+    let bar = ProgressBar::new(grid.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} points, {elapsed} elapsed, ETA {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let results: Mutex<Vec<Option<Result<SweepPoint>>>> =
+        Mutex::new((0..grid.len()).map(|_| None).collect());
+    let next = AtomicUsize::new(0);
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .clamp(1, 64);
+    std::thread::scope(|s| {
+        for _ in 0..threads {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some((x, y, cfg)) = grid.get(i) else {
+                        break;
+                    };
+                    let r = run_point(*x, *y, cfg, &args.task);
+                    if let Ok(mut g) = results.lock() {
+                        g[i] = Some(r);
+                    }
+                    bar.inc(1);
+                }
+            });
+        }
+    });
+    bar.finish_and_clear();
+    let points: Vec<SweepPoint> = results
+        .into_inner()
+        .map_err(|_| Error::numerical("sweep", "a worker panicked"))?
+        .into_iter()
+        .map(|r| r.unwrap_or_else(|| Err(Error::numerical("sweep", "point not run"))))
+        .collect::<Result<_>>()?;
+    write_outputs(args, &points)
+}
+
+fn run_point(x: f64, y: Option<f64>, cfg: &RunConfig, tasks: &[String]) -> Result<SweepPoint> {
+    let mut p = SweepPoint {
+        x,
+        y,
+        mc: None,
+        ipc: None,
+        ipc_rank: None,
+        nrmse: None,
+        nrmse_paper: None,
+        rank: None,
+    };
+    for t in tasks {
+        match t.as_str() {
+            "mc" => {
+                let r = run_mc(cfg)?;
+                p.mc = Some(r.mc);
+                p.rank = Some(r.rank);
+            }
+            "ipc" => {
+                let r = run_ipc(cfg)?;
+                p.ipc = Some(r.ipc);
+                p.ipc_rank = Some(r.rank);
+            }
+            "narma10" => {
+                let r = run_narma10(cfg)?;
+                p.nrmse = Some(r.nrmse);
+                p.nrmse_paper = Some(r.nrmse_paper);
+                p.rank = Some(r.rank);
+            }
+            other => return Err(Error::invalid("task", other, TASKS)),
+        }
+    }
+    Ok(p)
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map_or(String::new(), |v| format!("{v}"))
+}
+
+fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
+    let io = |path: &std::path::Path| {
+        let path = path.display().to_string();
+        move |source| Error::Io { path, source }
+    };
+    let p2 = args.param2.clone().unwrap_or_default();
+    let mut csv = format!(
+        "{},{},mc,ipc,ipc_rank,nrmse,nrmse_paper,rank\n",
+        args.param,
+        if p2.is_empty() { "-" } else { &p2 }
+    );
+    for p in points {
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{},{}\n",
+            p.x,
+            opt(p.y),
+            opt(p.mc),
+            opt(p.ipc),
+            p.ipc_rank.map_or(String::new(), |r| r.to_string()),
+            opt(p.nrmse),
+            opt(p.nrmse_paper),
+            p.rank.map_or(String::new(), |r| r.to_string())
+        ));
+    }
+    let csv_path = args.out.join("sweep.csv");
+    std::fs::write(&csv_path, csv).map_err(io(&csv_path))?;
+    let mut summary = serde_json::json!({
+        "param": args.param, "values": args.values, "param2": args.param2, "values2": args.values2,
+        "tasks": args.task, "base": args.device.resolve()?, "points": points,
+    });
+    let figures: Vec<(&str, &str, fn(&SweepPoint) -> Option<f64>, bool)> = vec![
+        ("mc", "MC", |p| p.mc, true),
+        ("ipc", "IPC2", |p| p.ipc, true),
+        ("narma10", "NARMA10 NRMSE", |p| p.nrmse, false),
+    ];
+    let log_of = |name: &str, values: &[f64]| {
+        ["theta", "alpha", "r0", "speed", "width"].contains(&name)
+            && values.iter().all(|&v| v > 0.0)
+    };
+    let mut files = Vec::new();
+    for (task, label, get, higher_is_better) in figures {
+        if !args.task.iter().any(|t| t == task) {
+            continue;
+        }
+        let png = args.out.join(format!("{task}.png"));
+        match &args.param2 {
+            None => {
+                let ys: Vec<f64> = points.iter().map(|p| get(p).unwrap_or(f64::NAN)).collect();
+                line_plot(
+                    &png,
+                    &format!("{label} vs {}", args.param),
+                    &args.param,
+                    label,
+                    &[Series::new(label, args.values.clone(), ys)],
+                    log_of(&args.param, &args.values),
+                )?;
+            }
+            Some(p2) => {
+                let nx = args.values.len();
+                let z: Vec<Vec<f64>> = (0..args.values2.len())
+                    .map(|iy| {
+                        (0..nx)
+                            .map(|ix| get(&points[iy * nx + ix]).unwrap_or(f64::NAN))
+                            .collect()
+                    })
+                    .collect();
+                let logx = log_of(&args.param, &args.values);
+                let logy = log_of(p2, &args.values2);
+                let ridge = ridge_fit(&args.values, &args.values2, &z, higher_is_better);
+                let overlay = ridge.as_ref().map(|r| r.line.clone());
+                let title = match &ridge {
+                    Some(r) => format!("{label}: ridge {} ~ {}^{:.2}", args.param, p2, r.slope),
+                    None => label.to_string(),
+                };
+                heat_map(
+                    &png,
+                    &title,
+                    &args.param,
+                    p2,
+                    &args.values,
+                    &args.values2,
+                    &z,
+                    logx,
+                    logy,
+                    overlay.as_ref(),
+                )?;
+                if let Some(r) = ridge {
+                    println!(
+                        "{label}: ridge slope d log({}) / d log({}) = {:.3} (best {} per {}: {:?})",
+                        args.param, p2, r.slope, args.param, p2, r.best_x
+                    );
+                    summary[format!("{task}_ridge_slope")] = serde_json::json!(r.slope);
+                    summary[format!("{task}_ridge_best_x")] = serde_json::json!(r.best_x);
+                }
+            }
+        }
+        files.push(png.display().to_string());
+    }
+    let json_path = args.out.join("sweep.json");
+    let text = serde_json::to_string_pretty(&summary).map_err(|e| Error::numerical("json", e))?;
+    std::fs::write(&json_path, text).map_err(io(&json_path))?;
+    println!(
+        "wrote {}, {} and {}",
+        csv_path.display(),
+        json_path.display(),
+        files.join(", ")
+    );
+    Ok(())
+}
+
+/// The ridge of a heat map: best x for every y, fitted as log x* = slope log y + c.
+pub struct Ridge {
+    pub slope: f64,
+    pub best_x: Vec<f64>,
+    pub line: Series,
+}
+
+/// Fits the ridge when all values are positive and there are at least 2 rows; `None` else.
+pub fn ridge_fit(xs: &[f64], ys: &[f64], z: &[Vec<f64>], higher_is_better: bool) -> Option<Ridge> {
+    if ys.len() < 2 || xs.len() < 2 || xs.iter().chain(ys).any(|&v| !(v > 0.0)) {
+        return None;
+    }
+    let best_x: Vec<f64> = z
+        .iter()
+        .map(|row| {
+            let mut best = 0;
+            for (i, v) in row.iter().enumerate() {
+                let b = row[best];
+                if v.is_finite()
+                    && (!b.is_finite()
+                        || (higher_is_better && *v > b)
+                        || (!higher_is_better && *v < b))
+                {
+                    best = i;
+                }
+            }
+            xs[best]
+        })
+        .collect();
+    let lx: Vec<f64> = ys.iter().map(|v| v.ln()).collect();
+    let ly: Vec<f64> = best_x.iter().map(|v| v.ln()).collect();
+    let n = lx.len() as f64;
+    let mx = lx.iter().sum::<f64>() / n;
+    let my = ly.iter().sum::<f64>() / n;
+    let sxx: f64 = lx.iter().map(|a| (a - mx).powi(2)).sum();
+    if sxx == 0.0 {
+        return None;
+    }
+    let sxy: f64 = lx.iter().zip(&ly).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let slope = sxy / sxx;
+    let c = my - slope * mx;
+    let line_y: Vec<f64> = ys.to_vec();
+    let line_x: Vec<f64> = lx.iter().map(|a| (slope * a + c).exp()).collect();
+    Some(Ridge {
+        slope,
+        best_x,
+        line: Series::new(format!("ridge fit, slope {slope:.2}"), line_x, line_y),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ridge_of_a_diagonal_has_slope_one() {
+        let xs = [1.0, 2.0, 4.0, 8.0];
+        let ys = [1.0, 2.0, 4.0, 8.0];
+        let z: Vec<Vec<f64>> = ys
+            .iter()
+            .map(|y| xs.iter().map(|x| -((x / y) as f64).ln().abs()).collect())
+            .collect();
+        let r = ridge_fit(&xs, &ys, &z, true).unwrap();
+        assert!((r.slope - 1.0).abs() < 1e-12);
+        assert_eq!(r.best_x, vec![1.0, 2.0, 4.0, 8.0]);
+    }
+
+    #[test]
+    fn unknown_parameters_are_named() {
+        let mut c = RunConfig::default();
+        assert!(
+            set_param(&mut c, "beta", 1.0)
+                .unwrap_err()
+                .to_string()
+                .contains("beta")
+        );
+        assert!(
+            set_param(&mut c, "np", 2.5)
+                .unwrap_err()
+                .to_string()
+                .contains("np")
+        );
+        set_param(&mut c, "speed", 300.0).unwrap();
+        assert_eq!(c.speed, Some(300.0));
+    }
+}

@@ -1,0 +1,334 @@
+//! The paper's protocol end to end (DESIGN §3): build the device from a [`RunConfig`],
+//! drive it with the seeded input through seeded masks, train the readout and score.
+//! Each task returns its figures as a struct that serialises to the CLI's JSON.
+
+use crate::config::RunConfig;
+use crate::device::Device;
+use crate::linalg::LstsqBasis;
+use crate::reservoir::Reservoir;
+use crate::reservoir::mask::{Mask, MaskValues};
+use crate::response::device::ResponseDevice;
+use crate::tasks::capacity::{self, IpcOptions, MemoryCapacityOptions, StepBlock};
+use crate::tasks::{metrics, narma};
+use crate::{Error, Result};
+use nalgebra::DMatrix;
+use serde::Serialize;
+
+/// What every report carries: the settings that produced the figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunHeader {
+    pub task: String,
+    pub backend: String,
+    pub kernel: String,
+    pub isolated: bool,
+    pub np: usize,
+    pub nv: usize,
+    pub theta: f64,
+    pub alpha: f64,
+    pub r0: f64,
+    /// Gaussian kernel speed (m/s) and width (s); reported for every kernel.
+    pub speed: f64,
+    pub width: f64,
+    pub readout: String,
+    pub seed: u64,
+    /// Kernel history kept, in slots, and the estimated relative L1 mass dropped.
+    pub history_slots: usize,
+    pub kernel_tail_rel_l1: f64,
+}
+
+/// A built device with its bookkeeping.
+pub struct BuiltDevice {
+    pub device: Box<dyn Device>,
+    pub history_slots: usize,
+    pub tail_rel_l1: f64,
+}
+
+/// Builds the configured device.
+///
+/// # Errors
+/// Invalid config or kernel quadrature failure.
+pub fn build_device(cfg: &RunConfig) -> Result<BuiltDevice> {
+    cfg.validate()?;
+    let dev = ResponseDevice::new(cfg.response_spec()?)?;
+    Ok(BuiltDevice {
+        history_slots: dev.history_slots(),
+        tail_rel_l1: dev.tail_rel_l1(),
+        device: Box::new(dev),
+    })
+}
+
+fn header(cfg: &RunConfig, task: &str, built: &BuiltDevice) -> RunHeader {
+    header_for(cfg, task, built.history_slots, built.tail_rel_l1)
+}
+
+/// The report header of `task` run with `cfg`.
+pub fn header_for(
+    cfg: &RunConfig,
+    task: &str,
+    history_slots: usize,
+    tail_rel_l1: f64,
+) -> RunHeader {
+    RunHeader {
+        task: task.into(),
+        backend: cfg.backend.clone(),
+        kernel: cfg.kernel.clone(),
+        isolated: cfg.isolated,
+        np: cfg.np,
+        nv: cfg.nv,
+        theta: cfg.theta,
+        alpha: cfg.alpha,
+        r0: cfg.r0,
+        speed: cfg.speed_or_default(),
+        width: cfg.width,
+        readout: cfg.readout.clone(),
+        seed: cfg.seed,
+        history_slots,
+        kernel_tail_rel_l1: tail_rel_l1,
+    }
+}
+
+/// Seed of the input series derived from the run seed (the masks use the seed itself).
+pub fn input_seed(seed: u64, redraw: u64) -> u64 {
+    seed ^ 0x5eed_0000_0000_0000 ^ redraw.wrapping_mul(0x9e37_79b9_7f4a_7c15)
+}
+
+/// Builds the reservoir with `n_masks` masks drawn from `cfg.seed` (streams 0, 1, ...).
+///
+/// # Errors
+/// Invalid config or device construction failure.
+pub fn build_reservoir(
+    cfg: &RunConfig,
+    values: MaskValues,
+    n_masks: usize,
+) -> Result<(Reservoir, BuiltDevice)> {
+    let mut built = build_device(cfg)?;
+    let masks = (0..n_masks as u64)
+        .map(|s| Mask::random(cfg.np, cfg.nv, values, cfg.seed, s))
+        .collect::<Result<Vec<_>>>()?;
+    let device = std::mem::replace(&mut built.device, Box::new(NullDevice));
+    let res = Reservoir::new(device, masks, cfg.current_per_input(), cfg.features()?)?;
+    Ok((res, built))
+}
+
+/// Placeholder left in [`BuiltDevice`] once the device moved into a [`Reservoir`].
+struct NullDevice;
+impl Device for NullDevice {
+    fn n_contacts(&self) -> usize {
+        0
+    }
+    fn slot_duration(&self) -> f64 {
+        0.0
+    }
+    fn backend(&self) -> &'static str {
+        "none"
+    }
+    fn process(&mut self, _: &[f64], _: &mut crate::device::ContactStates) -> Result<()> {
+        Err(Error::numerical(
+            "device",
+            "the device was moved into a reservoir",
+        ))
+    }
+    fn reset(&mut self) {}
+    fn simulated_time(&self) -> f64 {
+        0.0
+    }
+}
+
+/// The i.i.d. Uniform(0, 0.5) input of MC, IPC and NARMA10 for this config's seed.
+pub fn uniform_series(cfg: &RunConfig, redraw: u64) -> Vec<f64> {
+    narma::uniform_input(
+        cfg.burn_in + cfg.train + cfg.test + 1,
+        0.0,
+        0.5,
+        input_seed(cfg.seed, redraw),
+    )
+}
+
+/// NARMA10 figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct NarmaReport {
+    #[serde(flatten)]
+    pub header: RunHeader,
+    /// sqrt(sum err^2 / sum (y - mean y)^2) on the test block.
+    pub nrmse: f64,
+    /// The paper's printed form sqrt(sum err^2 / sum y^2), without mean subtraction.
+    pub nrmse_paper: f64,
+    /// Rank of the standardised training features and the relative cut-off used.
+    pub rank: usize,
+    pub rcond: f64,
+    /// Inputs redrawn because the NARMA10 recursion diverged (|Y| > 10) for earlier draws.
+    pub input_redraws: u64,
+    pub n_features: usize,
+    pub wall_s: f64,
+}
+
+/// NARMA10: the readout at step n (after U_n) is trained on Y_{n+1}.
+///
+/// # Errors
+/// Invalid config, device or solver failure.
+pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
+    let t0 = std::time::Instant::now();
+    let (mut res, built) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
+    let (u, y, redraws) = narma_series(cfg)?;
+    let steps = cfg.burn_in + cfg.train + cfg.test;
+    let x = res.run_scalar(&u[..steps])?;
+    let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
+    let xtr = x.rows(b, tr).into_owned();
+    let xte = x.rows(b + tr, te).into_owned();
+    let basis = LstsqBasis::new(&xtr, cfg.rcond)?;
+    let ytr = DMatrix::from_column_slice(tr, 1, &y[b + 1..b + tr + 1]);
+    let readout = basis.solve(&ytr)?;
+    let pred = readout.predict(&xte)?;
+    let truth = &y[b + tr + 1..b + tr + te + 1];
+    let pred: Vec<f64> = pred.column(0).iter().copied().collect();
+    Ok(NarmaReport {
+        header: header(cfg, "narma10", &built),
+        nrmse: metrics::nrmse(&pred, truth)?,
+        nrmse_paper: metrics::nrmse_paper(&pred, truth)?,
+        rank: basis.rank(),
+        rcond: cfg.rcond,
+        input_redraws: redraws,
+        n_features: res.n_features(),
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Input and NARMA10 target; inputs whose recursion diverges are redrawn (deterministically).
+fn narma_series(cfg: &RunConfig) -> Result<(Vec<f64>, Vec<f64>, u64)> {
+    for redraw in 0..64 {
+        let u = uniform_series(cfg, redraw);
+        let y = narma::narma10(&u);
+        if y.iter().all(|v| v.is_finite() && v.abs() <= 10.0) {
+            return Ok((u, y, redraw));
+        }
+    }
+    Err(Error::numerical(
+        "narma10",
+        "the recursion diverged for 64 input draws",
+    ))
+}
+
+/// Memory-capacity figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct McReport {
+    #[serde(flatten)]
+    pub header: RunHeader,
+    /// sum_{k=1}^{k_max} MC_k, out of sample (trained on train, scored on test).
+    pub mc: f64,
+    pub mc_0: f64,
+    /// Sum over the delays with MC_k >= 0.01.
+    pub mc_thresholded: f64,
+    /// MC_k for k = 0..=k_max.
+    pub mc_curve: Vec<f64>,
+    pub rank: usize,
+    pub rcond: f64,
+    pub n_features: usize,
+    pub wall_s: f64,
+}
+
+/// Memory capacity (k = 1..=mc_max_delay).
+///
+/// # Errors
+/// Invalid config, device or solver failure.
+pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
+    let t0 = std::time::Instant::now();
+    let (mut res, built) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
+    let u = uniform_series(cfg, 0);
+    let steps = cfg.burn_in + cfg.train + cfg.test;
+    let x = res.run_scalar(&u[..steps])?;
+    let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
+    let xtr = x.rows(b, tr).into_owned();
+    let xte = x.rows(b + tr, te).into_owned();
+    if b < cfg.mc_max_delay {
+        return Err(Error::invalid(
+            "burn_in",
+            b,
+            &format!("at least mc_max_delay = {}", cfg.mc_max_delay),
+        ));
+    }
+    let opts = MemoryCapacityOptions {
+        k_max: cfg.mc_max_delay,
+        rcond: cfg.rcond,
+        ..Default::default()
+    };
+    let mc = capacity::memory_capacity(
+        &u,
+        StepBlock::new(&xtr, b),
+        StepBlock::new(&xte, b + tr),
+        &opts,
+    )?;
+    Ok(McReport {
+        header: header(cfg, "mc", &built),
+        mc: mc.mc,
+        mc_0: mc.mc0,
+        mc_thresholded: mc.mc_thresholded,
+        mc_curve: mc.curve,
+        rank: mc.rank,
+        rcond: cfg.rcond,
+        n_features: res.n_features(),
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// IPC figures (degree 2 unless named otherwise).
+#[derive(Debug, Clone, Serialize)]
+pub struct IpcReport {
+    #[serde(flatten)]
+    pub header: RunHeader,
+    /// Degree-2 IPC over delays 0..K-1, capacities below the threshold set to 0.
+    pub ipc: f64,
+    /// The same without the threshold (inflated by ~ rank / T per target).
+    pub ipc_raw: f64,
+    /// chi2_ppf(1 - p, rank) / T.
+    pub ipc_threshold: f64,
+    pub ipc_p: f64,
+    /// Degree-2 IPC over delays 0..19 (saturation check).
+    pub ipc_delays_lt20: f64,
+    /// Degree-1 IPC (delays 0..100, in sample, thresholded).
+    pub ipc1: f64,
+    pub ipc_delays: usize,
+    /// Rank of the standardised features (of n_features) and the relative cut-off.
+    pub rank: usize,
+    pub rcond: f64,
+    pub n_features: usize,
+    /// Rows used (the training block).
+    pub n_samples: usize,
+    pub wall_s: f64,
+}
+
+/// IPC of degree 2 on the training block (in sample, Dambre et al.).
+///
+/// # Errors
+/// Invalid config, device or solver failure.
+pub fn run_ipc(cfg: &RunConfig) -> Result<IpcReport> {
+    let t0 = std::time::Instant::now();
+    let (mut res, built) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
+    let u = uniform_series(cfg, 0);
+    let (b, tr) = (cfg.burn_in, cfg.train);
+    let x = res.run_scalar(&u[..b + tr])?;
+    let xtr = x.rows(b, tr).into_owned();
+    let opts = IpcOptions {
+        k1_max: cfg.mc_max_delay.min(b),
+        k2_window: cfg.ipc_delays,
+        short_window: 20.min(cfg.ipc_delays),
+        p: cfg.ipc_p,
+        rcond: cfg.rcond,
+        ..Default::default()
+    };
+    let ipc = capacity::ipc2(&u, StepBlock::new(&xtr, b), &opts)?;
+    Ok(IpcReport {
+        header: header(cfg, "ipc", &built),
+        ipc: ipc.ipc2,
+        ipc_raw: ipc.ipc2_raw,
+        ipc_threshold: ipc.threshold,
+        ipc_p: ipc.p,
+        ipc_delays_lt20: ipc.ipc2_short,
+        ipc1: ipc.ipc1,
+        ipc_delays: cfg.ipc_delays,
+        rank: ipc.rank,
+        rcond: cfg.rcond,
+        n_features: res.n_features(),
+        n_samples: ipc.n_samples,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
