@@ -24,19 +24,19 @@ pub struct DeviceArgs {
     #[arg(long)]
     pub nv: Option<usize>,
     /// Slot duration theta in s.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub theta: Option<f64>,
     /// Gilbert damping.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub alpha: Option<f64>,
     /// Radius of the contact circle in m.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub r0: Option<f64>,
     /// Gaussian kernel speed in m/s.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub speed: Option<f64>,
     /// Gaussian kernel width in s.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub width: Option<f64>,
     /// Readout features: linear, quadratic or xz.
     #[arg(long)]

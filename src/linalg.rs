@@ -334,19 +334,19 @@ impl LstsqBasis {
         self.check_targets(&z)?;
         let m = z.ncols();
         let mut norms = vec![0.0; m];
-        for c in 0..m {
+        for (c, norm) in norms.iter_mut().enumerate() {
             let mut col = z.column_mut(c);
             let mu = mean(col.as_slice());
             col.add_scalar_mut(-mu);
             let nrm2 = dot(col.as_slice(), col.as_slice());
-            if !(nrm2 > 0.0) {
+            if nrm2.is_nan() || nrm2 <= 0.0 {
                 return Err(Error::invalid(
                     &format!("target column {c}"),
                     "a constant series",
                     "a target with nonzero variance",
                 ));
             }
-            norms[c] = nrm2;
+            *norm = nrm2;
         }
         if self.rank() == 0 {
             return Ok(vec![0.0; m]);
@@ -511,7 +511,7 @@ fn mean(x: &[f64]) -> f64 {
 /// Population standard deviation about `mu`, scaled against overflow and underflow.
 fn std_about(x: &[f64], mu: f64) -> f64 {
     let scale = x.iter().fold(0.0f64, |acc, v| acc.max((v - mu).abs()));
-    if !(scale > 0.0) || !scale.is_finite() {
+    if !scale.is_finite() || scale <= 0.0 {
         return 0.0;
     }
     let inv = 1.0 / scale;
@@ -781,6 +781,21 @@ mod tests {
         let q = basis.basis();
         let orth = (q.transpose() * q - DMatrix::<f64>::identity(3, 3)).amax();
         assert!(orth < 1e-12);
+    }
+
+    #[test]
+    fn fewer_samples_than_features() {
+        // Centring removes one dimension: rank T - 1, and any target is fitted exactly.
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        let x = random_matrix(&mut rng, 20, 50);
+        let basis = LstsqBasis::new(&x, DEFAULT_RCOND).unwrap();
+        assert_eq!(basis.rank(), 19);
+        assert_eq!(basis.singular_values().len(), 20);
+        let y = random_matrix(&mut rng, 20, 2);
+        let ro = basis.solve(&y).unwrap();
+        assert!((ro.predict(&x).unwrap() - &y).amax() < 1e-10);
+        let c = basis.captured_fractions(&y).unwrap();
+        assert!(c.iter().all(|&c| (c - 1.0).abs() < 1e-12));
     }
 
     #[test]

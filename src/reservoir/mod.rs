@@ -122,28 +122,47 @@ impl Reservoir {
 
     /// Runs a scalar input series through the first mask and returns the T x N features.
     ///
+    /// The whole series goes to the device in segments of up to 16384 steps, so that
+    /// backends can use their open-loop fast paths.
+    ///
     /// # Errors
     /// Non-finite inputs, device failures.
     pub fn run_scalar(&mut self, u: &[f64]) -> Result<DMatrix<f64>> {
+        if let Some(t) = u.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "input".into(),
+                index: format!("step {t}"),
+                value: u[t],
+            });
+        }
         let np = self.device.n_contacts();
         let nv = self.n_virtual();
         let n = self.n_features();
-        let mut rows = vec![0.0; u.len() * n];
-        let mut masked = vec![0.0; np * nv];
+        let per_step = np * nv;
+        let mut x = DMatrix::zeros(u.len(), n);
+        let mut row = vec![0.0; n];
         let mask = self.masks[0].values().to_vec();
-        for (t, &un) in u.iter().enumerate() {
-            if !un.is_finite() {
-                return Err(Error::NonFinite {
-                    what: "input".into(),
-                    index: format!("step {t}"),
-                    value: un,
-                });
+        let mut step_states = ContactStates::new(np);
+        step_states.resize(nv);
+        for (c, chunk) in u.chunks(16_384).enumerate() {
+            self.currents.clear();
+            for &un in chunk {
+                self.currents
+                    .extend(mask.iter().map(|b| b * un * self.current_per_input));
             }
-            for (m, b) in masked.iter_mut().zip(&mask) {
-                *m = b * un;
+            self.device.process(&self.currents, &mut self.states)?;
+            for t in 0..chunk.len() {
+                let r = t * per_step..(t + 1) * per_step;
+                step_states.mx.copy_from_slice(&self.states.mx[r.clone()]);
+                step_states.my.copy_from_slice(&self.states.my[r.clone()]);
+                step_states.mz.copy_from_slice(&self.states.mz[r]);
+                self.features.extract(&step_states, &mut row)?;
+                let global = c * 16_384 + t;
+                for (j, v) in row.iter().enumerate() {
+                    x[(global, j)] = *v;
+                }
             }
-            self.step_masked(&masked, &mut rows[t * n..(t + 1) * n])?;
         }
-        Ok(DMatrix::from_row_slice(u.len(), n, &rows))
+        Ok(x)
     }
 }

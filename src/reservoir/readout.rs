@@ -743,9 +743,9 @@ mod tests {
             stats.accumulate(&row(&x, i), &row(&y, i)).unwrap();
         }
         let r = stats.solve(0.0).unwrap();
-        for j in 0..n {
+        for (j, &wj) in w.iter().enumerate() {
             assert!(
-                ((r.weights[(j, 0)] - w[j]) / w[j]).abs() < 1e-6,
+                ((r.weights[(j, 0)] - wj) / wj).abs() < 1e-6,
                 "weight {j}: {}",
                 r.weights[(j, 0)]
             );

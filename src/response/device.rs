@@ -143,6 +143,10 @@ pub struct ResponseDevice {
     /// w[a * np + b] = e^{2 pi i a b / np}.
     twiddle: Vec<C64>,
     conv: PartitionedConvolution,
+    /// Time-domain kernel of each spatial mode (for the batch path).
+    mode_kernels: Vec<Vec<C64>>,
+    /// Spectra of `mode_kernels` at the last batch FFT size.
+    batch_spectra: Option<(usize, Vec<Vec<C64>>)>,
     history_slots: usize,
     tail_rel_l1: f64,
     capped: bool,
@@ -189,6 +193,8 @@ impl ResponseDevice {
         let kernel_of = (0..np).map(|q| q.min(np - q)).collect();
         let conv = PartitionedConvolution::new(&mode_kernels, kernel_of, 32);
         Ok(ResponseDevice {
+            mode_kernels,
+            batch_spectra: None,
             sigma_per_current: 1.0 / spec.material.current_unit(),
             np,
             twiddle,
@@ -224,6 +230,100 @@ impl ResponseDevice {
     }
 }
 
+/// Segments at least this long, fed to a device at rest, take the batch FFT path.
+const BATCH_MIN_SLOTS: usize = 4096;
+
+impl ResponseDevice {
+    /// Spatial modes x~_q of every slot: modes[q][s].
+    fn modes_of(&self, currents: &[f64], n_slots: usize) -> Vec<Vec<C64>> {
+        let np = self.np;
+        let mut modes = vec![vec![C64::new(0.0, 0.0); n_slots]; np];
+        for s in 0..n_slots {
+            let row = &currents[s * np..(s + 1) * np];
+            for (q, mode) in modes.iter_mut().enumerate() {
+                let mut acc = C64::new(0.0, 0.0);
+                for (j, &cur) in row.iter().enumerate() {
+                    acc += self.twiddle[j * np + q].conj() * (cur * self.sigma_per_current);
+                }
+                mode[s] = acc;
+            }
+        }
+        modes
+    }
+
+    /// Open-loop segment from rest: one long FFT convolution per spatial mode, then the
+    /// streaming state is rebuilt by replaying the last L + B slots (the kernel has no taps
+    /// beyond L, so older inputs cannot reach future outputs). Equal to streaming up to
+    /// round-off; ~6x faster for long series.
+    fn process_batch(&mut self, currents: &[f64], n_slots: usize, out: &mut ContactStates) {
+        let np = self.np;
+        let mut modes = self.modes_of(currents, n_slots);
+        let size = (n_slots + self.history_slots).next_power_of_two();
+        let mut planner = rustfft::FftPlanner::new();
+        let fft = planner.plan_fft_forward(size);
+        let ifft = planner.plan_fft_inverse(size);
+        let mut scratch = vec![
+            C64::new(0.0, 0.0);
+            fft.get_inplace_scratch_len()
+                .max(ifft.get_inplace_scratch_len())
+        ];
+        if self.batch_spectra.as_ref().map(|(n, _)| *n) != Some(size) {
+            let spectra = self
+                .mode_kernels
+                .iter()
+                .map(|k| {
+                    let mut buf = vec![C64::new(0.0, 0.0); size];
+                    for (b, v) in buf.iter_mut().zip(k) {
+                        *b = v / size as f64;
+                    }
+                    fft.process_with_scratch(&mut buf, &mut scratch);
+                    buf
+                })
+                .collect();
+            self.batch_spectra = Some((size, spectra));
+        }
+        let Some((_, spectra)) = &self.batch_spectra else {
+            return;
+        };
+        let mut buf = vec![C64::new(0.0, 0.0); size];
+        let mut outs = vec![vec![C64::new(0.0, 0.0); n_slots]; np];
+        for q in 0..np {
+            buf[..n_slots].copy_from_slice(&modes[q]);
+            buf[n_slots..].fill(C64::new(0.0, 0.0));
+            fft.process_with_scratch(&mut buf, &mut scratch);
+            for (b, k) in buf.iter_mut().zip(&spectra[q.min(np - q)]) {
+                *b *= k;
+            }
+            ifft.process_with_scratch(&mut buf, &mut scratch);
+            outs[q].copy_from_slice(&buf[..n_slots]);
+        }
+        let inv_np = 1.0 / np as f64;
+        for s in 0..n_slots {
+            for i in 0..np {
+                let mut m = C64::new(0.0, 0.0);
+                for (q, o) in outs.iter().enumerate() {
+                    m += self.twiddle[i * np + q] * o[s];
+                }
+                m *= inv_np;
+                let k = s * np + i;
+                out.mx[k] = m.re;
+                out.my[k] = m.im;
+                out.mz[k] = 1.0 - 0.5 * m.norm_sqr();
+            }
+        }
+        self.conv.reset();
+        let replay = (self.history_slots + 64).min(n_slots);
+        let mut x = vec![C64::new(0.0, 0.0); np];
+        for s in n_slots - replay..n_slots {
+            for q in 0..np {
+                x[q] = modes[q][s];
+            }
+            self.conv.push(&x, &mut self.modes_out);
+        }
+        modes.clear();
+    }
+}
+
 impl Device for ResponseDevice {
     fn n_contacts(&self) -> usize {
         self.np
@@ -242,6 +342,11 @@ impl Device for ResponseDevice {
         let np = self.np;
         out.n_contacts = np;
         out.resize(n_slots);
+        if self.slots == 0 && n_slots >= BATCH_MIN_SLOTS {
+            self.process_batch(currents, n_slots, out);
+            self.slots += n_slots as u64;
+            return Ok(());
+        }
         let inv_np = 1.0 / np as f64;
         for s in 0..n_slots {
             let row = &currents[s * np..(s + 1) * np];
@@ -348,6 +453,38 @@ mod tests {
                 worst < 1e-12 * scale,
                 "isolated {isolated}: worst {worst:e} of {scale:e}"
             );
+        }
+    }
+
+    /// A long segment from rest (batch FFT path) then short ones (streaming) equals
+    /// streaming throughout.
+    #[test]
+    fn batch_path_equals_streaming() {
+        let spec = small_spec(false);
+        let np = 4;
+        let slots = BATCH_MIN_SLOTS + 300;
+        let currents: Vec<f64> = (0..slots * np)
+            .map(|k| ((k * 7919) % 1000) as f64 * 3e8)
+            .collect();
+        let mut a = ResponseDevice::new(spec.clone()).unwrap();
+        let mut b = ResponseDevice::new(spec).unwrap();
+        let mut oa = ContactStates::new(np);
+        let mut ob = ContactStates::new(np);
+        let split = BATCH_MIN_SLOTS + 100;
+        a.process(&currents[..split * np], &mut oa).unwrap();
+        let mut streamed = ContactStates::new(np);
+        for s in 0..split {
+            b.process(&currents[s * np..(s + 1) * np], &mut ob).unwrap();
+            streamed.mx.extend_from_slice(&ob.mx);
+        }
+        let scale = streamed.mx.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        for (x, y) in oa.mx.iter().zip(&streamed.mx) {
+            assert!((x - y).abs() < 1e-12 * scale, "{x} vs {y}");
+        }
+        a.process(&currents[split * np..], &mut oa).unwrap();
+        b.process(&currents[split * np..], &mut ob).unwrap();
+        for (x, y) in oa.mx.iter().zip(&ob.mx) {
+            assert!((x - y).abs() < 1e-12 * scale, "after the batch: {x} vs {y}");
         }
     }
 

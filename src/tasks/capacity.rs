@@ -200,14 +200,14 @@ fn squared_correlation(pred: &[f64], target: &[f64], k: usize) -> Result<f64> {
         stt += dt * dt;
         spt += dp * dt;
     }
-    if !(stt > 0.0) {
+    if stt.is_nan() || stt <= 0.0 {
         return Err(Error::invalid(
             &format!("delayed input u_(n-{k}) on the test block"),
             "a constant series",
             "an input with nonzero variance",
         ));
     }
-    if !(spp > 0.0) {
+    if spp.is_nan() || spp <= 0.0 {
         return Ok(0.0);
     }
     Ok((spt * spt / (spp * stt)).clamp(0.0, 1.0))

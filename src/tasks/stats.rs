@@ -69,7 +69,7 @@ fn check_gamma_args(a: f64, x: f64) -> Result<()> {
     if !(a.is_finite() && a > 0.0) {
         return Err(Error::invalid("a", a, "a finite shape parameter > 0"));
     }
-    if !(x >= 0.0) || x.is_nan() {
+    if x.is_nan() || x < 0.0 {
         return Err(Error::invalid("x", x, "a number >= 0"));
     }
     Ok(())
@@ -194,7 +194,7 @@ pub fn regularized_gamma_q(a: f64, x: f64) -> Result<f64> {
 /// [`Error::InvalidParameter`] if `dof` is not finite and positive or `x` is negative or NaN.
 pub fn chi2_cdf(x: f64, dof: f64) -> Result<f64> {
     check_dof(dof)?;
-    if !(x >= 0.0) || x.is_nan() {
+    if x.is_nan() || x < 0.0 {
         return Err(Error::invalid("x", x, "a number >= 0"));
     }
     regularized_gamma_p(0.5 * dof, 0.5 * x)
@@ -206,7 +206,7 @@ pub fn chi2_cdf(x: f64, dof: f64) -> Result<f64> {
 /// As [`chi2_cdf`].
 pub fn chi2_sf(x: f64, dof: f64) -> Result<f64> {
     check_dof(dof)?;
-    if !(x >= 0.0) || x.is_nan() {
+    if x.is_nan() || x < 0.0 {
         return Err(Error::invalid("x", x, "a number >= 0"));
     }
     regularized_gamma_q(0.5 * dof, 0.5 * x)
@@ -370,6 +370,8 @@ fn normal_ppf(p: f64) -> f64 {
 }
 
 #[cfg(test)]
+// Reference values are quoted with all the digits mpmath printed.
+#[allow(clippy::excessive_precision)]
 mod tests {
     use super::*;
 
