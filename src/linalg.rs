@@ -860,24 +860,4 @@ mod tests {
             .unwrap();
         assert_eq!(ro.intercept[0], 3.0);
     }
-
-    /// Timing of the common case; run with
-    /// `cargo test --release --lib linalg::tests::timing -- --ignored --nocapture`.
-    #[test]
-    #[ignore]
-    fn timing_5000_by_128() {
-        let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let x = DMatrix::from_fn(5000, 128, |_, _| rng.random::<f64>());
-        let mut best = f64::INFINITY;
-        for _ in 0..5 {
-            let t0 = std::time::Instant::now();
-            let b = LstsqBasis::new(&x, DEFAULT_RCOND).unwrap();
-            best = best.min(t0.elapsed().as_secs_f64());
-            assert_eq!(b.rank(), 128);
-        }
-        println!(
-            "LstsqBasis::new 5000 x 128: best of 5 = {:.1} ms",
-            best * 1e3
-        );
-    }
 }

@@ -35,6 +35,10 @@ pub struct SweepArgs {
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
+    /// Fit and draw the ridge (best first-parameter value per second-parameter value) of
+    /// each heat map in log-log, as for the r0 x speed study of Fig. 5.
+    #[arg(long)]
+    pub fit_ridge: bool,
     /// Worker threads (default: the number of cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -268,7 +272,11 @@ fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
                     .collect();
                 let logx = log_of(&args.param, &args.values);
                 let logy = log_of(p2, &args.values2);
-                let ridge = ridge_fit(&args.values, &args.values2, &z, higher_is_better);
+                let ridge = if args.fit_ridge {
+                    ridge_fit(&args.values, &args.values2, &z, higher_is_better)
+                } else {
+                    None
+                };
                 let overlay = ridge.as_ref().map(|r| r.line.clone());
                 let title = match &ridge {
                     Some(r) => format!("{label}: ridge {} ~ {}^{:.2}", args.param, p2, r.slope),

@@ -230,6 +230,24 @@ impl ResponseDevice {
     }
 }
 
+/// Smallest n >= `min` whose only prime factors are 2, 3 and 5 (fast mixed-radix FFTs,
+/// up to ~1.5x less work than the next power of two).
+fn smooth_size(min: usize) -> usize {
+    let mut n = min.max(1);
+    loop {
+        let mut m = n;
+        for p in [2, 3, 5] {
+            while m % p == 0 {
+                m /= p;
+            }
+        }
+        if m == 1 {
+            return n;
+        }
+        n += 1;
+    }
+}
+
 /// Segments at least this long, fed to a device at rest, take the batch FFT path.
 const BATCH_MIN_SLOTS: usize = 4096;
 
@@ -258,7 +276,7 @@ impl ResponseDevice {
     fn process_batch(&mut self, currents: &[f64], n_slots: usize, out: &mut ContactStates) {
         let np = self.np;
         let mut modes = self.modes_of(currents, n_slots);
-        let size = (n_slots + self.history_slots).next_power_of_two();
+        let size = smooth_size(n_slots + self.history_slots);
         let mut planner = rustfft::FftPlanner::new();
         let fft = planner.plan_fft_forward(size);
         let ifft = planner.plan_fft_inverse(size);

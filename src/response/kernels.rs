@@ -326,27 +326,58 @@ pub fn slot_kernels(
     let mut quiet = 0usize;
     let mut l = 0usize;
     let mut capped = false;
-    loop {
-        let t0 = l as f64 * theta;
-        let mut slot_max = 0.0_f64;
-        for (c, k) in classes.iter().enumerate() {
-            let v = k.integral(t0, t0 + theta)?;
-            slot_max = slot_max.max(v.norm());
-            taps[c].push(v);
-        }
-        largest = largest.max(slot_max);
-        l += 1;
-        if t0 > last_front && slot_max < rel_cutoff * largest {
-            quiet += 1;
-            if quiet >= RUN {
-                break;
+    // Slots are computed in chunks, the classes of a chunk on two threads: the quadratures
+    // are independent and this is most of a device's set-up time.
+    const CHUNK: usize = 64;
+    'outer: loop {
+        let chunk: Vec<Result<Vec<C64>>> = std::thread::scope(|s| {
+            let handles: Vec<_> = classes
+                .chunks(classes.len().div_ceil(2).max(1))
+                .map(|group| {
+                    s.spawn(move || -> Result<Vec<Vec<C64>>> {
+                        group
+                            .iter()
+                            .map(|k| {
+                                (l..l + CHUNK)
+                                    .map(|j| k.integral(j as f64 * theta, (j + 1) as f64 * theta))
+                                    .collect()
+                            })
+                            .collect()
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .flat_map(|h| match h.join() {
+                    Ok(Ok(v)) => v.into_iter().map(Ok).collect::<Vec<_>>(),
+                    Ok(Err(e)) => vec![Err(e)],
+                    Err(_) => vec![Err(Error::numerical("slot integral", "worker panicked"))],
+                })
+                .collect()
+        });
+        let chunk: Vec<Vec<C64>> = chunk.into_iter().collect::<Result<_>>()?;
+        for j in 0..CHUNK {
+            let t0 = l as f64 * theta;
+            let mut slot_max = 0.0_f64;
+            for (c, values) in chunk.iter().enumerate() {
+                let v = values[j];
+                slot_max = slot_max.max(v.norm());
+                taps[c].push(v);
             }
-        } else {
-            quiet = 0;
-        }
-        if l >= max_slots {
-            capped = true;
-            break;
+            largest = largest.max(slot_max);
+            l += 1;
+            if t0 > last_front && slot_max < rel_cutoff * largest {
+                quiet += 1;
+                if quiet >= RUN {
+                    break 'outer;
+                }
+            } else {
+                quiet = 0;
+            }
+            if l >= max_slots {
+                capped = true;
+                break 'outer;
+            }
         }
     }
     let keep = if capped { l } else { l - RUN };

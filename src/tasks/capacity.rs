@@ -107,7 +107,7 @@ pub struct MemoryCapacity {
     pub rank: usize,
     /// The relative singular-value cutoff used.
     pub rcond: f64,
-    /// Number of training and test rows.
+    /// Number of training rows.
     pub n_train: usize,
     /// Number of test rows.
     pub n_test: usize,
@@ -694,28 +694,5 @@ mod tests {
         assert!((ok.mc0 - 1.0).abs() < 1e-9 && (ok.curve[2] - 1.0).abs() < 1e-9);
         let constant = vec![0.25; 400];
         assert!(memory_capacity(&constant, block, StepBlock::new(&xte, 250), &opts).is_err());
-    }
-
-    /// Timing of the paper-sized case; run with
-    /// `cargo test --release --lib tasks::capacity::tests::timing -- --ignored --nocapture`.
-    #[test]
-    #[ignore]
-    fn timing_ipc2_5000_by_128() {
-        let t = 5000;
-        let first = 100;
-        let u = uniform_input(5, first + t);
-        let mut rng = ChaCha8Rng::seed_from_u64(6);
-        let x = DMatrix::from_fn(t, 128, |_, _| rng.random::<f64>());
-        let mut best = f64::INFINITY;
-        for _ in 0..5 {
-            let t0 = std::time::Instant::now();
-            let r = ipc2(&u, StepBlock::new(&x, first), &IpcOptions::default()).unwrap();
-            best = best.min(t0.elapsed().as_secs_f64());
-            assert_eq!(r.rank, 128);
-        }
-        println!(
-            "ipc2 5000 x 128 (566 targets): best of 5 = {:.1} ms",
-            best * 1e3
-        );
     }
 }
