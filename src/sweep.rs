@@ -280,7 +280,7 @@ fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
                 let overlay = ridge.as_ref().map(|r| r.line.clone());
                 let title = match &ridge {
                     Some(r) => format!("{label}: ridge {} ~ {}^{:.2}", args.param, p2, r.slope),
-                    None => label.to_string(),
+                    None => format!("{label} over {} x {p2}", args.param),
                 };
                 heat_map(
                     &png,
@@ -295,10 +295,21 @@ fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
                     overlay.as_ref(),
                 )?;
                 if let Some(r) = ridge {
+                    let lo = args.values.iter().copied().fold(f64::INFINITY, f64::min);
+                    let hi = args.values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    let at_edge = r.best_x.iter().filter(|&&x| x == lo || x == hi).count();
                     println!(
-                        "{label}: ridge slope d log({}) / d log({}) = {:.3} (best {} per {}: {:?})",
-                        args.param, p2, r.slope, args.param, p2, r.best_x
+                        "{label}: ridge slope d log({}) / d log({}) = {:.3} (best {} per {}: {:?}; {at_edge} of {} at the grid edge{})",
+                        args.param,
+                        p2,
+                        r.slope,
+                        args.param,
+                        p2,
+                        r.best_x,
+                        r.best_x.len(),
+                        if at_edge > 0 { ": widen the grid" } else { "" }
                     );
+                    summary[format!("{task}_ridge_at_edge")] = serde_json::json!(at_edge);
                     summary[format!("{task}_ridge_slope")] = serde_json::json!(r.slope);
                     summary[format!("{task}_ridge_best_x")] = serde_json::json!(r.best_x);
                 }

@@ -243,12 +243,19 @@ fn train(x: &DMatrix<f64>, y: &DMatrix<f64>, cfg: &RunConfig) -> Result<(LinearR
     Ok((LinearReadout { weights, intercept }, rank))
 }
 
-/// Writes the A1-A3 plane of the truth and the free run of the first trajectory.
+/// Writes the A1-A3 plane of the truth and the free run of the median-VPT trajectory.
 ///
 /// # Errors
 /// [`Error::Plot`] when the file cannot be written.
 pub fn plot_attractor(report: &LorenzReport, path: &std::path::Path) -> Result<()> {
-    let Some(t) = report.trajectories.first() else {
+    // The trajectory whose VPT is the median one represents the run.
+    let mut order: Vec<usize> = (0..report.trajectories.len()).collect();
+    order.sort_by(|&a, &b| {
+        report.trajectories[a]
+            .vpt_lyapunov
+            .total_cmp(&report.trajectories[b].vpt_lyapunov)
+    });
+    let Some(t) = order.get(order.len() / 2).map(|&i| &report.trajectories[i]) else {
         return Err(Error::invalid("lorenz_trajectories", 0, "at least 1"));
     };
     let truth: Vec<(f64, f64)> = t.truth.iter().map(|a| (a[0], a[2])).collect();
