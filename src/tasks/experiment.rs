@@ -36,10 +36,12 @@ pub struct RunHeader {
     pub kernel_tail_rel_l1: f64,
 }
 
-/// A built device with its bookkeeping.
-pub struct BuiltDevice {
-    pub device: Box<dyn Device>,
+/// What a run reports about the device it built.
+#[derive(Debug, Clone, Copy)]
+pub struct DeviceInfo {
+    /// Kernel history kept, in slots.
     pub history_slots: usize,
+    /// Estimated relative L1 mass of the dropped kernel tail.
     pub tail_rel_l1: f64,
 }
 
@@ -47,27 +49,18 @@ pub struct BuiltDevice {
 ///
 /// # Errors
 /// Invalid config or kernel quadrature failure.
-pub fn build_device(cfg: &RunConfig) -> Result<BuiltDevice> {
+pub fn build_device(cfg: &RunConfig) -> Result<(Box<dyn Device>, DeviceInfo)> {
     cfg.validate()?;
     let dev = ResponseDevice::new(cfg.response_spec()?)?;
-    Ok(BuiltDevice {
+    let info = DeviceInfo {
         history_slots: dev.history_slots(),
         tail_rel_l1: dev.tail_rel_l1(),
-        device: Box::new(dev),
-    })
+    };
+    Ok((Box::new(dev), info))
 }
 
-fn header(cfg: &RunConfig, task: &str, built: &BuiltDevice) -> RunHeader {
-    header_for(cfg, task, built.history_slots, built.tail_rel_l1)
-}
-
-/// The report header of `task` run with `cfg`.
-pub fn header_for(
-    cfg: &RunConfig,
-    task: &str,
-    history_slots: usize,
-    tail_rel_l1: f64,
-) -> RunHeader {
+/// The report header of `task` run with `cfg` on a device described by `info`.
+pub fn header_for(cfg: &RunConfig, task: &str, info: &DeviceInfo) -> RunHeader {
     RunHeader {
         task: task.into(),
         backend: cfg.backend.clone(),
@@ -82,8 +75,8 @@ pub fn header_for(
         width: cfg.width,
         readout: cfg.readout.clone(),
         seed: cfg.seed,
-        history_slots,
-        kernel_tail_rel_l1: tail_rel_l1,
+        history_slots: info.history_slots,
+        kernel_tail_rel_l1: info.tail_rel_l1,
     }
 }
 
@@ -96,42 +89,13 @@ pub fn input_seed(seed: u64, redraw: u64) -> u64 {
 ///
 /// # Errors
 /// Invalid config or device construction failure.
-pub fn build_reservoir(
-    cfg: &RunConfig,
-    values: MaskValues,
-    n_masks: usize,
-) -> Result<(Reservoir, BuiltDevice)> {
-    let mut built = build_device(cfg)?;
+pub fn build_reservoir(cfg: &RunConfig, values: MaskValues, n_masks: usize) -> Result<(Reservoir, DeviceInfo)> {
+    let (device, info) = build_device(cfg)?;
     let masks = (0..n_masks as u64)
         .map(|s| Mask::random(cfg.np, cfg.nv, values, cfg.seed, s))
         .collect::<Result<Vec<_>>>()?;
-    let device = std::mem::replace(&mut built.device, Box::new(NullDevice));
     let res = Reservoir::new(device, masks, cfg.current_per_input(), cfg.features()?)?;
-    Ok((res, built))
-}
-
-/// Placeholder left in [`BuiltDevice`] once the device moved into a [`Reservoir`].
-struct NullDevice;
-impl Device for NullDevice {
-    fn n_contacts(&self) -> usize {
-        0
-    }
-    fn slot_duration(&self) -> f64 {
-        0.0
-    }
-    fn backend(&self) -> &'static str {
-        "none"
-    }
-    fn process(&mut self, _: &[f64], _: &mut crate::device::ContactStates) -> Result<()> {
-        Err(Error::numerical(
-            "device",
-            "the device was moved into a reservoir",
-        ))
-    }
-    fn reset(&mut self) {}
-    fn simulated_time(&self) -> f64 {
-        0.0
-    }
+    Ok((res, info))
 }
 
 /// The i.i.d. Uniform(0, 0.5) input of MC, IPC and NARMA10 for this config's seed.
@@ -168,7 +132,7 @@ pub struct NarmaReport {
 /// Invalid config, device or solver failure.
 pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
     let t0 = std::time::Instant::now();
-    let (mut res, built) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
+    let (mut res, info) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
     let (u, y, redraws) = narma_series(cfg)?;
     let steps = cfg.burn_in + cfg.train + cfg.test;
     let x = res.run_scalar(&u[..steps])?;
@@ -182,7 +146,7 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
     let truth = &y[b + tr + 1..b + tr + te + 1];
     let pred: Vec<f64> = pred.column(0).iter().copied().collect();
     Ok(NarmaReport {
-        header: header(cfg, "narma10", &built),
+        header: header_for(cfg, "narma10", &info),
         nrmse: metrics::nrmse(&pred, truth)?,
         nrmse_paper: metrics::nrmse_paper(&pred, truth)?,
         rank: basis.rank(),
@@ -232,7 +196,7 @@ pub struct McReport {
 /// Invalid config, device or solver failure.
 pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
     let t0 = std::time::Instant::now();
-    let (mut res, built) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
+    let (mut res, info) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
     let u = uniform_series(cfg, 0);
     let steps = cfg.burn_in + cfg.train + cfg.test;
     let x = res.run_scalar(&u[..steps])?;
@@ -258,7 +222,7 @@ pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
         &opts,
     )?;
     Ok(McReport {
-        header: header(cfg, "mc", &built),
+        header: header_for(cfg, "mc", &info),
         mc: mc.mc,
         mc_0: mc.mc0,
         mc_thresholded: mc.mc_thresholded,
@@ -302,7 +266,7 @@ pub struct IpcReport {
 /// Invalid config, device or solver failure.
 pub fn run_ipc(cfg: &RunConfig) -> Result<IpcReport> {
     let t0 = std::time::Instant::now();
-    let (mut res, built) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
+    let (mut res, info) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
     let u = uniform_series(cfg, 0);
     let (b, tr) = (cfg.burn_in, cfg.train);
     let x = res.run_scalar(&u[..b + tr])?;
@@ -317,7 +281,7 @@ pub fn run_ipc(cfg: &RunConfig) -> Result<IpcReport> {
     };
     let ipc = capacity::ipc2(&u, StepBlock::new(&xtr, b), &opts)?;
     Ok(IpcReport {
-        header: header(cfg, "ipc", &built),
+        header: header_for(cfg, "ipc", &info),
         ipc: ipc.ipc2,
         ipc_raw: ipc.ipc2_raw,
         ipc_threshold: ipc.threshold,

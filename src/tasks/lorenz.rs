@@ -99,7 +99,7 @@ pub fn run_lorenz(cfg: &RunConfig) -> Result<LorenzReport> {
 }
 
 fn run_one(cfg: &RunConfig, ic_seed: u64) -> Result<(LorenzTrajectory, RunHeader, usize, usize)> {
-    let (mut res, built) = build_reservoir(cfg, MaskValues::PlusMinusOne, 3)?;
+    let (mut res, info) = build_reservoir(cfg, MaskValues::PlusMinusOne, 3)?;
     let total = RELAX_STEPS + TRAIN_STEPS + PREDICT_STEPS;
     let truth = integrate(
         &LorenzParams::default(),
@@ -202,7 +202,7 @@ fn run_one(cfg: &RunConfig, ic_seed: u64) -> Result<(LorenzTrajectory, RunHeader
         train_nrmse,
     };
     let header =
-        crate::tasks::experiment::header_for(cfg, "lorenz", built.history_slots, built.tail_rel_l1);
+        crate::tasks::experiment::header_for(cfg, "lorenz", &info);
     Ok((traj, header, rank, n))
 }
 
