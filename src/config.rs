@@ -207,10 +207,10 @@ impl RunConfig {
         if self.nv == 0 || self.nv > 256 {
             return Err(Error::invalid("nv", self.nv, "1 <= nv <= 256"));
         }
-        if let Some(v) = self.speed {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::invalid("speed", v, "a finite speed > 0 m/s"));
-            }
+        if let Some(v) = self.speed
+            && !(v.is_finite() && v > 0.0)
+        {
+            return Err(Error::invalid("speed", v, "a finite speed > 0 m/s"));
         }
         if !(self.width.is_finite() && self.width > 0.0) {
             return Err(Error::invalid("width", self.width, "a finite width > 0 s"));

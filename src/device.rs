@@ -71,7 +71,7 @@ pub trait Device: Send {
 /// # Errors
 /// [`Error::Shape`] or [`Error::NonFinite`] as described in [`Device::process`].
 pub fn validate_segment(currents: &[f64], n_contacts: usize) -> Result<usize> {
-    if n_contacts == 0 || currents.len() % n_contacts != 0 {
+    if n_contacts == 0 || !currents.len().is_multiple_of(n_contacts) {
         return Err(Error::shape(
             "current segment",
             format!("a multiple of {n_contacts} values ([slot][contact])"),

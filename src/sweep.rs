@@ -55,7 +55,7 @@ const TASKS: &str = "a comma-separated list of mc, ipc, narma10";
 /// [`Error::InvalidParameter`] for an unknown name or a non-integer count.
 pub fn set_param(cfg: &mut RunConfig, name: &str, v: f64) -> Result<()> {
     let count = |field: &str| -> Result<usize> {
-        if v.fract() == 0.0 && v >= 1.0 && v <= 1e6 {
+        if v.fract() == 0.0 && (1.0..=1e6).contains(&v) {
             Ok(v as usize)
         } else {
             Err(Error::invalid(field, v, "a positive integer"))
@@ -296,7 +296,11 @@ fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
                 )?;
                 if let Some(r) = ridge {
                     let lo = args.values.iter().copied().fold(f64::INFINITY, f64::min);
-                    let hi = args.values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    let hi = args
+                        .values
+                        .iter()
+                        .copied()
+                        .fold(f64::NEG_INFINITY, f64::max);
                     let at_edge = r.best_x.iter().filter(|&&x| x == lo || x == hi).count();
                     println!(
                         "{label}: ridge slope d log({}) / d log({}) = {:.3} (best {} per {}: {:?}; {at_edge} of {} at the grid edge{})",

@@ -89,7 +89,11 @@ pub fn input_seed(seed: u64, redraw: u64) -> u64 {
 ///
 /// # Errors
 /// Invalid config or device construction failure.
-pub fn build_reservoir(cfg: &RunConfig, values: MaskValues, n_masks: usize) -> Result<(Reservoir, DeviceInfo)> {
+pub fn build_reservoir(
+    cfg: &RunConfig,
+    values: MaskValues,
+    n_masks: usize,
+) -> Result<(Reservoir, DeviceInfo)> {
     let (device, info) = build_device(cfg)?;
     let masks = (0..n_masks as u64)
         .map(|s| Mask::random(cfg.np, cfg.nv, values, cfg.seed, s))
@@ -117,6 +121,8 @@ pub struct NarmaReport {
     pub nrmse: f64,
     /// The paper's printed form sqrt(sum err^2 / sum y^2), without mean subtraction.
     pub nrmse_paper: f64,
+    /// `nrmse` of the fit on the training block (in sample).
+    pub train_nrmse: f64,
     /// Rank of the standardised training features and the relative cut-off used.
     pub rank: usize,
     pub rcond: f64,
@@ -142,6 +148,8 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
     let basis = LstsqBasis::new(&xtr, cfg.rcond)?;
     let ytr = DMatrix::from_column_slice(tr, 1, &y[b + 1..b + tr + 1]);
     let readout = basis.solve(&ytr)?;
+    let fit: Vec<f64> = readout.predict(&xtr)?.column(0).iter().copied().collect();
+    let train_nrmse = metrics::nrmse(&fit, &y[b + 1..b + tr + 1])?;
     let pred = readout.predict(&xte)?;
     let truth = &y[b + tr + 1..b + tr + te + 1];
     let pred: Vec<f64> = pred.column(0).iter().copied().collect();
@@ -149,6 +157,7 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
         header: header_for(cfg, "narma10", &info),
         nrmse: metrics::nrmse(&pred, truth)?,
         nrmse_paper: metrics::nrmse_paper(&pred, truth)?,
+        train_nrmse,
         rank: basis.rank(),
         rcond: cfg.rcond,
         input_redraws: redraws,

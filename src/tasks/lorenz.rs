@@ -201,8 +201,7 @@ fn run_one(cfg: &RunConfig, ic_seed: u64) -> Result<(LorenzTrajectory, RunHeader
         free_run,
         train_nrmse,
     };
-    let header =
-        crate::tasks::experiment::header_for(cfg, "lorenz", &info);
+    let header = crate::tasks::experiment::header_for(cfg, "lorenz", &info);
     Ok((traj, header, rank, n))
 }
 
