@@ -112,6 +112,28 @@ pub fn uniform_series(cfg: &RunConfig, redraw: u64) -> Vec<f64> {
     )
 }
 
+/// Features of a scalar input run, split into the protocol's blocks.
+struct Blocks {
+    train: DMatrix<f64>,
+    test: DMatrix<f64>,
+    n_features: usize,
+    info: DeviceInfo,
+}
+
+/// Drives a fresh {0,1}-masked reservoir with `u` (burn-in, train and, if `with_test`, test
+/// steps) and returns the train and test feature blocks.
+fn drive(cfg: &RunConfig, u: &[f64], with_test: bool) -> Result<Blocks> {
+    let (mut res, info) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
+    let (b, tr, te) = (cfg.burn_in, cfg.train, if with_test { cfg.test } else { 0 });
+    let x = res.run_scalar(&u[..b + tr + te])?;
+    Ok(Blocks {
+        train: x.rows(b, tr).into_owned(),
+        test: x.rows(b + tr, te).into_owned(),
+        n_features: res.n_features(),
+        info,
+    })
+}
+
 /// NARMA10 figures.
 #[derive(Debug, Clone, Serialize)]
 pub struct NarmaReport {
@@ -138,13 +160,14 @@ pub struct NarmaReport {
 /// Invalid config, device or solver failure.
 pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
     let t0 = std::time::Instant::now();
-    let (mut res, info) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
     let (u, y, redraws) = narma_series(cfg)?;
-    let steps = cfg.burn_in + cfg.train + cfg.test;
-    let x = res.run_scalar(&u[..steps])?;
+    let Blocks {
+        train: xtr,
+        test: xte,
+        n_features,
+        info,
+    } = drive(cfg, &u, true)?;
     let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
-    let xtr = x.rows(b, tr).into_owned();
-    let xte = x.rows(b + tr, te).into_owned();
     let basis = LstsqBasis::new(&xtr, cfg.rcond)?;
     let ytr = DMatrix::from_column_slice(tr, 1, &y[b + 1..b + tr + 1]);
     let readout = basis.solve(&ytr)?;
@@ -161,7 +184,7 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
         rank: basis.rank(),
         rcond: cfg.rcond,
         input_redraws: redraws,
-        n_features: res.n_features(),
+        n_features,
         wall_s: t0.elapsed().as_secs_f64(),
     })
 }
@@ -205,13 +228,8 @@ pub struct McReport {
 /// Invalid config, device or solver failure.
 pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
     let t0 = std::time::Instant::now();
-    let (mut res, info) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
     let u = uniform_series(cfg, 0);
-    let steps = cfg.burn_in + cfg.train + cfg.test;
-    let x = res.run_scalar(&u[..steps])?;
-    let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
-    let xtr = x.rows(b, tr).into_owned();
-    let xte = x.rows(b + tr, te).into_owned();
+    let (b, tr) = (cfg.burn_in, cfg.train);
     if b < cfg.mc_max_delay {
         return Err(Error::invalid(
             "burn_in",
@@ -224,6 +242,12 @@ pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
         rcond: cfg.rcond,
         ..Default::default()
     };
+    let Blocks {
+        train: xtr,
+        test: xte,
+        n_features,
+        info,
+    } = drive(cfg, &u, true)?;
     let mc = capacity::memory_capacity(
         &u,
         StepBlock::new(&xtr, b),
@@ -238,7 +262,7 @@ pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
         mc_curve: mc.curve,
         rank: mc.rank,
         rcond: cfg.rcond,
-        n_features: res.n_features(),
+        n_features,
         wall_s: t0.elapsed().as_secs_f64(),
     })
 }
@@ -275,11 +299,14 @@ pub struct IpcReport {
 /// Invalid config, device or solver failure.
 pub fn run_ipc(cfg: &RunConfig) -> Result<IpcReport> {
     let t0 = std::time::Instant::now();
-    let (mut res, info) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
     let u = uniform_series(cfg, 0);
-    let (b, tr) = (cfg.burn_in, cfg.train);
-    let x = res.run_scalar(&u[..b + tr])?;
-    let xtr = x.rows(b, tr).into_owned();
+    let b = cfg.burn_in;
+    let Blocks {
+        train: xtr,
+        n_features,
+        info,
+        ..
+    } = drive(cfg, &u, false)?;
     let opts = IpcOptions {
         k1_max: cfg.mc_max_delay.min(b),
         k2_window: cfg.ipc_delays,
@@ -300,7 +327,7 @@ pub fn run_ipc(cfg: &RunConfig) -> Result<IpcReport> {
         ipc_delays: cfg.ipc_delays,
         rank: ipc.rank,
         rcond: cfg.rcond,
-        n_features: res.n_features(),
+        n_features,
         n_samples: ipc.n_samples,
         wall_s: t0.elapsed().as_secs_f64(),
     })
