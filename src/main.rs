@@ -45,7 +45,8 @@ struct RunArgs {
     /// Print the figures as one JSON object on the last line of stdout.
     #[arg(long)]
     json: bool,
-    /// Write a figure (Lorenz: the A1-A3 attractor of truth and free run; MC: MC_k).
+    /// Write a PNG: NARMA10 prediction vs target, the MC_k curve, IPC by delay, or the
+    /// Lorenz A1-A3 attractor of truth and free run.
     #[arg(long)]
     plot: Option<PathBuf>,
 }
@@ -78,6 +79,22 @@ fn run(args: RunArgs) -> Result<()> {
                 "narma10: NRMSE {:.4} (std-normalised), {:.4} (paper's printed form, sqrt(sum err^2 / sum y^2)); rank {} of {} features (cut-off {:e}); {:.3} s",
                 r.nrmse, r.nrmse_paper, r.rank, r.n_features, r.rcond, r.wall_s
             );
+            if let Some(p) = &args.plot {
+                let n = r.test_target.len().min(300);
+                let steps: Vec<f64> = (0..n).map(|k| k as f64).collect();
+                swrc::plot::line_plot(
+                    p,
+                    &format!("NARMA10, first {n} test steps: NRMSE {:.3}", r.nrmse),
+                    "test step",
+                    "Y",
+                    &[
+                        swrc::plot::Series::new("target", steps.clone(), r.test_target[..n].to_vec()),
+                        swrc::plot::Series::new("reservoir", steps, r.test_prediction[..n].to_vec()),
+                    ],
+                    false,
+                )?;
+                println!("wrote {}", p.display());
+            }
             serde_json::to_value(&r)
         }
         Task::Mc => {
@@ -112,6 +129,22 @@ fn run(args: RunArgs) -> Result<()> {
                 "ipc: IPC2 {:.3} (delays < {}, capacities < {:.4} set to 0, p = {:e}), raw {:.3}, delays < 20: {:.3}; IPC1 {:.3}; rank {} of {} features (cut-off {:e}); {:.3} s",
                 r.ipc, r.ipc_delays, r.ipc_threshold, r.ipc_p, r.ipc_raw, r.ipc_delays_lt20, r.ipc1, r.rank, r.n_features, r.rcond, r.wall_s
             );
+            if let Some(p) = &args.plot {
+                let k2: Vec<f64> = (0..r.ipc2_by_delay.len()).map(|k| k as f64).collect();
+                let k1: Vec<f64> = (0..r.ipc1_curve.len().min(r.ipc2_by_delay.len())).map(|k| k as f64).collect();
+                swrc::plot::line_plot(
+                    p,
+                    &format!("Capacities by delay: IPC1 {:.1}, IPC2 {:.1}", r.ipc1, r.ipc),
+                    "delay (degree 2: larger delay k2)",
+                    "capacity",
+                    &[
+                        swrc::plot::Series::new("degree 1", k1.clone(), r.ipc1_curve[..k1.len()].to_vec()),
+                        swrc::plot::Series::new("degree 2, summed over k1 <= k2", k2, r.ipc2_by_delay.clone()),
+                    ],
+                    false,
+                )?;
+                println!("wrote {}", p.display());
+            }
             serde_json::to_value(&r)
         }
         Task::Lorenz => {

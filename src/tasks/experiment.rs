@@ -152,6 +152,11 @@ pub struct NarmaReport {
     pub input_redraws: u64,
     pub n_features: usize,
     pub wall_s: f64,
+    /// Test-block prediction and target (for plots).
+    #[serde(skip)]
+    pub test_prediction: Vec<f64>,
+    #[serde(skip)]
+    pub test_target: Vec<f64>,
 }
 
 /// NARMA10: the readout at step n (after U_n) is trained on Y_{n+1}.
@@ -186,6 +191,8 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
         input_redraws: redraws,
         n_features,
         wall_s: t0.elapsed().as_secs_f64(),
+        test_target: truth.to_vec(),
+        test_prediction: pred,
     })
 }
 
@@ -291,6 +298,11 @@ pub struct IpcReport {
     /// Rows used (the training block).
     pub n_samples: usize,
     pub wall_s: f64,
+    /// Degree-1 capacity per delay and degree-2 capacity summed per larger delay (plots).
+    #[serde(skip)]
+    pub ipc1_curve: Vec<f64>,
+    #[serde(skip)]
+    pub ipc2_by_delay: Vec<f64>,
 }
 
 /// IPC of degree 2 on the training block (in sample, Dambre et al.).
@@ -316,6 +328,12 @@ pub fn run_ipc(cfg: &RunConfig) -> Result<IpcReport> {
         ..Default::default()
     };
     let ipc = capacity::ipc2(&u, StepBlock::new(&xtr, b), &opts)?;
+    let mut ipc2_by_delay = vec![0.0; cfg.ipc_delays];
+    for t in &ipc.ipc2_terms {
+        if let Some(v) = ipc2_by_delay.get_mut(t.k2) {
+            *v += t.capacity;
+        }
+    }
     Ok(IpcReport {
         header: header_for(cfg, "ipc", &info),
         ipc: ipc.ipc2,
@@ -330,5 +348,7 @@ pub fn run_ipc(cfg: &RunConfig) -> Result<IpcReport> {
         n_features,
         n_samples: ipc.n_samples,
         wall_s: t0.elapsed().as_secs_f64(),
+        ipc1_curve: ipc.ipc1_curve.clone(),
+        ipc2_by_delay,
     })
 }
