@@ -18,7 +18,7 @@
 //! without bound as t -> 0 (phase R^2/(4t)); on [0, 1] they are integrated in u = 1/t, where
 //! the oscillation is uniform, with the tail beyond u = U taken by integration by parts.
 
-use super::quadrature::integrate;
+use super::quadrature::{Tolerance, integrate};
 use crate::{Error, Result};
 use num_complex::Complex64 as C64;
 use std::f64::consts::PI;
@@ -176,7 +176,12 @@ impl PairKernel {
         brk: &[f64],
         panels: usize,
     ) -> Result<C64> {
-        let q = integrate(f, a, b, brk, panels, 1e-15, 1e-11, 50_000);
+        let tol = Tolerance {
+            abs: 1e-15,
+            rel: 1e-11,
+            max_pieces: 50_000,
+        };
+        let q = integrate(f, a, b, brk, panels, tol);
         if !q.converged && q.error > 1e-10 * q.value.norm().max(1e-6) {
             return Err(Error::numerical(
                 "response kernel slot integral",

@@ -91,10 +91,21 @@ pub struct Quadrature {
     pub converged: bool,
 }
 
-/// Integrates `f` over [a, b] to max(abs_tol, rel_tol |I|).
+/// Accuracy and cost limits of [`integrate`].
+#[derive(Debug, Clone, Copy)]
+pub struct Tolerance {
+    /// Absolute error target.
+    pub abs: f64,
+    /// Relative error target (of |I|).
+    pub rel: f64,
+    /// Largest number of pieces before giving up.
+    pub max_pieces: usize,
+}
+
+/// Integrates `f` over [a, b] to max(tol.abs, tol.rel |I|).
 ///
 /// `breakpoints` inside (a, b) start new pieces (fronts, where f is near-singular);
-/// each piece is first cut into `panels` equal parts. At most `max_pieces` pieces are
+/// each piece is first cut into `panels` equal parts. At most `tol.max_pieces` pieces are
 /// used; if the tolerance is not met then, the best estimate is returned with
 /// `converged = false`.
 pub fn integrate<F: Fn(f64) -> C64>(
@@ -103,10 +114,13 @@ pub fn integrate<F: Fn(f64) -> C64>(
     b: f64,
     breakpoints: &[f64],
     panels: usize,
-    abs_tol: f64,
-    rel_tol: f64,
-    max_pieces: usize,
+    tol: Tolerance,
 ) -> Quadrature {
+    let Tolerance {
+        abs: abs_tol,
+        rel: rel_tol,
+        max_pieces,
+    } = tol;
     let mut cuts = vec![a];
     let mut inner: Vec<f64> = breakpoints
         .iter()
@@ -182,6 +196,14 @@ pub fn integrate<F: Fn(f64) -> C64>(
 mod tests {
     use super::*;
 
+    fn tol(abs: f64, rel: f64, max_pieces: usize) -> Tolerance {
+        Tolerance {
+            abs,
+            rel,
+            max_pieces,
+        }
+    }
+
     #[test]
     fn polynomial_and_oscillation_are_exact() {
         let q = integrate(
@@ -190,9 +212,7 @@ mod tests {
             2.0,
             &[],
             1,
-            1e-14,
-            1e-14,
-            100,
+            tol(1e-14, 1e-14, 100),
         );
         assert!((q.value.re - 4.0).abs() < 1e-13);
         // int_0^{10} e^{i 7 x} dx = (e^{70 i} - 1) / (7 i)
@@ -202,9 +222,7 @@ mod tests {
             10.0,
             &[],
             4,
-            1e-14,
-            1e-13,
-            10_000,
+            tol(1e-14, 1e-13, 10_000),
         );
         let exact = (C64::new(0.0, 70.0).exp() - 1.0) / C64::new(0.0, 7.0);
         assert!(
@@ -220,7 +238,7 @@ mod tests {
         // int_0^2 ((x-1)^2 + eps^2)^{-1/2}... use a Lorentzian: exact 2 atan(1/eps)/eps.
         let eps = 1e-4;
         let f = |x: f64| C64::new(1.0 / ((x - 1.0).powi(2) + eps * eps), 0.0);
-        let q = integrate(&f, 0.0, 2.0, &[1.0], 1, 1e-12, 1e-12, 10_000);
+        let q = integrate(&f, 0.0, 2.0, &[1.0], 1, tol(1e-12, 1e-12, 10_000));
         let exact = 2.0 * (1.0 / eps).atan() / eps;
         assert!(
             ((q.value.re - exact) / exact).abs() < 1e-11,
