@@ -279,7 +279,7 @@ pub fn heat_map(
                 });
             chart
                 .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
+                .position(SeriesLabelPosition::LowerRight)
                 .margin(10)
                 .legend_area_size(30)
                 .label_font((FONT, LEGEND_SIZE))
