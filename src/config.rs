@@ -228,6 +228,28 @@ impl RunConfig {
                 "at most 10000000 steps",
             ));
         }
+        // Feature matrix and IPC targets are held in memory: keep each under ~1.6 GB.
+        const MAX_CELLS: f64 = 2e8;
+        let n_features = self.features()?.count(self.np, self.nv) as f64;
+        let rows = (self.burn_in + self.train + self.test) as f64;
+        if rows * n_features > MAX_CELLS {
+            return Err(Error::invalid(
+                "np x nv x (burn_in + train + test)",
+                format!("{} features x {} steps", n_features, rows),
+                "at most 2e8 feature values (about 1.6 GB)",
+            ));
+        }
+        let k = self.ipc_delays as f64;
+        if (k + k * (k - 1.0) / 2.0 + 101.0) * self.train as f64 > MAX_CELLS {
+            return Err(Error::invalid(
+                "ipc_delays",
+                self.ipc_delays,
+                &format!(
+                    "a window whose IPC targets x train = {} steps stay under 2e8 values",
+                    self.train
+                ),
+            ));
+        }
         if !(self.rcond > 0.0 && self.rcond < 1.0) {
             return Err(Error::invalid("rcond", self.rcond, "0 < rcond < 1"));
         }
@@ -322,6 +344,21 @@ mod tests {
             ),
             ("lorenz_ridge", Box::new(|c| c.lorenz_ridge = -1.0)),
             ("lorenz_threshold", Box::new(|c| c.lorenz_threshold = 0.0)),
+            (
+                "np x nv",
+                Box::new(|c| {
+                    c.np = 64;
+                    c.nv = 256;
+                    c.r0 = 5e-7;
+                }),
+            ),
+            (
+                "ipc_delays",
+                Box::new(|c| {
+                    c.ipc_delays = 200;
+                    c.train = 20_000;
+                }),
+            ),
         ];
         for (field, f) in cases {
             let e = err(f);

@@ -74,17 +74,37 @@ pub fn set_param(cfg: &mut RunConfig, name: &str, v: f64) -> Result<()> {
     Ok(())
 }
 
-/// One grid point's figures.
+/// One grid point's figures (`None` where the task was not run or the point failed).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SweepPoint {
     pub x: f64,
     pub y: Option<f64>,
     pub mc: Option<f64>,
+    pub mc_rank: Option<usize>,
     pub ipc: Option<f64>,
     pub ipc_rank: Option<usize>,
     pub nrmse: Option<f64>,
     pub nrmse_paper: Option<f64>,
-    pub rank: Option<usize>,
+    pub narma10_rank: Option<usize>,
+    /// Why the point failed, if it did.
+    pub error: Option<String>,
+}
+
+impl SweepPoint {
+    fn empty(x: f64, y: Option<f64>) -> Self {
+        SweepPoint {
+            x,
+            y,
+            mc: None,
+            mc_rank: None,
+            ipc: None,
+            ipc_rank: None,
+            nrmse: None,
+            nrmse_paper: None,
+            narma10_rank: None,
+            error: None,
+        }
+    }
 }
 
 /// Runs the sweep and writes its files.
@@ -96,6 +116,32 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
     for t in &args.task {
         if !["mc", "ipc", "narma10"].contains(&t.as_str()) {
             return Err(Error::invalid("task", t, TASKS));
+        }
+    }
+    if args.param2.is_none() && !args.values2.is_empty() {
+        return Err(Error::invalid(
+            "values2",
+            format!("{:?}", args.values2),
+            "values only together with --param2",
+        ));
+    }
+    if args.param2.as_deref() == Some(args.param.as_str()) {
+        return Err(Error::invalid(
+            "param2",
+            &args.param,
+            "a parameter other than --param",
+        ));
+    }
+    if args.values.is_empty() {
+        return Err(Error::invalid("values", "(none)", "at least one value"));
+    }
+    for (name, v) in [("values", &args.values), ("values2", &args.values2)] {
+        if v.windows(2).any(|w| !(w[0] < w[1])) {
+            return Err(Error::invalid(
+                name,
+                format!("{v:?}"),
+                "strictly increasing values",
+            ));
         }
     }
     let ys: Vec<Option<f64>> = match &args.param2 {
@@ -146,7 +192,14 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
                     let Some((x, y, cfg)) = grid.get(i) else {
                         break;
                     };
-                    let r = run_point(*x, *y, cfg, &args.task);
+                    let r = run_point(*x, *y, cfg, &args.task).or_else(|e| {
+                        // A failed point is recorded with its reason; the sweep goes on.
+                        bar.println(format!("point {} = {x}, {:?}: {e}", args.param, y));
+                        Ok(SweepPoint {
+                            error: Some(e.to_string()),
+                            ..SweepPoint::empty(*x, *y)
+                        })
+                    });
                     if let Ok(mut g) = results.lock() {
                         g[i] = Some(r);
                     }
@@ -166,22 +219,13 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
 }
 
 fn run_point(x: f64, y: Option<f64>, cfg: &RunConfig, tasks: &[String]) -> Result<SweepPoint> {
-    let mut p = SweepPoint {
-        x,
-        y,
-        mc: None,
-        ipc: None,
-        ipc_rank: None,
-        nrmse: None,
-        nrmse_paper: None,
-        rank: None,
-    };
+    let mut p = SweepPoint::empty(x, y);
     for t in tasks {
         match t.as_str() {
             "mc" => {
                 let r = run_mc(cfg)?;
                 p.mc = Some(r.mc);
-                p.rank = Some(r.rank);
+                p.mc_rank = Some(r.rank);
             }
             "ipc" => {
                 let r = run_ipc(cfg)?;
@@ -192,7 +236,7 @@ fn run_point(x: f64, y: Option<f64>, cfg: &RunConfig, tasks: &[String]) -> Resul
                 let r = run_narma10(cfg)?;
                 p.nrmse = Some(r.nrmse);
                 p.nrmse_paper = Some(r.nrmse_paper);
-                p.rank = Some(r.rank);
+                p.narma10_rank = Some(r.rank);
             }
             other => return Err(Error::invalid("task", other, TASKS)),
         }
@@ -211,21 +255,26 @@ fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
     };
     let p2 = args.param2.clone().unwrap_or_default();
     let mut csv = format!(
-        "{},{},mc,ipc,ipc_rank,nrmse,nrmse_paper,rank\n",
+        "{},{},mc,mc_rank,ipc,ipc_rank,nrmse,nrmse_paper,narma10_rank,error\n",
         args.param,
         if p2.is_empty() { "-" } else { &p2 }
     );
+    let rank = |r: Option<usize>| r.map_or(String::new(), |r| r.to_string());
     for p in points {
         csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{}\n",
             p.x,
             opt(p.y),
             opt(p.mc),
+            rank(p.mc_rank),
             opt(p.ipc),
-            p.ipc_rank.map_or(String::new(), |r| r.to_string()),
+            rank(p.ipc_rank),
             opt(p.nrmse),
             opt(p.nrmse_paper),
-            p.rank.map_or(String::new(), |r| r.to_string())
+            rank(p.narma10_rank),
+            p.error
+                .as_deref()
+                .map_or(String::new(), |e| format!("\"{}\"", e.replace('"', "'")))
         ));
     }
     let csv_path = args.out.join("sweep.csv");

@@ -34,6 +34,21 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
+/// `swrc sweep --task mc --param theta --out /nonexistent-swrc` plus `extra`.
+fn sweep_args<'a>(extra: &[&'a str]) -> Vec<&'a str> {
+    let mut v = vec![
+        "sweep",
+        "--task",
+        "mc",
+        "--param",
+        "theta",
+        "--out",
+        "/nonexistent-swrc",
+    ];
+    v.extend_from_slice(extra);
+    v
+}
+
 fn within(got: f64, want: f64, rel: f64) -> bool {
     (got - want).abs() <= rel * want.abs()
 }
@@ -174,6 +189,26 @@ fn bad_flags_and_configs_name_the_field() {
                 "/nonexistent-swrc",
             ],
             "memory",
+        ),
+        (sweep_args(&["--values", "2e-10,1e-10"]), "increasing"),
+        (
+            sweep_args(&["--values", "1e-10", "--values2", "1,2"]),
+            "values2",
+        ),
+        (
+            sweep_args(&[
+                "--values",
+                "1e-10",
+                "--param2",
+                "theta",
+                "--values2",
+                "1e-10",
+            ]),
+            "param2",
+        ),
+        (
+            vec!["run", "mc", "--kernel", "gaussian", "--speed", "1e-3"],
+            "speed",
         ),
     ] {
         let (ok, _, err) = swrc(&args);

@@ -77,6 +77,25 @@ impl ResponseSpec {
                 return Err(Error::invalid("width", width, "a finite width > 0 s"));
             }
         }
+        // The farthest wave front must arrive inside the history the device keeps.
+        let far = self.ring.distance_by_offset(self.ring.n_contacts / 2);
+        let cap_s = self.max_history_slots as f64 * self.theta;
+        let (reach, field, value) = match self.kernel {
+            KernelKind::Gaussian { speed, width } => (far / speed + 8.0 * width, "speed", speed),
+            KernelKind::Dipole => (far / self.material.group_velocity(), "r0", self.ring.r0),
+            KernelKind::Exchange => (0.0, "r0", self.ring.r0),
+        };
+        if reach > cap_s {
+            return Err(Error::invalid(
+                field,
+                value,
+                &format!(
+                    "a kernel whose farthest front ({reach:e} s) arrives within the kept history \
+                     ({} slots x theta = {cap_s:e} s)",
+                    self.max_history_slots
+                ),
+            ));
+        }
         if !(self.rel_cutoff > 0.0 && self.rel_cutoff < 1.0) {
             return Err(Error::invalid(
                 "rel_cutoff",

@@ -123,8 +123,10 @@ impl PairKernel {
                 let z = self.p * (self.q * t);
                 let z2 = z * z;
                 if self.is_self() {
-                    let s = (1.0 + self.a * self.a / z2).sqrt();
-                    decay * (s - 1.0) / s / (2.0 * PI)
+                    // (s - 1)/s with s - 1 = x/(s + 1): no cancellation once x = a^2/z^2 << 1.
+                    let x = self.a * self.a / z2;
+                    let s = (1.0 + x).sqrt();
+                    decay * x / ((s + 1.0) * s) / (2.0 * PI)
                 } else {
                     let w = 1.0 + self.r * self.r / z2;
                     // w^{3/2} on the principal branch: w sqrt(w) = exp(1.5 Log w). Im w < 0
@@ -163,36 +165,48 @@ impl PairKernel {
             KernelKind::Exchange => self.exchange_integral(t0, t1),
             _ => {
                 let panels = 2 + ((t1 - t0) * self.hp.im.abs() / PI).ceil() as usize;
-                self.quad(&|t| self.eval(t), t0, t1, &self.fronts(), panels)
+                self.quad(
+                    &|t| self.eval(t),
+                    (t0, t1),
+                    &self.fronts(),
+                    panels,
+                    (t0, t1),
+                )
             }
         }
     }
 
+    /// Adaptive quadrature of `f` over [a, b] in the integration variable (t, or u = 1/t
+    /// for the exchange head); `slot` is the t-interval, for the error message.
     fn quad<F: Fn(f64) -> C64>(
         &self,
         f: &F,
-        a: f64,
-        b: f64,
+        (a, b): (f64, f64),
         brk: &[f64],
         panels: usize,
+        slot: (f64, f64),
     ) -> Result<C64> {
         let tol = Tolerance {
             abs: 1e-15,
             rel: 1e-11,
-            max_pieces: 50_000,
+            // Room to refine beyond the initial panels, however many oscillations they cover.
+            max_pieces: panels + 50_000,
         };
         let q = integrate(f, a, b, brk, panels, tol);
-        if !q.converged && q.error > 1e-10 * q.value.norm().max(1e-6) {
+        // Accept what is accurate relative to the slot's value or, for slots whose integral
+        // nearly cancels, relative to the kernel scale (|G| <= O(1) per tau0) over the slot.
+        let accept = (1e-9 * q.value.norm()).max(1e-12 * (slot.1 - slot.0));
+        if !q.converged && q.error > accept {
             return Err(Error::numerical(
                 "response kernel slot integral",
                 format!(
-                    "{} kernel, R = {:.3} l0, t in [{t0}, {t1}] tau0: error estimate {:e} for value {:e}",
+                    "{} kernel, R = {:.3} l0, slot t in [{}, {}] tau0: error estimate {:e} for value {:e}",
                     self.kind.name(),
                     self.r,
+                    slot.0,
+                    slot.1,
                     q.error,
                     q.value.norm(),
-                    t0 = a,
-                    t1 = b
                 ),
             ));
         }
@@ -232,7 +246,13 @@ impl PairKernel {
             // Phase of e^{-c/t}: |Im c| / t; count its turns to seed the panels.
             let turns = c.im.abs() * (1.0 / a - 1.0 / t1) / (2.0 * PI)
                 + (t1 - a) * hp.im.abs() / (2.0 * PI);
-            total += self.quad(&f, a, t1, &[], 2 + (2.0 * turns).ceil() as usize)?;
+            total += self.quad(
+                &f,
+                (a, t1),
+                &[],
+                2 + (2.0 * turns).ceil() as usize,
+                (t0, t1),
+            )?;
         }
         if t0 < t_split {
             total += self.exchange_head(amp, c, n, t0, t_split)?;
@@ -260,7 +280,13 @@ impl PairKernel {
             u_far.max(u0)
         };
         let turns = (u1 - u0) * c.im.abs() / (2.0 * PI);
-        let mut total = self.quad(&f, u0, u1, &[], 2 + (1.5 * turns).ceil() as usize)?;
+        let mut total = self.quad(
+            &f,
+            (u0, u1),
+            &[],
+            2 + (1.5 * turns).ceil() as usize,
+            (t0, t1),
+        )?;
         if t0 == 0.0 || 1.0 / t0 > u1 {
             let big_u = u1;
             let gu = g(big_u);

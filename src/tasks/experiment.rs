@@ -34,6 +34,8 @@ pub struct RunHeader {
     /// Kernel history kept, in slots, and the estimated relative L1 mass dropped.
     pub history_slots: usize,
     pub kernel_tail_rel_l1: f64,
+    /// True when the history hit its cap before the cut-off (the tail estimate then matters).
+    pub history_capped: bool,
 }
 
 /// What a run reports about the device it built.
@@ -43,6 +45,8 @@ pub struct DeviceInfo {
     pub history_slots: usize,
     /// Estimated relative L1 mass of the dropped kernel tail.
     pub tail_rel_l1: f64,
+    /// Whether the history hit its cap before the cut-off.
+    pub capped: bool,
 }
 
 /// Builds the configured device.
@@ -55,7 +59,15 @@ pub fn build_device(cfg: &RunConfig) -> Result<(Box<dyn Device>, DeviceInfo)> {
     let info = DeviceInfo {
         history_slots: dev.history_slots(),
         tail_rel_l1: dev.tail_rel_l1(),
+        capped: dev.history_capped(),
     };
+    if info.capped {
+        eprintln!(
+            "warning: the kernel history hit its cap of {} slots before decaying to the cut-off; \
+             estimated dropped L1 mass {:.2e} (raise theta or alpha to shorten it)",
+            info.history_slots, info.tail_rel_l1
+        );
+    }
     Ok((Box::new(dev), info))
 }
 
@@ -77,6 +89,7 @@ pub fn header_for(cfg: &RunConfig, task: &str, info: &DeviceInfo) -> RunHeader {
         seed: cfg.seed,
         history_slots: info.history_slots,
         kernel_tail_rel_l1: info.tail_rel_l1,
+        history_capped: info.capped,
     }
 }
 
@@ -235,7 +248,6 @@ pub struct McReport {
 /// Invalid config, device or solver failure.
 pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
     let t0 = std::time::Instant::now();
-    let u = uniform_series(cfg, 0);
     let (b, tr) = (cfg.burn_in, cfg.train);
     if b < cfg.mc_max_delay {
         return Err(Error::invalid(
@@ -244,6 +256,7 @@ pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
             &format!("at least mc_max_delay = {}", cfg.mc_max_delay),
         ));
     }
+    let u = uniform_series(cfg, 0);
     let opts = MemoryCapacityOptions {
         k_max: cfg.mc_max_delay,
         rcond: cfg.rcond,
@@ -311,8 +324,18 @@ pub struct IpcReport {
 /// Invalid config, device or solver failure.
 pub fn run_ipc(cfg: &RunConfig) -> Result<IpcReport> {
     let t0 = std::time::Instant::now();
-    let u = uniform_series(cfg, 0);
     let b = cfg.burn_in;
+    if b + 1 < cfg.ipc_delays {
+        return Err(Error::invalid(
+            "burn_in",
+            b,
+            &format!(
+                "at least ipc_delays - 1 = {}, so every IPC target has its input history",
+                cfg.ipc_delays - 1
+            ),
+        ));
+    }
+    let u = uniform_series(cfg, 0);
     let Blocks {
         train: xtr,
         n_features,
