@@ -6,6 +6,7 @@ pub mod device;
 pub mod error;
 pub mod geometry;
 pub mod linalg;
+pub mod micromag;
 pub mod physics;
 pub mod plot;
 pub mod reservoir;

@@ -1,0 +1,29 @@
+//! The micromagnetic solver's foundation: mesh, vector fields and effective-field terms.
+//!
+//! Data flow: a [`Mesh`] (validated cell counts and sizes, x-fastest cell order) carries
+//! the magnetisation m as a [`VectorField`] (unit vectors, structure of arrays). Each
+//! physical ingredient is a [`FieldTerm`] in its own file, described by a spec value
+//! with physics only ([`ZeemanSpec`], [`ExchangeSpec`], [`DemagSpec`]) and bound to the
+//! mesh by `build(&Mesh)`. An [`EffectiveField`] sums its terms into one caller-owned
+//! H buffer (A/m), "set, then add": the first term sets the buffer, the others add. The
+//! demag term convolves m with the Newell tensor ([`newell`]) by zero-padded real FFTs;
+//! its Fourier-space kernel ([`DemagKernel`]) is computed once per mesh and shared by
+//! `Arc`, its scratch is owned by the term, so evaluating the field in the step loop
+//! neither fails nor allocates. The direct sum [`demag_field_brute`] is the slow
+//! reference the FFT path is tested against. The torques and integrators consume H.
+//!
+//! Units are SI throughout: m, A/m, T (for applied fields given as mu0 H), J/m, J.
+
+pub mod demag;
+pub mod exchange;
+pub mod field;
+pub mod mesh;
+pub mod newell;
+pub mod zeeman;
+
+pub use demag::{Demag, DemagKernel, DemagScratch, DemagSpec, FftOnlyReference, demag_field_brute};
+pub use exchange::{Exchange, ExchangeSpec};
+pub use field::{EffectiveField, EnergyKind, FieldTerm, TermSpec, dot_sum};
+pub use mesh::{MAX_CELLS, Mesh, VectorField};
+pub use newell::{DemagTensor, SymTensor, cell_tensor};
+pub use zeeman::{Zeeman, ZeemanSpec};
