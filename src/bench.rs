@@ -4,9 +4,22 @@
 use crate::Result;
 use crate::config::RunConfig;
 
+/// What to time.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, Default)]
+pub enum BenchTarget {
+    /// The full NARMA10 protocol with the configured device.
+    #[default]
+    Narma10,
+    /// One demag field evaluation of the paper's 200 x 200 x 1 film vs the FFTs alone.
+    Llg,
+}
+
 /// Flags of `swrc bench`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct BenchArgs {
+    /// What to time.
+    #[arg(value_enum, default_value_t = BenchTarget::Narma10)]
+    pub target: BenchTarget,
     /// Repetitions; the median is reported.
     #[arg(long, default_value_t = 5)]
     pub runs: usize,
@@ -22,6 +35,28 @@ pub struct BenchArgs {
 /// # Errors
 /// Invalid config or run failure.
 pub fn run_bench(args: &BenchArgs) -> Result<()> {
+    if let BenchTarget::Llg = args.target {
+        let t = crate::validation::demag_timing(200, args.runs.max(1) * 4)?;
+        println!(
+            "| benchmark | cells | median field eval (ms) | median FFTs alone (ms) | ratio | threads |"
+        );
+        println!("|---|---|---|---|---|---|");
+        println!(
+            "| demag field, 200 x 200 x 1 film | {} | {:.3} | {:.3} | {:.2} | {} |",
+            t.cells,
+            t.field_eval_s * 1e3,
+            t.fft_only_s * 1e3,
+            t.ratio,
+            t.threads
+        );
+        if args.json {
+            println!(
+                "{}",
+                serde_json::to_string(&t).map_err(|e| crate::Error::numerical("json", e))?
+            );
+        }
+        return Ok(());
+    }
     let cfg: RunConfig = args.device.resolve()?;
     let runs = args.runs.max(1);
     let mut times = Vec::with_capacity(runs);

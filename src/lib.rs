@@ -13,5 +13,6 @@ pub mod reservoir;
 pub mod response;
 pub mod sweep;
 pub mod tasks;
+pub mod validation;
 
 pub use error::{Error, Result};

@@ -23,8 +23,26 @@ enum Command {
     Run(RunArgs),
     /// Sweep one or two parameters over tasks; writes CSV, JSON and PNG.
     Sweep(swrc::sweep::SweepArgs),
-    /// Time the full NARMA10 protocol (median of repeated runs).
+    /// Time the full NARMA10 protocol (median of repeated runs); `bench llg` times the
+    /// micromagnetic field evaluation.
     Bench(swrc::bench::BenchArgs),
+    /// Validation cases of the micromagnetic solver.
+    Physics(PhysicsArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PhysicsCase {
+    /// Demag tensor of a cube, thin-film limit, FFT against brute force.
+    Demag,
+}
+
+#[derive(Args)]
+struct PhysicsArgs {
+    #[arg(value_enum)]
+    case: PhysicsCase,
+    /// Print the figures as one JSON object on the last line of stdout.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -67,7 +85,32 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Run(args) => run(args),
         Command::Sweep(args) => swrc::sweep::run_sweep(&args),
         Command::Bench(args) => swrc::bench::run_bench(&args),
+        Command::Physics(args) => physics(args),
     }
+}
+
+fn physics(args: PhysicsArgs) -> Result<()> {
+    match args.case {
+        PhysicsCase::Demag => {
+            let c = swrc::validation::demag_check(200)?;
+            println!(
+                "demag: cube Nxx {:.9} Nyy {:.9} Nzz {:.9}; {n} x {n} x 1 film (5 nm cells, 4 nm thick) along +z: Hz/Ms at the centre {:.6}; FFT vs brute force on 16 x 16 x 1: {:.2e} relative",
+                c.cube_nxx,
+                c.cube_nyy,
+                c.cube_nzz,
+                c.film_center_hz_over_ms,
+                c.fft_vs_brute_rel,
+                n = c.film_cells
+            );
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::to_string(&c).map_err(|e| swrc::Error::numerical("json", e))?
+                );
+            }
+        }
+    }
+    Ok(())
 }
 
 fn run(args: RunArgs) -> Result<()> {
