@@ -10,7 +10,15 @@
 //! its Fourier-space kernel ([`DemagKernel`]) is computed once per mesh and shared by
 //! `Arc`, its scratch is owned by the term, so evaluating the field in the step loop
 //! neither fails nor allocates. The direct sum [`demag_field_brute`] is the slow
-//! reference the FFT path is tested against. The torques and integrators consume H.
+//! reference the FFT path is tested against.
+//!
+//! On top of the field: per-cell parameters ([`params`]: Ms, gamma, alpha per cell
+//! with [`AbsorbingEdges`], and [`Region`]s such as contact cylinders, whose
+//! [`Region::average`] is the probe), the torque ([`torque`]: Landau-Lifshitz with
+//! per-cell alpha plus mumax3's Slonczewski spin-transfer torque, bundled with the
+//! field as the right-hand side [`Llg`]), and the integrators ([`rk4`], [`rk45`]
+//! behind the [`Stepper`] interface, driven by the [`Solver`] with mumax3's step
+//! controller; `advance` lands exactly on the end of each interval).
 //!
 //! Units are SI throughout: m, A/m, T (for applied fields given as mu0 H), J/m, J.
 
@@ -19,6 +27,11 @@ pub mod exchange;
 pub mod field;
 pub mod mesh;
 pub mod newell;
+pub mod params;
+pub mod rk4;
+pub mod rk45;
+pub mod solver;
+pub mod torque;
 pub mod zeeman;
 
 pub use demag::{Demag, DemagKernel, DemagScratch, DemagSpec, FftOnlyReference, demag_field_brute};
@@ -26,4 +39,9 @@ pub use exchange::{Exchange, ExchangeSpec};
 pub use field::{EffectiveField, EnergyKind, FieldTerm, TermSpec, dot_sum};
 pub use mesh::{MAX_CELLS, Mesh, VectorField};
 pub use newell::{DemagTensor, SymTensor, cell_tensor};
+pub use params::{AbsorbingEdges, CellParams, ParamsSpec, Region};
+pub use rk4::Rk4;
+pub use rk45::Rk45;
+pub use solver::{AdaptiveSettings, Integrator, MAX_NORM_DRIFT, Solver, StepCounts, Stepper};
+pub use torque::{Llg, SpinTorque, SpinTorqueSpec, ll_torque};
 pub use zeeman::{Zeeman, ZeemanSpec};
