@@ -44,6 +44,12 @@ pub struct DeviceArgs {
     /// Seed of masks and inputs.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// llg: cells per side of the N x N x 1 film (default 200).
+    #[arg(long)]
+    pub mesh: Option<usize>,
+    /// llg: cell size in m (default 5e-9).
+    #[arg(long, allow_negative_numbers = true)]
+    pub cell: Option<f64>,
     /// TOML file with any RunConfig keys; flags override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -55,9 +61,9 @@ impl DeviceArgs {
     /// # Errors
     /// Config file errors and the first invalid field.
     pub fn resolve(&self) -> Result<RunConfig> {
-        let mut c = match &self.config {
-            Some(p) => RunConfig::from_toml_file(p)?,
-            None => RunConfig::default(),
+        let (mut c, keys) = match &self.config {
+            Some(p) => RunConfig::parse_toml_file(p)?,
+            None => (RunConfig::default(), Default::default()),
         };
         if let Some(v) = &self.backend {
             c.backend = v.clone();
@@ -71,9 +77,13 @@ impl DeviceArgs {
         macro_rules! set {
             ($($f:ident),*) => { $( if let Some(v) = self.$f.clone() { c.$f = v; } )* };
         }
-        set!(np, nv, theta, alpha, r0, width, readout, seed);
+        set!(np, nv, theta, alpha, r0, width, readout, seed, mesh, cell);
         if self.speed.is_some() {
             c.speed = self.speed;
+        }
+        let r0_explicit = self.r0.is_some() || keys.contains("r0");
+        if let Some(note) = c.scale_llg_geometry(r0_explicit, keys.contains("absorbing_width")) {
+            eprintln!("{note}");
         }
         c.validate()?;
         Ok(c)

@@ -2,6 +2,8 @@
 //! command-line flags, validated field by field (DESIGN §8). Unknown keys are rejected.
 
 use crate::geometry::ContactRing;
+use crate::micromag::device::{LlgSpec, PAPER_CELL, PAPER_MESH};
+use crate::micromag::{AbsorbingEdges, Integrator};
 use crate::physics::{Material, reference_current_density};
 use crate::reservoir::features::FeatureKind;
 use crate::response::device::ResponseSpec;
@@ -13,7 +15,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunConfig {
-    /// Device model: `response` (the response-function theory).
+    /// Device model: `response` (the response-function theory) or `llg` (micromagnetics).
     pub backend: String,
     /// Response function: `dipole`, `exchange` or `gaussian`.
     pub kernel: String,
@@ -71,6 +73,20 @@ pub struct RunConfig {
     pub lorenz_ridge: f64,
     /// Lorenz: error threshold of the valid prediction time.
     pub lorenz_threshold: f64,
+    /// llg: cells per side of the N x N x 1 film.
+    pub mesh: usize,
+    /// llg: cell size in x and y, m.
+    pub cell: f64,
+    /// llg: width of the absorbing layer at the film edges, m.
+    pub absorbing_width: f64,
+    /// llg: damping at the film edge.
+    pub absorbing_alpha: f64,
+    /// llg: integrator, `rk45` (adaptive) or `rk4` (fixed step `llg_dt`).
+    pub llg_integrator: String,
+    /// llg: RK4 step, s.
+    pub llg_dt: f64,
+    /// llg: relaxation time before the first input, s (at uniform damping 0.5).
+    pub llg_relax: f64,
 }
 
 impl Default for RunConfig {
@@ -106,6 +122,13 @@ impl Default for RunConfig {
             lorenz_trajectories: 5,
             lorenz_ridge: 1e-6,
             lorenz_threshold: 0.4,
+            mesh: PAPER_MESH,
+            cell: PAPER_CELL,
+            absorbing_width: AbsorbingEdges::default().width,
+            absorbing_alpha: AbsorbingEdges::default().alpha_max,
+            llg_integrator: "rk45".into(),
+            llg_dt: 0.5e-12,
+            llg_relax: 1e-9,
         }
     }
 }
@@ -116,16 +139,117 @@ impl RunConfig {
     /// # Errors
     /// [`Error::Io`] or [`Error::Config`] (with the key and the parser's message).
     pub fn from_toml_file(path: &std::path::Path) -> Result<Self> {
+        let (cfg, _) = Self::parse_toml_file(path)?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Reads a TOML file without validating it; returns the config and the keys the file
+    /// sets (so that callers can tell explicit values from defaults).
+    ///
+    /// # Errors
+    /// [`Error::Io`] or [`Error::Config`] (with the key and the parser's message).
+    pub fn parse_toml_file(
+        path: &std::path::Path,
+    ) -> Result<(Self, std::collections::BTreeSet<String>)> {
         let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
             path: path.display().to_string(),
             source,
         })?;
-        let cfg: RunConfig = toml::from_str(&text).map_err(|e| Error::Config {
+        let config_error = |e: toml::de::Error| Error::Config {
             path: path.display().to_string(),
             detail: e.to_string(),
-        })?;
-        cfg.validate()?;
-        Ok(cfg)
+        };
+        let cfg: RunConfig = toml::from_str(&text).map_err(config_error)?;
+        let table: toml::Table = toml::from_str(&text).map_err(config_error)?;
+        Ok((cfg, table.keys().cloned().collect()))
+    }
+
+    /// For the `llg` backend on a film whose side `mesh * cell` is not the paper's
+    /// 1000 nm: scales `r0` (unless `r0_explicit`) and `absorbing_width` (unless
+    /// `width_explicit`) from their defaults by `side / 1000 nm`, so that the contacts
+    /// keep their place relative to the film and sit in the undamped interior. Returns a
+    /// one-line note of what changed, `None` when nothing did.
+    pub fn scale_llg_geometry(
+        &mut self,
+        r0_explicit: bool,
+        width_explicit: bool,
+    ) -> Option<String> {
+        if self.backend != "llg" || !(self.cell.is_finite() && self.cell > 0.0) {
+            return None;
+        }
+        let side = self.mesh as f64 * self.cell;
+        let paper = PAPER_MESH as f64 * PAPER_CELL;
+        let s = side / paper;
+        if (s - 1.0).abs() < 1e-9 || (r0_explicit && width_explicit) {
+            return None;
+        }
+        let d = RunConfig::default();
+        let mut what = Vec::new();
+        if !r0_explicit {
+            self.r0 = d.r0 * s;
+            what.push(format!(
+                "r0 {:.0} nm -> {:.1} nm",
+                d.r0 * 1e9,
+                self.r0 * 1e9
+            ));
+        }
+        if !width_explicit {
+            self.absorbing_width = d.absorbing_width * s;
+            what.push(format!(
+                "absorbing_width {:.0} nm -> {:.1} nm",
+                d.absorbing_width * 1e9,
+                self.absorbing_width * 1e9
+            ));
+        }
+        Some(format!(
+            "llg: reduced film {:.0} nm ({} x {:e} m cells) instead of the paper's {:.0} nm: scaled {} \
+             (x{s:.3}, film side / 1000 nm) so the contacts sit in the undamped region",
+            side * 1e9,
+            self.mesh,
+            self.cell,
+            paper * 1e9,
+            what.join(" and ")
+        ))
+    }
+
+    /// The llg integrator named by `llg_integrator`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for an unknown name.
+    pub fn integrator(&self) -> Result<Integrator> {
+        match self.llg_integrator.as_str() {
+            "rk45" => Ok(Integrator::rk45()),
+            "rk4" => Ok(Integrator::Rk4 { dt: self.llg_dt }),
+            other => Err(Error::invalid("llg_integrator", other, "rk45 or rk4")),
+        }
+    }
+
+    /// The micromagnetic-device spec.
+    ///
+    /// # Errors
+    /// Any invalid field ([`LlgSpec::validate`]).
+    pub fn llg_spec(&self) -> Result<LlgSpec> {
+        let spec = self.llg_spec_unchecked()?;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    fn llg_spec_unchecked(&self) -> Result<LlgSpec> {
+        let ring = ContactRing::new(self.np, self.r0, self.contact_radius)?;
+        let mut spec = LlgSpec::new(ring, self.theta);
+        spec.material = self.material();
+        spec.mesh = self.mesh;
+        spec.cell = self.cell;
+        spec.absorbing = AbsorbingEdges {
+            width: self.absorbing_width,
+            alpha_max: self.absorbing_alpha,
+        };
+        spec.integrator = self.integrator()?;
+        spec.relax_time = self.llg_relax;
+        spec.slots_per_step = self.nv.max(1);
+        spec.progress = true;
+        Ok(spec)
     }
 
     /// The material with this config's values.
@@ -199,8 +323,8 @@ impl RunConfig {
     /// # Errors
     /// [`Error::InvalidParameter`] for the first bad field.
     pub fn validate(&self) -> Result<()> {
-        if self.backend != "response" {
-            return Err(Error::invalid("backend", &self.backend, "response"));
+        if self.backend != "response" && self.backend != "llg" {
+            return Err(Error::invalid("backend", &self.backend, "response or llg"));
         }
         self.kernel_kind()?;
         self.features()?;
@@ -293,6 +417,13 @@ impl RunConfig {
         }
         // Ring, theta, material, cut-off.
         self.response_spec()?;
+        // The llg keys are checked for every backend (they are cheap to check).
+        self.integrator()?;
+        if self.backend == "llg" {
+            self.llg_spec()?;
+        } else {
+            self.llg_spec_unchecked()?.validate_settings()?;
+        }
         Ok(())
     }
 }
@@ -368,6 +499,92 @@ mod tests {
                 "error for {field} gives no range: {e}"
             );
         }
+    }
+
+    #[test]
+    fn llg_keys_are_checked_and_named() {
+        let llg = |f: fn(&mut RunConfig)| {
+            let mut c = RunConfig {
+                backend: "llg".into(),
+                ..RunConfig::default()
+            };
+            f(&mut c);
+            c.validate().map_err(|e| e.to_string())
+        };
+        llg(|_| {}).unwrap();
+        type Case = (&'static str, fn(&mut RunConfig));
+        let cases: Vec<Case> = vec![
+            ("mesh", |c| c.mesh = 3),
+            ("cell", |c| c.cell = 0.0),
+            ("absorbing_width", |c| c.absorbing_width = -1e-9),
+            ("absorbing_alpha", |c| c.absorbing_alpha = f64::NAN),
+            ("llg_integrator", |c| c.llg_integrator = "euler".into()),
+            ("llg_dt", |c| {
+                c.llg_integrator = "rk4".into();
+                c.llg_dt = 0.0;
+            }),
+            ("llg_relax", |c| c.llg_relax = -1.0),
+            // 640 nm film with the paper's r0 = 250 nm: 70 nm from the edge.
+            ("r0", |c| {
+                c.mesh = 64;
+                c.cell = 10e-9;
+            }),
+        ];
+        for (field, f) in cases {
+            let e = llg(f).unwrap_err();
+            assert!(e.contains(field), "error for {field} does not name it: {e}");
+            assert!(e.contains("expected"), "no range for {field}: {e}");
+        }
+        let e = llg(|c| {
+            c.mesh = 64;
+            c.cell = 10e-9;
+        })
+        .unwrap_err();
+        assert!(e.contains("absorbing_width"), "{e}");
+        // The llg keys are range-checked for the response backend too.
+        let e = err(|c| c.mesh = 0);
+        assert!(e.contains("mesh"), "{e}");
+        let e = err(|c| c.llg_integrator = "euler".into());
+        assert!(e.contains("llg_integrator"), "{e}");
+    }
+
+    #[test]
+    fn reduced_llg_films_scale_r0_and_the_absorbing_width() {
+        let mut c = RunConfig {
+            backend: "llg".into(),
+            mesh: 64,
+            cell: 10e-9,
+            ..RunConfig::default()
+        };
+        let note = c.scale_llg_geometry(false, false).unwrap();
+        assert!(
+            note.contains("r0") && note.contains("absorbing_width"),
+            "{note}"
+        );
+        assert!((c.r0 - 160e-9).abs() < 1e-15 && (c.absorbing_width - 64e-9).abs() < 1e-15);
+        c.validate().unwrap();
+        // Explicit values stay; the paper's film and the response backend are untouched.
+        let mut c = RunConfig {
+            backend: "llg".into(),
+            mesh: 64,
+            cell: 10e-9,
+            r0: 150e-9,
+            ..RunConfig::default()
+        };
+        c.scale_llg_geometry(true, false).unwrap();
+        assert_eq!(c.r0, 150e-9);
+        let mut c = RunConfig {
+            backend: "llg".into(),
+            ..RunConfig::default()
+        };
+        assert!(c.scale_llg_geometry(false, false).is_none());
+        let mut c = RunConfig {
+            mesh: 64,
+            cell: 10e-9,
+            ..RunConfig::default()
+        };
+        assert!(c.scale_llg_geometry(false, false).is_none());
+        assert_eq!(c.r0, 250e-9);
     }
 
     #[test]

@@ -64,6 +64,11 @@ pub trait Device: Send {
     fn reset(&mut self);
     /// Simulated time since the last reset, in s.
     fn simulated_time(&self) -> f64;
+    /// A one-line report of the work done so far and its cost, for slow backends
+    /// (`llg`: measured and estimated full-size cost per input step); `None` by default.
+    fn cost_report(&self) -> Option<String> {
+        None
+    }
 }
 
 /// Checks a segment at the device boundary and returns its number of slots.

@@ -18,11 +18,14 @@
 //! per-cell alpha plus mumax3's Slonczewski spin-transfer torque, bundled with the
 //! field as the right-hand side [`Llg`]), and the integrators ([`rk4`], [`rk45`]
 //! behind the [`Stepper`] interface, driven by the [`Solver`] with mumax3's step
-//! controller; `advance` lands exactly on the end of each interval).
+//! controller; `advance` lands exactly on the end of each interval). The `llg` device
+//! backend ([`device`]: [`LlgSpec`], [`LlgDevice`]) puts it all together as the paper's
+//! film behind the [`crate::device::Device`] trait.
 //!
 //! Units are SI throughout: m, A/m, T (for applied fields given as mu0 H), J/m, J.
 
 pub mod demag;
+pub mod device;
 pub mod exchange;
 pub mod field;
 pub mod mesh;
@@ -35,6 +38,7 @@ pub mod torque;
 pub mod zeeman;
 
 pub use demag::{Demag, DemagKernel, DemagScratch, DemagSpec, FftOnlyReference, demag_field_brute};
+pub use device::{LlgDevice, LlgSpec};
 pub use exchange::{Exchange, ExchangeSpec};
 pub use field::{EffectiveField, EnergyKind, FieldTerm, TermSpec, dot_sum};
 pub use mesh::{MAX_CELLS, Mesh, VectorField};

@@ -5,6 +5,7 @@
 use crate::config::RunConfig;
 use crate::device::Device;
 use crate::linalg::LstsqBasis;
+use crate::micromag::LlgDevice;
 use crate::reservoir::Reservoir;
 use crate::reservoir::mask::{Mask, MaskValues};
 use crate::response::device::ResponseDevice;
@@ -49,12 +50,22 @@ pub struct DeviceInfo {
     pub capped: bool,
 }
 
-/// Builds the configured device.
+/// Builds the configured device: the response-function model, or for `backend = "llg"`
+/// the micromagnetic film (relaxed; history fields of [`DeviceInfo`] are 0 then).
 ///
 /// # Errors
 /// Invalid config or kernel quadrature failure.
 pub fn build_device(cfg: &RunConfig) -> Result<(Box<dyn Device>, DeviceInfo)> {
     cfg.validate()?;
+    if cfg.backend == "llg" {
+        let dev = LlgDevice::new(cfg.llg_spec()?)?;
+        let info = DeviceInfo {
+            history_slots: 0,
+            tail_rel_l1: 0.0,
+            capped: false,
+        };
+        return Ok((Box::new(dev), info));
+    }
     let dev = ResponseDevice::new(cfg.response_spec()?)?;
     let info = DeviceInfo {
         history_slots: dev.history_slots(),
@@ -139,6 +150,9 @@ fn drive(cfg: &RunConfig, u: &[f64], with_test: bool) -> Result<Blocks> {
     let (mut res, info) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
     let (b, tr, te) = (cfg.burn_in, cfg.train, if with_test { cfg.test } else { 0 });
     let x = res.run_scalar(&u[..b + tr + te])?;
+    if let Some(note) = res.device().cost_report() {
+        eprintln!("{note}");
+    }
     Ok(Blocks {
         train: x.rows(b, tr).into_owned(),
         test: x.rows(b + tr, te).into_owned(),
