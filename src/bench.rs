@@ -10,7 +10,8 @@ pub enum BenchTarget {
     /// The full NARMA10 protocol with the configured device.
     #[default]
     Narma10,
-    /// One demag field evaluation of the paper's 200 x 200 x 1 film vs the FFTs alone.
+    /// The paper's 200 x 200 x 1 film: one demag field evaluation vs the FFTs alone, one
+    /// RK4 step of the full device, simulated ns per wall second with RK4 and RK45.
     Llg,
 }
 
@@ -37,6 +38,7 @@ pub struct BenchArgs {
 pub fn run_bench(args: &BenchArgs) -> Result<()> {
     if let BenchTarget::Llg = args.target {
         let t = crate::validation::demag_timing(200, args.runs.max(1) * 4)?;
+        let s = crate::validation::step_timing(args.runs.max(1) * 4, 3)?;
         println!(
             "| benchmark | cells | median field eval (ms) | median FFTs alone (ms) | ratio | threads |"
         );
@@ -49,11 +51,35 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
             t.ratio,
             t.threads
         );
+        println!();
+        println!("| full device, 200 x 200 x 1, all terms, STT at 8 contacts | value | threads |");
+        println!("|---|---|---|");
+        println!(
+            "| RK4 step (4 field evaluations), median | {:.3} ms | {} |",
+            s.rk4_step_s * 1e3,
+            s.threads
+        );
+        println!(
+            "| RK4, dt = 0.5 ps | {:.4} simulated ns / wall s | {} |",
+            s.sim_ns_per_wall_s_rk4, s.threads
+        );
+        println!(
+            "| RK45, max_err 1e-5, random currents, theta = 0.2 ns | {:.4} simulated ns / wall s ({:.0} steps/ns, {} rejected over {:.1} ns) | {} |",
+            s.sim_ns_per_wall_s_rk45,
+            s.rk45_steps_per_ns,
+            s.rk45_rejected,
+            s.rk45_timed_ns,
+            s.threads
+        );
         if args.json {
-            println!(
-                "{}",
-                serde_json::to_string(&t).map_err(|e| crate::Error::numerical("json", e))?
-            );
+            let mut v = serde_json::to_value(&t).map_err(|e| crate::Error::numerical("json", e))?;
+            let w = serde_json::to_value(&s).map_err(|e| crate::Error::numerical("json", e))?;
+            if let (Some(a), Some(b)) = (v.as_object_mut(), w.as_object()) {
+                for (k, x) in b {
+                    a.insert(k.clone(), x.clone());
+                }
+            }
+            println!("{v}");
         }
         return Ok(());
     }

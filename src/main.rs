@@ -34,6 +34,12 @@ enum Command {
 enum PhysicsCase {
     /// Demag tensor of a cube, thin-film limit, FFT against brute force.
     Demag,
+    /// muMAG standard problem 4, field 1, 5 nm cells, against the OOMMF trace.
+    Sp4,
+    /// Propagation: one contact driven at jc, arrival delays at two detector contacts.
+    Contacts,
+    /// Forward-volume dispersion f(k) from a line excitation and a space-time transform.
+    Dispersion,
 }
 
 #[derive(Args)]
@@ -89,8 +95,121 @@ fn dispatch(cli: Cli) -> Result<()> {
     }
 }
 
+fn print_json<T: serde::Serialize>(json: bool, v: &T) -> Result<()> {
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string(v).map_err(|e| swrc::Error::numerical("json", e))?
+        );
+    }
+    Ok(())
+}
+
 fn physics(args: PhysicsArgs) -> Result<()> {
     match args.case {
+        PhysicsCase::Sp4 => {
+            let c = swrc::validation::sp4_check(100)?;
+            println!(
+                "sp4 field 1 ({:.1} nm cells, RK45): s-state <m> = ({:.5}, {:.5}, {:.5}); RMS difference to OOMMF (mx, my, mz) = ({:.4}, {:.4}, {:.4}) (pass < 0.01), max |diff| = ({:.4}, {:.4}, {:.4}); first <mx> zero crossing {:.4} ns vs reference {:.4} ns (pass within 0.005 ns); <m>(1 ns) = ({:.5}, {:.5}, {:.5}); {} steps, {} rejected; {:.1} s",
+                c.cell_m * 1e9,
+                c.s_state[0],
+                c.s_state[1],
+                c.s_state[2],
+                c.rms_mx,
+                c.rms_my,
+                c.rms_mz,
+                c.max_diff[0],
+                c.max_diff[1],
+                c.max_diff[2],
+                c.crossing_ns,
+                c.ref_crossing_ns,
+                c.m_final[0],
+                c.m_final[1],
+                c.m_final[2],
+                c.steps,
+                c.rejected,
+                c.wall_s
+            );
+            print_json(args.json, &c)?;
+        }
+        PhysicsCase::Contacts => {
+            let setup = swrc::validation::ContactsSetup::default();
+            let c = swrc::validation::contacts_check(&setup)?;
+            println!(
+                "contacts: {n} x {n} x 1 film of {cell:.0} nm cells, absorbing edges {abs:.0} nm, source at x = {sx:.0} nm driven by a step j = jc = {j:.3e} A/m^2, RK4 dt = {dt} ps, {dur} ns",
+                n = setup.cells,
+                cell = setup.cell * 1e9,
+                abs = setup.absorbing * 1e9,
+                sx = setup.source_x * 1e9,
+                j = c.current_density,
+                dt = setup.dt * 1e12,
+                dur = setup.duration * 1e9
+            );
+            for d in 0..2 {
+                println!(
+                    "  detector at R = {:.0} nm: |m_perp| reaches half its first peak at {:.1} ps; first peak {:.3e} at {:.1} ps",
+                    c.distances_m[d] * 1e9,
+                    c.delays_s[d] * 1e12,
+                    c.peak_amplitude[d],
+                    c.peak_s[d] * 1e12
+                );
+            }
+            println!(
+                "  implied speed (R2 - R1) / (t2 - t1): {:.0} m/s from the half-peak delays, {:.0} m/s from the peaks; v_g(k -> 0) = gamma mu0 Ms d / 4 = {:.0} m/s; wall {:.1} s",
+                c.speed_m_per_s, c.speed_peaks_m_per_s, c.vg_theory_m_per_s, c.wall_s
+            );
+            if let Ok(path) = std::env::var("SWRC_CONTACTS_TRACE") {
+                let text: String = c
+                    .trace
+                    .iter()
+                    .map(|r| format!("{:e} {:e} {:e}\n", r[0], r[1], r[2]))
+                    .collect();
+                std::fs::write(&path, text).map_err(|e| swrc::Error::numerical("trace", e))?;
+            }
+            print_json(args.json, &c)?;
+        }
+        PhysicsCase::Dispersion => {
+            let setup = swrc::validation::DispersionSetup::default();
+            let c = swrc::validation::dispersion_check(&setup)?;
+            println!(
+                "dispersion: {} x {} x 1 strip of {:.0} nm cells ({:.2} x {:.2} um), absorbing edges {:.0} nm; sinc line excitation (k < {:.3} nm^-1) at t = 0, RK4 dt = {} ps, {} ns, m_x sampled every {} ps",
+                setup.nx,
+                setup.ny,
+                setup.cell * 1e9,
+                setup.nx as f64 * setup.cell * 1e6,
+                setup.ny as f64 * setup.cell * 1e6,
+                setup.absorbing * 1e9,
+                setup.k_cut * 1e-9,
+                setup.dt * 1e12,
+                setup.duration * 1e9,
+                setup.sample * 1e12
+            );
+            println!(
+                "| k (nm^-1) | f simulated (GHz) | f analytic, FD exchange (GHz) | rel. error |"
+            );
+            println!("|---|---|---|---|");
+            for p in &c.points {
+                println!(
+                    "| {:.3} | {:.4} | {:.4} | {:+.2}% |",
+                    p.k_per_nm,
+                    p.f_ghz,
+                    p.f_theory_ghz,
+                    100.0 * p.rel_err
+                );
+            }
+            println!(
+                "max relative error over k <= 0.05 nm^-1: {:.2}% (target 3%); v_g from a quadratic fit over k in [{}, {}] nm^-1: {:.0} m/s (the same fit to the analytic curve: {:.0} m/s; v_g(0) = {:.0} m/s, target within 10%); fitted f(0) = {:.3} GHz; wall {:.1} s",
+                100.0 * c.max_rel_err,
+                c.k_fit_per_nm[0],
+                c.k_fit_per_nm[1],
+                c.vg_m_per_s,
+                c.vg_fit_of_theory_m_per_s,
+                c.vg_theory_m_per_s,
+                c.f0_fit_ghz,
+                c.wall_s
+            );
+            print_json(args.json, &c)?;
+        }
         PhysicsCase::Demag => {
             let c = swrc::validation::demag_check(200)?;
             println!(

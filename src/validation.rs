@@ -3,8 +3,10 @@
 
 use crate::Result;
 use crate::micromag::{
-    DemagKernel, DemagSpec, FieldTerm, Mesh, VectorField, cell_tensor, demag_field_brute,
+    AbsorbingEdges, DemagKernel, DemagSpec, EffectiveField, FieldTerm, Integrator, Llg, Mesh,
+    ParamsSpec, Region, Solver, SpinTorqueSpec, VectorField, cell_tensor, demag_field_brute,
 };
+use crate::physics::{GAMMA_LL, MU0};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -117,9 +119,694 @@ pub fn demag_timing(n: usize, runs: usize) -> Result<DemagTiming> {
     })
 }
 
+/// The OOMMF reference trace of standard problem 4, field 1 (2.5 nm cells, rkf54), embedded
+/// at compile time from `tests/data/sp4/`: rows `[t (s), <mx>, <my>, <mz>]`.
+pub const SP4_REFERENCE: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/tests/data/sp4/sp4_field1_oommf_rkf54_2.5nm.txt"
+));
+
+/// The parsed [`SP4_REFERENCE`].
+///
+/// # Errors
+/// A row that does not hold four numbers.
+pub fn sp4_reference() -> Result<Vec<[f64; 4]>> {
+    SP4_REFERENCE
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| {
+            let v: Vec<f64> = l
+                .split_whitespace()
+                .map(|s| s.parse::<f64>())
+                .collect::<std::result::Result<_, _>>()
+                .map_err(|e| crate::Error::numerical("sp4 reference", e))?;
+            if v.len() < 4 {
+                return Err(crate::Error::numerical(
+                    "sp4 reference",
+                    format!("short row: {l}"),
+                ));
+            }
+            Ok([v[0], v[1], v[2], v[3]])
+        })
+        .collect()
+}
+
+/// First time at which `<mx>` changes sign from + to -, linearly interpolated (NaN if never).
+pub fn first_mx_crossing(trace: &[[f64; 4]]) -> f64 {
+    for w in trace.windows(2) {
+        if w[0][1] > 0.0 && w[1][1] <= 0.0 {
+            return w[0][0] + (w[1][0] - w[0][0]) * w[0][1] / (w[0][1] - w[1][1]);
+        }
+    }
+    f64::NAN
+}
+
+/// Figures of muMAG standard problem 4, field 1, against the OOMMF trace.
+#[derive(Debug, Clone, Serialize)]
+pub struct Sp4Check {
+    /// RMS difference of <mx>, <my>, <mz> over the reference's 1000 times.
+    pub rms_mx: f64,
+    pub rms_my: f64,
+    pub rms_mz: f64,
+    /// Largest |difference| per component.
+    pub max_diff: [f64; 3],
+    /// First + to - zero crossing of <mx>, ours and the reference's, in ns.
+    pub crossing_ns: f64,
+    pub ref_crossing_ns: f64,
+    /// The relaxed s-state <m>.
+    pub s_state: [f64; 3],
+    /// <m> at 1 ns.
+    pub m_final: [f64; 3],
+    /// Cell size in m (square cells in x and y, 3 nm thick).
+    pub cell_m: f64,
+    pub steps: u64,
+    pub rejected: u64,
+    pub wall_s: f64,
+    /// `[t (s), <mx>, <my>, <mz>]` at the reference's times (left out of the JSON).
+    #[serde(skip)]
+    pub trace: Vec<[f64; 4]>,
+}
+
+fn sp4_field(mesh: &Mesh, b: [f64; 3]) -> Result<EffectiveField> {
+    EffectiveField::zeeman_exchange_demag(mesh, b, 1.3e-11)
+}
+
+/// Runs standard problem 4, field 1, on `nx` x `nx / 4` x 1 cells (100 for 5 nm cells):
+/// s-state from a saturating field along [1, 1, 1] (alpha = 1) relaxed at zero field until
+/// max |dm/dt| < 1e7 rad/s, then B = (-24.6, 4.3, 0) mT with alpha = 0.02, Dormand-Prince
+/// RK45 at the default tolerance, <m> sampled at the reference's 1000 times.
+///
+/// # Errors
+/// Construction or step failures, and a relaxation that does not converge.
+pub fn sp4_check(nx: usize) -> Result<Sp4Check> {
+    let start = std::time::Instant::now();
+    let cell = 500e-9 / nx as f64;
+    let mesh = Mesh::new(nx, nx / 4, 1, cell, cell, 3e-9)?;
+    let ms = 8e5;
+    let gamma = 2.211e5 / MU0;
+    let s3 = 1.0 / 3f64.sqrt();
+    let params = ParamsSpec::uniform(ms, 1.0, gamma).build(&mesh)?;
+    let llg = Llg::new(sp4_field(&mesh, [s3, s3, s3])?, params, None)?;
+    let m0 = VectorField::uniform(mesh.len(), [s3, s3, s3]);
+    let mut solver = Solver::new(llg, m0, Integrator::rk45())?;
+    solver.relax(1e7, 20e-12, 1e-9)?;
+    solver.llg_mut().set_field(sp4_field(&mesh, [0.0; 3])?)?;
+    let torque = solver.relax(1e7, 50e-12, 5e-9)?;
+    if torque > 2e7 {
+        return Err(crate::Error::numerical(
+            "sp4 relaxation",
+            format!("max |dm/dt| {torque:e} rad/s after 5 ns"),
+        ));
+    }
+    let s_state = solver.m().average();
+    solver.llg_mut().params_mut().set_uniform_alpha(0.02)?;
+    solver
+        .llg_mut()
+        .set_field(sp4_field(&mesh, [-24.6e-3, 4.3e-3, 0.0])?)?;
+    solver.set_time(0.0);
+    let before = solver.counts();
+    let reference = sp4_reference()?;
+    let mut trace = Vec::with_capacity(reference.len());
+    for r in &reference {
+        solver.advance(r[0] - solver.time())?;
+        let m = solver.m().average();
+        trace.push([solver.time(), m[0], m[1], m[2]]);
+    }
+    let mut rms = [0.0; 3];
+    let mut worst = [0.0_f64; 3];
+    for (a, r) in trace.iter().zip(&reference) {
+        for c in 0..3 {
+            let d = a[c + 1] - r[c + 1];
+            rms[c] += d * d;
+            worst[c] = worst[c].max(d.abs());
+        }
+    }
+    let rms = rms.map(|s| (s / reference.len() as f64).sqrt());
+    let after = solver.counts();
+    let last = trace[trace.len() - 1];
+    Ok(Sp4Check {
+        rms_mx: rms[0],
+        rms_my: rms[1],
+        rms_mz: rms[2],
+        max_diff: worst,
+        crossing_ns: first_mx_crossing(&trace) * 1e9,
+        ref_crossing_ns: first_mx_crossing(&reference) * 1e9,
+        s_state,
+        m_final: [last[1], last[2], last[3]],
+        cell_m: cell,
+        steps: after.accepted - before.accepted,
+        rejected: after.rejected - before.rejected,
+        wall_s: start.elapsed().as_secs_f64(),
+        trace,
+    })
+}
+
+/// The paper's film constants (DESIGN §2).
+pub const FILM_MS: f64 = 1e6;
+pub const FILM_AEX: f64 = 23.5e-12;
+pub const FILM_ALPHA: f64 = 5e-4;
+pub const FILM_B0: f64 = 1.5;
+pub const FILM_D: f64 = 4e-9;
+/// Contact radius a and the critical current density jc = 2e-4 A / (pi a^2).
+pub const CONTACT_RADIUS: f64 = 20e-9;
+pub fn contact_jc() -> f64 {
+    2e-4 / (std::f64::consts::PI * CONTACT_RADIUS * CONTACT_RADIUS)
+}
+
+/// Small-k group velocity of forward-volume waves, gamma mu0 Ms d / 4 (m/s).
+pub fn fvmsw_vg0() -> f64 {
+    GAMMA_LL * MU0 * FILM_MS * FILM_D / 4.0
+}
+
+/// Set-up of the propagation check.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ContactsSetup {
+    /// Cells per side of the square film.
+    pub cells: usize,
+    /// Cell size in x and y (m); the film is one 4 nm cell thick.
+    pub cell: f64,
+    /// Width of the absorbing edges (m), rising to alpha = 0.5.
+    pub absorbing: f64,
+    /// Source-detector distances (m), detectors on the x axis.
+    pub distances: [f64; 2],
+    /// Source x position relative to the film centre (m).
+    pub source_x: f64,
+    /// Simulated time (s) and RK4 step (s); sampling interval (s).
+    pub duration: f64,
+    pub dt: f64,
+    pub sample: f64,
+}
+
+impl Default for ContactsSetup {
+    fn default() -> Self {
+        ContactsSetup {
+            cells: 128,
+            cell: 5e-9,
+            absorbing: 100e-9,
+            distances: [150e-9, 250e-9],
+            source_x: -150e-9,
+            duration: 2e-9,
+            dt: 0.5e-12,
+            sample: 5e-12,
+        }
+    }
+}
+
+/// Figures of the propagation check.
+#[derive(Debug, Clone, Serialize)]
+pub struct ContactsCheck {
+    pub setup: ContactsSetup,
+    pub current_density: f64,
+    pub distances_m: [f64; 2],
+    /// Arrival delay: first time |<m_perp>| at the detector reaches half its first peak.
+    pub delays_s: [f64; 2],
+    /// Time of the first peak of |<m_perp>| at each detector.
+    pub peak_s: [f64; 2],
+    /// First peak amplitude |<m_perp>|.
+    pub peak_amplitude: [f64; 2],
+    /// (R2 - R1) / (t2 - t1) from the half-peak delays and from the peak times.
+    pub speed_m_per_s: f64,
+    pub speed_peaks_m_per_s: f64,
+    /// gamma mu0 Ms d / 4.
+    pub vg_theory_m_per_s: f64,
+    pub wall_s: f64,
+    /// `[t, |m_perp| det 1, |m_perp| det 2]` (left out of the JSON).
+    #[serde(skip)]
+    pub trace: Vec<[f64; 3]>,
+}
+
+/// Index of the first local maximum of `v` that reaches `frac` of the global maximum.
+fn first_peak(v: &[f64], frac: f64) -> usize {
+    let max = v.iter().copied().fold(0.0_f64, f64::max);
+    for i in 1..v.len().saturating_sub(1) {
+        if v[i] >= frac * max && v[i] >= v[i - 1] && v[i] >= v[i + 1] {
+            return i;
+        }
+    }
+    v.len() - 1
+}
+
+/// One contact at (source_x, 0) driven by a step j = jc from t = 0 on the paper's film
+/// (m = e_z, 1.5 T, alpha = 5e-4, all field terms, Slonczewski STT with p = e_x), RK4;
+/// |<m_perp>| = |(<mx>, <my>)| at two detector contacts at distances R1, R2 along +x.
+///
+/// # Errors
+/// Construction or step failures.
+pub fn contacts_check(setup: &ContactsSetup) -> Result<ContactsCheck> {
+    let start = std::time::Instant::now();
+    let s = *setup;
+    let mesh = Mesh::new(s.cells, s.cells, 1, s.cell, s.cell, FILM_D)?;
+    let field = EffectiveField::zeeman_exchange_demag(&mesh, [0.0, 0.0, FILM_B0], FILM_AEX)?;
+    let mut spec = ParamsSpec::uniform(FILM_MS, FILM_ALPHA, GAMMA_LL);
+    spec.absorbing_edges = Some(AbsorbingEdges {
+        width: s.absorbing,
+        alpha_max: 0.5,
+    });
+    let params = spec.build(&mesh)?;
+    let stt = SpinTorqueSpec::default().build(&mesh)?;
+    let mut llg = Llg::new(field, params, Some(stt))?;
+    let source = Region::cylinder(&mesh, (s.source_x, 0.0), CONTACT_RADIUS)?;
+    let det = [
+        Region::cylinder(&mesh, (s.source_x + s.distances[0], 0.0), CONTACT_RADIUS)?,
+        Region::cylinder(&mesh, (s.source_x + s.distances[1], 0.0), CONTACT_RADIUS)?,
+    ];
+    let jc = contact_jc();
+    if let Some(j) = llg.current_density_mut() {
+        source.fill(j, jc);
+    }
+    let m0 = VectorField::uniform(mesh.len(), [0.0, 0.0, 1.0]);
+    let mut solver = Solver::new(llg, m0, Integrator::Rk4 { dt: s.dt })?;
+    let n = (s.duration / s.sample).round() as usize;
+    let mut trace = Vec::with_capacity(n + 1);
+    let perp = |m: [f64; 3]| (m[0] * m[0] + m[1] * m[1]).sqrt();
+    trace.push([0.0, 0.0, 0.0]);
+    for k in 1..=n {
+        solver.advance(k as f64 * s.sample - solver.time())?;
+        let m = solver.m();
+        trace.push([
+            solver.time(),
+            perp(det[0].average(m)),
+            perp(det[1].average(m)),
+        ]);
+    }
+    let mut delays = [f64::NAN; 2];
+    let mut peaks = [f64::NAN; 2];
+    let mut amps = [0.0; 2];
+    for d in 0..2 {
+        let v: Vec<f64> = trace.iter().map(|r| r[d + 1]).collect();
+        let ip = first_peak(&v, 0.2);
+        peaks[d] = trace[ip][0];
+        amps[d] = v[ip];
+        let half = 0.5 * v[ip];
+        if let Some(i) = (1..=ip).find(|&i| v[i] >= half) {
+            let (t0, t1) = (trace[i - 1][0], trace[i][0]);
+            delays[d] = t0 + (t1 - t0) * (half - v[i - 1]) / (v[i] - v[i - 1]);
+        }
+    }
+    let dr = s.distances[1] - s.distances[0];
+    Ok(ContactsCheck {
+        setup: s,
+        current_density: jc,
+        distances_m: s.distances,
+        delays_s: delays,
+        peak_s: peaks,
+        peak_amplitude: amps,
+        speed_m_per_s: dr / (delays[1] - delays[0]),
+        speed_peaks_m_per_s: dr / (peaks[1] - peaks[0]),
+        vg_theory_m_per_s: fvmsw_vg0(),
+        wall_s: start.elapsed().as_secs_f64(),
+        trace,
+    })
+}
+
+/// Analytic forward-volume dispersion of the film (Kalinikos-Slavin n = 0, m along z):
+/// f(k) in Hz, with the 5-point-Laplacian exchange symbol for cell size `dx` (`None`: continuum).
+pub fn fvmsw_frequency(k: f64, dx: Option<f64>) -> f64 {
+    let dex = 2.0 * FILM_AEX / (MU0 * FILM_MS);
+    let k2 = match dx {
+        Some(dx) => (2.0 / dx * (0.5 * k * dx).sin()).powi(2),
+        None => k * k,
+    };
+    let kd = k * FILM_D;
+    let p = if kd < 1e-8 {
+        0.5 * kd
+    } else {
+        1.0 - (1.0 - (-kd).exp()) / kd
+    };
+    let h = FILM_B0 / MU0 - FILM_MS + dex * k2;
+    GAMMA_LL * MU0 * (h * (h + FILM_MS * p)).sqrt() / (2.0 * std::f64::consts::PI)
+}
+
+/// Analytic group velocity d omega / dk (m/s) by central difference.
+pub fn fvmsw_group_velocity(k: f64, dx: Option<f64>) -> f64 {
+    let e = 1e4;
+    let lo = (k - e).max(0.0);
+    2.0 * std::f64::consts::PI * (fvmsw_frequency(k + e, dx) - fvmsw_frequency(lo, dx))
+        / (k + e - lo)
+}
+
+/// Set-up of the dispersion check.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct DispersionSetup {
+    /// Cells along x (propagation) and y (width).
+    pub nx: usize,
+    pub ny: usize,
+    /// Cell size in x and y (m).
+    pub cell: f64,
+    /// Absorbing edge width (m), rising to alpha = 0.5.
+    pub absorbing: f64,
+    /// Cut-off wavenumber of the sinc line excitation (rad/m).
+    pub k_cut: f64,
+    /// Amplitude of the initial tilt towards x.
+    pub amplitude: f64,
+    /// Simulated time, RK4 step and sampling interval (s).
+    pub duration: f64,
+    pub dt: f64,
+    pub sample: f64,
+}
+
+impl Default for DispersionSetup {
+    fn default() -> Self {
+        DispersionSetup {
+            nx: 512,
+            ny: 128,
+            cell: 10e-9,
+            absorbing: 300e-9,
+            k_cut: 0.08e9,
+            amplitude: 0.02,
+            duration: 4e-9,
+            dt: 2e-12,
+            sample: 10e-12,
+        }
+    }
+}
+
+/// One point of the measured dispersion.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct DispersionPoint {
+    pub k_per_nm: f64,
+    pub f_ghz: f64,
+    pub f_theory_ghz: f64,
+    pub rel_err: f64,
+}
+
+/// Figures of the dispersion check.
+#[derive(Debug, Clone, Serialize)]
+pub struct DispersionCheck {
+    pub setup: DispersionSetup,
+    pub points: Vec<DispersionPoint>,
+    /// max |f - f_theory| / f_theory over k <= 0.05 nm^-1 (f_theory with the FD exchange
+    /// symbol at the run's cell size).
+    pub max_rel_err: f64,
+    /// Linear coefficient (times 2 pi) of a quadratic fit f = f0 + a k + b k^2 to the
+    /// measured points with k in [k_fit_min, k_fit_max], in m/s ...
+    pub vg_m_per_s: f64,
+    /// ... and the same fit applied to the analytic curve at the same k, and v_g(0).
+    pub vg_fit_of_theory_m_per_s: f64,
+    pub vg_theory_m_per_s: f64,
+    pub k_fit_per_nm: [f64; 2],
+    /// Uniform-mode (k -> 0 extrapolated) frequency of the fit, GHz.
+    pub f0_fit_ghz: f64,
+    pub wall_s: f64,
+}
+
+/// Least-squares quadratic fit, returns [c0, c1, c2].
+fn quad_fit(x: &[f64], y: &[f64]) -> [f64; 3] {
+    let mut a = nalgebra::Matrix3::<f64>::zeros();
+    let mut b = nalgebra::Vector3::<f64>::zeros();
+    for (&xi, &yi) in x.iter().zip(y) {
+        let p = [1.0, xi, xi * xi];
+        for r in 0..3 {
+            for c in 0..3 {
+                a[(r, c)] += p[r] * p[c];
+            }
+            b[r] += p[r] * yi;
+        }
+    }
+    let s = a.lu().solve(&b).unwrap_or_else(nalgebra::Vector3::zeros);
+    [s[0], s[1], s[2]]
+}
+
+/// Forward-volume dispersion from a simulation: a strip of the paper's film (long in x,
+/// absorbing edges), m = e_z relaxed, then at t = 0 a line excitation along y through the
+/// centre, m_x = amplitude sinc(k_cut x) (an impulse: flat spectrum for |k| < k_cut); RK4;
+/// m_x along the centre line (mean of the 5 central rows) every `sample`; for each k a
+/// direct spatial DFT over the undamped part of the line (Hann window), then the temporal
+/// spectrum (zero-padded 8x, +-f folded) and its peak, refined by a parabola.
+///
+/// # Errors
+/// Construction or step failures.
+pub fn dispersion_check(setup: &DispersionSetup) -> Result<DispersionCheck> {
+    use rustfft::{FftPlanner, num_complex::Complex};
+    let start = std::time::Instant::now();
+    let s = *setup;
+    let mesh = Mesh::new(s.nx, s.ny, 1, s.cell, s.cell, FILM_D)?;
+    let field = EffectiveField::zeeman_exchange_demag(&mesh, [0.0, 0.0, FILM_B0], FILM_AEX)?;
+    let mut spec = ParamsSpec::uniform(FILM_MS, FILM_ALPHA, GAMMA_LL);
+    spec.absorbing_edges = Some(AbsorbingEdges {
+        width: s.absorbing,
+        alpha_max: 0.5,
+    });
+    let params = spec.build(&mesh)?;
+    let alpha = params.alpha().to_vec();
+    let llg = Llg::new(field, params, None)?;
+    let m0 = VectorField::uniform(mesh.len(), [0.0, 0.0, 1.0]);
+    let mut solver = Solver::new(llg, m0, Integrator::Rk4 { dt: s.dt })?;
+    // Static state (edge tilts) with high damping.
+    solver.llg_mut().params_mut().set_uniform_alpha(1.0)?;
+    solver.relax(1e7, 20e-12, 0.5e-9)?;
+    solver.llg_mut().params_mut().set_alpha(&alpha)?;
+    let mut m = solver.m().clone();
+    for i in 0..mesh.len() {
+        let [x, _, _] = mesh.cell_centre(i);
+        let u = s.k_cut * x;
+        let sinc = if u.abs() < 1e-12 { 1.0 } else { u.sin() / u };
+        let v = m.get(i);
+        m.set(i, [v[0] + s.amplitude * sinc, v[1], v[2]]);
+    }
+    m.normalise()?;
+    let static_m = solver.m().clone();
+    solver.set_m(&m)?;
+    solver.set_time(0.0);
+    let rows: Vec<usize> = (0..5).map(|r| s.ny / 2 - 2 + r).collect();
+    let line = |m: &VectorField| -> Vec<f64> {
+        (0..s.nx)
+            .map(|ix| {
+                rows.iter()
+                    .map(|&iy| {
+                        let i = mesh.index(ix, iy, 0);
+                        m.x[i] - static_m.x[i]
+                    })
+                    .sum::<f64>()
+                    / rows.len() as f64
+            })
+            .collect()
+    };
+    let nt = (s.duration / s.sample).round() as usize;
+    let mut frames = Vec::with_capacity(nt);
+    frames.push(line(solver.m()));
+    for k in 1..nt {
+        solver.advance(k as f64 * s.sample - solver.time())?;
+        frames.push(line(solver.m()));
+    }
+    // Undamped part of the line, Hann window.
+    let i0 = (s.absorbing / s.cell).ceil() as usize;
+    let i1 = s.nx - i0;
+    let nwin = i1 - i0;
+    let xs: Vec<f64> = (i0..i1)
+        .map(|ix| mesh.cell_centre_of(ix, 0, 0)[0])
+        .collect();
+    let win: Vec<f64> = (0..nwin)
+        .map(|j| {
+            (std::f64::consts::PI * (j as f64 + 0.5) / nwin as f64)
+                .sin()
+                .powi(2)
+        })
+        .collect();
+    let nfft = (8 * nt).next_power_of_two();
+    let fft = FftPlanner::<f64>::new().plan_fft_forward(nfft);
+    let mut ks: Vec<f64> = (2..=25).map(|i| i as f64 * 0.002e9).collect();
+    ks.extend([0.01e9, 0.02e9, 0.05e9]);
+    ks.sort_by(f64::total_cmp);
+    ks.dedup_by(|a, b| (*a - *b).abs() < 1.0);
+    let df = 1.0 / (nfft as f64 * s.sample);
+    let mut points = Vec::new();
+    for &k in &ks {
+        let (c, sn): (Vec<f64>, Vec<f64>) =
+            xs.iter().map(|x| ((k * x).cos(), (k * x).sin())).unzip();
+        let mut buf: Vec<Complex<f64>> = frames
+            .iter()
+            .map(|f| {
+                let mut a = Complex::new(0.0, 0.0);
+                for j in 0..nwin {
+                    let v = f[i0 + j] * win[j];
+                    a += Complex::new(v * c[j], -v * sn[j]);
+                }
+                a
+            })
+            .collect();
+        buf.resize(nfft, Complex::new(0.0, 0.0));
+        fft.process(&mut buf);
+        let power = |b: usize| buf[b].norm_sqr() + buf[(nfft - b) % nfft].norm_sqr();
+        let lo = (3e9 / df) as usize;
+        let hi = ((0.45 / s.sample) / df) as usize;
+        let Some(best) = (lo..hi).max_by(|&a, &b| power(a).total_cmp(&power(b))) else {
+            continue;
+        };
+        let (ym, y0, yp) = (power(best - 1).ln(), power(best).ln(), power(best + 1).ln());
+        let den = ym - 2.0 * y0 + yp;
+        let shift = if den.abs() > 0.0 {
+            0.5 * (ym - yp) / den
+        } else {
+            0.0
+        };
+        let f = (best as f64 + shift.clamp(-1.0, 1.0)) * df;
+        let ft = fvmsw_frequency(k, Some(s.cell));
+        points.push(DispersionPoint {
+            k_per_nm: k * 1e-9,
+            f_ghz: f * 1e-9,
+            f_theory_ghz: ft * 1e-9,
+            rel_err: (f - ft) / ft,
+        });
+    }
+    let max_rel_err = points
+        .iter()
+        .filter(|p| p.k_per_nm <= 0.05 + 1e-9)
+        .map(|p| p.rel_err.abs())
+        .fold(0.0, f64::max);
+    let k_fit = [0.004, 0.02];
+    let fit: Vec<&DispersionPoint> = points
+        .iter()
+        .filter(|p| p.k_per_nm >= k_fit[0] - 1e-9 && p.k_per_nm <= k_fit[1] + 1e-9)
+        .collect();
+    let kx: Vec<f64> = fit.iter().map(|p| p.k_per_nm * 1e9).collect();
+    let fm: Vec<f64> = fit.iter().map(|p| p.f_ghz * 1e9).collect();
+    let fth: Vec<f64> = fit.iter().map(|p| p.f_theory_ghz * 1e9).collect();
+    let cm = quad_fit(&kx, &fm);
+    let ct = quad_fit(&kx, &fth);
+    let tau = 2.0 * std::f64::consts::PI;
+    Ok(DispersionCheck {
+        setup: s,
+        points,
+        max_rel_err,
+        vg_m_per_s: tau * cm[1],
+        vg_fit_of_theory_m_per_s: tau * ct[1],
+        vg_theory_m_per_s: fvmsw_vg0(),
+        k_fit_per_nm: k_fit,
+        f0_fit_ghz: cm[0] * 1e-9,
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Timing of the full device: the paper's 200 x 200 x 1 film with all field terms,
+/// absorbing edges and Slonczewski STT at 8 contacts (radius a, circle R0 = 250 nm).
+#[derive(Debug, Clone, Serialize)]
+pub struct StepTiming {
+    /// Median wall time of one RK4 step (4 field evaluations), dt = 0.5 ps, all contacts at jc.
+    pub rk4_step_s: f64,
+    /// 0.5 ps / rk4_step_s, in simulated ns per wall second.
+    pub sim_ns_per_wall_s_rk4: f64,
+    /// RK45 at the default tolerance, random current pattern j = 2 jc U B per contact and
+    /// theta slot (U ~ Uniform(0, 0.5), B in {0, 1}), theta = 0.2 ns; timed over the slots
+    /// after the first (controller warm-up).
+    pub sim_ns_per_wall_s_rk45: f64,
+    pub rk45_timed_ns: f64,
+    pub rk45_steps_per_ns: f64,
+    pub rk45_rejected: u64,
+    pub threads: usize,
+}
+
+/// Measures [`StepTiming`]: `runs` RK4 steps (median) and `slots` theta slots of RK45.
+///
+/// # Errors
+/// Construction or step failures.
+pub fn step_timing(runs: usize, slots: usize) -> Result<StepTiming> {
+    let n = 200;
+    let mesh = Mesh::new(n, n, 1, 5e-9, 5e-9, FILM_D)?;
+    let build = |integrator: Integrator| -> Result<(Solver, Vec<Region>)> {
+        let field = EffectiveField::zeeman_exchange_demag(&mesh, [0.0, 0.0, FILM_B0], FILM_AEX)?;
+        let mut spec = ParamsSpec::uniform(FILM_MS, FILM_ALPHA, GAMMA_LL);
+        spec.absorbing_edges = Some(AbsorbingEdges::default());
+        let params = spec.build(&mesh)?;
+        let stt = SpinTorqueSpec::default().build(&mesh)?;
+        let llg = Llg::new(field, params, Some(stt))?;
+        let contacts = (0..8)
+            .map(|i| {
+                let phi = 2.0 * std::f64::consts::PI * i as f64 / 8.0;
+                Region::cylinder(
+                    &mesh,
+                    (250e-9 * phi.cos(), 250e-9 * phi.sin()),
+                    CONTACT_RADIUS,
+                )
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let m0 = VectorField::uniform(mesh.len(), [0.0, 0.0, 1.0]);
+        Ok((Solver::new(llg, m0, integrator)?, contacts))
+    };
+    let jc = contact_jc();
+    let dt = 0.5e-12;
+    let (mut rk4, contacts) = build(Integrator::Rk4 { dt })?;
+    if let Some(j) = rk4.llg_mut().current_density_mut() {
+        for c in &contacts {
+            c.fill(j, jc);
+        }
+    }
+    rk4.advance(dt)?;
+    let mut t: Vec<f64> = (0..runs.max(1))
+        .map(|_| {
+            let t0 = std::time::Instant::now();
+            let r = rk4.advance(dt);
+            (r, t0.elapsed().as_secs_f64())
+        })
+        .map(|(r, t)| r.map(|()| t))
+        .collect::<Result<_>>()?;
+    t.sort_by(f64::total_cmp);
+    let rk4_step_s = t[t.len() / 2];
+    drop(rk4);
+
+    let (mut rk45, contacts) = build(Integrator::rk45())?;
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let theta = 0.2e-9;
+    let mut timed = 0.0;
+    let mut timed_ns = 0.0;
+    let mut steps = 0;
+    let mut rejected = 0;
+    for slot in 0..slots.max(2) {
+        if let Some(j) = rk45.llg_mut().current_density_mut() {
+            for c in &contacts {
+                let u: f64 = 0.5 * rng.random::<f64>();
+                let b = if rng.random::<bool>() { 1.0 } else { 0.0 };
+                c.fill(j, 2.0 * jc * u * b);
+            }
+        }
+        let before = rk45.counts();
+        let t0 = std::time::Instant::now();
+        rk45.advance(theta)?;
+        if slot > 0 {
+            timed += t0.elapsed().as_secs_f64();
+            timed_ns += theta * 1e9;
+            let after = rk45.counts();
+            steps += after.accepted - before.accepted;
+            rejected += after.rejected - before.rejected;
+        }
+    }
+    Ok(StepTiming {
+        rk4_step_s,
+        sim_ns_per_wall_s_rk4: dt * 1e9 / rk4_step_s,
+        sim_ns_per_wall_s_rk45: timed_ns / timed,
+        rk45_timed_ns: timed_ns,
+        rk45_steps_per_ns: steps as f64 / timed_ns,
+        rk45_rejected: rejected,
+        threads: 1,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn analytic_dispersion_reproduces_the_reference_table() {
+        for (k, f5, f10) in [
+            (0.0, 6.8150, 6.8150),
+            (0.01, 7.2855, 7.2855),
+            (0.02, 7.9971, 7.9958),
+            (0.05, 11.6198, 11.5684),
+            (0.10, 22.5870, 21.7904),
+        ] {
+            assert!((fvmsw_frequency(k * 1e9, Some(5e-9)) * 1e-9 - f5).abs() < 1e-3);
+            assert!((fvmsw_frequency(k * 1e9, Some(10e-9)) * 1e-9 - f10).abs() < 1e-3);
+        }
+        assert!((fvmsw_vg0() - 221.1).abs() < 0.5);
+        assert!((fvmsw_group_velocity(0.05e9, None) - 1003.0).abs() < 5.0);
+    }
+
+    #[test]
+    fn sp4_reference_is_embedded() {
+        let r = sp4_reference().unwrap();
+        assert_eq!(r.len(), 1000);
+        assert!((first_mx_crossing(&r) - 0.1385e-9).abs() < 1e-12);
+    }
 
     #[test]
     fn demag_check_at_small_size() {
