@@ -346,6 +346,21 @@ fn first_peak(v: &[f64], frac: f64) -> usize {
     v.len() - 1
 }
 
+/// Field terms and per-cell parameters of the paper's film on `mesh`, with absorbing
+/// edges of `absorbing` m rising to alpha 0.5.
+fn paper_film(
+    mesh: &Mesh,
+    absorbing: f64,
+) -> Result<(EffectiveField, crate::micromag::CellParams)> {
+    let field = EffectiveField::zeeman_exchange_demag(mesh, [0.0, 0.0, FILM_B0], FILM_AEX)?;
+    let mut spec = ParamsSpec::uniform(FILM_MS, FILM_ALPHA, GAMMA_LL);
+    spec.absorbing_edges = Some(AbsorbingEdges {
+        width: absorbing,
+        alpha_max: 0.5,
+    });
+    Ok((field, spec.build(mesh)?))
+}
+
 /// One contact at (source_x, 0) driven by a step j = jc from t = 0 on the paper's film
 /// (m = e_z, 1.5 T, alpha = 5e-4, all field terms, Slonczewski STT with p = e_x), RK4;
 /// |<m_perp>| = |(<mx>, <my>)| at two detector contacts at distances R1, R2 along +x.
@@ -356,13 +371,7 @@ pub fn contacts_check(setup: &ContactsSetup) -> Result<ContactsCheck> {
     let start = std::time::Instant::now();
     let s = *setup;
     let mesh = Mesh::new(s.cells, s.cells, 1, s.cell, s.cell, FILM_D)?;
-    let field = EffectiveField::zeeman_exchange_demag(&mesh, [0.0, 0.0, FILM_B0], FILM_AEX)?;
-    let mut spec = ParamsSpec::uniform(FILM_MS, FILM_ALPHA, GAMMA_LL);
-    spec.absorbing_edges = Some(AbsorbingEdges {
-        width: s.absorbing,
-        alpha_max: 0.5,
-    });
-    let params = spec.build(&mesh)?;
+    let (field, params) = paper_film(&mesh, s.absorbing)?;
     let stt = SpinTorqueSpec::default().build(&mesh)?;
     let mut llg = Llg::new(field, params, Some(stt))?;
     let source = Region::cylinder(&mesh, (s.source_x, 0.0), CONTACT_RADIUS)?;
@@ -541,13 +550,7 @@ pub fn dispersion_check(setup: &DispersionSetup) -> Result<DispersionCheck> {
     let start = std::time::Instant::now();
     let s = *setup;
     let mesh = Mesh::new(s.nx, s.ny, 1, s.cell, s.cell, FILM_D)?;
-    let field = EffectiveField::zeeman_exchange_demag(&mesh, [0.0, 0.0, FILM_B0], FILM_AEX)?;
-    let mut spec = ParamsSpec::uniform(FILM_MS, FILM_ALPHA, GAMMA_LL);
-    spec.absorbing_edges = Some(AbsorbingEdges {
-        width: s.absorbing,
-        alpha_max: 0.5,
-    });
-    let params = spec.build(&mesh)?;
+    let (field, params) = paper_film(&mesh, s.absorbing)?;
     let alpha = params.alpha().to_vec();
     let llg = Llg::new(field, params, None)?;
     let m0 = VectorField::uniform(mesh.len(), [0.0, 0.0, 1.0]);
@@ -704,10 +707,7 @@ pub fn step_timing(runs: usize, slots: usize) -> Result<StepTiming> {
     let n = 200;
     let mesh = Mesh::new(n, n, 1, 5e-9, 5e-9, FILM_D)?;
     let build = |integrator: Integrator| -> Result<(Solver, Vec<Region>)> {
-        let field = EffectiveField::zeeman_exchange_demag(&mesh, [0.0, 0.0, FILM_B0], FILM_AEX)?;
-        let mut spec = ParamsSpec::uniform(FILM_MS, FILM_ALPHA, GAMMA_LL);
-        spec.absorbing_edges = Some(AbsorbingEdges::default());
-        let params = spec.build(&mesh)?;
+        let (field, params) = paper_film(&mesh, AbsorbingEdges::default().width)?;
         let stt = SpinTorqueSpec::default().build(&mesh)?;
         let llg = Llg::new(field, params, Some(stt))?;
         let contacts = (0..8)
