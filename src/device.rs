@@ -93,6 +93,18 @@ pub fn validate_segment(currents: &[f64], n_contacts: usize) -> Result<usize> {
     Ok(currents.len() / n_contacts)
 }
 
+/// Checks a slot duration theta (s); shared by every backend's spec.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] naming `theta` outside 1e-12 s ..= 1e-7 s.
+pub fn validate_theta(theta: f64) -> Result<()> {
+    if theta.is_finite() && (1e-12..=1e-7).contains(&theta) {
+        Ok(())
+    } else {
+        Err(Error::invalid("theta", theta, "1e-12 s <= theta <= 1e-7 s"))
+    }
+}
+
 // Devices move into node threads.
 const _: fn() = || {
     fn assert_send<T: Send + ?Sized>() {}

@@ -127,13 +127,7 @@ impl LlgSpec {
     /// `absorbing_alpha`, `llg_dt`, `llg_relax`, `relax_alpha` or a material field.
     pub fn validate_settings(&self) -> Result<()> {
         self.material.validate()?;
-        if !(self.theta.is_finite() && self.theta >= 1e-12 && self.theta <= 1e-7) {
-            return Err(Error::invalid(
-                "theta",
-                self.theta,
-                "1e-12 s <= theta <= 1e-7 s",
-            ));
-        }
+        crate::device::validate_theta(self.theta)?;
         if !(8..=4096).contains(&self.mesh) {
             return Err(Error::invalid(
                 "mesh",

@@ -188,9 +188,10 @@ fn accurate_sum(p: &mut [f64]) -> f64 {
 
 const W: [f64; 3] = [-1.0, 2.0, -1.0];
 
-/// `4 pi dV N_xx` for integer offsets `(ix, iy, iz)` cells and cell sizes `d`, with
-/// the argument order permuted by `axes` (so the same code gives N_yy and N_zz).
-fn sda00(o: [i64; 3], d: [f64; 3]) -> f64 {
+/// The weighted second difference over the 27 neighbouring corner offsets of `f`
+/// (Newell's f for `4 pi dV N_xx`, g for `4 pi dV N_xy`), for integer offsets `o` cells
+/// and cell sizes `d`; summed with [`accurate_sum`] against the heavy cancellation.
+fn second_difference(f: fn(f64, f64, f64) -> f64, o: [i64; 3], d: [f64; 3]) -> f64 {
     let mut v = [0.0; 27];
     let mut n = 0;
     for (i, wi) in W.iter().enumerate() {
@@ -199,7 +200,7 @@ fn sda00(o: [i64; 3], d: [f64; 3]) -> f64 {
             let y = (o[1] + j as i64 - 1) as f64 * d[1];
             for (k, wk) in W.iter().enumerate() {
                 let z = (o[2] + k as i64 - 1) as f64 * d[2];
-                v[n] = wi * wj * wk * newell_f(x, y, z);
+                v[n] = wi * wj * wk * f(x, y, z);
                 n += 1;
             }
         }
@@ -207,22 +208,14 @@ fn sda00(o: [i64; 3], d: [f64; 3]) -> f64 {
     accurate_sum(&mut v)
 }
 
-/// `4 pi dV N_xy`, as [`sda00`] with `g`.
+/// `4 pi dV N_xx`; N_yy and N_zz come from permuted arguments.
+fn sda00(o: [i64; 3], d: [f64; 3]) -> f64 {
+    second_difference(newell_f, o, d)
+}
+
+/// `4 pi dV N_xy`.
 fn sda01(o: [i64; 3], d: [f64; 3]) -> f64 {
-    let mut v = [0.0; 27];
-    let mut n = 0;
-    for (i, wi) in W.iter().enumerate() {
-        let x = (o[0] + i as i64 - 1) as f64 * d[0];
-        for (j, wj) in W.iter().enumerate() {
-            let y = (o[1] + j as i64 - 1) as f64 * d[1];
-            for (k, wk) in W.iter().enumerate() {
-                let z = (o[2] + k as i64 - 1) as f64 * d[2];
-                v[n] = wi * wj * wk * newell_g(x, y, z);
-                n += 1;
-            }
-        }
-    }
-    accurate_sum(&mut v)
+    second_difference(newell_g, o, d)
 }
 
 /// The tensor by Newell's exact formulas, for an offset of `o` cells between two cells

@@ -62,13 +62,7 @@ impl ResponseSpec {
     /// [`Error::InvalidParameter`] naming the first bad field.
     pub fn validate(&self) -> Result<()> {
         self.material.validate()?;
-        if !(self.theta.is_finite() && self.theta >= 1e-12 && self.theta <= 1e-7) {
-            return Err(Error::invalid(
-                "theta",
-                self.theta,
-                "1e-12 s <= theta <= 1e-7 s",
-            ));
-        }
+        crate::device::validate_theta(self.theta)?;
         if let KernelKind::Gaussian { speed, width } = self.kernel {
             if !(speed.is_finite() && speed > 0.0) {
                 return Err(Error::invalid("speed", speed, "a finite speed > 0 m/s"));
