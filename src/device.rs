@@ -64,6 +64,12 @@ pub trait Device: Send {
     fn reset(&mut self);
     /// Simulated time since the last reset, in s.
     fn simulated_time(&self) -> f64;
+    /// Allows or forbids open-loop fast paths (e.g. one FFT over a long segment from rest)
+    /// whose rounding differs from step-by-step processing. Forbidden, the output does not
+    /// depend on how the input is split into segments, so a run streamed one step per
+    /// message (the device node, a replay) equals the offline run bit for bit. Allowed by
+    /// default; backends without such a path ignore it.
+    fn set_fast_paths(&mut self, _allowed: bool) {}
     /// A one-line report of the work done so far and its cost, for slow backends
     /// (`llg`: measured and estimated full-size cost per input step); `None` by default.
     fn cost_report(&self) -> Option<String> {

@@ -406,11 +406,19 @@ impl LinearReadout {
             ));
         }
         check_finite_matrix("features x", x)?;
+        // Row by row with the same dot product as `predict_row`, so that a batch prediction
+        // equals the streamed one bit for bit (fitted weights can be large and cancel, and a
+        // different summation order would show in the last digits of a score).
         let mut out = DMatrix::<f64>::zeros(x.nrows(), self.n_outputs());
-        for (c, &b) in self.intercept.iter().enumerate() {
-            out.column_mut(c).fill(b);
+        let mut row = vec![0.0; x.ncols()];
+        for r in 0..x.nrows() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = x[(r, j)];
+            }
+            for (c, &b) in self.intercept.iter().enumerate() {
+                out[(r, c)] = b + dot(self.weights.column(c).as_slice(), &row);
+            }
         }
-        out.gemm(1.0, x, &self.weights, 1.0);
         Ok(out)
     }
 

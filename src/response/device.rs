@@ -166,6 +166,8 @@ pub struct ResponseDevice {
     slots: u64,
     modes_in: Vec<C64>,
     modes_out: Vec<C64>,
+    /// Whether a long segment from rest may take the batch FFT path.
+    fast_paths: bool,
 }
 
 impl ResponseDevice {
@@ -218,6 +220,7 @@ impl ResponseDevice {
             slots: 0,
             modes_in: vec![C64::new(0.0, 0.0); np],
             modes_out: vec![C64::new(0.0, 0.0); np],
+            fast_paths: true,
             spec,
         })
     }
@@ -373,7 +376,7 @@ impl Device for ResponseDevice {
         let np = self.np;
         out.n_contacts = np;
         out.resize(n_slots);
-        if self.slots == 0 && n_slots >= BATCH_MIN_SLOTS {
+        if self.fast_paths && self.slots == 0 && n_slots >= BATCH_MIN_SLOTS {
             self.process_batch(currents, n_slots, out);
             self.slots += n_slots as u64;
             return Ok(());
@@ -404,6 +407,10 @@ impl Device for ResponseDevice {
         }
         self.slots += n_slots as u64;
         Ok(())
+    }
+
+    fn set_fast_paths(&mut self, allowed: bool) {
+        self.fast_paths = allowed;
     }
 
     fn reset(&mut self) {

@@ -146,8 +146,12 @@ struct Blocks {
 
 /// Drives a fresh {0,1}-masked reservoir with `u` (burn-in, train and, if `with_test`, test
 /// steps) and returns the train and test feature blocks.
-fn drive(cfg: &RunConfig, u: &[f64], with_test: bool) -> Result<Blocks> {
+///
+/// With `exact_streaming` the device takes no open-loop fast path, so the features equal a
+/// live run streamed one step per message bit for bit (the NARMA10 pipeline's check).
+fn drive(cfg: &RunConfig, u: &[f64], with_test: bool, exact_streaming: bool) -> Result<Blocks> {
     let (mut res, info) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
+    res.device_mut().set_fast_paths(!exact_streaming);
     let (b, tr, te) = (cfg.burn_in, cfg.train, if with_test { cfg.test } else { 0 });
     let x = res.run_scalar(&u[..b + tr + te])?;
     if let Some(note) = res.device().cost_report() {
@@ -198,7 +202,7 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
         test: xte,
         n_features,
         info,
-    } = drive(cfg, &u, true)?;
+    } = drive(cfg, &u, true, true)?;
     let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
     let basis = LstsqBasis::new(&xtr, cfg.rcond)?;
     let ytr = DMatrix::from_column_slice(tr, 1, &y[b + 1..b + tr + 1]);
@@ -223,8 +227,12 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
     })
 }
 
-/// Input and NARMA10 target; inputs whose recursion diverges are redrawn (deterministically).
-fn narma_series(cfg: &RunConfig) -> Result<(Vec<f64>, Vec<f64>, u64)> {
+/// Input, NARMA10 target and the number of redraws; inputs whose recursion diverges are
+/// redrawn (deterministically).
+///
+/// # Errors
+/// [`Error::Numerical`] when 64 draws diverge.
+pub fn narma_series(cfg: &RunConfig) -> Result<(Vec<f64>, Vec<f64>, u64)> {
     for redraw in 0..64 {
         let u = uniform_series(cfg, redraw);
         let y = narma::narma10(&u);
@@ -281,7 +289,7 @@ pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
         test: xte,
         n_features,
         info,
-    } = drive(cfg, &u, true)?;
+    } = drive(cfg, &u, true, false)?;
     let mc = capacity::memory_capacity(
         &u,
         StepBlock::new(&xtr, b),
@@ -355,7 +363,7 @@ pub fn run_ipc(cfg: &RunConfig) -> Result<IpcReport> {
         n_features,
         info,
         ..
-    } = drive(cfg, &u, false)?;
+    } = drive(cfg, &u, false, false)?;
     let opts = IpcOptions {
         k1_max: cfg.mc_max_delay.min(b),
         k2_window: cfg.ipc_delays,
