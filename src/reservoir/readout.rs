@@ -595,6 +595,187 @@ fn finite_readout(what: &str, r: LinearReadout) -> Result<LinearReadout> {
     }
 }
 
+/// Recursive least squares in square-root (QR) form: the upper-triangular factor R of the
+/// information matrix `A'A + delta I` (augmented rows `a = [x, 1]`) and the rotated targets
+/// `z = Q'y` are updated with Givens rotations, one row at a time; the weights solve
+/// `R [w; b] = z` whenever they are asked for. It minimises the same cost as [`Rls`] but
+/// never forms `P = (A'A + delta I)^-1`, whose recursion loses positive definiteness on
+/// nearly collinear features; the rotations are backward stable, so a tiny `delta` (close
+/// to the unregularised least squares) works.
+#[derive(Debug, Clone)]
+pub struct QrRls {
+    n_features: usize,
+    n_outputs: usize,
+    forgetting: f64,
+    delta: f64,
+    count: usize,
+    /// R, (N + 1) x (N + 1), row-major upper triangle.
+    r: Vec<f64>,
+    /// z, (N + 1) x M, row-major.
+    z: Vec<f64>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl QrRls {
+    /// A fresh readout with prior `R = sqrt(delta) I`, zero weights.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] if a size is 0, `delta` is not finite and positive, or
+    /// `forgetting` is not in (0, 1].
+    pub fn new(n_features: usize, n_outputs: usize, delta: f64, forgetting: f64) -> Result<Self> {
+        if n_features == 0 {
+            return Err(Error::invalid("n_features", n_features, "at least 1"));
+        }
+        if n_outputs == 0 {
+            return Err(Error::invalid("n_outputs", n_outputs, "at least 1"));
+        }
+        if !(delta.is_finite() && delta > 0.0) {
+            return Err(Error::invalid("delta", delta, "a finite value > 0"));
+        }
+        if !(forgetting > 0.0 && forgetting <= 1.0) {
+            return Err(Error::invalid(
+                "forgetting",
+                forgetting,
+                "a value in (0, 1]",
+            ));
+        }
+        let p = n_features + 1;
+        let mut r = vec![0.0; p * p];
+        for k in 0..p {
+            r[k * p + k] = delta.sqrt();
+        }
+        Ok(QrRls {
+            n_features,
+            n_outputs,
+            forgetting,
+            delta,
+            count: 0,
+            r,
+            z: vec![0.0; p * n_outputs],
+            a: vec![0.0; p],
+            b: vec![0.0; n_outputs],
+        })
+    }
+
+    /// Rows seen.
+    pub fn count(&self) -> usize {
+        self.count
+    }
+
+    /// Adds one row `x` (length N) with target `y` (length M).
+    ///
+    /// # Errors
+    /// [`Error::Shape`] for wrong lengths, [`Error::NonFinite`] for NaN or infinity.
+    pub fn update(&mut self, x: &[f64], y: &[f64]) -> Result<()> {
+        if x.len() != self.n_features {
+            return Err(Error::shape("RLS feature row x", self.n_features, x.len()));
+        }
+        if y.len() != self.n_outputs {
+            return Err(Error::shape("RLS target y", self.n_outputs, y.len()));
+        }
+        if let Some(i) = x.iter().chain(y).position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "RLS row".into(),
+                index: format!("{i}"),
+                value: x.iter().chain(y).nth(i).copied().unwrap_or(f64::NAN),
+            });
+        }
+        let (p, m) = (self.n_features + 1, self.n_outputs);
+        if self.forgetting < 1.0 {
+            let s = self.forgetting.sqrt();
+            self.r.iter_mut().for_each(|v| *v *= s);
+            self.z.iter_mut().for_each(|v| *v *= s);
+        }
+        self.a[..self.n_features].copy_from_slice(x);
+        self.a[self.n_features] = 1.0;
+        self.b.copy_from_slice(y);
+        for k in 0..p {
+            let ak = self.a[k];
+            if ak == 0.0 {
+                continue;
+            }
+            let rkk = self.r[k * p + k];
+            let h = rkk.hypot(ak);
+            let (c, s) = (rkk / h, ak / h);
+            self.r[k * p + k] = h;
+            self.a[k] = 0.0;
+            for j in k + 1..p {
+                let (rv, av) = (self.r[k * p + j], self.a[j]);
+                self.r[k * p + j] = c * rv + s * av;
+                self.a[j] = c * av - s * rv;
+            }
+            for j in 0..m {
+                let (zv, bv) = (self.z[k * m + j], self.b[j]);
+                self.z[k * m + j] = c * zv + s * bv;
+                self.b[j] = c * bv - s * zv;
+            }
+        }
+        self.count += 1;
+        Ok(())
+    }
+
+    /// The current weights (back substitution, `O(N^2 M)`).
+    pub fn readout(&self) -> LinearReadout {
+        let (p, m) = (self.n_features + 1, self.n_outputs);
+        let mut w = vec![0.0; p * m];
+        for c in 0..m {
+            for k in (0..p).rev() {
+                let mut acc = self.z[k * m + c];
+                for j in k + 1..p {
+                    acc -= self.r[k * p + j] * w[j * m + c];
+                }
+                w[k * m + c] = acc / self.r[k * p + k];
+            }
+        }
+        LinearReadout {
+            weights: DMatrix::from_fn(self.n_features, m, |j, c| w[j * m + c]),
+            intercept: DVector::from_fn(m, |c, _| w[self.n_features * m + c]),
+        }
+    }
+
+    /// Prior strength delta.
+    pub fn delta(&self) -> f64 {
+        self.delta
+    }
+
+    /// Minimum-norm weights with a rank cutoff: `R = U S V'`, singular values below
+    /// `rcond * s_max` dropped, `[w; b] = V S_r^-1 U_r' z`. With a tiny `delta` this is the
+    /// pseudo-inverse least squares of the rows seen, from the streamed statistics alone.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for `rcond` outside [0, 1); [`Error::Numerical`] if the
+    /// SVD does not converge.
+    pub fn readout_truncated(&self, rcond: f64) -> Result<LinearReadout> {
+        if !(rcond.is_finite() && (0.0..1.0).contains(&rcond)) {
+            return Err(Error::invalid("rcond", rcond, "a finite number in [0, 1)"));
+        }
+        let (p, m) = (self.n_features + 1, self.n_outputs);
+        let r = DMatrix::from_row_slice(p, p, &self.r);
+        let z = DMatrix::from_row_slice(p, m, &self.z);
+        let svd = nalgebra::SVD::try_new(r, true, true, f64::EPSILON, 200 * p + 1000)
+            .ok_or_else(|| Error::numerical("QrRls::readout_truncated", "SVD did not converge"))?;
+        let (Some(u), Some(v_t)) = (&svd.u, &svd.v_t) else {
+            return Err(Error::numerical(
+                "QrRls::readout_truncated",
+                "SVD returned no vectors",
+            ));
+        };
+        let smax = svd.singular_values.iter().copied().fold(0.0, f64::max);
+        let mut c = u.transpose() * z;
+        for (i, &sv) in svd.singular_values.iter().enumerate() {
+            let keep = sv > rcond * smax && sv > 0.0;
+            let inv = if keep { 1.0 / sv } else { 0.0 };
+            c.row_mut(i).scale_mut(inv);
+        }
+        let w = v_t.transpose() * c;
+        Ok(LinearReadout {
+            weights: w.rows(0, self.n_features).into_owned(),
+            intercept: w.row(self.n_features).transpose(),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -826,5 +1007,39 @@ mod tests {
         assert_eq!(rls.count(), 0);
         assert!(rls.predict(&[1.0, 2.0], &mut [0.0; 2]).is_err());
         assert!(rls.predict(&[1.0, 2.0, 3.0], &mut [0.0; 1]).is_err());
+    }
+
+    #[test]
+    fn qr_rls_equals_classic_rls_and_survives_collinear_features() {
+        let mut qr = QrRls::new(2, 1, 1e-3, 1.0).unwrap();
+        let mut rls = Rls::new(2, 1, 1e-3, 1.0).unwrap();
+        for i in 0..200 {
+            let x = [(i as f64 * 0.37).sin(), (i as f64 * 0.11).cos()];
+            let y = [2.0 * x[0] - x[1] + 0.5];
+            qr.update(&x, &y).unwrap();
+            rls.update(&x, &y).unwrap();
+        }
+        let (a, b) = (qr.readout(), rls.readout());
+        assert!((a.weights.clone() - b.weights.clone()).amax() < 1e-9);
+        assert!((a.intercept[0] - b.intercept[0]).abs() < 1e-9);
+        // A duplicated column at a weak prior: the square-root form still fits exactly.
+        let mut qr = QrRls::new(3, 1, 1e-12, 1.0).unwrap();
+        for i in 0..300 {
+            let t = i as f64 * 0.01;
+            let x = [t.sin(), t.sin() * (1.0 + 1e-9), t.cos()];
+            qr.update(&x, &[3.0 * x[0] + x[2] - 1.0]).unwrap();
+        }
+        let r = qr.readout();
+        let x = [0.3f64.sin(), 0.3f64.sin() * (1.0 + 1e-9), 0.3f64.cos()];
+        let mut out = [0.0];
+        r.predict_row(&x, &mut out).unwrap();
+        assert!(
+            (out[0] - (3.0 * x[0] + x[2] - 1.0)).abs() < 1e-6,
+            "{}",
+            out[0]
+        );
+        assert!(QrRls::new(0, 1, 1.0, 1.0).is_err());
+        assert!(QrRls::new(1, 1, 0.0, 1.0).is_err());
+        assert!(QrRls::new(1, 1, 1.0, 1.5).is_err());
     }
 }
