@@ -38,6 +38,12 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// A DDS / ROS 2 middleware operation failed (participant, topic, publish, ...).
+    #[error("middleware {what}: {detail}")]
+    Middleware { what: String, detail: String },
+    /// A launch file, recording or message stream that cannot be used as given.
+    #[error("{what}: {detail}")]
+    Format { what: String, detail: String },
     /// Plot rendering failed.
     #[error("plot {path}: {detail}")]
     Plot { path: String, detail: String },
@@ -66,6 +72,22 @@ impl Error {
             what: what.to_string(),
             expected: expected.to_string(),
             got: got.to_string(),
+        }
+    }
+
+    /// Shorthand for [`Error::Middleware`].
+    pub fn middleware(what: &str, detail: impl std::fmt::Display) -> Self {
+        Error::Middleware {
+            what: what.to_string(),
+            detail: detail.to_string(),
+        }
+    }
+
+    /// Shorthand for [`Error::Format`].
+    pub fn format(what: &str, detail: impl std::fmt::Display) -> Self {
+        Error::Format {
+            what: what.to_string(),
+            detail: detail.to_string(),
         }
     }
 

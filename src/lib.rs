@@ -11,6 +11,7 @@ pub mod physics;
 pub mod plot;
 pub mod reservoir;
 pub mod response;
+pub mod ros;
 pub mod sweep;
 pub mod tasks;
 pub mod validation;

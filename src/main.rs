@@ -28,6 +28,39 @@ enum Command {
     Bench(swrc::bench::BenchArgs),
     /// Validation cases of the micromagnetic solver.
     Physics(PhysicsArgs),
+    /// Run one ROS 2 node: device, readout or source. Takes the standard `--ros-args`
+    /// (`-r __node:=`, `-r __ns:=`, `-r from:=to`, `-p name:=value`, `--params-file`).
+    Node(NodeArgs),
+    /// Run a ROS 2 YAML launch file (`name:=value` sets its args).
+    Launch(LaunchArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum NodeKind {
+    /// spinwave_device: `current` in, `readout` and `device_status` out.
+    Device,
+    /// reservoir_readout: `signal`, `target`, `readout` in; `current`, `prediction`,
+    /// `readout_status` out.
+    Readout,
+    /// signal_source: `signal` and `target` of narma10, lorenz or uniform.
+    Source,
+}
+
+#[derive(Args)]
+struct NodeArgs {
+    #[arg(value_enum)]
+    kind: NodeKind,
+    /// `--ros-args ...` (every run-config key is a parameter, e.g. `-p theta:=1e-10`).
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+    ros_args: Vec<String>,
+}
+
+#[derive(Args)]
+struct LaunchArgs {
+    /// The launch file (ROS 2 YAML schema), e.g. launch_configs/narma10.yaml.
+    file: PathBuf,
+    /// Launch arguments, `name:=value`.
+    overrides: Vec<String>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -92,6 +125,30 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Sweep(args) => swrc::sweep::run_sweep(&args),
         Command::Bench(args) => swrc::bench::run_bench(&args),
         Command::Physics(args) => physics(args),
+        Command::Node(args) => node(args),
+        Command::Launch(args) => {
+            let code = swrc::ros::launcher::launch(&args.file, &args.overrides)?;
+            if code != 0 {
+                std::process::exit(code);
+            }
+            Ok(())
+        }
+    }
+}
+
+fn node(args: NodeArgs) -> Result<()> {
+    let (rest, ros) = swrc::ros::args::split_ros_args(&args.ros_args)?;
+    if let Some(extra) = rest.first() {
+        return Err(swrc::Error::invalid(
+            "node argument",
+            extra,
+            "only --ros-args ... (parameters are set with -p name:=value)",
+        ));
+    }
+    match args.kind {
+        NodeKind::Device => swrc::ros::device_node::run(ros),
+        NodeKind::Readout => swrc::ros::readout_node::run(ros),
+        NodeKind::Source => swrc::ros::source_node::run(ros),
     }
 }
 

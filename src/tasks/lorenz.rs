@@ -20,10 +20,18 @@ use serde::Serialize;
 
 /// Largest Lyapunov exponent of Lorenz-63 used to express the VPT.
 pub const LAMBDA_MAX: f64 = 0.9056;
-const DT: f64 = 0.025;
-const RELAX_STEPS: usize = 400; // [-60, -50]
-const TRAIN_STEPS: usize = 2000; // (-50, 0]
-const PREDICT_STEPS: usize = 3000; // (0, 75]
+/// Integration step of the truth and the input step, model time units.
+pub const DT: f64 = 0.025;
+/// Steps that relax the device, [-60, -50].
+pub const RELAX_STEPS: usize = 400;
+/// Teacher-forced training steps, (-50, 0].
+pub const TRAIN_STEPS: usize = 2000;
+/// Closed-loop steps, (0, 75].
+pub const PREDICT_STEPS: usize = 3000;
+/// Relax plus training steps: the input at this step (A(0)) is the last one from the truth.
+pub const TEACHER_STEPS: usize = RELAX_STEPS + TRAIN_STEPS;
+/// Input steps of one trajectory.
+pub const EPISODE_STEPS: usize = RELAX_STEPS + TRAIN_STEPS + PREDICT_STEPS;
 
 /// One trajectory's closed-loop run.
 #[derive(Debug, Clone, Serialize)]
@@ -155,7 +163,7 @@ fn run_one(cfg: &RunConfig, ic_seed: u64) -> Result<(LorenzTrajectory, RunHeader
             y[(s, v)] = truth[RELAX_STEPS + s + 1][v];
         }
     }
-    let (readout, rank) = train(&x, &y, cfg)?;
+    let (readout, rank) = lorenz_readout(&x, &y, cfg)?;
     let fit = readout.predict(&x)?;
     let mut sigma = [0.0; 3];
     let mut train_nrmse = [0.0; 3];
@@ -205,7 +213,16 @@ fn run_one(cfg: &RunConfig, ic_seed: u64) -> Result<(LorenzTrajectory, RunHeader
     Ok((traj, header, rank, n))
 }
 
-fn train(x: &DMatrix<f64>, y: &DMatrix<f64>, cfg: &RunConfig) -> Result<(LinearReadout, usize)> {
+/// The Lorenz readout of features `x` on targets `y` (ridge on standardised features with
+/// `cfg.lorenz_ridge`, or the pseudo-inverse when it is 0) and the features' rank.
+///
+/// # Errors
+/// Shape or solver failures.
+pub fn lorenz_readout(
+    x: &DMatrix<f64>,
+    y: &DMatrix<f64>,
+    cfg: &RunConfig,
+) -> Result<(LinearReadout, usize)> {
     let basis = LstsqBasis::new(x, cfg.rcond)?;
     let rank = basis.rank();
     if cfg.lorenz_ridge == 0.0 {

@@ -1,0 +1,49 @@
+# Lorenz-63 closed-loop prediction: per trajectory the device relaxes, the readout learns
+# the one-step map under teacher forcing, then its prediction is fed back as the next
+# input. Prints the median valid prediction time (Lyapunov times) as a JSON line and
+# writes the attractor PNG. Same figures as `swrc run lorenz` with the same settings.
+#   swrc launch launch_configs/lorenz_closed_loop.yaml [seed:=2] [plot:=lorenz.png] ...
+launch:
+- arg: {name: namespace, default: /spinwave_lorenz}
+- arg: {name: seed, default: "1"}
+- arg: {name: backend, default: response, choice: [{value: response}, {value: llg}]}
+- arg: {name: np, default: "8"}
+- arg: {name: nv, default: "8"}
+- arg: {name: theta, default: "2.0e-10"}
+- arg: {name: trajectories, default: "5", description: "trajectories; the VPT is their median"}
+- arg: {name: plot, default: lorenz_closed_loop.png, description: "attractor PNG (empty: none)"}
+- node:
+    pkg: swrc
+    exec: spinwave_device
+    name: device
+    namespace: $(var namespace)
+    param:
+    - {name: backend, value: $(var backend)}
+    - {name: seed, value: $(var seed)}
+    - {name: np, value: $(var np)}
+    - {name: nv, value: $(var nv)}
+    - {name: theta, value: $(var theta)}
+- node:
+    pkg: swrc
+    exec: reservoir_readout
+    name: readout
+    namespace: $(var namespace)
+    on_exit: shutdown
+    param:
+    - {name: task, value: lorenz}
+    - {name: exit_when_done, value: true}
+    - {name: plot, value: $(var plot)}
+    - {name: seed, value: $(var seed)}
+    - {name: np, value: $(var np)}
+    - {name: nv, value: $(var nv)}
+    - {name: theta, value: $(var theta)}
+    - {name: lorenz_trajectories, value: $(var trajectories)}
+- node:
+    pkg: swrc
+    exec: signal_source
+    name: source
+    namespace: $(var namespace)
+    param:
+    - {name: task, value: lorenz}
+    - {name: seed, value: $(var seed)}
+    - {name: lorenz_trajectories, value: $(var trajectories)}

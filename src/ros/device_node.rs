@@ -1,0 +1,327 @@
+//! `spinwave_device`: the emulated chip on the graph. Subscribes `current`
+//! (CurrentWaveform), runs each step through the configured backend and publishes
+//! `readout` (ContactReadout) and `device_status` (DeviceStatus).
+//!
+//! Messages are drained from DDS into an in-process queue at once, so the reader cache never
+//! overflows however slow the backend is; the queue length is the reported queue depth.
+//! Malformed messages are rejected with a reason and counted; the node goes on.
+
+use crate::Result;
+use crate::device::ContactStates;
+use crate::ros::args::{ParamValue, RosArgs};
+use crate::ros::msgs::{ContactReadout, CurrentWaveform, DeviceStatus, Header};
+use crate::ros::node::{RosNode, now_ns, shutdown_signal, status_qos, stream_qos};
+use crate::ros::params::NodeParams;
+use crate::tasks::experiment::build_device;
+use futures::StreamExt;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+/// The node's own parameters (besides the run config's keys).
+pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
+    vec![("status_period", ParamValue::Double(0.5))]
+}
+
+/// Why a waveform was rejected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rejection {
+    Length,
+    NonFinite,
+    Order,
+    Contacts,
+    SlotDuration,
+}
+
+/// Step bookkeeping and validation of incoming waveforms, independent of DDS.
+#[derive(Debug, Clone, Default)]
+pub struct Intake {
+    pub status: DeviceStatus,
+    next_step: Option<u64>,
+    n_values: usize,
+    contacts: u32,
+    theta: f64,
+}
+
+impl Intake {
+    /// Expects `nv * np` values per step of `theta` seconds for `np` contacts.
+    pub fn new(np: usize, nv: usize, theta: f64, backend: &str) -> Self {
+        Intake {
+            status: DeviceStatus {
+                backend: backend.to_string(),
+                contacts: np as u32,
+                slot_duration: theta,
+                ..Default::default()
+            },
+            next_step: None,
+            n_values: np * nv,
+            contacts: np as u32,
+            theta,
+        }
+    }
+
+    /// Checks `msg`; on success records its step (and any gap before it).
+    ///
+    /// # Errors
+    /// The rejection kind and a reason naming the field and value.
+    pub fn admit(&mut self, msg: &CurrentWaveform) -> std::result::Result<(), (Rejection, String)> {
+        let reject = |k, r: String| Err((k, r));
+        if msg.contacts != self.contacts {
+            return reject(
+                Rejection::Contacts,
+                format!(
+                    "step {}: contacts = {}, this device has {}",
+                    msg.step, msg.contacts, self.contacts
+                ),
+            );
+        }
+        if msg.current_density.len() != self.n_values {
+            return reject(
+                Rejection::Length,
+                format!(
+                    "step {}: current_density has {} values, expected {} (slots x contacts)",
+                    msg.step,
+                    msg.current_density.len(),
+                    self.n_values
+                ),
+            );
+        }
+        if let Some(i) = msg.current_density.iter().position(|v| !v.is_finite()) {
+            return reject(
+                Rejection::NonFinite,
+                format!(
+                    "step {}: current_density[{i}] = {} (slot {}, contact {}) is not finite",
+                    msg.step,
+                    msg.current_density[i],
+                    i / self.contacts.max(1) as usize,
+                    i % self.contacts.max(1) as usize
+                ),
+            );
+        }
+        if (msg.slot_duration - self.theta).abs() > 1e-9 * self.theta {
+            return reject(
+                Rejection::SlotDuration,
+                format!(
+                    "step {}: slot_duration = {} s, this device runs theta = {} s",
+                    msg.step, msg.slot_duration, self.theta
+                ),
+            );
+        }
+        if !msg.reset
+            && let Some(next) = self.next_step
+            && msg.step < next
+        {
+            return reject(
+                Rejection::Order,
+                format!(
+                    "step {} repeated or out of order (expected {next} or later)",
+                    msg.step
+                ),
+            );
+        }
+        if !msg.reset
+            && let Some(next) = self.next_step
+        {
+            self.status.gaps += msg.step - next;
+        }
+        self.next_step = Some(msg.step + 1);
+        self.status.last_step = msg.step;
+        Ok(())
+    }
+
+    /// Counts a rejection.
+    pub fn count(&mut self, kind: Rejection, reason: String) {
+        let s = &mut self.status;
+        s.rejected += 1;
+        match kind {
+            Rejection::Length => s.rejected_length += 1,
+            Rejection::NonFinite => s.rejected_non_finite += 1,
+            Rejection::Order => s.rejected_order += 1,
+            Rejection::Contacts => s.rejected_contacts += 1,
+            Rejection::SlotDuration => s.rejected_slot_duration += 1,
+        }
+        s.last_rejection = reason;
+    }
+}
+
+/// Runs the device node until SIGINT / SIGTERM.
+///
+/// # Errors
+/// Bad parameters, device construction or middleware failure.
+pub fn run(args: RosArgs) -> Result<()> {
+    let rt = crate::ros::node::runtime()?;
+    rt.block_on(serve(args))
+}
+
+async fn serve(args: RosArgs) -> Result<()> {
+    let params = NodeParams::parse(&args.params, &own_parameters())?;
+    let cfg = params.config.clone();
+    let (mut device, _) = build_device(&cfg)?;
+    let mut node = RosNode::new("spinwave_device", args, &params.declared)?;
+    let sub = node.subscription::<CurrentWaveform>("current", stream_qos())?;
+    let readout_pub = node.publisher::<ContactReadout>("readout", stream_qos())?;
+    let status_pub = node.publisher::<DeviceStatus>("device_status", status_qos())?;
+    node.log(&format!(
+        "{} backend, {} contacts, {} slots of {} s per step; listening on {}",
+        device.backend(),
+        cfg.np,
+        cfg.nv,
+        cfg.theta,
+        node.resolve("current")?
+    ));
+
+    let depth = Arc::new(AtomicUsize::new(0));
+    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<CurrentWaveform>();
+    let drain_depth = depth.clone();
+    tokio::spawn(async move {
+        let mut stream = Box::pin(sub.async_stream());
+        while let Some(item) = stream.next().await {
+            match item {
+                Ok((msg, _info)) => {
+                    drain_depth.fetch_add(1, Ordering::Relaxed);
+                    if tx.send(msg).is_err() {
+                        break;
+                    }
+                }
+                Err(e) => eprintln!("[spinwave_device] read error: {e:?}"),
+            }
+        }
+    });
+
+    let mut intake = Intake::new(cfg.np, cfg.nv, cfg.theta, device.backend());
+    let mut states = ContactStates::new(cfg.np);
+    let period = Duration::from_secs_f64(params.f64("status_period").clamp(0.01, 60.0));
+    let mut ticker = tokio::time::interval(period);
+    let mut window = (Instant::now(), device.simulated_time());
+    let shutdown = shutdown_signal();
+    tokio::pin!(shutdown);
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            _ = ticker.tick() => {
+                let (t0, s0) = window;
+                let wall = t0.elapsed().as_secs_f64();
+                if wall > 0.0 {
+                    intake.status.real_time_factor = (device.simulated_time() - s0) / wall;
+                }
+                window = (Instant::now(), device.simulated_time());
+                publish_status(&status_pub, &mut intake, &depth).await;
+            }
+            msg = rx.recv() => {
+                let Some(msg) = msg else { break };
+                depth.fetch_sub(1, Ordering::Relaxed);
+                if let Err((kind, reason)) = intake.admit(&msg) {
+                    eprintln!("[spinwave_device] rejected: {reason}");
+                    intake.count(kind, reason);
+                    publish_status(&status_pub, &mut intake, &depth).await;
+                    continue;
+                }
+                if msg.reset {
+                    device.reset();
+                }
+                if let Err(e) = device.process(&msg.current_density, &mut states) {
+                    // The solver refused the step (e.g. |m| drift): report, never publish it.
+                    eprintln!("[spinwave_device] step {} failed: {e}", msg.step);
+                    intake.count(Rejection::NonFinite, format!("step {}: device failure: {e}", msg.step));
+                    publish_status(&status_pub, &mut intake, &depth).await;
+                    continue;
+                }
+                let out = ContactReadout {
+                    header: Header::now("spinwave_device"),
+                    step: msg.step,
+                    sim_time: device.simulated_time(),
+                    contacts: cfg.np as u32,
+                    m_x: states.mx.clone(),
+                    m_y: states.my.clone(),
+                    m_z: states.mz.clone(),
+                };
+                let lag = (now_ns().saturating_sub(msg.header.stamp.as_nanos())) as f64 * 1e-9;
+                if msg.header.stamp.as_nanos() > 0 {
+                    intake.status.lag = lag;
+                    intake.status.max_lag = intake.status.max_lag.max(lag);
+                }
+                if let Err(e) = readout_pub.async_publish(out).await {
+                    eprintln!("[spinwave_device] publish failed at step {}: {e:?}", msg.step);
+                }
+                intake.status.processed += 1;
+            }
+        }
+    }
+    publish_status(&status_pub, &mut intake, &depth).await;
+    Ok(())
+}
+
+async fn publish_status(
+    publisher: &ros2_client::Publisher<DeviceStatus>,
+    intake: &mut Intake,
+    depth: &AtomicUsize,
+) {
+    intake.status.header = Header::now("spinwave_device");
+    intake.status.queue_depth = depth.load(Ordering::Relaxed) as u32;
+    if let Err(e) = publisher.async_publish(intake.status.clone()).await {
+        eprintln!("[spinwave_device] status publish failed: {e:?}");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn wave(step: u64, n: usize) -> CurrentWaveform {
+        CurrentWaveform {
+            step,
+            slot_duration: 2e-10,
+            contacts: 2,
+            current_density: vec![1.0; n],
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn intake_rejects_each_kind_once_and_counts_gaps() {
+        let mut i = Intake::new(2, 4, 2e-10, "response");
+        assert!(i.admit(&wave(0, 8)).is_ok());
+        let checks: Vec<(CurrentWaveform, Rejection)> = vec![
+            (wave(1, 7), Rejection::Length),
+            (
+                {
+                    let mut w = wave(1, 8);
+                    w.current_density[3] = f64::NAN;
+                    w
+                },
+                Rejection::NonFinite,
+            ),
+            (wave(0, 8), Rejection::Order),
+            (
+                {
+                    let mut w = wave(1, 8);
+                    w.contacts = 3;
+                    w
+                },
+                Rejection::Contacts,
+            ),
+            (
+                {
+                    let mut w = wave(1, 8);
+                    w.slot_duration = 1e-10;
+                    w
+                },
+                Rejection::SlotDuration,
+            ),
+        ];
+        for (w, kind) in checks {
+            let (k, reason) = i.admit(&w).unwrap_err();
+            assert_eq!(k, kind, "{reason}");
+            i.count(k, reason);
+        }
+        assert_eq!(i.status.rejected, 5);
+        assert!(i.admit(&wave(1, 8)).is_ok());
+        assert!(i.admit(&wave(4, 8)).is_ok());
+        assert_eq!(i.status.gaps, 2);
+        // A reset starts a new episode at any step.
+        let mut w = wave(0, 8);
+        w.reset = true;
+        assert!(i.admit(&w).is_ok());
+        assert_eq!(i.status.gaps, 2);
+    }
+}

@@ -1,0 +1,243 @@
+//! `swrc launch FILE [name:=value ...]`: runs a ROS 2 YAML launch file without a ROS 2
+//! install. Each node becomes a child process `swrc node <kind> <argv>` with the argv
+//! `ros2 launch` would pass (FINDINGS §5.2); output lines are prefixed with the node's
+//! name, as `ros2 launch` does. When a node marked `on_exit: shutdown` exits, the others get
+//! SIGINT (then SIGKILL after a grace period) and its last stdout line, the result, is
+//! printed last.
+
+use crate::ros::launch_file::{LaunchPlan, NodeLaunch, load_launch_file, parse_override};
+use crate::{Error, Result};
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Executables of package `swrc` and the `swrc node` kind each runs.
+pub const EXECUTABLES: [(&str, &str); 4] = [
+    ("spinwave_device", "device"),
+    ("reservoir_readout", "readout"),
+    ("signal_source", "source"),
+    ("recorder", "recorder"),
+];
+
+/// The `swrc node` kind of a launch entry.
+///
+/// # Errors
+/// A package other than `swrc` / `spinwave` or an unknown executable.
+pub fn node_kind(n: &NodeLaunch) -> Result<&'static str> {
+    if let Some(pkg) = &n.pkg
+        && pkg != "swrc"
+    {
+        return Err(Error::invalid(
+            "node pkg",
+            pkg,
+            "swrc (the only package this launcher runs)",
+        ));
+    }
+    EXECUTABLES
+        .iter()
+        .find(|(e, _)| *e == n.exec)
+        .map(|(_, k)| *k)
+        .ok_or_else(|| {
+            Error::invalid(
+                "node exec",
+                &n.exec,
+                &format!(
+                    "one of {}",
+                    EXECUTABLES
+                        .iter()
+                        .map(|e| e.0)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            )
+        })
+}
+
+struct Running {
+    label: String,
+    child: Child,
+    shutdown_on_exit: bool,
+    last_line: Arc<Mutex<Option<String>>>,
+}
+
+/// Runs the plan of `path` with `overrides` (`name:=value`); returns the exit status to use.
+///
+/// # Errors
+/// Launch file errors, or a node that cannot be started.
+pub fn launch(path: &std::path::Path, overrides: &[String]) -> Result<i32> {
+    let pairs = overrides
+        .iter()
+        .map(|s| parse_override(s))
+        .collect::<Result<Vec<_>>>()?;
+    let plan = load_launch_file(path, &pairs)?;
+    run_plan(&plan)
+}
+
+fn spawn(n: &NodeLaunch, index: usize) -> Result<Running> {
+    let kind = node_kind(n)?;
+    let exe = std::env::current_exe().map_err(|source| Error::Io {
+        path: "current executable".into(),
+        source,
+    })?;
+    let label = format!(
+        "{}-{}",
+        n.name.clone().unwrap_or_else(|| n.exec.clone()),
+        index + 1
+    );
+    let mut cmd = Command::new(exe);
+    cmd.arg("node").arg(kind).args(n.argv());
+    cmd.envs(n.env.iter().map(|(k, v)| (k, v)));
+    cmd.stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .stdin(Stdio::null());
+    let mut child = cmd.spawn().map_err(|source| Error::Io {
+        path: format!("swrc node {kind}"),
+        source,
+    })?;
+    eprintln!(
+        "[INFO] [launch]: process started: {label} (pid {})",
+        child.id()
+    );
+    let last_line = Arc::new(Mutex::new(None));
+    if let Some(out) = child.stdout.take() {
+        let (label, last) = (label.clone(), last_line.clone());
+        std::thread::spawn(move || {
+            for line in BufReader::new(out)
+                .lines()
+                .map_while(std::result::Result::ok)
+            {
+                println!("[{label}] {line}");
+                if let Ok(mut l) = last.lock() {
+                    *l = Some(line);
+                }
+            }
+        });
+    }
+    if let Some(err) = child.stderr.take() {
+        let label = label.clone();
+        std::thread::spawn(move || {
+            for line in BufReader::new(err)
+                .lines()
+                .map_while(std::result::Result::ok)
+            {
+                eprintln!("[{label}] {line}");
+            }
+        });
+    }
+    Ok(Running {
+        label,
+        child,
+        shutdown_on_exit: n.on_exit_shutdown,
+        last_line,
+    })
+}
+
+fn signal(pid: u32, sig: i32) {
+    // SAFETY: kill(2) on a child's pid has no memory effects.
+    unsafe {
+        libc::kill(pid as i32, sig);
+    }
+}
+
+static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+extern "C" fn on_signal(_: i32) {
+    INTERRUPTED.store(true, std::sync::atomic::Ordering::SeqCst);
+}
+
+/// Runs every node of `plan` and waits as described in the module docs.
+///
+/// # Errors
+/// A node that cannot be started (the ones already started are stopped).
+pub fn run_plan(plan: &LaunchPlan) -> Result<i32> {
+    if plan.nodes.is_empty() {
+        return Err(Error::format("launch file", "it starts no node"));
+    }
+    // SAFETY: the handler only stores to an atomic.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+    let mut running: Vec<Running> = Vec::new();
+    for (i, n) in plan.nodes.iter().enumerate() {
+        match spawn(n, i) {
+            Ok(r) => running.push(r),
+            Err(e) => {
+                stop_all(&mut running);
+                return Err(e);
+            }
+        }
+    }
+    let mut result: Option<(String, i32, Option<String>)> = None;
+    let mut exited = vec![false; running.len()];
+    loop {
+        for (i, r) in running.iter_mut().enumerate() {
+            if exited[i] {
+                continue;
+            }
+            if let Ok(Some(status)) = r.child.try_wait() {
+                exited[i] = true;
+                let code = status.code().unwrap_or(1);
+                eprintln!(
+                    "[INFO] [launch]: process has finished: {} (exit code {code})",
+                    r.label
+                );
+                if r.shutdown_on_exit || code != 0 {
+                    // Give the output threads a moment to flush the child's last lines.
+                    std::thread::sleep(Duration::from_millis(100));
+                    let last = r.last_line.lock().ok().and_then(|l| l.clone());
+                    result.get_or_insert((r.label.clone(), code, last));
+                }
+            }
+        }
+        let all_done = exited.iter().all(|e| *e);
+        if result.is_some() || all_done || INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    stop_all(&mut running);
+    match result {
+        Some((label, code, last)) => {
+            if code != 0 {
+                eprintln!("[ERROR] [launch]: {label} failed with exit code {code}");
+            }
+            if let Some(line) = last.filter(|_| code == 0) {
+                println!("{line}");
+            }
+            Ok(code)
+        }
+        None => Ok(if INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst) {
+            130
+        } else {
+            0
+        }),
+    }
+}
+
+fn stop_all(running: &mut [Running]) {
+    for r in running.iter_mut() {
+        if let Ok(None) = r.child.try_wait() {
+            signal(r.child.id(), libc::SIGINT);
+        }
+    }
+    let deadline = Instant::now() + Duration::from_secs(5);
+    for r in running.iter_mut() {
+        loop {
+            match r.child.try_wait() {
+                Ok(Some(_)) | Err(_) => break,
+                Ok(None) if Instant::now() >= deadline => {
+                    eprintln!(
+                        "[WARNING] [launch]: {} did not stop on SIGINT; killing it",
+                        r.label
+                    );
+                    let _ = r.child.kill();
+                    let _ = r.child.wait();
+                    break;
+                }
+                Ok(None) => std::thread::sleep(Duration::from_millis(20)),
+            }
+        }
+    }
+}

@@ -1,0 +1,13 @@
+//! ROS 2 face of the emulator (DESIGN §6): message mirrors of `msgs/`, the `--ros-args`
+//! parser, the DDS context (loopback by default), the device, readout and source nodes and
+//! the YAML launcher.
+pub mod args;
+pub mod device_node;
+pub mod launch_file;
+pub mod launcher;
+pub mod msgs;
+pub mod node;
+pub mod params;
+pub mod readout_core;
+pub mod readout_node;
+pub mod source_node;

@@ -1,0 +1,275 @@
+//! What every swrc node shares: the DDS participant (one per node, loopback unless the
+//! user opts in), the ROS 2 node with its `--ros-args` applied, QoS profiles, typed topic
+//! helpers, parameters and shutdown on SIGINT / SIGTERM.
+
+use crate::ros::args::{DiscoveryRange, ParamValue, RosArgs, discovery_range_from, domain_id_from};
+use crate::ros::msgs::{PACKAGE, SpinwaveMessage};
+use crate::{Error, Result};
+use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile};
+use std::net::{IpAddr, Ipv4Addr};
+use std::time::Duration;
+
+/// Keep-last depth of the data topics. Producers never run more than
+/// [`FLOW_WINDOW`] messages ahead of their consumer, so a reliable writer with this
+/// history never overwrites an unacknowledged sample (FINDINGS risk 5).
+pub const STREAM_DEPTH: usize = 8192;
+
+/// Largest number of messages a producer keeps in flight before it waits for the
+/// consumer's progress (credit-based flow control).
+pub const FLOW_WINDOW: u64 = 2048;
+
+/// QoS of the data topics: reliable, volatile, deep keep-last.
+pub fn stream_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Block)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast {
+            depth: STREAM_DEPTH,
+        })
+}
+
+/// QoS of status topics: ROS 2's default profile (reliable, volatile, keep-last 10).
+pub fn status_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Wait(Duration::from_millis(100)))
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 })
+}
+
+/// How the process's environment asks DDS to behave.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NetworkSettings {
+    pub domain_id: u16,
+    pub range: DiscoveryRange,
+}
+
+impl NetworkSettings {
+    /// From `ROS_DOMAIN_ID`, `ROS_AUTOMATIC_DISCOVERY_RANGE` and `ROS_LOCALHOST_ONLY`.
+    ///
+    /// # Errors
+    /// A variable with a value outside what ROS 2 allows.
+    pub fn from_env() -> Result<Self> {
+        let var = |k: &str| std::env::var(k).ok();
+        Ok(NetworkSettings {
+            domain_id: domain_id_from(var("ROS_DOMAIN_ID").as_deref())?,
+            range: discovery_range_from(
+                var("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref(),
+                var("ROS_LOCALHOST_ONLY").as_deref(),
+            )?,
+        })
+    }
+}
+
+/// A DDS participant for one node. Bound to 127.0.0.1 unless the range is `Subnet`
+/// (FINDINGS risk 1: RustDDS otherwise announces itself on every interface).
+///
+/// # Errors
+/// [`Error::Middleware`] when discovery is off or the participant cannot be created.
+pub fn new_context(net: NetworkSettings) -> Result<Context> {
+    let mut builder = DomainParticipantBuilder::new(net.domain_id);
+    match net.range {
+        DiscoveryRange::Localhost => {
+            builder = builder.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+        }
+        DiscoveryRange::Subnet => {}
+        DiscoveryRange::Off => {
+            return Err(Error::middleware(
+                "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                "OFF: discovery is disabled, so no node could talk to another",
+            ));
+        }
+    }
+    let dp = builder
+        .build()
+        .map_err(|e| Error::middleware("DomainParticipant", e))?;
+    Context::from_domain_participant(dp).map_err(|e| Error::middleware("Context", e))
+}
+
+/// A ROS 2 node with its command line applied.
+pub struct RosNode {
+    pub node: Node,
+    pub args: RosArgs,
+    /// Namespace and base name the node runs under.
+    pub namespace: String,
+    pub name: String,
+    /// Kept alive for the node's lifetime.
+    _context: Context,
+}
+
+impl RosNode {
+    /// Creates the node `default_name` (renamed by `-r __node:=`, placed by `-r __ns:=`),
+    /// declaring `params` with the values the command line gives.
+    ///
+    /// # Errors
+    /// Invalid names, environment or middleware failure.
+    pub fn new(default_name: &str, args: RosArgs, params: &[(String, ParamValue)]) -> Result<Self> {
+        let net = NetworkSettings::from_env()?;
+        let context = new_context(net)?;
+        let namespace = args.namespace.clone().unwrap_or_else(|| "/".into());
+        let name = args
+            .node_name
+            .clone()
+            .unwrap_or_else(|| default_name.to_string());
+        let node_name = NodeName::new(&namespace, &name).map_err(|e| {
+            Error::invalid(
+                "node name",
+                format!("{namespace} {name}"),
+                &format!("a valid ROS 2 name ({e:?})"),
+            )
+        })?;
+        let mut options = NodeOptions::new().enable_rosout(true);
+        for (k, v) in params {
+            options = options.declare_parameter(k, to_ros_value(v));
+        }
+        let mut node = context
+            .new_node(node_name, options)
+            .map_err(|e| Error::middleware("new_node", format!("{e:?}")))?;
+        let spinner = node
+            .spinner()
+            .map_err(|e| Error::middleware("spinner", format!("{e:?}")))?;
+        tokio::spawn(spinner.spin());
+        Ok(RosNode {
+            node,
+            args,
+            namespace,
+            name,
+            _context: context,
+        })
+    }
+
+    /// The fully qualified topic name of `topic` (relative names live in the node's
+    /// namespace), after the command line's remaps.
+    ///
+    /// # Errors
+    /// An invalid name.
+    pub fn resolve(&self, topic: &str) -> Result<String> {
+        self.args.resolve_topic(&self.namespace, &self.name, topic)
+    }
+
+    fn topic<M: SpinwaveMessage>(
+        &self,
+        topic: &str,
+        qos: &QosProfile,
+    ) -> Result<ros2_client::dds::rustdds::Topic> {
+        let fqn = self.resolve(topic)?;
+        let (ns, base) = fqn.rsplit_once('/').unwrap_or(("", fqn.as_str()));
+        let ns = if ns.is_empty() { "/" } else { ns };
+        let name = Name::new(ns, base).map_err(|e| {
+            Error::invalid("topic", &fqn, &format!("a valid ROS 2 topic name ({e:?})"))
+        })?;
+        self.node
+            .create_topic(&name, MessageTypeName::new(PACKAGE, M::NAME), qos)
+            .map_err(|e| Error::middleware("create_topic", format!("{fqn}: {e:?}")))
+    }
+
+    /// A publisher of `M` on `topic`.
+    ///
+    /// # Errors
+    /// Invalid name or middleware failure.
+    pub fn publisher<M: SpinwaveMessage>(
+        &mut self,
+        topic: &str,
+        qos: QosProfile,
+    ) -> Result<ros2_client::Publisher<M>> {
+        let t = self.topic::<M>(topic, &qos)?;
+        self.node
+            .create_publisher::<M>(&t, Some(qos))
+            .map_err(|e| Error::middleware("create_publisher", format!("{topic}: {e:?}")))
+    }
+
+    /// A subscription to `M` on `topic`.
+    ///
+    /// # Errors
+    /// Invalid name or middleware failure.
+    pub fn subscription<M: SpinwaveMessage>(
+        &mut self,
+        topic: &str,
+        qos: QosProfile,
+    ) -> Result<ros2_client::Subscription<M>> {
+        let t = self.topic::<M>(topic, &qos)?;
+        self.node
+            .create_subscription::<M>(&t, Some(qos))
+            .map_err(|e| Error::middleware("create_subscription", format!("{topic}: {e:?}")))
+    }
+
+    /// Waits until a subscriber of `topic` (as this node names it) is discovered.
+    pub async fn wait_for_subscriber(&self, topic: &str) -> Result<()> {
+        let fqn = self.resolve(topic)?;
+        self.node.wait_for_subscription(&fqn).await;
+        Ok(())
+    }
+
+    /// Waits until a publisher of `topic` is discovered.
+    pub async fn wait_for_publisher(&self, topic: &str) -> Result<()> {
+        let fqn = self.resolve(topic)?;
+        self.node.wait_for_publisher(&fqn).await;
+        Ok(())
+    }
+
+    /// The current value of a declared string parameter (it may be set while running).
+    pub fn string_parameter(&self, name: &str) -> Option<String> {
+        match self.node.get_parameter(name) {
+            Some(ros2_client::ParameterValue::String(s)) => Some(s),
+            _ => None,
+        }
+    }
+
+    /// Logs to stderr and `/rosout`.
+    pub fn log(&self, msg: &str) {
+        eprintln!("[{}] {msg}", self.name);
+    }
+}
+
+/// The ROS 2 parameter value of a parsed command-line value.
+pub fn to_ros_value(v: &ParamValue) -> ros2_client::ParameterValue {
+    use ros2_client::ParameterValue as P;
+    match v {
+        ParamValue::Bool(b) => P::Boolean(*b),
+        ParamValue::Int(i) => P::Integer(*i),
+        ParamValue::Double(d) => P::Double(*d),
+        ParamValue::Str(s) => P::String(s.clone()),
+        ParamValue::BoolArray(a) => P::BooleanArray(a.clone()),
+        ParamValue::IntArray(a) => P::IntegerArray(a.clone()),
+        ParamValue::DoubleArray(a) => P::DoubleArray(a.clone()),
+        ParamValue::StrArray(a) => P::StringArray(a.clone()),
+    }
+}
+
+/// Resolves when the process gets SIGINT or SIGTERM.
+pub async fn shutdown_signal() {
+    use tokio::signal::unix::{SignalKind, signal};
+    let (Ok(mut int), Ok(mut term)) = (
+        signal(SignalKind::interrupt()),
+        signal(SignalKind::terminate()),
+    ) else {
+        // Without handlers the default action (exit) still applies.
+        std::future::pending::<()>().await;
+        return;
+    };
+    tokio::select! {
+        _ = int.recv() => {}
+        _ = term.recv() => {}
+    }
+}
+
+/// A current-thread-free runtime for one node process.
+///
+/// # Errors
+/// [`Error::Middleware`] when the runtime cannot start.
+pub fn runtime() -> Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .map_err(|e| Error::middleware("tokio runtime", e))
+}
+
+/// Nanoseconds since the Unix epoch now.
+pub fn now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}

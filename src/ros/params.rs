@@ -1,0 +1,238 @@
+//! Node parameters: every [`RunConfig`] key is a ROS 2 parameter of the nodes that build
+//! a device or masks (`-p theta:=1e-10`), `config:=FILE.toml` loads a file first, and each
+//! node adds a few keys of its own. Unknown names are errors that list what is allowed.
+
+use crate::config::RunConfig;
+use crate::ros::args::ParamValue;
+use crate::{Error, Result};
+use std::collections::BTreeMap;
+
+/// Parameters split into the run config and the node's own keys.
+#[derive(Debug, Clone)]
+pub struct NodeParams {
+    pub config: RunConfig,
+    pub own: BTreeMap<String, ParamValue>,
+    /// Every parameter with its effective value, for declaring on the node.
+    pub declared: Vec<(String, ParamValue)>,
+}
+
+impl NodeParams {
+    /// Splits `given` into `own_defaults` keys (their defaults replaced by given values)
+    /// and run-config keys (over `config:=FILE` if given, else the defaults).
+    ///
+    /// # Errors
+    /// An unknown key, a value of the wrong type or out of range (names key and value).
+    pub fn parse(
+        given: &[(String, ParamValue)],
+        own_defaults: &[(&str, ParamValue)],
+    ) -> Result<Self> {
+        let mut own: BTreeMap<String, ParamValue> = own_defaults
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.clone()))
+            .collect();
+        let mut cfg_value = serde_json::to_value(RunConfig::default())
+            .map_err(|e| Error::format("run config", e))?;
+        if let Some((_, v)) = given.iter().rev().find(|(k, _)| k == "config") {
+            let path = v
+                .as_str()
+                .ok_or_else(|| Error::invalid("config", v, "a path to a TOML run config"))?;
+            let cfg = RunConfig::from_toml_file(std::path::Path::new(path))?;
+            cfg_value = serde_json::to_value(cfg).map_err(|e| Error::format("run config", e))?;
+        }
+        let allowed_cfg: Vec<String> = cfg_value
+            .as_object()
+            .map(|o| o.keys().cloned().collect())
+            .unwrap_or_default();
+        for (k, v) in given {
+            if k == "config" || k == "use_sim_time" {
+                continue;
+            }
+            if let Some(slot) = own.get_mut(k) {
+                *slot = coerce(k, v, slot)?;
+                continue;
+            }
+            let Some(obj) = cfg_value.as_object_mut() else {
+                break;
+            };
+            if !obj.contains_key(k) {
+                let mut names: Vec<String> = own.keys().cloned().collect();
+                names.extend(allowed_cfg.iter().cloned());
+                return Err(Error::invalid(
+                    "parameter",
+                    k,
+                    &format!("one of: config, {}", names.join(", ")),
+                ));
+            }
+            obj.insert(k.clone(), to_json(v));
+        }
+        let config: RunConfig = match serde_json::from_value(cfg_value.clone()) {
+            Ok(c) => c,
+            Err(e) => return Err(type_error(given, &cfg_value, e)),
+        };
+        config.validate()?;
+        let mut declared: Vec<(String, ParamValue)> =
+            own.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+        if let Some(obj) = cfg_value.as_object() {
+            for (k, v) in obj {
+                if let Some(p) = from_json(v) {
+                    declared.push((k.clone(), p));
+                }
+            }
+        }
+        Ok(NodeParams {
+            config,
+            own,
+            declared,
+        })
+    }
+
+    /// A node key as f64.
+    pub fn f64(&self, key: &str) -> f64 {
+        self.own
+            .get(key)
+            .and_then(ParamValue::as_f64)
+            .unwrap_or(f64::NAN)
+    }
+
+    /// A node key as u64 (negative values are 0).
+    pub fn u64(&self, key: &str) -> u64 {
+        self.own
+            .get(key)
+            .and_then(ParamValue::as_i64)
+            .unwrap_or(0)
+            .max(0) as u64
+    }
+
+    /// A node key as bool.
+    pub fn bool(&self, key: &str) -> bool {
+        self.own
+            .get(key)
+            .and_then(ParamValue::as_bool)
+            .unwrap_or(false)
+    }
+
+    /// A node key as a string.
+    pub fn str(&self, key: &str) -> String {
+        self.own
+            .get(key)
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default()
+    }
+}
+
+/// Names the given parameter whose value does not fit its run-config field.
+fn type_error(
+    given: &[(String, ParamValue)],
+    cfg: &serde_json::Value,
+    e: serde_json::Error,
+) -> Error {
+    let default = serde_json::to_value(RunConfig::default()).unwrap_or_default();
+    for (k, v) in given {
+        let mut one = default.clone();
+        if let Some(obj) = one.as_object_mut()
+            && obj.contains_key(k)
+        {
+            obj.insert(k.clone(), to_json(v));
+            if let Err(e) = serde_json::from_value::<RunConfig>(one) {
+                let want = match cfg.get(k) {
+                    Some(serde_json::Value::Number(n)) if n.is_u64() => "a non-negative integer",
+                    Some(serde_json::Value::Number(_)) => "a number",
+                    Some(serde_json::Value::Bool(_)) => "true or false",
+                    Some(serde_json::Value::String(_)) => "a string",
+                    _ => "a value of the field's type",
+                };
+                return Error::invalid(k, v, &format!("{want} ({e})"));
+            }
+        }
+    }
+    Error::invalid("parameters", e, "values of the run config's types")
+}
+
+/// `v` converted to the type of `default` (ints are accepted for doubles).
+fn coerce(key: &str, v: &ParamValue, default: &ParamValue) -> Result<ParamValue> {
+    let bad = |what: &str| Error::invalid(key, v, what);
+    Ok(match default {
+        ParamValue::Double(_) => ParamValue::Double(v.as_f64().ok_or_else(|| bad("a number"))?),
+        ParamValue::Int(_) => ParamValue::Int(v.as_i64().ok_or_else(|| bad("an integer"))?),
+        ParamValue::Bool(_) => ParamValue::Bool(v.as_bool().ok_or_else(|| bad("true or false"))?),
+        ParamValue::Str(_) => match v {
+            ParamValue::Str(s) => ParamValue::Str(s.clone()),
+            other => ParamValue::Str(other.to_string()),
+        },
+        _ => v.clone(),
+    })
+}
+
+fn to_json(v: &ParamValue) -> serde_json::Value {
+    use serde_json::Value as J;
+    match v {
+        ParamValue::Bool(b) => J::Bool(*b),
+        ParamValue::Int(i) => J::from(*i),
+        ParamValue::Double(d) => serde_json::Number::from_f64(*d)
+            .map(J::Number)
+            .unwrap_or(J::Null),
+        ParamValue::Str(s) => J::String(s.clone()),
+        ParamValue::BoolArray(a) => J::from(a.clone()),
+        ParamValue::IntArray(a) => J::from(a.clone()),
+        ParamValue::DoubleArray(a) => J::from(a.clone()),
+        ParamValue::StrArray(a) => J::from(a.clone()),
+    }
+}
+
+fn from_json(v: &serde_json::Value) -> Option<ParamValue> {
+    use serde_json::Value as J;
+    match v {
+        J::Bool(b) => Some(ParamValue::Bool(*b)),
+        J::Number(n) if n.is_i64() || n.is_u64() => n.as_i64().map(ParamValue::Int),
+        J::Number(n) => n.as_f64().map(ParamValue::Double),
+        J::String(s) => Some(ParamValue::Str(s.clone())),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(k: &str, v: ParamValue) -> (String, ParamValue) {
+        (k.to_string(), v)
+    }
+
+    #[test]
+    fn config_keys_and_own_keys() {
+        let given = [
+            p("theta", ParamValue::Double(1e-10)),
+            p("np", ParamValue::Int(4)),
+            p("rate", ParamValue::Int(1000)),
+        ];
+        let np = NodeParams::parse(&given, &[("rate", ParamValue::Double(0.0))]).unwrap();
+        assert_eq!(np.config.theta, 1e-10);
+        assert_eq!(np.config.np, 4);
+        assert_eq!(np.f64("rate"), 1000.0);
+    }
+
+    #[test]
+    fn errors_name_the_parameter() {
+        let e = NodeParams::parse(&[p("thetaa", ParamValue::Double(1.0))], &[]).unwrap_err();
+        assert!(
+            e.to_string().contains("thetaa") && e.to_string().contains("theta"),
+            "{e}"
+        );
+        let e = NodeParams::parse(&[p("theta", ParamValue::Double(1.0))], &[]).unwrap_err();
+        assert!(e.to_string().contains("theta"), "{e}");
+        let e = NodeParams::parse(&[p("np", ParamValue::Double(1.5))], &[]).unwrap_err();
+        assert!(
+            e.to_string().contains("np") || e.to_string().contains("integer"),
+            "{e}"
+        );
+        let e = NodeParams::parse(
+            &[p("rate", ParamValue::Str("fast".into()))],
+            &[("rate", ParamValue::Double(0.0))],
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("rate") && e.to_string().contains("fast"),
+            "{e}"
+        );
+    }
+}

@@ -1,0 +1,252 @@
+//! `reservoir_readout`: subscribes `signal`, `target` and `readout`, publishes `current`,
+//! `prediction` and `readout_status`. The logic lives in [`ReadoutCore`]; this file wires
+//! it to DDS, applies `mode` changes made while running, and reports when the schedule ends.
+
+use crate::Result;
+use crate::ros::args::{ParamValue, RosArgs};
+use crate::ros::msgs::{ContactReadout, CurrentWaveform, Header, ReadoutStatus, Signal};
+use crate::ros::node::{FLOW_WINDOW, RosNode, shutdown_signal, status_qos, stream_qos};
+use crate::ros::params::NodeParams;
+use crate::ros::readout_core::{Mode, Output, ReadoutCore, Task};
+use futures::StreamExt;
+use std::time::{Duration, Instant};
+
+/// The node's own parameters (besides the run config's keys).
+pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
+    vec![
+        ("task", ParamValue::Str("narma10".into())),
+        ("mode", ParamValue::Str("auto".into())),
+        ("solver", ParamValue::Str("lstsq".into())),
+        // Far below the rank cutoff squared: the cutoff, not the prior, regularises, as offline.
+        ("rls_delta", ParamValue::Double(1e-20)),
+        ("window", ParamValue::Int(FLOW_WINDOW as i64)),
+        ("status_period", ParamValue::Double(0.5)),
+        ("exit_when_done", ParamValue::Bool(false)),
+        ("plot", ParamValue::Str(String::new())),
+    ]
+}
+
+enum Event {
+    Signal(Signal),
+    Target(Signal),
+    Readout(ContactReadout),
+}
+
+/// Runs the readout node until its schedule is done (with `exit_when_done`) or SIGINT.
+///
+/// # Errors
+/// Bad parameters or middleware failure.
+pub fn run(args: RosArgs) -> Result<()> {
+    let rt = crate::ros::node::runtime()?;
+    rt.block_on(serve(args))
+}
+
+fn forward<M: crate::ros::msgs::SpinwaveMessage>(
+    sub: ros2_client::Subscription<M>,
+    tx: tokio::sync::mpsc::UnboundedSender<Event>,
+    wrap: fn(M) -> Event,
+) {
+    tokio::spawn(async move {
+        let mut stream = Box::pin(sub.async_stream());
+        while let Some(item) = stream.next().await {
+            match item {
+                Ok((m, _)) => {
+                    if tx.send(wrap(m)).is_err() {
+                        break;
+                    }
+                }
+                Err(e) => eprintln!("[reservoir_readout] read error: {e:?}"),
+            }
+        }
+    });
+}
+
+async fn serve(args: RosArgs) -> Result<()> {
+    let params = NodeParams::parse(&args.params, &own_parameters())?;
+    let task = Task::parse(&params.str("task"))?;
+    let mut core = ReadoutCore::new(
+        &params.config,
+        task,
+        &params.str("solver"),
+        params.f64("rls_delta"),
+        params.u64("window"),
+    )?;
+    let mut mode = Mode::parse(&params.str("mode"))?;
+    core.set_mode(mode);
+    let mut node = RosNode::new("reservoir_readout", args, &params.declared)?;
+    let current_pub = node.publisher::<CurrentWaveform>("current", stream_qos())?;
+    let prediction_pub = node.publisher::<Signal>("prediction", stream_qos())?;
+    let status_pub = node.publisher::<ReadoutStatus>("readout_status", status_qos())?;
+    let readout_sub = node.subscription::<ContactReadout>("readout", stream_qos())?;
+    // Currents sent before the device listens would be lost (volatile QoS): wait for it.
+    node.log(&format!(
+        "waiting for a device on {} / {}",
+        node.resolve("current")?,
+        node.resolve("readout")?
+    ));
+    node.wait_for_subscriber("current").await?;
+    node.wait_for_publisher("readout").await?;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let signal_sub = node.subscription::<Signal>("signal", stream_qos())?;
+    let target_sub = node.subscription::<Signal>("target", stream_qos())?;
+    node.log(&format!(
+        "device found; {} mode, {} steps scheduled, solver {}",
+        mode.name(),
+        core.total_steps(),
+        params.str("solver")
+    ));
+
+    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<Event>();
+    forward(signal_sub, tx.clone(), Event::Signal);
+    forward(target_sub, tx.clone(), Event::Target);
+    forward(readout_sub, tx, Event::Readout);
+
+    let period = Duration::from_secs_f64(params.f64("status_period").clamp(0.01, 60.0));
+    let mut ticker = tokio::time::interval(period);
+    let mut param_poll = tokio::time::interval(Duration::from_millis(100));
+    let shutdown = shutdown_signal();
+    tokio::pin!(shutdown);
+    let started = Instant::now();
+    let mut last_status_encoded = 0u64;
+    let mut sent_at: std::collections::VecDeque<(u64, Instant)> = Default::default();
+    let mut latencies: Vec<f64> = Vec::new();
+    loop {
+        let outputs = tokio::select! {
+            _ = &mut shutdown => break,
+            _ = ticker.tick() => {
+                publish_status(&status_pub, &core).await;
+                continue;
+            }
+            _ = param_poll.tick() => {
+                if let Some(m) = node.string_parameter("mode")
+                    && m != mode.name()
+                {
+                    match Mode::parse(&m) {
+                        Ok(new) => {
+                            node.log(&format!("mode {} -> {}", mode.name(), new.name()));
+                            mode = new;
+                            core.set_mode(new);
+                        }
+                        Err(e) => node.log(&format!("ignored mode change: {e}")),
+                    }
+                }
+                continue;
+            }
+            ev = rx.recv() => {
+                let Some(ev) = ev else { break };
+                match ev {
+                    Event::Signal(m) => core.on_signal(&m),
+                    Event::Target(m) => core.on_target(&m),
+                    Event::Readout(m) => {
+                        while let Some(&(s, t)) = sent_at.front() {
+                            if s > m.step { break; }
+                            sent_at.pop_front();
+                            if s == m.step {
+                                latencies.push(t.elapsed().as_secs_f64());
+                            }
+                        }
+                        core.on_readout(&m)
+                    }
+                }
+            }
+        };
+        let outputs = match outputs {
+            Ok(o) => o,
+            Err(e) => {
+                node.log(&format!("error: {e}"));
+                continue;
+            }
+        };
+        for o in outputs {
+            match o {
+                Output::Current(c) => {
+                    sent_at.push_back((c.step, Instant::now()));
+                    if let Err(e) = current_pub.async_publish(c).await {
+                        node.log(&format!("current publish failed: {e:?}"));
+                    }
+                }
+                Output::Prediction(p) => {
+                    if let Err(e) = prediction_pub.async_publish(p).await {
+                        node.log(&format!("prediction publish failed: {e:?}"));
+                    }
+                }
+            }
+        }
+        // Frequent status doubles as the source's flow-control credit.
+        if core.status.encoded >= last_status_encoded + 256 {
+            last_status_encoded = core.status.encoded;
+            publish_status(&status_pub, &core).await;
+        }
+        if core.is_done() {
+            publish_status(&status_pub, &core).await;
+            let mut report = serde_json::to_value(core.report()).unwrap_or_default();
+            if let Some(obj) = report.as_object_mut() {
+                let (p50, p99) = percentiles(&mut latencies);
+                obj.insert("latency_p50_s".into(), p50.into());
+                obj.insert("latency_p99_s".into(), p99.into());
+                obj.insert("wall_s".into(), started.elapsed().as_secs_f64().into());
+            }
+            let plot = params.str("plot");
+            if !plot.is_empty() && task == Task::Lorenz {
+                write_plot(&core, &params.config, &plot)?;
+                node.log(&format!("attractor written to {plot}"));
+            }
+            println!("{report}");
+            if params.bool("exit_when_done") {
+                // Let reliable writers deliver the last samples before the process exits.
+                tokio::time::sleep(Duration::from_millis(300)).await;
+                return Ok(());
+            }
+            // Stay up for status queries; a finished schedule only stops encoding.
+            loop {
+                tokio::select! {
+                    _ = &mut shutdown => return Ok(()),
+                    _ = ticker.tick() => publish_status(&status_pub, &core).await,
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+fn percentiles(v: &mut [f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    (at(0.5), at(0.99))
+}
+
+fn write_plot(core: &ReadoutCore, cfg: &crate::config::RunConfig, path: &str) -> Result<()> {
+    let r = core.report();
+    let report = crate::tasks::lorenz::LorenzReport {
+        header: crate::tasks::experiment::header_for(
+            cfg,
+            "lorenz",
+            &crate::tasks::experiment::DeviceInfo {
+                history_slots: 0,
+                tail_rel_l1: 0.0,
+                capped: false,
+            },
+        ),
+        vpt_lyapunov: r.vpt_lyapunov.unwrap_or(f64::NAN),
+        vpt_each: r.vpt_each.clone(),
+        threshold: cfg.lorenz_threshold,
+        lambda_max: crate::tasks::lorenz::LAMBDA_MAX,
+        ridge: cfg.lorenz_ridge,
+        rank: r.rank.unwrap_or(0),
+        n_features: r.n_features,
+        wall_s: 0.0,
+        trajectories: r.trajectories,
+    };
+    crate::tasks::lorenz::plot_attractor(&report, std::path::Path::new(path))
+}
+
+async fn publish_status(publisher: &ros2_client::Publisher<ReadoutStatus>, core: &ReadoutCore) {
+    let mut s = core.status.clone();
+    s.header = Header::now("reservoir_readout");
+    if let Err(e) = publisher.async_publish(s).await {
+        eprintln!("[reservoir_readout] status publish failed: {e:?}");
+    }
+}
