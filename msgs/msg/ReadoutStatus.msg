@@ -1,6 +1,6 @@
 # Progress of a reservoir_readout node, published periodically and once when done.
 std_msgs/Header header
-# Current mode: train, predict or closed_loop.
+# Current mode: auto (the configured schedule), train, predict or closed_loop.
 string mode
 # Steps encoded (currents published) and device readouts received.
 uint64 encoded

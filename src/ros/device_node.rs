@@ -201,8 +201,10 @@ async fn serve(args: RosArgs) -> Result<()> {
             _ = ticker.tick() => {
                 let (t0, s0) = window;
                 let wall = t0.elapsed().as_secs_f64();
-                if wall > 0.0 {
-                    intake.status.real_time_factor = (device.simulated_time() - s0) / wall;
+                // An idle window keeps the last figure rather than reporting 0.
+                let simulated = device.simulated_time() - s0;
+                if wall > 0.0 && simulated > 0.0 {
+                    intake.status.real_time_factor = simulated / wall;
                 }
                 window = (Instant::now(), device.simulated_time());
                 publish_status(&status_pub, &mut intake, &depth).await;
