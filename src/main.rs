@@ -127,7 +127,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Physics(args) => physics(args),
         Command::Node(args) => node(args),
         Command::Launch(args) => {
-            let code = swrc::ros::launcher::launch(&args.file, &args.overrides)?;
+            let code = swrc::ros::launcher::launch(&args.file, &args.overrides)?.code;
             if code != 0 {
                 std::process::exit(code);
             }

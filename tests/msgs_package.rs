@@ -340,8 +340,10 @@ fn readout_status() -> ReadoutStatus {
     ReadoutStatus {
         header: header("abc", 42, 7),
         mode: "closed_loop".into(),
+        signals: 5301,
         encoded: 5270,
         received: 5269,
+        accept_until: 5782,
         trained: 5000,
         predicted: 12,
         rejected: 0,

@@ -2,9 +2,12 @@
 std_msgs/Header header
 # Current mode: auto (the configured schedule), train, predict or closed_loop.
 string mode
-# Steps encoded (currents published) and device readouts received.
+# Input samples received, steps encoded (currents published) and device readouts received.
+uint64 signals
 uint64 encoded
 uint64 received
+# Flow control: a source may publish input steps below this one (credit).
+uint64 accept_until
 # Rows used for training, predictions published.
 uint64 trained
 uint64 predicted

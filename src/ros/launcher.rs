@@ -56,22 +56,49 @@ pub fn node_kind(n: &NodeLaunch) -> Result<&'static str> {
 
 struct Running {
     label: String,
+    /// Largest VmHWM seen, kB (sampled while the process runs).
+    peak_kb: u64,
     child: Child,
     shutdown_on_exit: bool,
     last_line: Arc<Mutex<Option<String>>>,
 }
 
-/// Runs the plan of `path` with `overrides` (`name:=value`); returns the exit status to use.
+/// What a launch ended with.
+#[derive(Debug, Clone)]
+pub struct LaunchOutcome {
+    /// Exit status to use: that of the node that ended the launch, 130 on SIGINT.
+    pub code: i32,
+    /// Last stdout line of the node that ended the launch (its result).
+    pub result: Option<String>,
+    /// Peak resident memory per process (label, bytes) and their sum.
+    pub peak_rss: Vec<(String, u64)>,
+}
+
+impl LaunchOutcome {
+    /// Sum of the processes' peak resident memory, bytes.
+    pub fn total_peak_rss(&self) -> u64 {
+        self.peak_rss.iter().map(|p| p.1).sum()
+    }
+}
+
+/// Runs the plan of `path` with `overrides` (`name:=value`).
 ///
 /// # Errors
 /// Launch file errors, or a node that cannot be started.
-pub fn launch(path: &std::path::Path, overrides: &[String]) -> Result<i32> {
+pub fn launch(path: &std::path::Path, overrides: &[String]) -> Result<LaunchOutcome> {
     let pairs = overrides
         .iter()
         .map(|s| parse_override(s))
         .collect::<Result<Vec<_>>>()?;
     let plan = load_launch_file(path, &pairs)?;
     run_plan(&plan)
+}
+
+/// VmHWM of a live process, kB.
+fn peak_kb(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 fn spawn(n: &NodeLaunch, index: usize) -> Result<Running> {
@@ -127,6 +154,7 @@ fn spawn(n: &NodeLaunch, index: usize) -> Result<Running> {
     }
     Ok(Running {
         label,
+        peak_kb: 0,
         child,
         shutdown_on_exit: n.on_exit_shutdown,
         last_line,
@@ -150,7 +178,7 @@ extern "C" fn on_signal(_: i32) {
 ///
 /// # Errors
 /// A node that cannot be started (the ones already started are stopped).
-pub fn run_plan(plan: &LaunchPlan) -> Result<i32> {
+pub fn run_plan(plan: &LaunchPlan) -> Result<LaunchOutcome> {
     if plan.nodes.is_empty() {
         return Err(Error::format("launch file", "it starts no node"));
     }
@@ -176,6 +204,9 @@ pub fn run_plan(plan: &LaunchPlan) -> Result<i32> {
             if exited[i] {
                 continue;
             }
+            if let Some(kb) = peak_kb(r.child.id()) {
+                r.peak_kb = r.peak_kb.max(kb);
+            }
             if let Ok(Some(status)) = r.child.try_wait() {
                 exited[i] = true;
                 let code = status.code().unwrap_or(1);
@@ -198,22 +229,41 @@ pub fn run_plan(plan: &LaunchPlan) -> Result<i32> {
         std::thread::sleep(Duration::from_millis(20));
     }
     stop_all(&mut running);
-    match result {
+    let peak_rss: Vec<(String, u64)> = running
+        .iter()
+        .map(|r| (r.label.clone(), r.peak_kb * 1024))
+        .collect();
+    eprintln!(
+        "[INFO] [launch]: peak memory: {} (total {:.1} MB)",
+        peak_rss
+            .iter()
+            .map(|(l, b)| format!("{l} {:.1} MB", *b as f64 / 1e6))
+            .collect::<Vec<_>>()
+            .join(", "),
+        peak_rss.iter().map(|p| p.1).sum::<u64>() as f64 / 1e6
+    );
+    let interrupted = INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst);
+    Ok(match result {
         Some((label, code, last)) => {
             if code != 0 {
                 eprintln!("[ERROR] [launch]: {label} failed with exit code {code}");
             }
-            if let Some(line) = last.filter(|_| code == 0) {
+            let result = last.filter(|_| code == 0);
+            if let Some(line) = &result {
                 println!("{line}");
             }
-            Ok(code)
+            LaunchOutcome {
+                code,
+                result,
+                peak_rss,
+            }
         }
-        None => Ok(if INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst) {
-            130
-        } else {
-            0
-        }),
-    }
+        None => LaunchOutcome {
+            code: if interrupted { 130 } else { 0 },
+            result: None,
+            peak_rss,
+        },
+    })
 }
 
 fn stop_all(running: &mut [Running]) {

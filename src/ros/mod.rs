@@ -8,6 +8,7 @@ pub mod launcher;
 pub mod msgs;
 pub mod node;
 pub mod params;
+pub mod pipeline_bench;
 pub mod readout_core;
 pub mod readout_node;
 pub mod source_node;

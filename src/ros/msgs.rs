@@ -119,8 +119,10 @@ pub struct DeviceStatus {
 pub struct ReadoutStatus {
     pub header: Header,
     pub mode: String,
+    pub signals: u64,
     pub encoded: u64,
     pub received: u64,
+    pub accept_until: u64,
     pub trained: u64,
     pub predicted: u64,
     pub rejected: u64,

@@ -14,11 +14,11 @@ use std::time::Duration;
 /// Keep-last depth of the data topics. Producers never run more than
 /// [`FLOW_WINDOW`] messages ahead of their consumer, so a reliable writer with this
 /// history never overwrites an unacknowledged sample (FINDINGS risk 5).
-pub const STREAM_DEPTH: usize = 8192;
+pub const STREAM_DEPTH: usize = 1024;
 
 /// Largest number of messages a producer keeps in flight before it waits for the
 /// consumer's progress (credit-based flow control).
-pub const FLOW_WINDOW: u64 = 2048;
+pub const FLOW_WINDOW: u64 = 512;
 
 /// QoS of the data topics: reliable, volatile, deep keep-last.
 pub fn stream_qos() -> QosProfile {

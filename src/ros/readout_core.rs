@@ -272,6 +272,8 @@ pub struct ReadoutCore {
     pending_scores: BTreeMap<u64, f64>,
     next_encode: u64,
     next_readout: u64,
+    /// Input steps never received (the stream moved past them), so never encoded.
+    skipped: std::collections::BTreeSet<u64>,
     last_signal: Option<u64>,
     last_target: Option<u64>,
     /// The prediction fed back as the next input (closed loop).
@@ -350,6 +352,7 @@ impl ReadoutCore {
             pending_scores: BTreeMap::new(),
             next_encode: 0,
             next_readout: 0,
+            skipped: Default::default(),
             last_signal: None,
             last_target: None,
             feedback: None,
@@ -390,6 +393,29 @@ impl ReadoutCore {
     /// Whether the schedule has finished.
     pub fn is_done(&self) -> bool {
         self.done
+    }
+
+    /// The flow-control credit: a source may publish input steps below this. It keeps at
+    /// most `window` samples in flight (so no reliable writer overwrites an unread one) and
+    /// at most the lookahead the schedule needs buffered here (the Lorenz rescaling reads
+    /// an episode's whole teacher window before the first step is encoded).
+    pub fn accept_until(&self) -> u64 {
+        let lookahead = match self.task {
+            Task::Narma10 => self.window,
+            Task::Lorenz => self.window + lorenz::TEACHER_STEPS as u64 + 1,
+        };
+        let next_signal = self.last_signal.map_or(0, |l| l + 1);
+        (self.next_encode + lookahead).min(next_signal + self.window)
+    }
+
+    /// Ends the run now (a step budget ran out): scores what there is and reports done.
+    pub fn finish(&mut self) {
+        if !self.test_truth.is_empty() {
+            self.status.nrmse =
+                metrics::nrmse(&self.test_pred, &self.test_truth).unwrap_or(f64::NAN);
+        }
+        self.done = true;
+        self.status.done = true;
     }
 
     /// The current mode.
@@ -449,6 +475,7 @@ impl ReadoutCore {
             return Ok(Vec::new());
         }
         self.last_signal = Some(msg.step);
+        self.status.signals += 1;
         self.signals.insert(msg.step, msg.values.clone());
         self.pump()
     }
@@ -497,7 +524,10 @@ impl ReadoutCore {
             ));
             return Ok(Vec::new());
         }
-        self.status.gaps += msg.step - self.next_readout;
+        let missing = (self.next_readout..msg.step)
+            .filter(|s| !self.skipped.remove(s))
+            .count();
+        self.status.gaps += missing as u64;
         self.next_readout = msg.step + 1;
         self.status.received += 1;
         self.states.mx.clone_from(&msg.m_x);
@@ -522,16 +552,20 @@ impl ReadoutCore {
         Ok(out)
     }
 
-    /// The input of step `n`, if it is known yet.
-    fn input_for(&mut self, n: u64) -> Option<(Vec<f64>, bool)> {
-        let closed = match self.mode {
+    /// Whether step `n`'s input is the previous prediction.
+    fn feeds_back(&self, n: u64) -> bool {
+        match self.mode {
             Mode::ClosedLoop => true,
             Mode::Auto => {
                 self.task == Task::Lorenz && (n % self.period()) > lorenz::TEACHER_STEPS as u64
             }
             _ => false,
-        };
-        if closed {
+        }
+    }
+
+    /// The input of step `n`, if it is known yet.
+    fn input_for(&mut self, n: u64) -> Option<(Vec<f64>, bool)> {
+        if self.feeds_back(n) {
             let (s, v) = self.feedback.as_ref()?;
             if *s + 1 != n {
                 return None;
@@ -568,7 +602,18 @@ impl ReadoutCore {
                 }
             }
             let Some((values, _fed_back)) = self.input_for(n) else {
-                break;
+                // A step the signal stream moved past will not come: skip it (the gap was
+                // counted on arrival) instead of waiting forever.
+                let later = self.signals.range(n + 1..).next().map(|(k, _)| *k);
+                match later {
+                    Some(k) if !self.feeds_back(n) => {
+                        self.skipped.extend(n..k);
+                        self.next_encode = k;
+                        progressed = true;
+                        continue;
+                    }
+                    _ => break,
+                }
             };
 
             let np = self.cfg.np;

@@ -23,6 +23,8 @@ pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
         ("status_period", ParamValue::Double(0.5)),
         ("exit_when_done", ParamValue::Bool(false)),
         ("plot", ParamValue::Str(String::new())),
+        // Ends the run after this many readouts (0: the task's schedule decides).
+        ("stop_after", ParamValue::Int(0)),
     ]
 }
 
@@ -107,9 +109,12 @@ async fn serve(args: RosArgs) -> Result<()> {
     let shutdown = shutdown_signal();
     tokio::pin!(shutdown);
     let started = Instant::now();
-    let mut last_status_encoded = 0u64;
+    let mut last_grant = 0u64;
+    let credit_step = (params.u64("window") / 4).max(1);
     let mut sent_at: std::collections::VecDeque<(u64, Instant)> = Default::default();
-    let mut latencies: Vec<f64> = Vec::new();
+    let mut latencies = LatencyHistogram::default();
+    let stop_after = params.u64("stop_after");
+    let mut first_encode: Option<Instant> = None;
     loop {
         let outputs = tokio::select! {
             _ = &mut shutdown => break,
@@ -142,7 +147,7 @@ async fn serve(args: RosArgs) -> Result<()> {
                             if s > m.step { break; }
                             sent_at.pop_front();
                             if s == m.step {
-                                latencies.push(t.elapsed().as_secs_f64());
+                                latencies.add(t.elapsed().as_secs_f64());
                             }
                         }
                         core.on_readout(&m)
@@ -160,7 +165,9 @@ async fn serve(args: RosArgs) -> Result<()> {
         for o in outputs {
             match o {
                 Output::Current(c) => {
-                    sent_at.push_back((c.step, Instant::now()));
+                    let now = Instant::now();
+                    first_encode.get_or_insert(now);
+                    sent_at.push_back((c.step, now));
                     if let Err(e) = current_pub.async_publish(c).await {
                         node.log(&format!("current publish failed: {e:?}"));
                     }
@@ -172,19 +179,31 @@ async fn serve(args: RosArgs) -> Result<()> {
                 }
             }
         }
-        // Frequent status doubles as the source's flow-control credit.
-        if core.status.encoded >= last_status_encoded + 256 {
-            last_status_encoded = core.status.encoded;
+        // Status doubles as the source's flow-control credit: send it as the credit grows.
+        let grant = core.accept_until();
+        if grant >= last_grant + credit_step {
+            last_grant = grant;
             publish_status(&status_pub, &core).await;
+        }
+        if stop_after > 0 && core.status.received >= stop_after {
+            core.finish();
         }
         if core.is_done() {
             publish_status(&status_pub, &core).await;
             let mut report = serde_json::to_value(core.report()).unwrap_or_default();
             if let Some(obj) = report.as_object_mut() {
-                let (p50, p99) = percentiles(&mut latencies);
-                obj.insert("latency_p50_s".into(), p50.into());
-                obj.insert("latency_p99_s".into(), p99.into());
+                obj.insert("latency_p50_s".into(), latencies.quantile(0.5).into());
+                obj.insert("latency_p99_s".into(), latencies.quantile(0.99).into());
+                obj.insert("latency_max_s".into(), latencies.max.into());
                 obj.insert("wall_s".into(), started.elapsed().as_secs_f64().into());
+                let streaming = first_encode
+                    .map(|t| t.elapsed().as_secs_f64())
+                    .unwrap_or(0.0);
+                obj.insert("streaming_s".into(), streaming.into());
+                obj.insert(
+                    "steps_per_s".into(),
+                    (core.status.received as f64 / streaming.max(1e-9)).into(),
+                );
             }
             let plot = params.str("plot");
             if !plot.is_empty() && task == Task::Lorenz {
@@ -209,13 +228,51 @@ async fn serve(args: RosArgs) -> Result<()> {
     Ok(())
 }
 
-fn percentiles(v: &mut [f64]) -> (f64, f64) {
-    if v.is_empty() {
-        return (f64::NAN, f64::NAN);
+/// Step latencies in log-spaced bins (1 us to 100 s, 2% wide): constant memory however
+/// long the run, quantiles to the bin width.
+struct LatencyHistogram {
+    bins: Vec<u64>,
+    count: u64,
+    max: f64,
+}
+
+const LAT_MIN: f64 = 1e-6;
+const LAT_BINS_PER_DECADE: f64 = 115.0;
+
+impl Default for LatencyHistogram {
+    fn default() -> Self {
+        LatencyHistogram {
+            bins: vec![0; (8.0 * LAT_BINS_PER_DECADE) as usize + 1],
+            count: 0,
+            max: 0.0,
+        }
     }
-    v.sort_by(f64::total_cmp);
-    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
-    (at(0.5), at(0.99))
+}
+
+impl LatencyHistogram {
+    fn add(&mut self, s: f64) {
+        let i = ((s.max(LAT_MIN) / LAT_MIN).log10() * LAT_BINS_PER_DECADE) as usize;
+        let last = self.bins.len() - 1;
+        self.bins[i.min(last)] += 1;
+        self.count += 1;
+        self.max = self.max.max(s);
+    }
+
+    /// Upper edge of the bin holding quantile `q` (NaN when empty).
+    fn quantile(&self, q: f64) -> f64 {
+        if self.count == 0 {
+            return f64::NAN;
+        }
+        let want = (q * self.count as f64).ceil().max(1.0) as u64;
+        let mut seen = 0;
+        for (i, &b) in self.bins.iter().enumerate() {
+            seen += b;
+            if seen >= want {
+                return (LAT_MIN * 10f64.powf((i + 1) as f64 / LAT_BINS_PER_DECADE)).min(self.max);
+            }
+        }
+        self.max
+    }
 }
 
 fn write_plot(core: &ReadoutCore, cfg: &crate::config::RunConfig, path: &str) -> Result<()> {
@@ -246,6 +303,7 @@ fn write_plot(core: &ReadoutCore, cfg: &crate::config::RunConfig, path: &str) ->
 async fn publish_status(publisher: &ros2_client::Publisher<ReadoutStatus>, core: &ReadoutCore) {
     let mut s = core.status.clone();
     s.header = Header::now("reservoir_readout");
+    s.accept_until = core.accept_until();
     if let Err(e) = publisher.async_publish(s).await {
         eprintln!("[reservoir_readout] status publish failed: {e:?}");
     }

@@ -3,8 +3,9 @@
 //! lorenz (one Lorenz-63 trajectory per episode) or uniform (input only).
 //!
 //! `rate` > 0 paces publishing in Hz; 0 publishes as fast as the graph takes it. Either way
-//! the source stays at most `window` steps ahead of the readout's `encoded` count (from
-//! `readout_status`), so no reliable writer overwrites an unacknowledged sample.
+//! the source publishes only below the readout's credit (`accept_until` in
+//! `readout_status`; `window` steps before the first one arrives), so no reliable writer
+//! overwrites an unacknowledged sample and the readout never buffers more than it needs.
 
 use crate::config::RunConfig;
 use crate::ros::args::{ParamValue, RosArgs};
@@ -25,10 +26,80 @@ pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
     vec![
         ("task", ParamValue::Str("narma10".into())),
         ("rate", ParamValue::Double(0.0)),
-        ("window", ParamValue::Int(4096)),
+        // Steps published before the readout's first credit arrives (0: no flow control).
+        (
+            "window",
+            ParamValue::Int(crate::ros::node::FLOW_WINDOW as i64),
+        ),
         ("steps", ParamValue::Int(0)),
         ("exit_when_done", ParamValue::Bool(false)),
     ]
+}
+
+/// Steps of a source: a stored series, or the uniform input drawn as it is published (so
+/// a long run takes no memory).
+pub enum Series {
+    Stored(Vec<(Vec<f64>, Option<Vec<f64>>)>),
+    Uniform {
+        rng: rand_chacha::ChaCha8Rng,
+        left: usize,
+    },
+}
+
+impl Series {
+    /// The series of `task` for `cfg` (`steps` > 0 truncates, or sets the uniform length).
+    ///
+    /// # Errors
+    /// Unknown task or a diverging NARMA10 series.
+    pub fn new(cfg: &RunConfig, task: &str, steps: usize) -> Result<Self> {
+        if task == "uniform" {
+            use rand::SeedableRng;
+            let n = if steps > 0 {
+                steps
+            } else {
+                cfg.burn_in + cfg.train + cfg.test
+            };
+            return Ok(Series::Uniform {
+                rng: rand_chacha::ChaCha8Rng::seed_from_u64(crate::tasks::experiment::input_seed(
+                    cfg.seed, 0,
+                )),
+                left: n,
+            });
+        }
+        let mut v = task_series(cfg, task, steps)?;
+        if steps > 0 {
+            v.truncate(steps);
+        }
+        Ok(Series::Stored(v))
+    }
+
+    /// Steps in the series.
+    pub fn len(&self) -> usize {
+        match self {
+            Series::Stored(v) => v.len(),
+            Series::Uniform { left, .. } => *left,
+        }
+    }
+
+    /// Whether it has no step.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Input and optional target of step `n` (steps are taken in order).
+    fn step(&mut self, n: usize) -> Option<(Vec<f64>, Option<Vec<f64>>)> {
+        match self {
+            Series::Stored(v) => v.get(n).cloned(),
+            Series::Uniform { rng, left } => {
+                use rand::RngExt;
+                if n >= *left {
+                    return None;
+                }
+                let r: f64 = rng.random();
+                Some((vec![0.5 * r], None))
+            }
+        }
+    }
 }
 
 /// Input and target series of a task: `(signal[n], target[n])` per step.
@@ -94,11 +165,7 @@ pub fn run(args: RosArgs) -> Result<()> {
 async fn serve(args: RosArgs) -> Result<()> {
     let params = NodeParams::parse(&args.params, &own_parameters())?;
     let task = params.str("task");
-    let mut series = task_series(&params.config, &task, params.u64("steps") as usize)?;
-    let steps = params.u64("steps") as usize;
-    if steps > 0 && task != "uniform" {
-        series.truncate(steps);
-    }
+    let mut series = Series::new(&params.config, &task, params.u64("steps") as usize)?;
     let rate = params.f64("rate");
     if !(rate.is_finite() && rate >= 0.0) {
         return Err(Error::invalid(
@@ -112,14 +179,14 @@ async fn serve(args: RosArgs) -> Result<()> {
     let signal_pub = node.publisher::<Signal>("signal", stream_qos())?;
     let target_pub = node.publisher::<Signal>("target", stream_qos())?;
     let status_sub = node.subscription::<ReadoutStatus>("readout_status", status_qos())?;
-    let encoded = Arc::new(AtomicU64::new(0));
+    let credit = Arc::new(AtomicU64::new(params.u64("window")));
     let readout_done = Arc::new(AtomicBool::new(false));
     {
-        let (encoded, done) = (encoded.clone(), readout_done.clone());
+        let (credit, done) = (credit.clone(), readout_done.clone());
         tokio::spawn(async move {
             let mut stream = Box::pin(status_sub.async_stream());
             while let Some(Ok((s, _))) = stream.next().await {
-                encoded.fetch_max(s.encoded, Ordering::Relaxed);
+                credit.fetch_max(s.accept_until, Ordering::Relaxed);
                 if s.done {
                     done.store(true, Ordering::Relaxed);
                 }
@@ -139,11 +206,14 @@ async fn serve(args: RosArgs) -> Result<()> {
     }
     tokio::time::sleep(Duration::from_millis(300)).await;
     let t0 = Instant::now();
-    let mut late = Vec::new();
-    for (n, (u, y)) in series.iter().enumerate() {
-        let n = n as u64;
+    // Paced mode: how many steps went out after their due time, and the worst delay.
+    let (mut late, mut late_max) = (0u64, 0.0f64);
+    let total = series.len();
+    for i in 0..total {
+        let Some((u, y)) = series.step(i) else { break };
+        let n = i as u64;
         if window > 0 {
-            while n >= encoded.load(Ordering::Relaxed) + window {
+            while n >= credit.load(Ordering::Relaxed) {
                 tokio::select! {
                     _ = &mut shutdown => return Ok(()),
                     _ = tokio::time::sleep(Duration::from_micros(200)) => {}
@@ -156,7 +226,8 @@ async fn serve(args: RosArgs) -> Result<()> {
             if due > now {
                 tokio::time::sleep_until(due.into()).await;
             } else {
-                late.push((now - due).as_secs_f64());
+                late += 1;
+                late_max = late_max.max((now - due).as_secs_f64());
             }
         }
         let header = Header::now("signal_source");
@@ -184,13 +255,13 @@ async fn serve(args: RosArgs) -> Result<()> {
     let wall = t0.elapsed().as_secs_f64();
     node.log(&format!(
         "published {} steps in {wall:.3} s ({:.0} steps/s){}",
-        series.len(),
-        series.len() as f64 / wall.max(1e-9),
+        total,
+        total as f64 / wall.max(1e-9),
         if rate > 0.0 {
             format!(
                 ", target {rate} Hz, {} steps late (max {:.2} ms)",
-                late.len(),
-                late.iter().cloned().fold(0.0, f64::max) * 1e3
+                late,
+                late_max * 1e3
             )
         } else {
             String::new()

@@ -87,8 +87,10 @@ class DeviceStatus(IdlStruct, typename="spinwave_msgs::msg::dds_::DeviceStatus_"
 class ReadoutStatus(IdlStruct, typename="spinwave_msgs::msg::dds_::ReadoutStatus_"):
     header: Header
     mode: str
+    signals: uint64
     encoded: uint64
     received: uint64
+    accept_until: uint64
     trained: uint64
     predicted: uint64
     rejected: uint64

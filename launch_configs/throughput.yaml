@@ -1,0 +1,49 @@
+# Throughput and latency of the graph: the source streams the uniform input (as fast as
+# the graph takes it, or at `rate` Hz), the readout encodes it, the device answers and the
+# readout predicts every step; the run ends after `steps` readouts with a JSON line of
+# steps/s, step latency (current published -> readout received) p50 / p99, gaps and
+# rejections. `swrc bench pipeline` runs this file.
+launch:
+- arg: {name: namespace, default: /spinwave_bench}
+- arg: {name: steps, default: "100000"}
+- arg: {name: rate, default: "0.0", description: "source rate in Hz (0: as fast as the graph takes it)"}
+- arg: {name: backend, default: response, choice: [{value: response}, {value: llg}]}
+- arg: {name: np, default: "8"}
+- arg: {name: nv, default: "8"}
+- arg: {name: theta, default: "2.0e-10"}
+- arg: {name: status_period, default: "0.5"}
+- node:
+    pkg: swrc
+    exec: spinwave_device
+    name: device
+    namespace: $(var namespace)
+    param:
+    - {name: backend, value: $(var backend)}
+    - {name: np, value: $(var np)}
+    - {name: nv, value: $(var nv)}
+    - {name: theta, value: $(var theta)}
+    - {name: status_period, value: $(var status_period)}
+- node:
+    pkg: swrc
+    exec: reservoir_readout
+    name: readout
+    namespace: $(var namespace)
+    on_exit: shutdown
+    param:
+    - {name: task, value: narma10}
+    - {name: mode, value: predict}
+    - {name: solver, value: rls}
+    - {name: stop_after, value: $(var steps)}
+    - {name: exit_when_done, value: true}
+    - {name: np, value: $(var np)}
+    - {name: nv, value: $(var nv)}
+    - {name: theta, value: $(var theta)}
+- node:
+    pkg: swrc
+    exec: signal_source
+    name: source
+    namespace: $(var namespace)
+    param:
+    - {name: task, value: uniform}
+    - {name: steps, value: $(var steps)}
+    - {name: rate, value: $(var rate)}
