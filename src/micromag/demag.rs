@@ -17,18 +17,26 @@
 //! it is stored as `f64` with the `1/(px py pz)` of the inverse transform folded in.
 //!
 //! One evaluation, per component: real FFTs of the `ny nz` data rows along x (the
-//! padding rows are zero and skipped), then, one `kx` plane at a time so the data stays
-//! in cache, complex FFTs along y (and z), the 3x3 product with the kernel, the inverse
-//! transforms along z and y, and finally inverse real FFTs of only the `ny nz` rows
-//! that hold cells. For a single layer (`nz = 1`) `N_xz = N_yz = 0` and there is no z
-//! transform: the 2D fast path with 3 forward and 3 inverse 2D real FFTs, pruned of
-//! the all-zero rows. All buffers live in a caller-owned [`DemagScratch`], so the
-//! step loop never allocates.
+//! padding rows are zero and skipped) into a row buffer, then, one `kx` plane at a time
+//! so the data stays in cache, the plane gathered from the rows, complex FFTs along y
+//! (and z), the 3x3 product with the kernel, the inverse transforms along z and y, and
+//! finally inverse real FFTs of only the `ny nz` rows that hold cells. For a single
+//! layer (`nz = 1`) `N_xz = N_yz = 0` and there is no z transform: the 2D fast path
+//! with 3 forward and 3 inverse 2D real FFTs, pruned of the all-zero rows. All buffers
+//! live in a caller-owned [`DemagScratch`], so the step loop never allocates.
 //!
-//! Cost (single thread, release build, measured on the project's 2-core machine):
-//! 2.9 ms per field of the 200 x 200 x 1 film against 2.7 ms for the FFTs alone
-//! ([`FftOnlyReference`]: 3 forward + 3 inverse unpruned 2D real FFTs of the 400 x 400
-//! grid), a ratio of 1.09; 1.2 for a 64 x 64 x 8 mesh.
+//! # Threads
+//! A scratch made for several [`Threads`] ([`DemagKernel::scratch_with`]) splits each
+//! of the three stages over them: the rows of the forward and of the inverse x
+//! transforms, and the kx planes in between (each thread has its own row, line and FFT
+//! buffers). Every value is computed by the same operations as on one thread, so the
+//! field is bit-for-bit the same on any thread count.
+//!
+//! Cost (release build, on the project's shared 2-core machine; fastest of 200 runs, the
+//! medians 10-50% higher with other load): 2.5-2.7 ms per field of the 200 x 200 x 1 film
+//! on one thread against 2.4 ms for the FFTs alone ([`FftOnlyReference`]: 3 forward + 3
+//! inverse unpruned 2D real FFTs of the 400 x 400 grid), 1.4-1.7 ms against 1.4-1.5 ms
+//! on two threads: a ratio of 1.0-1.1 either way. `swrc bench llg` measures it.
 //!
 //! [`demag_field_brute`] is the O(N^2) direct sum with the same tensor: the slow
 //! reference the FFT path is checked against (mumax3's `conv_selftest`); they agree
@@ -37,6 +45,7 @@
 use super::field::{EnergyKind, FieldTerm};
 use super::mesh::{Mesh, VectorField};
 use super::newell::{DemagTensor, SymTensor};
+use super::parallel::{Threads, split1, split3};
 use crate::{Error, Result};
 use num_complex::Complex64;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
@@ -117,12 +126,28 @@ impl std::fmt::Debug for DemagKernel {
     }
 }
 
-/// Scratch buffers of one demag evaluation, owned by the caller (one per solver or
-/// thread) so that the evaluation never allocates. Make one with
-/// [`DemagKernel::scratch`].
+/// Scratch buffers of one demag evaluation, owned by the caller (one per solver) so that
+/// the evaluation never allocates, and the threads it runs on. Make one with
+/// [`DemagKernel::scratch`] or [`DemagKernel::scratch_with`].
 pub struct DemagScratch {
+    /// x transforms of the data rows of m_x, m_y, m_z, row-major `[z][y][kx]`.
+    rows: [Vec<Complex64>; 3],
     /// Spectra of m_x, m_y, m_z (then of H), layout `[kx][kz][ky]`.
     spec: [Vec<Complex64>; 3],
+    /// Per-thread buffers, one per thread of `threads`.
+    work: Vec<Workspace>,
+    threads: Threads,
+}
+
+impl DemagScratch {
+    /// The threads an evaluation with this scratch runs on.
+    pub fn threads(&self) -> &Threads {
+        &self.threads
+    }
+}
+
+/// The buffers of one thread.
+struct Workspace {
     /// One real row of the padded grid (px).
     row: Vec<f64>,
     /// One complex row (px / 2 + 1).
@@ -238,7 +263,8 @@ impl DemagKernel {
             if pz > 1 {
                 let mut line = vec![Complex64::default(); pz];
                 for kx in 0..kx_len {
-                    z_transform(&mut spec, kx, pz, py, &mut line, &*p.fft_z, &mut scratch);
+                    let plane = &mut spec[kx * pz * py..(kx + 1) * pz * py];
+                    z_transform(plane, py, &mut line, &*p.fft_z, &mut scratch);
                 }
             }
             let max_re = spec.iter().fold(0.0_f64, |m, v| m.max(v.re.abs()));
@@ -303,10 +329,27 @@ impl DemagKernel {
         self.padded
     }
 
-    /// Fresh scratch buffers for this kernel (the only allocation of an evaluation).
+    /// Fresh scratch buffers for this kernel, for one thread (the only allocation of an
+    /// evaluation).
     pub fn scratch(&self) -> DemagScratch {
-        let [px, py, pz] = self.padded;
+        self.scratch_with(&Threads::single())
+    }
+
+    /// Fresh scratch buffers for evaluations on `threads`.
+    pub fn scratch_with(&self, threads: &Threads) -> DemagScratch {
+        let [_, ny, nz] = self.mesh.counts();
+        let [_, py, pz] = self.padded;
         let n = self.kx_len * py * pz;
+        DemagScratch {
+            rows: std::array::from_fn(|_| vec![Complex64::default(); ny * nz * self.kx_len]),
+            spec: std::array::from_fn(|_| vec![Complex64::default(); n]),
+            work: (0..threads.count()).map(|_| self.workspace()).collect(),
+            threads: threads.clone(),
+        }
+    }
+
+    fn workspace(&self) -> Workspace {
+        let [px, _, pz] = self.padded;
         let p = Plans {
             r2c: self.r2c.clone(),
             c2r: self.c2r.clone(),
@@ -315,8 +358,7 @@ impl DemagKernel {
             fft_z: self.fft_z.clone(),
             ifft_z: self.ifft_z.clone(),
         };
-        DemagScratch {
-            spec: std::array::from_fn(|_| vec![Complex64::default(); n]),
+        Workspace {
             row: vec![0.0; px],
             rowc: vec![Complex64::default(); self.kx_len],
             line: vec![Complex64::default(); pz],
@@ -341,6 +383,8 @@ impl DemagKernel {
         self.evaluate(m, ms, h, s, false);
     }
 
+    /// Three parallel sections: the x transforms of the data rows (rows split over the
+    /// threads), the kx planes (planes split), the inverse x transforms (rows split).
     fn evaluate(
         &self,
         m: &VectorField,
@@ -352,162 +396,185 @@ impl DemagKernel {
         let n = self.mesh.len();
         assert_eq!(m.len(), n, "demag: m has the wrong length");
         assert_eq!(h.len(), n, "demag: h has the wrong length");
-        let [_, py, pz] = self.padded;
+        let [nx, ny, nz] = self.mesh.counts();
+        let [px, py, pz] = self.padded;
+        let kl = self.kx_len;
         assert!(
-            s.spec[0].len() == self.kx_len * py * pz && s.row.len() == self.padded[0],
+            s.spec[0].len() == kl * py * pz
+                && s.rows[0].len() == ny * nz * kl
+                && s.work.len() == s.threads.count()
+                && s.work[0].row.len() == px,
             "demag: scratch belongs to another kernel"
         );
-        for (c, mc) in m.components().into_iter().enumerate() {
-            self.forward_rows(mc, &mut s.spec[c], &mut s.row, &mut s.rowc, &mut s.fft);
-        }
-        for kx in 0..self.kx_len {
-            self.plane(kx, -ms, s);
-        }
-        for (c, hc) in h.components_mut().into_iter().enumerate() {
-            self.inverse_rows(
-                &s.spec[c],
-                hc,
-                &mut s.row,
-                &mut s.rowc,
-                &mut s.fft,
-                accumulate,
-            );
-        }
+        let DemagScratch {
+            rows,
+            spec,
+            work,
+            threads,
+        } = s;
+        let t = threads.count();
+        let nrows = ny * nz;
+        let mc = m.components();
+        let [r0, r1, r2] = rows;
+        let parts = split3([&mut r0[..], &mut r1[..], &mut r2[..]], kl, nrows, t);
+        threads.for_each(parts.zip(work.iter_mut()), |((range, out), w)| {
+            for (c, o) in out.into_iter().enumerate() {
+                self.forward_rows(mc[c], range.clone(), o, w);
+            }
+        });
+        let rows = &*rows;
+        let [s0, s1, s2] = spec;
+        let parts = split3([&mut s0[..], &mut s1[..], &mut s2[..]], pz * py, kl, t);
+        threads.for_each(parts.zip(work.iter_mut()), |((range, planes), w)| {
+            self.planes(range, -ms, rows, planes, w);
+        });
+        let spec = &*spec;
+        let parts = split3(h.components_mut(), nx, nrows, t);
+        threads.for_each(parts.zip(work.iter_mut()), |((range, out), w)| {
+            for (c, o) in out.into_iter().enumerate() {
+                self.inverse_rows(&spec[c], range.clone(), o, w, accumulate);
+            }
+        });
     }
 
-    /// Real FFTs along x of the data rows of one component, written transposed into
-    /// `spec[(kx * pz + z) * py + y]`. Only rows `y < ny, z < nz` are written.
+    /// Real FFTs along x of the data rows `range` (row index `z ny + y`) of one
+    /// component, into `out` (`kx_len` per row).
     fn forward_rows(
         &self,
         mc: &[f64],
-        spec: &mut [Complex64],
-        row: &mut [f64],
-        rowc: &mut [Complex64],
-        fft: &mut [Complex64],
+        range: std::ops::Range<usize>,
+        out: &mut [Complex64],
+        w: &mut Workspace,
     ) {
-        let [nx, ny, nz] = self.mesh.counts();
-        let [_, py, pz] = self.padded;
-        for z in 0..nz {
-            for y in 0..ny {
-                let src = &mc[(z * ny + y) * nx..(z * ny + y + 1) * nx];
-                row[..nx].copy_from_slice(src);
-                row[nx..].fill(0.0);
-                // Lengths are right by construction: the transform cannot fail.
-                let _ = self.r2c.process_with_scratch(row, rowc, fft);
-                let mut idx = z * py + y;
-                for v in rowc.iter() {
-                    spec[idx] = *v;
-                    idx += pz * py;
-                }
-            }
+        let nx = self.mesh.nx();
+        let kl = self.kx_len;
+        for (r, o) in range.zip(out.chunks_exact_mut(kl)) {
+            w.row[..nx].copy_from_slice(&mc[r * nx..(r + 1) * nx]);
+            w.row[nx..].fill(0.0);
+            // Lengths are right by construction: the transform cannot fail.
+            let _ = self.r2c.process_with_scratch(&mut w.row, o, &mut w.fft);
         }
     }
 
-    /// One `kx` plane of all three components: the y (and z) transforms of the rows'
-    /// spectra, the kernel product scaled by `s = -Ms`, and the inverse y (and z)
-    /// transforms, while the plane is in cache.
-    fn plane(&self, kx: usize, s: f64, sc: &mut DemagScratch) {
+    /// The kx planes `range` of all three components (`planes`: their spectra): the
+    /// rows' spectra gathered into each plane, the y (and z) transforms, the kernel
+    /// product scaled by `s = -Ms`, and the inverse y (and z) transforms, while the plane
+    /// is in cache.
+    fn planes(
+        &self,
+        range: std::ops::Range<usize>,
+        s: f64,
+        rows: &[Vec<Complex64>; 3],
+        planes: [&mut [Complex64]; 3],
+        w: &mut Workspace,
+    ) {
         let [_, ny, nz] = self.mesh.counts();
         let [_, py, pz] = self.padded;
+        let kl = self.kx_len;
         let len = pz * py;
-        let range = kx * len..(kx + 1) * len;
-        let [sx, sy, sz] = &mut sc.spec;
-        for spec in [&mut *sx, &mut *sy, &mut *sz] {
-            let plane = &mut spec[range.clone()];
-            for z in 0..nz {
-                plane[z * py + ny..(z + 1) * py].fill(Complex64::default());
+        let [sx, sy, sz] = planes;
+        for (local, kx) in range.enumerate() {
+            let here = local * len..(local + 1) * len;
+            for (c, spec) in [&mut *sx, &mut *sy, &mut *sz].into_iter().enumerate() {
+                let plane = &mut spec[here.clone()];
+                let src = &rows[c];
+                for z in 0..nz {
+                    let line = &mut plane[z * py..(z + 1) * py];
+                    for (y, v) in line[..ny].iter_mut().enumerate() {
+                        *v = src[(z * ny + y) * kl + kx];
+                    }
+                    line[ny..].fill(Complex64::default());
+                }
+                plane[nz * py..].fill(Complex64::default());
+                self.fft_y
+                    .process_with_scratch(&mut plane[..nz * py], &mut w.fft);
+                if pz > 1 {
+                    z_transform(plane, py, &mut w.line, &*self.fft_z, &mut w.fft);
+                }
             }
-            plane[nz * py..].fill(Complex64::default());
-            self.fft_y
-                .process_with_scratch(&mut plane[..nz * py], &mut sc.fft);
-            if pz > 1 {
-                z_transform(spec, kx, pz, py, &mut sc.line, &*self.fft_z, &mut sc.fft);
+            let k = kx * len..(kx + 1) * len;
+            let (hx, hy, hz) = (
+                &mut sx[here.clone()],
+                &mut sy[here.clone()],
+                &mut sz[here.clone()],
+            );
+            let kxx = &self.kxx[k.clone()];
+            let kyy = &self.kyy[k.clone()];
+            let kzz = &self.kzz[k.clone()];
+            let kxy = &self.kxy[k.clone()];
+            if self.kxz.is_empty() {
+                for i in 0..len {
+                    let (a, b) = (hx[i], hy[i]);
+                    hx[i] = (a * kxx[i] + b * kxy[i]) * s;
+                    hy[i] = (a * kxy[i] + b * kyy[i]) * s;
+                    hz[i] *= kzz[i] * s;
+                }
+            } else {
+                let kxz = &self.kxz[k.clone()];
+                let kyz = &self.kyz[k.clone()];
+                for i in 0..len {
+                    let (a, b, c) = (hx[i], hy[i], hz[i]);
+                    hx[i] = (a * kxx[i] + b * kxy[i] + c * kxz[i]) * s;
+                    hy[i] = (a * kxy[i] + b * kyy[i] + c * kyz[i]) * s;
+                    hz[i] = (a * kxz[i] + b * kyz[i] + c * kzz[i]) * s;
+                }
             }
-        }
-        let (hx, hy, hz) = (
-            &mut sx[range.clone()],
-            &mut sy[range.clone()],
-            &mut sz[range.clone()],
-        );
-        let kxx = &self.kxx[range.clone()];
-        let kyy = &self.kyy[range.clone()];
-        let kzz = &self.kzz[range.clone()];
-        let kxy = &self.kxy[range.clone()];
-        if self.kxz.is_empty() {
-            for i in 0..len {
-                let (a, b) = (hx[i], hy[i]);
-                hx[i] = (a * kxx[i] + b * kxy[i]) * s;
-                hy[i] = (a * kxy[i] + b * kyy[i]) * s;
-                hz[i] *= kzz[i] * s;
+            for spec in [&mut *sx, &mut *sy, &mut *sz] {
+                let plane = &mut spec[here.clone()];
+                if pz > 1 {
+                    z_transform(plane, py, &mut w.line, &*self.ifft_z, &mut w.fft);
+                }
+                // Only the lines z < nz are read back by the inverse row transforms.
+                self.ifft_y
+                    .process_with_scratch(&mut plane[..nz * py], &mut w.fft);
             }
-        } else {
-            let kxz = &self.kxz[range.clone()];
-            let kyz = &self.kyz[range.clone()];
-            for i in 0..len {
-                let (a, b, c) = (hx[i], hy[i], hz[i]);
-                hx[i] = (a * kxx[i] + b * kxy[i] + c * kxz[i]) * s;
-                hy[i] = (a * kxy[i] + b * kyy[i] + c * kyz[i]) * s;
-                hz[i] = (a * kxz[i] + b * kyz[i] + c * kzz[i]) * s;
-            }
-        }
-        for spec in [&mut *sx, &mut *sy, &mut *sz] {
-            if pz > 1 {
-                z_transform(spec, kx, pz, py, &mut sc.line, &*self.ifft_z, &mut sc.fft);
-            }
-            let plane = &mut spec[range.clone()];
-            // Only the lines z < nz are read back by the inverse row transforms.
-            self.ifft_y
-                .process_with_scratch(&mut plane[..nz * py], &mut sc.fft);
         }
     }
 
-    /// Inverse real FFTs along x of the rows holding cells, written (or added) into `h`.
+    /// Inverse real FFTs along x of the rows `range` (row index `z ny + y`), written (or
+    /// added) into `out`, the rows' part of one field component.
     fn inverse_rows(
         &self,
         spec: &[Complex64],
-        hc: &mut [f64],
-        row: &mut [f64],
-        rowc: &mut [Complex64],
-        fft: &mut [Complex64],
+        range: std::ops::Range<usize>,
+        out: &mut [f64],
+        w: &mut Workspace,
         accumulate: bool,
     ) {
-        let [nx, ny, nz] = self.mesh.counts();
+        let [nx, ny, _] = self.mesh.counts();
         let [_, py, pz] = self.padded;
-        let last = rowc.len() - 1;
-        for z in 0..nz {
-            for y in 0..ny {
-                let mut idx = z * py + y;
-                for v in rowc.iter_mut() {
-                    *v = spec[idx];
-                    idx += pz * py;
-                }
-                // The field is real: the DC and Nyquist terms are real up to rounding.
-                rowc[0].im = 0.0;
-                rowc[last].im = 0.0;
-                let _ = self.c2r.process_with_scratch(rowc, row, fft);
-                let dst = &mut hc[(z * ny + y) * nx..(z * ny + y + 1) * nx];
-                if accumulate {
-                    dst.iter_mut().zip(&row[..nx]).for_each(|(d, v)| *d += v);
-                } else {
-                    dst.copy_from_slice(&row[..nx]);
-                }
+        let last = w.rowc.len() - 1;
+        for (r, dst) in range.zip(out.chunks_exact_mut(nx)) {
+            let (z, y) = (r / ny, r % ny);
+            let mut idx = z * py + y;
+            for v in w.rowc.iter_mut() {
+                *v = spec[idx];
+                idx += pz * py;
+            }
+            // The field is real: the DC and Nyquist terms are real up to rounding.
+            w.rowc[0].im = 0.0;
+            w.rowc[last].im = 0.0;
+            let _ = self
+                .c2r
+                .process_with_scratch(&mut w.rowc, &mut w.row, &mut w.fft);
+            if accumulate {
+                dst.iter_mut().zip(&w.row[..nx]).for_each(|(d, v)| *d += v);
+            } else {
+                dst.copy_from_slice(&w.row[..nx]);
             }
         }
     }
 }
 
-/// In-place FFT along z of every y line of plane `kx` (stride `py`, gathered into
+/// In-place FFT along z of every y line of one kx plane (stride `py`, gathered into
 /// `line`).
 fn z_transform(
-    spec: &mut [Complex64],
-    kx: usize,
-    pz: usize,
+    plane: &mut [Complex64],
     py: usize,
     line: &mut [Complex64],
     fft: &dyn Fft<f64>,
     scratch: &mut [Complex64],
 ) {
-    let plane = &mut spec[kx * pz * py..(kx + 1) * pz * py];
     for y in 0..py {
         for (z, v) in line.iter_mut().enumerate() {
             *v = plane[z * py + y];
@@ -527,7 +594,7 @@ pub struct Demag {
 
 impl Demag {
     /// The term evaluating `kernel`, with fresh scratch buffers (several terms, e.g. one
-    /// per thread, may share one kernel).
+    /// per solver, may share one kernel).
     pub fn new(kernel: Arc<DemagKernel>) -> Self {
         let scratch = kernel.scratch();
         Demag { kernel, scratch }
@@ -554,6 +621,14 @@ impl FieldTerm for Demag {
 
     fn set_field(&mut self, m: &VectorField, ms: f64, h: &mut VectorField) {
         self.kernel.set_field(m, ms, h, &mut self.scratch);
+    }
+
+    fn set_threads(&mut self, threads: &Threads) {
+        if self.scratch.threads != *threads || self.scratch.work.len() != threads.count() {
+            self.scratch = self.kernel.scratch_with(threads);
+        } else {
+            self.scratch.threads = threads.clone();
+        }
     }
 }
 
@@ -593,23 +668,33 @@ pub fn demag_field_brute(mesh: &Mesh, m: &VectorField, ms: f64) -> Result<Vector
 /// The FFTs alone of one demag evaluation without pruning, transposes or products:
 /// 3 forward and 3 inverse real-to-complex transforms of the full padded grid, with
 /// the column transforms on contiguous data. The baseline the cost of
-/// [`DemagKernel::add_field`] is compared with (`swrc bench llg`: `fft_only_s`).
+/// [`DemagKernel::add_field`] is compared with (`swrc bench llg`: `fft_only_s`). With
+/// several threads, the rows and the columns are split over them as in the evaluation.
 pub struct FftOnlyReference {
     kernel: Arc<DemagKernel>,
     real: Vec<f64>,
     spec: Vec<Complex64>,
-    fft: Vec<Complex64>,
+    /// FFT scratch per thread.
+    fft: Vec<Vec<Complex64>>,
+    threads: Threads,
 }
 
 impl FftOnlyReference {
-    /// Buffers for the transforms of `kernel`'s padded grid.
+    /// Buffers for the transforms of `kernel`'s padded grid, on one thread.
     pub fn new(kernel: Arc<DemagKernel>) -> Self {
+        Self::with_threads(kernel, &Threads::single())
+    }
+
+    /// Buffers for the transforms of `kernel`'s padded grid, on `threads`.
+    pub fn with_threads(kernel: Arc<DemagKernel>, threads: &Threads) -> Self {
         let [px, py, pz] = kernel.padded;
-        let fft = kernel.scratch().fft;
         FftOnlyReference {
             real: vec![0.0; px * py * pz],
             spec: vec![Complex64::default(); kernel.kx_len * py * pz],
-            fft,
+            fft: (0..threads.count())
+                .map(|_| kernel.workspace().fft)
+                .collect(),
+            threads: threads.clone(),
             kernel,
         }
     }
@@ -617,36 +702,53 @@ impl FftOnlyReference {
     /// Runs the 3 + 3 transforms once.
     pub fn run(&mut self) {
         let k = &*self.kernel;
-        let [px, _, pz] = k.padded;
+        let [px, py, pz] = k.padded;
         let kl = k.kx_len;
-        for _ in 0..3 {
-            for (row, out) in self
-                .real
-                .chunks_exact_mut(px)
-                .zip(self.spec.chunks_exact_mut(kl))
-            {
-                let _ = k.r2c.process_with_scratch(row, out, &mut self.fft);
+        let t = self.threads.count();
+        let rows = py * pz;
+        // Rows: r2c; columns: blocks of whole (ky, kz) planes, so that both the y and the
+        // z transforms see contiguous lines of their length.
+        let threads = &self.threads;
+        let parts = split1(&mut self.real, px, rows, t)
+            .zip(split1(&mut self.spec, kl, rows, t))
+            .zip(self.fft.iter_mut());
+        threads.for_each(parts, |(((_, real), (_, spec)), f)| {
+            for _ in 0..3 {
+                for (row, out) in real.chunks_exact_mut(px).zip(spec.chunks_exact_mut(kl)) {
+                    let _ = k.r2c.process_with_scratch(row, out, f);
+                }
             }
-            k.fft_y.process_with_scratch(&mut self.spec, &mut self.fft);
-            if pz > 1 {
-                k.fft_z.process_with_scratch(&mut self.spec, &mut self.fft);
+        });
+        let parts = split1(&mut self.spec, py * pz, kl, t).zip(self.fft.iter_mut());
+        threads.for_each(parts, |((_, spec), f)| {
+            for _ in 0..3 {
+                k.fft_y.process_with_scratch(spec, f);
+                if pz > 1 {
+                    k.fft_z.process_with_scratch(spec, f);
+                }
             }
-        }
-        for _ in 0..3 {
-            if pz > 1 {
-                k.ifft_z.process_with_scratch(&mut self.spec, &mut self.fft);
+        });
+        let parts = split1(&mut self.spec, py * pz, kl, t).zip(self.fft.iter_mut());
+        threads.for_each(parts, |((_, spec), f)| {
+            for _ in 0..3 {
+                if pz > 1 {
+                    k.ifft_z.process_with_scratch(spec, f);
+                }
+                k.ifft_y.process_with_scratch(spec, f);
             }
-            k.ifft_y.process_with_scratch(&mut self.spec, &mut self.fft);
-            for (out, row) in self
-                .real
-                .chunks_exact_mut(px)
-                .zip(self.spec.chunks_exact_mut(kl))
-            {
-                row[0].im = 0.0;
-                row[kl - 1].im = 0.0;
-                let _ = k.c2r.process_with_scratch(row, out, &mut self.fft);
+        });
+        let parts = split1(&mut self.real, px, rows, t)
+            .zip(split1(&mut self.spec, kl, rows, t))
+            .zip(self.fft.iter_mut());
+        threads.for_each(parts, |(((_, real), (_, spec)), f)| {
+            for _ in 0..3 {
+                for (out, row) in real.chunks_exact_mut(px).zip(spec.chunks_exact_mut(kl)) {
+                    row[0].im = 0.0;
+                    row[kl - 1].im = 0.0;
+                    let _ = k.c2r.process_with_scratch(row, out, f);
+                }
             }
-        }
+        });
     }
 }
 
@@ -799,6 +901,34 @@ mod tests {
             last = nzz;
         }
         assert!(last > 0.97, "<Nzz> of the 1 um film = {last}");
+    }
+
+    #[test]
+    fn threads_give_the_same_field_bit_for_bit() {
+        for (n, d) in [
+            ([13, 11, 1], [5e-9, 5e-9, 4e-9]),
+            ([6, 5, 3], [5e-9, 4e-9, 3e-9]),
+            ([1, 7, 4], [2e-9, 3e-9, 4e-9]),
+        ] {
+            let mesh = Mesh::new(n[0], n[1], n[2], d[0], d[1], d[2]).unwrap();
+            let m = random_m(mesh.len(), 6);
+            let k = DemagKernel::new(&mesh).unwrap();
+            let mut one = VectorField::for_mesh(&mesh);
+            k.set_field(&m, MS, &mut one, &mut k.scratch());
+            for t in [2, 3, 8] {
+                let threads = Threads::new(t).unwrap();
+                let mut s = k.scratch_with(&threads);
+                let mut h = VectorField::uniform(mesh.len(), [1.0, 2.0, 3.0]);
+                k.set_field(&m, MS, &mut h, &mut s);
+                assert_eq!(h, one, "{n:?} on {t} threads");
+                k.add_field(&m, MS, &mut h, &mut s);
+                let mut twice = one.clone();
+                twice.add_scaled(1.0, &one);
+                assert_eq!(h, twice, "{n:?} on {t} threads");
+            }
+            // The FFT-only baseline runs on several threads too.
+            FftOnlyReference::with_threads(k.clone(), &Threads::new(2).unwrap()).run();
+        }
     }
 
     #[test]

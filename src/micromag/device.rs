@@ -38,6 +38,7 @@
 
 use super::field::EffectiveField;
 use super::mesh::{Mesh, VectorField};
+use super::parallel::MAX_THREADS;
 use super::params::{AbsorbingEdges, ParamsSpec, Region};
 use super::solver::{Integrator, Solver};
 use super::torque::{Llg, SpinTorqueSpec};
@@ -78,6 +79,9 @@ pub struct LlgSpec {
     pub slots_per_step: usize,
     /// Show a progress bar (only drawn when stdout and stderr are terminals).
     pub progress: bool,
+    /// Threads of the field and torque evaluation (default 1); the results do not
+    /// depend on it.
+    pub threads: usize,
 }
 
 impl LlgSpec {
@@ -96,6 +100,7 @@ impl LlgSpec {
             relax_alpha: 0.5,
             slots_per_step: 1,
             progress: false,
+            threads: 1,
         }
     }
 
@@ -124,7 +129,8 @@ impl LlgSpec {
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] naming `theta`, `mesh`, `cell`, `absorbing_width`,
-    /// `absorbing_alpha`, `llg_dt`, `llg_relax`, `relax_alpha` or a material field.
+    /// `absorbing_alpha`, `llg_dt`, `llg_relax`, `relax_alpha`, `slots_per_step`,
+    /// `threads` or a material field.
     pub fn validate_settings(&self) -> Result<()> {
         self.material.validate()?;
         crate::device::validate_theta(self.theta)?;
@@ -193,6 +199,13 @@ impl LlgSpec {
         }
         if self.slots_per_step == 0 {
             return Err(Error::invalid("slots_per_step", 0, "at least 1"));
+        }
+        if !(1..=MAX_THREADS).contains(&self.threads) {
+            return Err(Error::invalid(
+                "threads",
+                self.threads,
+                &format!("1 <= threads <= {MAX_THREADS}"),
+            ));
         }
         self.build_mesh()?;
         Ok(())
@@ -277,7 +290,9 @@ fn build_llg(spec: &LlgSpec, mesh: &Mesh) -> Result<Llg> {
         free_layer_thickness: Some(m.thickness),
     }
     .build(mesh)?;
-    Llg::new(field, params, Some(stt))
+    let mut llg = Llg::new(field, params, Some(stt))?;
+    llg.set_threads(spec.threads)?;
+    Ok(llg)
 }
 
 /// Names the absorbing-edge errors by their config keys.
@@ -638,6 +653,21 @@ mod tests {
     }
 
     #[test]
+    fn two_threads_give_the_same_probes() {
+        let jc = reference_current_density(20e-9);
+        let currents = [jc, 0.0, 0.5 * jc, jc];
+        let mut one = ContactStates::new(2);
+        tiny(10e-12).process(&currents, &mut one).unwrap();
+        let mut spec = tiny(10e-12).spec().clone();
+        spec.threads = 2;
+        let mut dev = LlgDevice::new(spec).unwrap();
+        assert_eq!(dev.solver().llg().threads().count(), 2);
+        let mut two = ContactStates::new(2);
+        dev.process(&currents, &mut two).unwrap();
+        assert_eq!((one.mx, one.my, one.mz), (two.mx, two.my, two.mz));
+    }
+
+    #[test]
     fn bad_segments_are_rejected() {
         let mut dev = tiny(10e-12);
         let mut out = ContactStates::new(2);
@@ -686,6 +716,7 @@ mod tests {
             ),
             ("llg_relax", Box::new(|s| s.relax_time = -1.0)),
             ("theta", Box::new(|s| s.theta = 0.0)),
+            ("threads", Box::new(|s| s.threads = 0)),
         ];
         for (field, f) in cases {
             let mut sp = s.clone();

@@ -13,6 +13,7 @@
 
 use super::field::{EnergyKind, FieldTerm};
 use super::mesh::{Mesh, VectorField};
+use super::parallel::{Threads, split3};
 use crate::physics::MU0;
 use crate::{Error, Result};
 
@@ -36,6 +37,7 @@ impl ExchangeSpec {
         Ok(Exchange {
             aex: self.aex,
             mesh: *mesh,
+            threads: Threads::single(),
         })
     }
 }
@@ -45,6 +47,7 @@ impl ExchangeSpec {
 pub struct Exchange {
     aex: f64,
     mesh: Mesh,
+    threads: Threads,
 }
 
 impl Exchange {
@@ -73,9 +76,19 @@ impl FieldTerm for Exchange {
         let pre = 2.0 * self.aex / (MU0 * ms);
         let [dx, dy, dz] = self.mesh.cell_size();
         let w = [pre / (dx * dx), pre / (dy * dy), pre / (dz * dz)];
-        for (mc, hc) in m.components().into_iter().zip(h.components_mut()) {
-            add_laplacian(&self.mesh, w, mc, hc);
-        }
+        let [nx, ny, nz] = self.mesh.counts();
+        let t = self.threads.count();
+        let mc = m.components();
+        let parts = split3(h.components_mut(), nx, ny * nz, t);
+        self.threads.for_each(parts, |(rows, hc)| {
+            for (c, hc) in hc.into_iter().enumerate() {
+                add_laplacian(&self.mesh, w, mc[c], hc, rows.clone());
+            }
+        });
+    }
+
+    fn set_threads(&mut self, threads: &Threads) {
+        self.threads = threads.clone();
     }
 
     fn is_zero(&self) -> bool {
@@ -83,34 +96,35 @@ impl FieldTerm for Exchange {
     }
 }
 
-/// `h += w_x D_xx m + w_y D_yy m + w_z D_zz m` for one component, with the 3-point
-/// second differences `D_aa m = m[i + e_a] + m[i - e_a] - 2 m[i]` and Neumann ends.
+/// `h += w_x D_xx m + w_y D_yy m + w_z D_zz m` for one component on the x rows `rows`
+/// (row index `z ny + y`; `h` holds just those rows), with the 3-point second
+/// differences `D_aa m = m[i + e_a] + m[i - e_a] - 2 m[i]` and Neumann ends.
 ///
 /// Rows along x are swept with the y and z neighbour rows resolved once per row, so
 /// the inner loop has no branches except at the two ends.
-fn add_laplacian(mesh: &Mesh, w: [f64; 3], m: &[f64], h: &mut [f64]) {
+fn add_laplacian(mesh: &Mesh, w: [f64; 3], m: &[f64], h: &mut [f64], rows: std::ops::Range<usize>) {
     let [nx, ny, nz] = mesh.counts();
     let [wx, wy, wz] = w;
-    for iz in 0..nz {
-        for iy in 0..ny {
-            let row = (iz * ny + iy) * nx;
-            // Neighbour rows; a missing one is the row itself (Neumann boundary).
-            let ym = if iy > 0 { row - nx } else { row };
-            let yp = if iy + 1 < ny { row + nx } else { row };
-            let zm = if iz > 0 { row - nx * ny } else { row };
-            let zp = if iz + 1 < nz { row + nx * ny } else { row };
-            let mr = &m[row..row + nx];
-            let (mym, myp) = (&m[ym..ym + nx], &m[yp..yp + nx]);
-            let (mzm, mzp) = (&m[zm..zm + nx], &m[zp..zp + nx]);
-            let hr = &mut h[row..row + nx];
-            for ix in 0..nx {
-                let c = mr[ix];
-                let xm = if ix > 0 { mr[ix - 1] } else { c };
-                let xp = if ix + 1 < nx { mr[ix + 1] } else { c };
-                hr[ix] += wx * (xm + xp - 2.0 * c)
-                    + wy * (mym[ix] + myp[ix] - 2.0 * c)
-                    + wz * (mzm[ix] + mzp[ix] - 2.0 * c);
-            }
+    let first = rows.start;
+    for r in rows {
+        let (iz, iy) = (r / ny, r % ny);
+        let row = r * nx;
+        // Neighbour rows; a missing one is the row itself (Neumann boundary).
+        let ym = if iy > 0 { row - nx } else { row };
+        let yp = if iy + 1 < ny { row + nx } else { row };
+        let zm = if iz > 0 { row - nx * ny } else { row };
+        let zp = if iz + 1 < nz { row + nx * ny } else { row };
+        let mr = &m[row..row + nx];
+        let (mym, myp) = (&m[ym..ym + nx], &m[yp..yp + nx]);
+        let (mzm, mzp) = (&m[zm..zm + nx], &m[zp..zp + nx]);
+        let hr = &mut h[(r - first) * nx..(r - first + 1) * nx];
+        for ix in 0..nx {
+            let c = mr[ix];
+            let xm = if ix > 0 { mr[ix - 1] } else { c };
+            let xp = if ix + 1 < nx { mr[ix + 1] } else { c };
+            hr[ix] += wx * (xm + xp - 2.0 * c)
+                + wy * (mym[ix] + myp[ix] - 2.0 * c)
+                + wz * (mzm[ix] + mzp[ix] - 2.0 * c);
         }
     }
 }

@@ -15,6 +15,7 @@
 use super::demag::DemagSpec;
 use super::exchange::ExchangeSpec;
 use super::mesh::{Mesh, VectorField};
+use super::parallel::Threads;
 use super::zeeman::ZeemanSpec;
 use crate::Result;
 use crate::physics::MU0;
@@ -87,6 +88,12 @@ pub trait FieldTerm: Send {
     /// that [`EffectiveField`] can skip it.
     fn is_zero(&self) -> bool {
         false
+    }
+
+    /// Runs later evaluations on `threads` (terms whose cost is negligible ignore it).
+    /// May allocate (per-thread scratch); the field does not depend on the thread count.
+    fn set_threads(&mut self, threads: &Threads) {
+        let _ = threads;
     }
 }
 
@@ -179,6 +186,13 @@ impl EffectiveField {
     /// The mesh the terms are bound to.
     pub fn mesh(&self) -> &Mesh {
         &self.mesh
+    }
+
+    /// Runs later evaluations of every term on `threads` ([`FieldTerm::set_threads`]).
+    pub fn set_threads(&mut self, threads: &Threads) {
+        for t in &mut self.terms {
+            t.set_threads(threads);
+        }
     }
 
     /// Names of the terms, in order (the energy table's columns).

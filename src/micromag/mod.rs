@@ -22,6 +22,11 @@
 //! backend ([`device`]: [`LlgSpec`], [`LlgDevice`]) puts it all together as the paper's
 //! film behind the [`crate::device::Device`] trait.
 //!
+//! Threads ([`parallel`]): [`Llg::set_threads`] splits the demag FFT stages, the exchange
+//! and torque loops and the integrators' vector updates over a small persistent pool
+//! ([`Threads`]); every value is computed by the same operations whatever the split, so
+//! results are bit-for-bit independent of the thread count.
+//!
 //! Units are SI throughout: m, A/m, T (for applied fields given as mu0 H), J/m, J.
 
 pub mod demag;
@@ -30,6 +35,7 @@ pub mod exchange;
 pub mod field;
 pub mod mesh;
 pub mod newell;
+pub mod parallel;
 pub mod params;
 pub mod rk4;
 pub mod rk45;
@@ -43,6 +49,7 @@ pub use exchange::{Exchange, ExchangeSpec};
 pub use field::{EffectiveField, EnergyKind, FieldTerm, TermSpec, dot_sum};
 pub use mesh::{MAX_CELLS, Mesh, VectorField};
 pub use newell::{DemagTensor, SymTensor, cell_tensor};
+pub use parallel::{MAX_THREADS, Threads};
 pub use params::{AbsorbingEdges, CellParams, ParamsSpec, Region};
 pub use rk4::Rk4;
 pub use rk45::Rk45;

@@ -6,7 +6,7 @@
 //! solver renormalises |m| after each step.
 
 use super::mesh::VectorField;
-use super::solver::{Stepper, lincomb};
+use super::solver::{Stepper, lincomb_on};
 use super::torque::Llg;
 
 /// RK4 with its scratch stages (allocated once, at construction).
@@ -44,15 +44,17 @@ impl Stepper for Rk4 {
     ) -> Option<f64> {
         let [k1, k2, k3, k4] = &mut self.k;
         let tmp = &mut self.tmp;
+        let threads = llg.threads().clone();
         llg.torque(m, k1);
-        lincomb(tmp, m, &[(0.5 * h, &*k1)]);
+        lincomb_on(&threads, tmp, m, &[(0.5 * h, &*k1)]);
         llg.torque(tmp, k2);
-        lincomb(tmp, m, &[(0.5 * h, &*k2)]);
+        lincomb_on(&threads, tmp, m, &[(0.5 * h, &*k2)]);
         llg.torque(tmp, k3);
-        lincomb(tmp, m, &[(h, &*k3)]);
+        lincomb_on(&threads, tmp, m, &[(h, &*k3)]);
         llg.torque(tmp, k4);
         let s = h / 6.0;
-        lincomb(
+        lincomb_on(
+            &threads,
             out,
             m,
             &[(s, &*k1), (2.0 * s, &*k2), (2.0 * s, &*k3), (s, &*k4)],

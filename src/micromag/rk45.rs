@@ -14,7 +14,7 @@
 //! [`Stepper::reset`] then.
 
 use super::mesh::VectorField;
-use super::solver::{Stepper, lincomb, max_vec_norm_lincomb};
+use super::solver::{Stepper, lincomb_on, max_vec_norm_lincomb_on};
 use super::torque::Llg;
 
 // Butcher tableau of Dormand & Prince (1980), RK5(4)7FM.
@@ -86,17 +86,24 @@ impl Stepper for Rk45 {
     ) -> Option<f64> {
         let [k1, k2, k3, k4, k5, k6, k7] = &mut self.k;
         let tmp = &mut self.tmp;
+        let threads = llg.threads().clone();
         if !self.k1_valid {
             llg.torque(m, k1);
             self.k1_valid = true;
         }
-        lincomb(tmp, m, &[(A21 * h, &*k1)]);
+        lincomb_on(&threads, tmp, m, &[(A21 * h, &*k1)]);
         llg.torque(tmp, k2);
-        lincomb(tmp, m, &[(A31 * h, &*k1), (A32 * h, &*k2)]);
+        lincomb_on(&threads, tmp, m, &[(A31 * h, &*k1), (A32 * h, &*k2)]);
         llg.torque(tmp, k3);
-        lincomb(tmp, m, &[(A41 * h, &*k1), (A42 * h, &*k2), (A43 * h, &*k3)]);
+        lincomb_on(
+            &threads,
+            tmp,
+            m,
+            &[(A41 * h, &*k1), (A42 * h, &*k2), (A43 * h, &*k3)],
+        );
         llg.torque(tmp, k4);
-        lincomb(
+        lincomb_on(
+            &threads,
             tmp,
             m,
             &[
@@ -107,7 +114,8 @@ impl Stepper for Rk45 {
             ],
         );
         llg.torque(tmp, k5);
-        lincomb(
+        lincomb_on(
+            &threads,
             tmp,
             m,
             &[
@@ -119,7 +127,8 @@ impl Stepper for Rk45 {
             ],
         );
         llg.torque(tmp, k6);
-        lincomb(
+        lincomb_on(
+            &threads,
             out,
             m,
             &[
@@ -131,14 +140,17 @@ impl Stepper for Rk45 {
             ],
         );
         llg.torque(out, k7);
-        let err = h * max_vec_norm_lincomb(&[
-            (B1 - BS1, &*k1),
-            (B3 - BS3, &*k3),
-            (B4 - BS4, &*k4),
-            (B5 - BS5, &*k5),
-            (B6 - BS6, &*k6),
-            (-BS7, &*k7),
-        ]);
+        let err = h * max_vec_norm_lincomb_on(
+            &threads,
+            &[
+                (B1 - BS1, &*k1),
+                (B3 - BS3, &*k3),
+                (B4 - BS4, &*k4),
+                (B5 - BS5, &*k5),
+                (B6 - BS6, &*k6),
+                (-BS7, &*k7),
+            ],
+        );
         Some(err)
     }
 

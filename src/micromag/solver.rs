@@ -25,9 +25,13 @@
 //! (fixed-step methods) — the run stops, it does not continue with garbage.
 //!
 //! The step loop allocates nothing: all stages live in the stepper, the trial
-//! solution in the solver, the field scratch in [`Llg`].
+//! solution in the solver, the field scratch in [`Llg`]. The vector updates
+//! ([`lincomb_on`], the error norm, the drift check and the renormalisation) run on the
+//! right-hand side's threads ([`Llg::set_threads`]) with per-cell arithmetic identical to
+//! one thread.
 
 use super::mesh::VectorField;
+use super::parallel::{Threads, max_over, split3};
 use super::rk4::Rk4;
 use super::rk45::Rk45;
 use super::torque::Llg;
@@ -69,22 +73,36 @@ pub trait Stepper: Send {
 /// # Panics
 /// When the lengths differ.
 pub fn lincomb(out: &mut VectorField, base: &VectorField, terms: &[(f64, &VectorField)]) {
+    lincomb_on(&Threads::single(), out, base, terms);
+}
+
+/// [`lincomb`] with the cells split over `threads` (the same result).
+///
+/// # Panics
+/// When the lengths differ.
+pub fn lincomb_on(
+    threads: &Threads,
+    out: &mut VectorField,
+    base: &VectorField,
+    terms: &[(f64, &VectorField)],
+) {
     let n = base.len();
     assert_eq!(out.len(), n, "lincomb: lengths differ");
     for t in terms {
         assert_eq!(t.1.len(), n, "lincomb: lengths differ");
     }
-    for c in 0..3 {
-        let b = base.components()[c];
-        let o = &mut out.components_mut()[c];
-        o.copy_from_slice(b);
-        for &(a, k) in terms {
-            let kc = k.components()[c];
-            for (o, k) in o.iter_mut().zip(kc) {
-                *o += a * k;
+    let parts = split3(out.components_mut(), 1, n, threads.count());
+    threads.for_each(parts, |(cells, o)| {
+        for (c, o) in o.into_iter().enumerate() {
+            o.copy_from_slice(&base.components()[c][cells.clone()]);
+            for &(a, k) in terms {
+                let kc = &k.components()[c][cells.clone()];
+                for (o, k) in o.iter_mut().zip(kc) {
+                    *o += a * k;
+                }
             }
         }
-    }
+    });
 }
 
 /// `max_i |sum_s c_s k_s(i)|` (vector norm per cell), without allocating; NaN when a
@@ -93,22 +111,80 @@ pub fn lincomb(out: &mut VectorField, base: &VectorField, terms: &[(f64, &Vector
 /// # Panics
 /// When `terms` is empty or the lengths differ.
 pub fn max_vec_norm_lincomb(terms: &[(f64, &VectorField)]) -> f64 {
+    max_vec_norm_lincomb_on(&Threads::single(), terms)
+}
+
+/// [`max_vec_norm_lincomb`] with the cells split over `threads` (the same result).
+///
+/// # Panics
+/// As [`max_vec_norm_lincomb`].
+pub fn max_vec_norm_lincomb_on(threads: &Threads, terms: &[(f64, &VectorField)]) -> f64 {
     let n = terms[0].1.len();
-    let mut worst = 0.0_f64;
-    for i in 0..n {
-        let mut v = [0.0; 3];
-        for &(a, k) in terms {
-            v[0] += a * k.x[i];
-            v[1] += a * k.y[i];
-            v[2] += a * k.z[i];
-        }
-        let s = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-        if s.is_nan() {
-            return f64::NAN;
-        }
-        worst = worst.max(s);
+    for t in terms {
+        assert_eq!(t.1.len(), n, "max_vec_norm_lincomb: lengths differ");
     }
-    worst.sqrt()
+    max_over(threads, n, |cells| {
+        let mut worst = 0.0_f64;
+        for i in cells {
+            let mut v = [0.0; 3];
+            for &(a, k) in terms {
+                v[0] += a * k.x[i];
+                v[1] += a * k.y[i];
+                v[2] += a * k.z[i];
+            }
+            let s = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+            if s.is_nan() {
+                return f64::NAN;
+            }
+            worst = worst.max(s);
+        }
+        worst
+    })
+    .sqrt()
+}
+
+/// `max_i ||m_i| - 1|` over `threads` (NaN when a component is NaN), as
+/// [`VectorField::max_norm_deviation`].
+fn max_norm_deviation_on(threads: &Threads, m: &VectorField) -> f64 {
+    max_over(threads, m.len(), |cells| {
+        let mut worst = 0.0_f64;
+        for i in cells {
+            let n = (m.x[i] * m.x[i] + m.y[i] * m.y[i] + m.z[i] * m.z[i]).sqrt();
+            let d = (n - 1.0).abs();
+            if d.is_nan() {
+                return f64::NAN;
+            }
+            worst = worst.max(d);
+        }
+        worst
+    })
+}
+
+/// Scales every vector to unit length over `threads`, as [`VectorField::normalise`];
+/// on a non-finite or zero vector it leaves the field to that function's error.
+fn normalise_on(threads: &Threads, m: &mut VectorField) -> Result<()> {
+    let n = m.len();
+    let mut ok = [true; super::parallel::MAX_THREADS];
+    let t = threads.count();
+    let parts = split3(m.components_mut(), 1, n, t).zip(ok.iter_mut());
+    threads.for_each(parts, |((_, [x, y, z]), ok)| {
+        for i in 0..x.len() {
+            let n2 = x[i] * x[i] + y[i] * y[i] + z[i] * z[i];
+            if !(n2.is_finite() && n2 > 0.0) {
+                *ok = false;
+                return;
+            }
+            let s = 1.0 / n2.sqrt();
+            x[i] *= s;
+            y[i] *= s;
+            z[i] *= s;
+        }
+    });
+    if ok[..t].iter().all(|&o| o) {
+        Ok(())
+    } else {
+        m.normalise()
+    }
 }
 
 /// Settings of the adaptive step controller (mumax3's MaxErr, Headroom, MinDt, MaxDt).
@@ -375,7 +451,7 @@ impl Solver {
         let err = self
             .stepper
             .try_step(&mut self.llg, &self.m, h, &mut self.trial);
-        let drift = self.trial.max_norm_deviation();
+        let drift = max_norm_deviation_on(self.llg.threads(), &self.trial);
         let bad = drift.is_nan() || drift > MAX_NORM_DRIFT;
         match (self.integrator, err) {
             (Integrator::Rk45(s), Some(err)) => {
@@ -420,7 +496,7 @@ impl Solver {
     }
 
     fn commit(&mut self, h: f64) -> Result<()> {
-        self.trial.normalise()?;
+        normalise_on(self.llg.threads(), &mut self.trial)?;
         std::mem::swap(&mut self.m, &mut self.trial);
         self.stepper.accept();
         self.time += h;
@@ -750,5 +826,42 @@ mod tests {
         assert!(s.advance(-1.0).is_err());
         s.advance(0.0).unwrap();
         assert_eq!(s.counts().accepted, 0);
+    }
+
+    #[test]
+    fn two_threads_step_the_film_bit_for_bit_like_one() {
+        use crate::micromag::{AbsorbingEdges, Region, SpinTorqueSpec};
+        let mesh = Mesh::new(24, 20, 1, 5e-9, 5e-9, 4e-9).unwrap();
+        let run = |threads: usize, integrator: Integrator| {
+            let field =
+                EffectiveField::zeeman_exchange_demag(&mesh, [0.0, 0.02, 1.5], 23.5e-12).unwrap();
+            let mut spec = ParamsSpec::uniform(1e6, 0.01, GAMMA_LL);
+            spec.absorbing_edges = Some(AbsorbingEdges {
+                width: 20e-9,
+                alpha_max: 0.5,
+            });
+            let params = spec.build(&mesh).unwrap();
+            let stt = SpinTorqueSpec::default().build(&mesh).unwrap();
+            let mut llg = Llg::new(field, params, Some(stt)).unwrap();
+            llg.set_threads(threads).unwrap();
+            let contact = Region::cylinder(&mesh, (10e-9, 0.0), 15e-9).unwrap();
+            contact.fill(llg.current_density_mut().unwrap(), 3e11);
+            let m0 = VectorField::from_fn(mesh.len(), |i| {
+                let p = i as f64 * 0.37;
+                [0.1 * p.cos(), 0.1 * p.sin(), 1.0]
+            });
+            let mut s = Solver::new(llg, m0, integrator).unwrap();
+            s.advance(20e-12).unwrap();
+            assert_eq!(s.llg().threads().count(), threads);
+            (s.m().clone(), s.counts())
+        };
+        for integrator in [Integrator::Rk4 { dt: 0.2e-12 }, Integrator::rk45()] {
+            let (one, c1) = run(1, integrator);
+            for t in [2, 3] {
+                let (many, c2) = run(t, integrator);
+                assert_eq!(c1, c2, "{integrator:?}");
+                assert_eq!(many, one, "{integrator:?} on {t} threads");
+            }
+        }
     }
 }

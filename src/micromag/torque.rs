@@ -42,6 +42,7 @@
 
 use super::field::EffectiveField;
 use super::mesh::{Mesh, VectorField};
+use super::parallel::{Threads, split3};
 use super::params::CellParams;
 use crate::physics::{HBAR, MU0, QE};
 use crate::{Error, Result};
@@ -227,6 +228,7 @@ pub struct Llg {
     stt: Option<SpinTorque>,
     h: VectorField,
     evaluations: u64,
+    threads: Threads,
 }
 
 impl std::fmt::Debug for Llg {
@@ -267,7 +269,27 @@ impl Llg {
             stt,
             h: VectorField::for_mesh(&mesh),
             evaluations: 0,
+            threads: Threads::single(),
         })
+    }
+
+    /// Runs the field terms and the per-cell torque loops on `n` threads (default 1);
+    /// dm/dt does not depend on it. Spawns the workers (`n - 1`) once, here.
+    ///
+    /// # Errors
+    /// As [`Threads::new`].
+    pub fn set_threads(&mut self, n: usize) -> Result<()> {
+        if n != self.threads.count() {
+            self.threads = Threads::new(n)?;
+        }
+        // Also reaches terms pushed since the last call.
+        self.field.set_threads(&self.threads);
+        Ok(())
+    }
+
+    /// The threads of the torque evaluation.
+    pub fn threads(&self) -> &Threads {
+        &self.threads
     }
 
     /// The mesh.
@@ -298,6 +320,7 @@ impl Llg {
             ));
         }
         self.field = field;
+        self.field.set_threads(&self.threads);
         Ok(())
     }
 
@@ -337,7 +360,6 @@ impl Llg {
     ///
     /// # Panics
     /// When `m` or `dmdt` does not have one vector per cell.
-    #[allow(clippy::needless_range_loop)] // one index into several SoA arrays
     pub fn torque(&mut self, m: &VectorField, dmdt: &mut VectorField) {
         let n = self.mesh.len();
         assert_eq!(m.len(), n, "torque: m has the wrong length");
@@ -347,26 +369,27 @@ impl Llg {
         let gamma = self.params.gamma();
         self.field.set_field(m, ms, &mut self.h);
         let alpha = self.params.alpha();
-        let h = &self.h;
-        for i in 0..n {
-            let mi = [m.x[i], m.y[i], m.z[i]];
-            let b = [MU0 * h.x[i], MU0 * h.y[i], MU0 * h.z[i]];
-            let t = ll_torque(mi, b, alpha[i], gamma);
-            dmdt.x[i] = t[0];
-            dmdt.y[i] = t[1];
-            dmdt.z[i] = t[2];
-        }
-        if let Some(stt) = &self.stt {
-            for i in 0..n {
-                let j = stt.j[i];
-                if j != 0.0 {
-                    let t = stt.torque([m.x[i], m.y[i], m.z[i]], j, ms, alpha[i], gamma);
-                    dmdt.x[i] += t[0];
-                    dmdt.y[i] += t[1];
-                    dmdt.z[i] += t[2];
+        let (h, stt) = (&self.h, self.stt.as_ref());
+        let parts = split3(dmdt.components_mut(), 1, n, self.threads.count());
+        self.threads.for_each(parts, |(cells, [tx, ty, tz])| {
+            let first = cells.start;
+            for i in cells {
+                let mi = [m.x[i], m.y[i], m.z[i]];
+                let b = [MU0 * h.x[i], MU0 * h.y[i], MU0 * h.z[i]];
+                let mut t = ll_torque(mi, b, alpha[i], gamma);
+                if let Some(stt) = stt {
+                    let j = stt.j[i];
+                    if j != 0.0 {
+                        let s = stt.torque(mi, j, ms, alpha[i], gamma);
+                        t = [t[0] + s[0], t[1] + s[1], t[2] + s[2]];
+                    }
                 }
+                let k = i - first;
+                tx[k] = t[0];
+                ty[k] = t[1];
+                tz[k] = t[2];
             }
-        }
+        });
     }
 }
 
