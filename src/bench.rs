@@ -10,9 +10,14 @@ pub enum BenchTarget {
     /// The full NARMA10 protocol with the configured device.
     #[default]
     Narma10,
-    /// The paper's 200 x 200 x 1 film: one demag field evaluation vs the FFTs alone, one
-    /// RK4 step of the full device, simulated ns per wall second with RK4 and RK45.
+    /// The paper's 200 x 200 x 1 film on 1 and 2 threads: one demag field evaluation vs
+    /// the FFTs alone, one effective-field and torque evaluation, one RK4 step of the full
+    /// device, simulated ns per wall second with RK4 and RK45.
     Llg,
+    /// Source + readout + device over DDS on loopback (launch_configs/throughput.yaml):
+    /// `--seconds` as fast as the graph goes, then `--seconds` paced at 1 kHz; steps/s,
+    /// step latency, lost and rejected steps, device_status and peak memory.
+    Pipeline,
 }
 
 /// Flags of `swrc bench`.
@@ -26,6 +31,9 @@ pub struct BenchArgs {
     pub runs: usize,
     #[command(flatten)]
     pub device: crate::cli::DeviceArgs,
+    /// pipeline: wall time of each of its two runs, s.
+    #[arg(long, default_value_t = 60.0)]
+    pub seconds: f64,
     /// Print one JSON object on the last line.
     #[arg(long)]
     pub json: bool,
@@ -37,51 +45,10 @@ pub struct BenchArgs {
 /// Invalid config or run failure.
 pub fn run_bench(args: &BenchArgs) -> Result<()> {
     if let BenchTarget::Llg = args.target {
-        let t = crate::validation::demag_timing(200, args.runs.max(1) * 4)?;
-        let s = crate::validation::step_timing(args.runs.max(1) * 4, 3)?;
-        println!(
-            "| benchmark | cells | median field eval (ms) | median FFTs alone (ms) | ratio | threads |"
-        );
-        println!("|---|---|---|---|---|---|");
-        println!(
-            "| demag field, 200 x 200 x 1 film | {} | {:.3} | {:.3} | {:.2} | {} |",
-            t.cells,
-            t.field_eval_s * 1e3,
-            t.fft_only_s * 1e3,
-            t.ratio,
-            t.threads
-        );
-        println!();
-        println!("| full device, 200 x 200 x 1, all terms, STT at 8 contacts | value | threads |");
-        println!("|---|---|---|");
-        println!(
-            "| RK4 step (4 field evaluations), median | {:.3} ms | {} |",
-            s.rk4_step_s * 1e3,
-            s.threads
-        );
-        println!(
-            "| RK4, dt = 0.5 ps | {:.4} simulated ns / wall s | {} |",
-            s.sim_ns_per_wall_s_rk4, s.threads
-        );
-        println!(
-            "| RK45, max_err 1e-5, random currents, theta = 0.2 ns | {:.4} simulated ns / wall s ({:.0} steps/ns, {} rejected over {:.1} ns) | {} |",
-            s.sim_ns_per_wall_s_rk45,
-            s.rk45_steps_per_ns,
-            s.rk45_rejected,
-            s.rk45_timed_ns,
-            s.threads
-        );
-        if args.json {
-            let mut v = serde_json::to_value(&t).map_err(|e| crate::Error::numerical("json", e))?;
-            let w = serde_json::to_value(&s).map_err(|e| crate::Error::numerical("json", e))?;
-            if let (Some(a), Some(b)) = (v.as_object_mut(), w.as_object()) {
-                for (k, x) in b {
-                    a.insert(k.clone(), x.clone());
-                }
-            }
-            println!("{v}");
-        }
-        return Ok(());
+        return bench_llg(args);
+    }
+    if let BenchTarget::Pipeline = args.target {
+        return crate::ros::pipeline_bench::run(args.seconds, args.json).map(|_| ());
     }
     let cfg: RunConfig = args.device.resolve()?;
     let runs = args.runs.max(1);
@@ -118,6 +85,99 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
                 "kernel": cfg.kernel, "np": cfg.np, "nv": cfg.nv, "threads": 1
             })
         );
+    }
+    Ok(())
+}
+
+/// Thread counts of `swrc bench llg`.
+pub const LLG_THREADS: [usize; 2] = [1, 2];
+
+/// The 1-minute load average (Linux `/proc/loadavg`), if available.
+pub fn load_average() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/loadavg").ok()?;
+    s.split_whitespace().next()?.parse().ok()
+}
+
+/// `swrc bench llg`: every figure on each of [`LLG_THREADS`], one table row per thread
+/// count. The JSON keeps the 1-thread figures under their plain keys, repeats the others
+/// with a `_<n>t` suffix, and lists everything in `by_threads`.
+fn bench_llg(args: &BenchArgs) -> Result<()> {
+    let runs = args.runs.max(1) * 4;
+    let load_start = load_average();
+    let demag = crate::validation::demag_timing(200, runs, &LLG_THREADS)?;
+    let steps = crate::validation::step_timing(runs, 3, &LLG_THREADS)?;
+    let mut rows = Vec::new();
+    for (t, s) in demag.into_iter().zip(steps) {
+        let mut v = serde_json::to_value(&t).map_err(|e| crate::Error::numerical("json", e))?;
+        let w = serde_json::to_value(&s).map_err(|e| crate::Error::numerical("json", e))?;
+        if let (Some(a), Some(b)) = (v.as_object_mut(), w.as_object()) {
+            a.extend(b.iter().map(|(k, x)| (k.clone(), x.clone())));
+        }
+        rows.push((t, s, v));
+    }
+    let load_end = load_average();
+    let cpus = std::thread::available_parallelism().map_or(0, |n| n.get());
+    println!(
+        "paper's film, 200 x 200 x 1 cells of 5 nm (demag grid 400 x 400); full device: all terms, absorbing edges, STT at 8 contacts; {cpus} CPUs, 1-min load average {} at the start, {} at the end",
+        load_start.map_or("n/a".into(), |l| format!("{l:.2}")),
+        load_end.map_or("n/a".into(), |l| format!("{l:.2}"))
+    );
+    println!(
+        "medians of {runs} runs (minimum in brackets), thread counts interleaved run by run (RK45: slot by slot) so that they share the machine's load"
+    );
+    println!(
+        "| threads | demag field eval (ms) | FFTs alone (ms) | ratio | effective field eval (ms) | torque eval (ms) | RK4 step (ms) | RK4 dt = 0.5 ps (sim ns / wall s) | RK45 max_err 1e-5 (sim ns / wall s) | RK45 steps / ns (rejected, timed ns) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for (t, s, _) in &rows {
+        println!(
+            "| {} | {:.3} ({:.3}) | {:.3} ({:.3}) | {:.2} | {:.3} | {:.3} | {:.3} ({:.3}) | {:.4} | {:.4} | {:.0} ({}, {:.1}) |",
+            t.threads,
+            t.field_eval_s * 1e3,
+            t.field_eval_min_s * 1e3,
+            t.fft_only_s * 1e3,
+            t.fft_only_min_s * 1e3,
+            t.ratio,
+            t.effective_field_eval_s * 1e3,
+            s.torque_eval_s * 1e3,
+            s.rk4_step_s * 1e3,
+            s.rk4_step_min_s * 1e3,
+            s.sim_ns_per_wall_s_rk4,
+            s.sim_ns_per_wall_s_rk45,
+            s.rk45_steps_per_ns,
+            s.rk45_rejected,
+            s.rk45_timed_ns
+        );
+    }
+    if let [(t1, s1, _), (tn, sn, _)] = &rows[..] {
+        println!(
+            "speed-up on {} threads: field eval {:.2}x, RK4 step {:.2}x, RK45 {:.2}x (target: field eval <= 1.5x the FFTs alone)",
+            tn.threads,
+            t1.field_eval_s / tn.field_eval_s,
+            s1.rk4_step_s / sn.rk4_step_s,
+            sn.sim_ns_per_wall_s_rk45 / s1.sim_ns_per_wall_s_rk45
+        );
+    }
+    if args.json {
+        let mut out = rows[0].2.clone();
+        if let Some(o) = out.as_object_mut() {
+            for (_, _, v) in &rows[1..] {
+                let n = v["threads"].as_u64().unwrap_or(0);
+                for (k, x) in v.as_object().into_iter().flatten() {
+                    if k != "threads" && k != "cells" {
+                        o.insert(format!("{k}_{n}t"), x.clone());
+                    }
+                }
+            }
+            o.insert(
+                "by_threads".into(),
+                serde_json::Value::Array(rows.iter().map(|r| r.2.clone()).collect()),
+            );
+            o.insert("cpus".into(), cpus.into());
+            o.insert("load_avg_1min_start".into(), load_start.into());
+            o.insert("load_avg_1min_end".into(), load_end.into());
+        }
+        println!("{out}");
     }
     Ok(())
 }

@@ -69,7 +69,8 @@ enum PhysicsCase {
     Demag,
     /// muMAG standard problem 4, field 1, 5 nm cells, against the OOMMF trace.
     Sp4,
-    /// Propagation: one contact driven at jc, arrival delays at two detector contacts.
+    /// Propagation: one contact driven by a narrow-band pulse of peak jc, the packet's
+    /// arrival delays at two detector contacts against the group velocity.
     Contacts,
     /// Forward-volume dispersion f(k) from a line excitation and a space-time transform.
     Dispersion,
@@ -137,13 +138,34 @@ fn dispatch(cli: Cli) -> Result<()> {
 }
 
 fn node(args: NodeArgs) -> Result<()> {
-    let (rest, ros) = swrc::ros::args::split_ros_args(&args.ros_args)?;
-    if let Some(extra) = rest.first() {
-        return Err(swrc::Error::invalid(
-            "node argument",
-            extra,
-            "only --ros-args ... (parameters are set with -p name:=value)",
-        ));
+    let (rest, mut ros) = swrc::ros::args::split_ros_args(&args.ros_args)?;
+    // `--rate HZ` (source) is shorthand for `-p rate:=HZ`, given before --ros-args.
+    let mut rest = rest.into_iter();
+    while let Some(a) = rest.next() {
+        let rate = match (a.as_str(), args.kind) {
+            ("--rate", NodeKind::Source) => rest.next(),
+            (s, NodeKind::Source) if s.starts_with("--rate=") => {
+                Some(s["--rate=".len()..].to_string())
+            }
+            _ => {
+                return Err(swrc::Error::invalid(
+                    "node argument",
+                    a,
+                    "--ros-args ... (parameters are set with -p name:=value); the source also takes --rate HZ",
+                ));
+            }
+        };
+        let text =
+            rate.ok_or_else(|| swrc::Error::invalid("--rate", "(missing)", "a rate in Hz"))?;
+        let hz: f64 = text.parse().map_err(|_| {
+            swrc::Error::invalid(
+                "--rate",
+                &text,
+                "a rate in Hz (0: as fast as the graph takes it)",
+            )
+        })?;
+        ros.params
+            .insert(0, ("rate".into(), swrc::ros::args::ParamValue::Double(hz)));
     }
     match args.kind {
         NodeKind::Device => swrc::ros::device_node::run(ros),
@@ -192,29 +214,7 @@ fn physics(args: PhysicsArgs) -> Result<()> {
         PhysicsCase::Contacts => {
             let setup = swrc::validation::ContactsSetup::default();
             let c = swrc::validation::contacts_check(&setup)?;
-            println!(
-                "contacts: {n} x {n} x 1 film of {cell:.0} nm cells, absorbing edges {abs:.0} nm, source at x = {sx:.0} nm driven by a step j = jc = {j:.3e} A/m^2, RK4 dt = {dt} ps, {dur} ns",
-                n = setup.cells,
-                cell = setup.cell * 1e9,
-                abs = setup.absorbing * 1e9,
-                sx = setup.source_x * 1e9,
-                j = c.current_density,
-                dt = setup.dt * 1e12,
-                dur = setup.duration * 1e9
-            );
-            for d in 0..2 {
-                println!(
-                    "  detector at R = {:.0} nm: |m_perp| reaches half its first peak at {:.1} ps; first peak {:.3e} at {:.1} ps",
-                    c.distances_m[d] * 1e9,
-                    c.delays_s[d] * 1e12,
-                    c.peak_amplitude[d],
-                    c.peak_s[d] * 1e12
-                );
-            }
-            println!(
-                "  implied speed (R2 - R1) / (t2 - t1): {:.0} m/s from the half-peak delays, {:.0} m/s from the peaks; v_g(k -> 0) = gamma mu0 Ms d / 4 = {:.0} m/s; wall {:.1} s",
-                c.speed_m_per_s, c.speed_peaks_m_per_s, c.vg_theory_m_per_s, c.wall_s
-            );
+            println!("{c}");
             if let Ok(path) = std::env::var("SWRC_CONTACTS_TRACE") {
                 let text: String = c
                     .trace

@@ -87,6 +87,10 @@ pub fn new_context(net: NetworkSettings) -> Result<Context> {
     Context::from_domain_participant(dp).map_err(|e| Error::middleware("Context", e))
 }
 
+/// Checks a parameter change: `None` accepts it, `Some(reason)` refuses it.
+pub type ParameterCheck =
+    Box<dyn Fn(&str, &ros2_client::ParameterValue) -> Option<String> + Send + Sync>;
+
 /// A ROS 2 node with its command line applied.
 pub struct RosNode {
     pub node: Node,
@@ -105,6 +109,20 @@ impl RosNode {
     /// # Errors
     /// Invalid names, environment or middleware failure.
     pub fn new(default_name: &str, args: RosArgs, params: &[(String, ParamValue)]) -> Result<Self> {
+        Self::with_validator(default_name, args, params, None)
+    }
+
+    /// Like [`RosNode::new`], with a check of parameter changes made while running: a
+    /// change it refuses gets `successful: false` and its reason, and the value stays.
+    ///
+    /// # Errors
+    /// Invalid names, environment or middleware failure.
+    pub fn with_validator(
+        default_name: &str,
+        args: RosArgs,
+        params: &[(String, ParamValue)],
+        validator: Option<ParameterCheck>,
+    ) -> Result<Self> {
         let net = NetworkSettings::from_env()?;
         let context = new_context(net)?;
         let namespace = args.namespace.clone().unwrap_or_else(|| "/".into());
@@ -123,9 +141,25 @@ impl RosNode {
         for (k, v) in params {
             options = options.declare_parameter(k, to_ros_value(v));
         }
+        // Declarations at construction pass through the validator too; they are the
+        // command line's values, already checked, so the check starts once the node exists.
+        let started = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        if let Some(check) = validator {
+            let started = started.clone();
+            options = options.parameter_validator(Box::new(move |name, value| {
+                if !started.load(std::sync::atomic::Ordering::SeqCst) {
+                    return Ok(());
+                }
+                match check(name, value) {
+                    None => Ok(()),
+                    Some(reason) => Err(reason),
+                }
+            }));
+        }
         let mut node = context
             .new_node(node_name, options)
             .map_err(|e| Error::middleware("new_node", format!("{e:?}")))?;
+        started.store(true, std::sync::atomic::Ordering::SeqCst);
         let spinner = node
             .spinner()
             .map_err(|e| Error::middleware("spinner", format!("{e:?}")))?;
@@ -219,6 +253,7 @@ impl RosNode {
     /// Logs to stderr and `/rosout`.
     pub fn log(&self, msg: &str) {
         eprintln!("[{}] {msg}", self.name);
+        ros2_client::rosout!(self.node, ros2_client::ros2::LogLevel::Info, "{msg}");
     }
 }
 

@@ -75,7 +75,18 @@ async fn serve(args: RosArgs) -> Result<()> {
     )?;
     let mut mode = Mode::parse(&params.str("mode"))?;
     core.set_mode(mode);
-    let mut node = RosNode::new("reservoir_readout", args, &params.declared)?;
+    let check: crate::ros::node::ParameterCheck = Box::new(|name, value| match (name, value) {
+        ("mode", ros2_client::ParameterValue::String(m)) => {
+            Mode::parse(m).err().map(|e| e.to_string())
+        }
+        ("mode", other) => Some(format!("mode must be a string, got {other:?}")),
+        // Everything else is fixed when the node starts.
+        (n, _) => Some(format!(
+            "{n} is read at start-up; restart the node to change it"
+        )),
+    });
+    let mut node =
+        RosNode::with_validator("reservoir_readout", args, &params.declared, Some(check))?;
     let current_pub = node.publisher::<CurrentWaveform>("current", stream_qos())?;
     let prediction_pub = node.publisher::<Signal>("prediction", stream_qos())?;
     let status_pub = node.publisher::<ReadoutStatus>("readout_status", status_qos())?;

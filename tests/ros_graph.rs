@@ -1,0 +1,441 @@
+//! The swrc nodes as the ROS 2 graph tools see them, checked with an independent DDS stack
+//! (a Cyclone DDS peer in Python, tests/interop/graph_peer.py):
+//! `ros2 node list` (the `ros_discovery_info` topic) and `ros2 param get/set` (the
+//! rcl_interfaces parameter services) against `swrc node device` / `swrc node readout`.
+//!
+//! DDS traffic must stay on this machine: the same isolation rules as tests/ros_interop.rs
+//! (a network namespace, a loopback-only host, or SWRC_DDS_LOOPBACK_OK=1; skipped
+//! elsewhere, a failure under CI=true).
+//!
+//! Needs `pip install cyclonedds` for the interpreter in SWRC_PYTHON (default `python3`).
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::{Value, json};
+
+/// Longest a peer may run; each test stays well under a minute.
+const PEER_LIMIT: Duration = Duration::from_secs(45);
+
+/// Why DDS may run here, or why not.
+fn network_isolation() -> Result<String, String> {
+    let ifaces: Vec<String> = fs::read_dir("/sys/class/net")
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default();
+    if !ifaces.is_empty() && ifaces.iter().all(|i| i == "lo") {
+        return Ok("only the loopback interface exists".into());
+    }
+    let own = fs::read_link("/proc/self/ns/net").ok();
+    let init = fs::read_link("/proc/1/ns/net").ok();
+    if let (Some(own), Some(init)) = (&own, &init)
+        && own != init
+    {
+        return Ok(format!(
+            "in a private network namespace ({})",
+            own.display()
+        ));
+    }
+    if std::env::var("SWRC_DDS_LOOPBACK_OK").as_deref() == Ok("1") {
+        return Ok("SWRC_DDS_LOOPBACK_OK=1: relying on loopback-bound DDS".into());
+    }
+    Err(format!(
+        "interfaces {ifaces:?} in the root network namespace; run inside a network namespace \
+         (ip netns add swrc; ip -n swrc link set lo up; ip -n swrc link set lo multicast on; \
+         ip -n swrc route add 224.0.0.0/4 dev lo; ip netns exec swrc cargo test ...)"
+    ))
+}
+
+/// True when the test may go on; false (skipped) outside isolation, panics under CI.
+fn dds_allowed(test: &str) -> bool {
+    match network_isolation() {
+        Ok(why) => {
+            eprintln!("{test}: DDS allowed: {why}");
+            true
+        }
+        Err(why) => {
+            if std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && v != "false") {
+                panic!("{test}: refusing to run DDS: {why}");
+            }
+            eprintln!("{test}: SKIPPED, refusing to run DDS: {why}");
+            false
+        }
+    }
+}
+
+fn python() -> String {
+    std::env::var("SWRC_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
+fn check_cyclonedds() {
+    let py = python();
+    let out = Command::new(&py)
+        .args(["-c", "import cyclonedds.domain"])
+        .env("PYTHONDONTWRITEBYTECODE", "1")
+        .output()
+        .unwrap_or_else(|e| {
+            panic!("cannot run {py}: {e}; set SWRC_PYTHON to a Python 3 with cyclonedds")
+        });
+    assert!(
+        out.status.success(),
+        "{py} cannot import cyclonedds; install it with `pip install cyclonedds`:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn work_dir(test: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ros_graph-{test}-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&d);
+    fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A test-specific DDS domain (87..136, apart from tests/ros_interop.rs's domains).
+fn domain_id(offset: u32) -> u32 {
+    87 + std::process::id() % 25 + offset
+}
+
+fn tail(path: &Path, lines: usize) -> String {
+    let s = fs::read_to_string(path).unwrap_or_default();
+    let v: Vec<&str> = s.lines().collect();
+    v[v.len().saturating_sub(lines)..].join("\n")
+}
+
+/// A child process killed on drop; its stdout+stderr go to `log`.
+struct Proc {
+    name: String,
+    child: Child,
+    log: PathBuf,
+}
+
+impl Proc {
+    fn spawn(name: &str, mut cmd: Command, log: PathBuf) -> Proc {
+        let f = fs::File::create(&log).unwrap();
+        let child = cmd
+            .stdin(Stdio::null())
+            .stdout(f.try_clone().unwrap())
+            .stderr(f)
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {name}: {e}"));
+        Proc {
+            name: name.into(),
+            child,
+            log,
+        }
+    }
+
+    /// Waits up to `limit` for the exit code; kills the process when it runs longer.
+    fn wait_for(&mut self, limit: Duration) -> Option<i32> {
+        let t0 = Instant::now();
+        loop {
+            if let Some(st) = self.child.try_wait().unwrap() {
+                return st.code();
+            }
+            if t0.elapsed() > limit {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    fn still_running(&mut self) -> bool {
+        matches!(self.child.try_wait(), Ok(None))
+    }
+
+    fn report(&self) -> String {
+        format!(
+            "--- {} log ({}):\n{}",
+            self.name,
+            self.log.display(),
+            tail(&self.log, 40)
+        )
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// `swrc node <kind> --ros-args -r __ns:=<ns> [-r __node:=<name>] -p k:=v ...` on `domain`.
+fn start_node(
+    kind: &str,
+    ns: &str,
+    rename: Option<&str>,
+    domain: u32,
+    params: &[(&str, &str)],
+    dir: &Path,
+) -> Proc {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_swrc"));
+    cmd.args(["node", kind, "--ros-args", "-r", &format!("__ns:={ns}")]);
+    if let Some(name) = rename {
+        cmd.args(["-r", &format!("__node:={name}")]);
+    }
+    for (k, v) in params {
+        cmd.args(["-p", &format!("{k}:={v}")]);
+    }
+    cmd.env("ROS_DOMAIN_ID", domain.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .env_remove("ROS_LOCALHOST_ONLY")
+        .env(
+            "RUST_LOG",
+            std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into()),
+        );
+    Proc::spawn(
+        &format!("node {kind}"),
+        cmd,
+        dir.join(format!("node-{kind}.log")),
+    )
+}
+
+const SMALL: [(&str, &str); 3] = [("np", "2"), ("nv", "4"), ("theta", "2e-10")];
+
+/// The device node and the readout node (renamed `readout`) in `ns`.
+fn start_pair(ns: &str, domain: u32, dir: &Path) -> (Proc, Proc) {
+    let device = start_node("device", ns, None, domain, &SMALL, dir);
+    let mut ro = SMALL.to_vec();
+    ro.push(("task", "narma10"));
+    let readout = start_node("readout", ns, Some("readout"), domain, &ro, dir);
+    (device, readout)
+}
+
+/// Runs graph_peer.py `mode args...` and returns its result JSON; panics with all logs
+/// on failure.
+fn run_peer(
+    mode: &str,
+    args: &[String],
+    domain: u32,
+    dir: &Path,
+    nodes: &mut [&mut Proc],
+) -> Value {
+    let outp = dir.join(format!("{mode}-out.json"));
+    let mut cmd = Command::new(python());
+    cmd.arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/graph_peer.py"))
+        .args([mode, "--domain", &domain.to_string()])
+        .args(args)
+        .arg("--output")
+        .arg(&outp)
+        .env("PYTHONDONTWRITEBYTECODE", "1");
+    let mut peer = Proc::spawn(
+        &format!("graph_peer {mode}"),
+        cmd,
+        dir.join(format!("peer-{mode}.log")),
+    );
+    let code = peer.wait_for(PEER_LIMIT);
+    let exited: Vec<String> = nodes
+        .iter_mut()
+        .filter_map(|n| (!n.still_running()).then(|| n.name.clone()))
+        .collect();
+    let logs = || {
+        let mut s = peer.report();
+        for n in nodes.iter() {
+            s.push('\n');
+            s.push_str(&n.report());
+        }
+        s
+    };
+    let result: Option<Value> = fs::read(&outp)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok());
+    match (code, result) {
+        (None, _) => panic!(
+            "graph_peer {mode} hung for {PEER_LIMIT:?} and was killed\n{}",
+            logs()
+        ),
+        (Some(0), Some(v)) => {
+            assert!(
+                exited.is_empty(),
+                "{exited:?} exited during the exchange\n{}",
+                logs()
+            );
+            v
+        }
+        (Some(c), v) => panic!(
+            "graph_peer {mode} exited with {c}; result: {}\n{}",
+            v.map(|v| v.to_string()).unwrap_or_else(|| "none".into()),
+            logs()
+        ),
+    }
+}
+
+#[test]
+fn nodes_are_listed_in_ros_discovery_info() {
+    if !dds_allowed("nodes_are_listed_in_ros_discovery_info") {
+        return;
+    }
+    check_cyclonedds();
+    let dir = work_dir("nodes");
+    let domain = domain_id(0);
+    let ns = format!("/swrc_graph{}_nodes", std::process::id());
+    let (mut device, mut readout) = start_pair(&ns, domain, &dir);
+    let want = [format!("{ns}/spinwave_device"), format!("{ns}/readout")];
+    let mut args = vec!["--timeout".to_string(), "25".into()];
+    for w in &want {
+        args.extend(["--expect".to_string(), w.clone()]);
+    }
+    let res = run_peer(
+        "nodes",
+        &args,
+        domain,
+        &dir,
+        &mut [&mut device, &mut readout],
+    );
+    let ctx = || format!("{res}\n{}\n{}", device.report(), readout.report());
+    let nodes = res["nodes"].as_array().unwrap();
+    for (w, name) in want.iter().zip(["spinwave_device", "readout"]) {
+        let n = nodes
+            .iter()
+            .find(|n| n["fqn"] == w.as_str())
+            .unwrap_or_else(|| panic!("{w} not in ros_discovery_info\n{}", ctx()));
+        assert_eq!(n["namespace"], ns.as_str(), "{w}: namespace\n{}", ctx());
+        assert_eq!(n["name"], name, "{w}: name\n{}", ctx());
+        assert!(
+            n["readers"].as_u64().unwrap_or(0) > 0 && n["writers"].as_u64().unwrap_or(0) > 0,
+            "{w}: a node with topics lists its readers and writers\n{}",
+            ctx()
+        );
+    }
+    // One participant per node (one Context per node).
+    let parts: std::collections::BTreeSet<&str> = nodes
+        .iter()
+        .filter(|n| want.iter().any(|w| n["fqn"] == w.as_str()))
+        .filter_map(|n| n["participant"].as_str())
+        .collect();
+    assert_eq!(parts.len(), 2, "participants of the two nodes\n{}", ctx());
+    for n in nodes {
+        eprintln!(
+            "ros_discovery_info: {} ({} readers, {} writers)",
+            n["fqn"], n["readers"], n["writers"]
+        );
+    }
+    drop((device, readout));
+    let _ = fs::remove_dir_all(&dir); // logs are kept only when a check fails
+}
+
+/// The string in a one-value get_parameters reply (`[{type: 4, value}]`).
+fn string_param(v: &Value) -> Option<&str> {
+    let a = v.as_array()?;
+    (a.len() == 1 && a[0]["type"] == 4)
+        .then(|| a[0]["value"].as_str())
+        .flatten()
+}
+
+#[test]
+fn readout_mode_switches_through_the_parameter_service() {
+    if !dds_allowed("readout_mode_switches_through_the_parameter_service") {
+        return;
+    }
+    check_cyclonedds();
+    let dir = work_dir("params");
+    let domain = domain_id(25);
+    let ns = format!("/swrc_graph{}_params", std::process::id());
+    let (mut device, mut readout) = start_pair(&ns, domain, &dir);
+    let args: Vec<String> = ["--node", &format!("{ns}/readout"), "--ns", &ns]
+        .iter()
+        .map(|s| s.to_string())
+        .chain(["--timeout".into(), "40".into()])
+        .collect();
+    let res = run_peer(
+        "params",
+        &args,
+        domain,
+        &dir,
+        &mut [&mut device, &mut readout],
+    );
+    let ctx = || format!("{res}\n{}\n{}", device.report(), readout.report());
+
+    assert_eq!(res["first_status_mode"], "auto", "mode at start\n{}", ctx());
+    assert_eq!(
+        string_param(&res["initial_mode_param"]),
+        Some("auto"),
+        "get_parameters(mode) at start\n{}",
+        ctx()
+    );
+    assert_eq!(
+        res["set_predict"],
+        json!([{ "successful": true, "reason": "" }]),
+        "set_parameters(mode=predict) reply\n{}",
+        ctx()
+    );
+    assert_eq!(
+        res["status_mode_after_predict"],
+        "predict",
+        "ReadoutStatus.mode after mode:=predict\n{}",
+        ctx()
+    );
+    assert_eq!(
+        string_param(&res["get_after_predict"]),
+        Some("predict"),
+        "get_parameters(mode) after mode:=predict\n{}",
+        ctx()
+    );
+    // An invalid mode is refused with its reason, and the parameter keeps its value.
+    let refused = &res["set_invalid"][0];
+    assert_eq!(
+        refused["successful"],
+        false,
+        "set_parameters(mode=fly) reply\n{}",
+        ctx()
+    );
+    assert!(
+        refused["reason"]
+            .as_str()
+            .is_some_and(|r| r.contains("fly") && r.contains("predict")),
+        "the refusal names the value and the allowed modes\n{}",
+        ctx()
+    );
+    assert_eq!(
+        string_param(&res["get_after_invalid"]),
+        Some("predict"),
+        "get_parameters(mode) after mode:=fly\n{}",
+        ctx()
+    );
+    let after: Vec<&Value> = res["status_modes_after_invalid"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .collect();
+    assert!(
+        !after.is_empty() && after.iter().all(|m| *m == "predict"),
+        "ReadoutStatus.mode after mode:=fly: {after:?}\n{}",
+        ctx()
+    );
+
+    let ro_log = fs::read_to_string(&readout.log).unwrap_or_default();
+    let ignored = ro_log
+        .lines()
+        .filter(|l| l.contains("ignored mode change"))
+        .count();
+    let rosout: Vec<&Value> = res["rosout"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|l| l["name"].as_str().is_some_and(|n| n.contains("readout")))
+        .collect();
+    eprintln!(
+        "mode:=predict: reply {}, status followed in {} s",
+        res["set_predict"], res["seconds_to_predict"]
+    );
+    eprintln!(
+        "mode:=fly: reply {}, get_parameters(mode) then {}, status modes {:?}",
+        res["set_invalid"], res["get_after_invalid"], after
+    );
+    eprintln!(
+        "readout node log: {ignored} 'ignored mode change' line(s); /rosout: {} line(s) from \
+         it, {} rosout writer(s) matched",
+        rosout.len(),
+        res["rosout_writers_matched"]
+    );
+    drop((device, readout));
+    let _ = fs::remove_dir_all(&dir); // logs are kept only when a check fails
+}
