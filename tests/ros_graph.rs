@@ -10,162 +10,17 @@
 //! Needs `pip install cyclonedds` for the interpreter in SWRC_PYTHON (default `python3`).
 
 use std::fs;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
 
 use serde_json::{Value, json};
 
 /// Longest a peer may run; each test stays well under a minute.
 const PEER_LIMIT: Duration = Duration::from_secs(45);
 
-/// Why DDS may run here, or why not.
-fn network_isolation() -> Result<String, String> {
-    let ifaces: Vec<String> = fs::read_dir("/sys/class/net")
-        .map(|d| {
-            d.filter_map(|e| e.ok())
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .collect()
-        })
-        .unwrap_or_default();
-    if !ifaces.is_empty() && ifaces.iter().all(|i| i == "lo") {
-        return Ok("only the loopback interface exists".into());
-    }
-    let own = fs::read_link("/proc/self/ns/net").ok();
-    let init = fs::read_link("/proc/1/ns/net").ok();
-    if let (Some(own), Some(init)) = (&own, &init)
-        && own != init
-    {
-        return Ok(format!(
-            "in a private network namespace ({})",
-            own.display()
-        ));
-    }
-    if std::env::var("SWRC_DDS_LOOPBACK_OK").as_deref() == Ok("1") {
-        return Ok("SWRC_DDS_LOOPBACK_OK=1: relying on loopback-bound DDS".into());
-    }
-    Err(format!(
-        "interfaces {ifaces:?} in the root network namespace; run inside a network namespace \
-         (ip netns add swrc; ip -n swrc link set lo up; ip -n swrc link set lo multicast on; \
-         ip -n swrc route add 224.0.0.0/4 dev lo; ip netns exec swrc cargo test ...)"
-    ))
-}
-
-/// True when the test may go on; false (skipped) outside isolation, panics under CI.
-fn dds_allowed(test: &str) -> bool {
-    match network_isolation() {
-        Ok(why) => {
-            eprintln!("{test}: DDS allowed: {why}");
-            true
-        }
-        Err(why) => {
-            if std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && v != "false") {
-                panic!("{test}: refusing to run DDS: {why}");
-            }
-            eprintln!("{test}: SKIPPED, refusing to run DDS: {why}");
-            false
-        }
-    }
-}
-
-fn python() -> String {
-    std::env::var("SWRC_PYTHON").unwrap_or_else(|_| "python3".into())
-}
-
-fn check_cyclonedds() {
-    let py = python();
-    let out = Command::new(&py)
-        .args(["-c", "import cyclonedds.domain"])
-        .env("PYTHONDONTWRITEBYTECODE", "1")
-        .output()
-        .unwrap_or_else(|e| {
-            panic!("cannot run {py}: {e}; set SWRC_PYTHON to a Python 3 with cyclonedds")
-        });
-    assert!(
-        out.status.success(),
-        "{py} cannot import cyclonedds; install it with `pip install cyclonedds`:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-fn work_dir(test: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("ros_graph-{test}-{}", std::process::id()));
-    let _ = fs::remove_dir_all(&d);
-    fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// A test-specific DDS domain (87..136, apart from tests/ros_interop.rs's domains).
-fn domain_id(offset: u32) -> u32 {
-    87 + std::process::id() % 25 + offset
-}
-
-fn tail(path: &Path, lines: usize) -> String {
-    let s = fs::read_to_string(path).unwrap_or_default();
-    let v: Vec<&str> = s.lines().collect();
-    v[v.len().saturating_sub(lines)..].join("\n")
-}
-
-/// A child process killed on drop; its stdout+stderr go to `log`.
-struct Proc {
-    name: String,
-    child: Child,
-    log: PathBuf,
-}
-
-impl Proc {
-    fn spawn(name: &str, mut cmd: Command, log: PathBuf) -> Proc {
-        let f = fs::File::create(&log).unwrap();
-        let child = cmd
-            .stdin(Stdio::null())
-            .stdout(f.try_clone().unwrap())
-            .stderr(f)
-            .spawn()
-            .unwrap_or_else(|e| panic!("cannot start {name}: {e}"));
-        Proc {
-            name: name.into(),
-            child,
-            log,
-        }
-    }
-
-    /// Waits up to `limit` for the exit code; kills the process when it runs longer.
-    fn wait_for(&mut self, limit: Duration) -> Option<i32> {
-        let t0 = Instant::now();
-        loop {
-            if let Some(st) = self.child.try_wait().unwrap() {
-                return st.code();
-            }
-            if t0.elapsed() > limit {
-                let _ = self.child.kill();
-                let _ = self.child.wait();
-                return None;
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    }
-
-    fn still_running(&mut self) -> bool {
-        matches!(self.child.try_wait(), Ok(None))
-    }
-
-    fn report(&self) -> String {
-        format!(
-            "--- {} log ({}):\n{}",
-            self.name,
-            self.log.display(),
-            tail(&self.log, 40)
-        )
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
+mod common;
+use common::{Proc, check_cyclonedds, dds_allowed, python};
 
 /// `swrc node <kind> --ros-args -r __ns:=<ns> [-r __node:=<name>] -p k:=v ...` on `domain`.
 fn start_node(
@@ -274,8 +129,8 @@ fn nodes_are_listed_in_ros_discovery_info() {
         return;
     }
     check_cyclonedds();
-    let dir = work_dir("nodes");
-    let domain = domain_id(0);
+    let dir = common::work_dir("ros_graph", "nodes");
+    let domain = common::domain_id(87, 25, 0);
     let ns = format!("/swrc_graph{}_nodes", std::process::id());
     let (mut device, mut readout) = start_pair(&ns, domain, &dir);
     let want = [format!("{ns}/spinwave_device"), format!("{ns}/readout")];
@@ -336,8 +191,8 @@ fn readout_mode_switches_through_the_parameter_service() {
         return;
     }
     check_cyclonedds();
-    let dir = work_dir("params");
-    let domain = domain_id(25);
+    let dir = common::work_dir("ros_graph", "params");
+    let domain = common::domain_id(87, 25, 25);
     let ns = format!("/swrc_graph{}_params", std::process::id());
     let (mut device, mut readout) = start_pair(&ns, domain, &dir);
     let args: Vec<String> = ["--node", &format!("{ns}/readout"), "--ns", &ns]
