@@ -75,46 +75,15 @@ fn run_peer(
         .arg("--output")
         .arg(&outp)
         .env("PYTHONDONTWRITEBYTECODE", "1");
-    let mut peer = Proc::spawn(
+    common::finish_peer(
         &format!("peer {mode}"),
         cmd,
         dir.join(format!("peer-{mode}.log")),
-    );
-    let code = peer.wait_for(PEER_LIMIT);
-    let exited: Vec<String> = nodes
-        .iter_mut()
-        .filter_map(|n| (!n.still_running()).then(|| n.name.clone()))
-        .collect();
-    let logs = || {
-        let mut s = peer.report();
-        for n in nodes.iter() {
-            s.push('\n');
-            s.push_str(&n.report());
-        }
-        s
-    };
-    let result: Option<Value> = fs::read(&outp)
-        .ok()
-        .and_then(|b| serde_json::from_slice(&b).ok());
-    match (code, result) {
-        (None, _) => panic!(
-            "peer {mode} hung for {PEER_LIMIT:?} and was killed\n{}",
-            logs()
-        ),
-        (Some(0), Some(v)) => {
-            assert!(
-                exited.is_empty(),
-                "{exited:?} exited during the exchange\n{}",
-                logs()
-            );
-            v
-        }
-        (Some(c), v) => panic!(
-            "peer {mode} exited with {c}; result: {}\n{}",
-            v.map(|v| summarize(&v)).unwrap_or_else(|| "none".into()),
-            logs()
-        ),
-    }
+        &outp,
+        PEER_LIMIT,
+        nodes,
+        summarize,
+    )
 }
 
 /// The result without the bulky arrays, for failure messages.

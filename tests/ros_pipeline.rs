@@ -11,7 +11,10 @@ use swrc::tasks::lorenz::run_lorenz;
 fn launch(file: &str, domain: u32, args: &[String]) -> serde_json::Value {
     let out = Command::new(env!("CARGO_BIN_EXE_swrc"))
         .arg("launch")
-        .arg(format!("{}/launch_configs/{file}", env!("CARGO_MANIFEST_DIR")))
+        .arg(format!(
+            "{}/launch_configs/{file}",
+            env!("CARGO_MANIFEST_DIR")
+        ))
         .args(args)
         .env("ROS_DOMAIN_ID", domain.to_string())
         .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
@@ -21,7 +24,8 @@ fn launch(file: &str, domain: u32, args: &[String]) -> serde_json::Value {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "launch failed:\n{stdout}\n{stderr}");
     let last = stdout.lines().last().unwrap_or_default();
-    serde_json::from_str(last).unwrap_or_else(|e| panic!("no JSON result ({e}):\n{stdout}\n{stderr}"))
+    serde_json::from_str(last)
+        .unwrap_or_else(|e| panic!("no JSON result ({e}):\n{stdout}\n{stderr}"))
 }
 
 fn small_narma() -> RunConfig {
@@ -52,7 +56,10 @@ fn narma10_launch_prints_the_offline_nrmse() {
     let ns = format!("/t_narma_{}", std::process::id());
     let live = launch("narma10.yaml", 41, &narma_args(&cfg, &ns, "lstsq"));
     let nrmse = live["nrmse"].as_f64().unwrap();
-    assert!((nrmse - offline).abs() < 1e-9, "launch {nrmse} offline {offline}");
+    assert!(
+        (nrmse - offline).abs() < 1e-9,
+        "launch {nrmse} offline {offline}"
+    );
     assert_eq!(live["predictions"].as_u64(), Some(cfg.test as u64));
     assert_eq!(live["gaps"].as_u64(), Some(0));
     assert_eq!(live["rejected"].as_u64(), Some(0));
@@ -65,7 +72,10 @@ fn narma10_launch_with_rls_is_within_one_percent() {
     let ns = format!("/t_rls_{}", std::process::id());
     let live = launch("narma10.yaml", 42, &narma_args(&cfg, &ns, "rls"));
     let nrmse = live["nrmse"].as_f64().unwrap();
-    assert!((nrmse / offline - 1.0).abs() < 0.01, "rls {nrmse} offline {offline}");
+    assert!(
+        (nrmse / offline - 1.0).abs() < 0.01,
+        "rls {nrmse} offline {offline}"
+    );
 }
 
 #[test]

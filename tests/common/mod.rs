@@ -156,3 +156,50 @@ impl Drop for Proc {
         let _ = self.child.wait();
     }
 }
+
+/// Runs a peer (`cmd`, output in `log`) for at most `limit` and returns the JSON it wrote
+/// to `outp`; fails the test with the logs of the peer and of `nodes` when the peer hangs,
+/// fails, or a node exits meanwhile. `summary` shortens the result for messages.
+pub fn finish_peer(
+    label: &str,
+    cmd: Command,
+    log: PathBuf,
+    outp: &Path,
+    limit: Duration,
+    nodes: &mut [&mut Proc],
+    summary: fn(&serde_json::Value) -> String,
+) -> serde_json::Value {
+    let mut peer = Proc::spawn(label, cmd, log);
+    let code = peer.wait_for(limit);
+    let exited: Vec<String> = nodes
+        .iter_mut()
+        .filter_map(|n| (!n.still_running()).then(|| n.name.clone()))
+        .collect();
+    let logs = || {
+        let mut s = peer.report();
+        for n in nodes.iter() {
+            s.push('\n');
+            s.push_str(&n.report());
+        }
+        s
+    };
+    let result: Option<serde_json::Value> = fs::read(outp)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok());
+    match (code, result) {
+        (None, _) => panic!("{label} hung for {limit:?} and was killed\n{}", logs()),
+        (Some(0), Some(v)) => {
+            assert!(
+                exited.is_empty(),
+                "{exited:?} exited during the exchange\n{}",
+                logs()
+            );
+            v
+        }
+        (Some(c), v) => panic!(
+            "{label} exited with {c}; result: {}\n{}",
+            v.map(|v| summary(&v)).unwrap_or_else(|| "none".into()),
+            logs()
+        ),
+    }
+}
