@@ -20,38 +20,7 @@ use serde_json::{Value, json};
 const PEER_LIMIT: Duration = Duration::from_secs(45);
 
 mod common;
-use common::{Proc, check_cyclonedds, dds_allowed, python};
-
-/// `swrc node <kind> --ros-args -r __ns:=<ns> [-r __node:=<name>] -p k:=v ...` on `domain`.
-fn start_node(
-    kind: &str,
-    ns: &str,
-    rename: Option<&str>,
-    domain: u32,
-    params: &[(&str, &str)],
-    dir: &Path,
-) -> Proc {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_swrc"));
-    cmd.args(["node", kind, "--ros-args", "-r", &format!("__ns:={ns}")]);
-    if let Some(name) = rename {
-        cmd.args(["-r", &format!("__node:={name}")]);
-    }
-    for (k, v) in params {
-        cmd.args(["-p", &format!("{k}:={v}")]);
-    }
-    cmd.env("ROS_DOMAIN_ID", domain.to_string())
-        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        .env_remove("ROS_LOCALHOST_ONLY")
-        .env(
-            "RUST_LOG",
-            std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into()),
-        );
-    Proc::spawn(
-        &format!("node {kind}"),
-        cmd,
-        dir.join(format!("node-{kind}.log")),
-    )
-}
+use common::{Proc, check_cyclonedds, dds_allowed, python, start_node};
 
 const SMALL: [(&str, &str); 3] = [("np", "2"), ("nv", "4"), ("theta", "2e-10")];
 

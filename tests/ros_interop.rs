@@ -24,28 +24,7 @@ use swrc::tasks::narma;
 const PEER_LIMIT: Duration = Duration::from_secs(60);
 
 mod common;
-use common::{Proc, check_cyclonedds, dds_allowed, python};
-
-/// `swrc node <kind> --ros-args -r __ns:=<ns> -p k:=v ...` on `domain`.
-fn start_node(kind: &str, ns: &str, domain: u32, params: &[(&str, String)], dir: &Path) -> Proc {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_swrc"));
-    cmd.args(["node", kind, "--ros-args", "-r", &format!("__ns:={ns}")]);
-    for (k, v) in params {
-        cmd.args(["-p", &format!("{k}:={v}")]);
-    }
-    cmd.env("ROS_DOMAIN_ID", domain.to_string())
-        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        .env_remove("ROS_LOCALHOST_ONLY")
-        .env(
-            "RUST_LOG",
-            std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into()),
-        );
-    Proc::spawn(
-        &format!("node {kind}"),
-        cmd,
-        dir.join(format!("node-{kind}.log")),
-    )
-}
+use common::{Proc, check_cyclonedds, dds_allowed, python, start_node};
 
 /// Runs peer.py `mode` and returns its result JSON; panics with all logs on failure.
 fn run_peer(
@@ -154,7 +133,7 @@ fn cyclone_peer_drives_device_node() {
     let dir = common::work_dir("ros_interop", "device");
     let domain = common::domain_id(37, 50, 0);
     let ns = format!("/swrc_it{}_dev", std::process::id());
-    let mut node = start_node("device", &ns, domain, &base_params(&cfg), &dir);
+    let mut node = start_node("device", &ns, None, domain, &base_params(&cfg), &dir);
     let input = json!({
         "contacts": np,
         "slot_duration": cfg.theta,
@@ -281,7 +260,7 @@ fn cyclone_peer_gets_predictions_from_readout_node() {
     let domain = common::domain_id(37, 50, 100);
     let ns = format!("/swrc_it{}_ro", std::process::id());
     let params = base_params(&cfg);
-    let mut device = start_node("device", &ns, domain, &params, &dir);
+    let mut device = start_node("device", &ns, None, domain, &params, &dir);
     let mut ro_params = params.clone();
     ro_params.extend([
         ("task", "narma10".to_string()),
@@ -289,7 +268,7 @@ fn cyclone_peer_gets_predictions_from_readout_node() {
         ("train", cfg.train.to_string()),
         ("test", cfg.test.to_string()),
     ]);
-    let mut readout = start_node("readout", &ns, domain, &ro_params, &dir);
+    let mut readout = start_node("readout", &ns, None, domain, &ro_params, &dir);
     let input = json!({ "signal": signal, "target": target, "test": cfg.test });
     let res = run_peer(
         "readout",

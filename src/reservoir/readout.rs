@@ -373,26 +373,7 @@ impl Rls {
     /// [`Error::InvalidParameter`] if a size is 0, `delta` is not finite and positive, or
     /// `forgetting` is not in (0, 1] (the error names the field).
     pub fn new(n_features: usize, n_outputs: usize, delta: f64, forgetting: f64) -> Result<Self> {
-        if n_features == 0 {
-            return Err(Error::invalid("n_features", n_features, "at least 1"));
-        }
-        if n_outputs == 0 {
-            return Err(Error::invalid("n_outputs", n_outputs, "at least 1"));
-        }
-        if !(delta.is_finite() && delta > 0.0) {
-            return Err(Error::invalid(
-                "delta",
-                delta,
-                "a finite regularisation > 0 (P0 = I / delta)",
-            ));
-        }
-        if !(forgetting > 0.0 && forgetting <= 1.0) {
-            return Err(Error::invalid(
-                "forgetting",
-                forgetting,
-                "a factor in (0, 1]",
-            ));
-        }
+        check_rls_args(n_features, n_outputs, delta, forgetting)?;
         let na = n_features + 1;
         Ok(Self {
             n_features,
@@ -624,22 +605,7 @@ impl QrRls {
     /// [`Error::InvalidParameter`] if a size is 0, `delta` is not finite and positive, or
     /// `forgetting` is not in (0, 1].
     pub fn new(n_features: usize, n_outputs: usize, delta: f64, forgetting: f64) -> Result<Self> {
-        if n_features == 0 {
-            return Err(Error::invalid("n_features", n_features, "at least 1"));
-        }
-        if n_outputs == 0 {
-            return Err(Error::invalid("n_outputs", n_outputs, "at least 1"));
-        }
-        if !(delta.is_finite() && delta > 0.0) {
-            return Err(Error::invalid("delta", delta, "a finite value > 0"));
-        }
-        if !(forgetting > 0.0 && forgetting <= 1.0) {
-            return Err(Error::invalid(
-                "forgetting",
-                forgetting,
-                "a value in (0, 1]",
-            ));
-        }
+        check_rls_args(n_features, n_outputs, delta, forgetting)?;
         let p = n_features + 1;
         let mut r = vec![0.0; p * p];
         for k in 0..p {
@@ -774,6 +740,31 @@ impl QrRls {
             intercept: w.row(self.n_features).transpose(),
         })
     }
+}
+
+/// The sizes and prior of an RLS readout ([`Rls`], [`QrRls`]).
+fn check_rls_args(n_features: usize, n_outputs: usize, delta: f64, forgetting: f64) -> Result<()> {
+    if n_features == 0 {
+        return Err(Error::invalid("n_features", n_features, "at least 1"));
+    }
+    if n_outputs == 0 {
+        return Err(Error::invalid("n_outputs", n_outputs, "at least 1"));
+    }
+    if !(delta.is_finite() && delta > 0.0) {
+        return Err(Error::invalid(
+            "delta",
+            delta,
+            "a finite regularisation > 0 (P0 = I / delta)",
+        ));
+    }
+    if !(forgetting > 0.0 && forgetting <= 1.0) {
+        return Err(Error::invalid(
+            "forgetting",
+            forgetting,
+            "a factor in (0, 1]",
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]
