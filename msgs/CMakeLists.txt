@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Signal.msg"
   "msg/DeviceStatus.msg"
   "msg/ReadoutStatus.msg"
+  "msg/RecorderStatus.msg"
   DEPENDENCIES std_msgs builtin_interfaces)
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -17,8 +17,8 @@ use std::process::{Command, Stdio};
 use serde::Serialize;
 use serde::ser::{self, Impossible};
 use swrc::ros::msgs::{
-    ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, Signal, SpinwaveMessage,
-    Time, ros2msg_schema, to_cdr,
+    ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, RecorderStatus, Signal,
+    SpinwaveMessage, Time, ros2msg_schema, to_cdr,
 };
 
 fn interop_dir() -> PathBuf {
@@ -355,9 +355,24 @@ fn readout_status() -> ReadoutStatus {
     }
 }
 
+fn recorder_status() -> RecorderStatus {
+    RecorderStatus {
+        header: header("recorder", 9, 11),
+        path: "run.mcap".into(),
+        topics: vec!["/spinwave/signal".into(), "/a".into()],
+        counts: vec![11_000, 3],
+        messages: 11_003,
+        bytes: 1 << 33,
+        chunks: 17,
+        accept_until: 6_012,
+        ready: true,
+        closed: false,
+    }
+}
+
 // ---------------------------------------------------------------------------------------
 
-/// (type name, fields as serialised by the mirror) for the five package messages.
+/// (type name, fields as serialised by the mirror) for the package messages.
 fn mirror_fields() -> Vec<(&'static str, Vec<(String, String)>)> {
     fn one<M: SpinwaveMessage + Serialize>(m: &M) -> (&'static str, Vec<(String, String)>) {
         (M::NAME, shape_of(m).fields())
@@ -368,6 +383,7 @@ fn mirror_fields() -> Vec<(&'static str, Vec<(String, String)>)> {
         one(&signal()),
         one(&device_status()),
         one(&readout_status()),
+        one(&recorder_status()),
     ]
 }
 
@@ -456,6 +472,13 @@ fn cdr_bytes_equal_the_reference_encoder() {
         case(&signal()),
         case(&device_status()),
         case(&readout_status()),
+        case(&recorder_status()),
+        case(&RecorderStatus {
+            topics: vec![],
+            counts: vec![],
+            closed: true,
+            ..recorder_status()
+        }),
         // Variants: the other bool, all arrays empty, an empty string after an odd one.
         case(&CurrentWaveform {
             reset: false,

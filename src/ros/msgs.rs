@@ -133,6 +133,21 @@ pub struct ReadoutStatus {
     pub done: bool,
 }
 
+/// `spinwave_msgs/RecorderStatus`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RecorderStatus {
+    pub header: Header,
+    pub path: String,
+    pub topics: Vec<String>,
+    pub counts: Vec<u64>,
+    pub messages: u64,
+    pub bytes: u64,
+    pub chunks: u64,
+    pub accept_until: u64,
+    pub ready: bool,
+    pub closed: bool,
+}
+
 /// A message type of this package: its name and its .msg text.
 pub trait SpinwaveMessage:
     Serialize + for<'de> Deserialize<'de> + Clone + Send + Sync + 'static
@@ -156,6 +171,7 @@ message!(ContactReadout, "ContactReadout.msg");
 message!(Signal, "Signal.msg");
 message!(DeviceStatus, "DeviceStatus.msg");
 message!(ReadoutStatus, "ReadoutStatus.msg");
+message!(RecorderStatus, "RecorderStatus.msg");
 
 /// `std_msgs/Header` as ROS 2 defines it (for concatenated `ros2msg` schemas).
 pub const HEADER_MSG: &str = "# Standard metadata for higher-level stamped data types.\n\

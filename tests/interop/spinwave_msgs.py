@@ -101,12 +101,27 @@ class ReadoutStatus(IdlStruct, typename="spinwave_msgs::msg::dds_::ReadoutStatus
     done: bool
 
 
+@dataclass
+class RecorderStatus(IdlStruct, typename="spinwave_msgs::msg::dds_::RecorderStatus_"):
+    header: Header
+    path: str
+    topics: sequence[str]
+    counts: sequence[uint64]
+    messages: uint64
+    bytes: uint64
+    chunks: uint64
+    accept_until: uint64
+    ready: bool
+    closed: bool
+
+
 MESSAGES = {
     "CurrentWaveform": CurrentWaveform,
     "ContactReadout": ContactReadout,
     "Signal": Signal,
     "DeviceStatus": DeviceStatus,
     "ReadoutStatus": ReadoutStatus,
+    "RecorderStatus": RecorderStatus,
 }
 
 
