@@ -9,6 +9,7 @@ pub mod linalg;
 pub mod micromag;
 pub mod physics;
 pub mod plot;
+pub mod recording;
 pub mod reservoir;
 pub mod response;
 pub mod ros;

@@ -1,0 +1,594 @@
+//! `swrc eval FILE --task narma10|mc|lorenz`: retrains and scores from a recording's
+//! `readout`, `signal` and `target` streams, without a device.
+//!
+//! narma10 and lorenz replay the streams through the readout node's own logic
+//! ([`ReadoutCore`]) in the order the live graph allowed (inputs only below the readout's
+//! credit, each readout after the input it answers), so the score equals the live run's.
+//! Along the way every current the core encodes is compared with the recorded `current`
+//! stream and every prediction with the recorded `prediction` stream: a recording made
+//! with other settings than the ones given is reported, not scored silently.
+//! mc computes the memory capacity of the recorded features against the recorded input.
+
+use crate::config::RunConfig;
+use crate::device::ContactStates;
+use crate::recording::types::{AnyMessage, MessageType};
+use crate::recording::{RUN_METADATA, Recording};
+use crate::ros::msgs::{ContactReadout, CurrentWaveform, ReadoutStatus, Signal};
+use crate::ros::readout_core::{Output, ReadoutCore, ReadoutReport, Task};
+use crate::tasks::capacity::{self, MemoryCapacityOptions, StepBlock};
+use crate::{Error, Result};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// What `swrc eval` scores.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EvalTask {
+    Narma10,
+    Mc,
+    Lorenz,
+}
+
+/// Flags of `swrc eval`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct EvalArgs {
+    /// The MCAP recording.
+    pub file: PathBuf,
+    /// Task to score.
+    #[arg(long, value_enum)]
+    pub task: EvalTask,
+    /// Readout training, lstsq or rls (default: the recorded run's).
+    #[arg(long)]
+    pub solver: Option<String>,
+    /// A run config (TOML) to use instead of the one recorded with the run.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Namespace of the streams (default: the recorded run's, or the only one with a
+    /// `readout` topic).
+    #[arg(long)]
+    pub namespace: Option<String>,
+    /// Override the schedule: relaxation, training and test steps.
+    #[arg(long)]
+    pub burn_in: Option<usize>,
+    #[arg(long)]
+    pub train: Option<usize>,
+    #[arg(long)]
+    pub test: Option<usize>,
+    /// Print the figures as one JSON object on the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The recorded streams of one namespace, by step.
+#[derive(Debug, Default)]
+pub struct Streams {
+    pub namespace: String,
+    pub signal: BTreeMap<u64, Signal>,
+    pub target: BTreeMap<u64, Signal>,
+    pub readout: BTreeMap<u64, ContactReadout>,
+    pub current: BTreeMap<u64, CurrentWaveform>,
+    pub prediction: BTreeMap<u64, Signal>,
+    /// The last readout status the recording holds (the live run's final figures).
+    pub last_status: Option<ReadoutStatus>,
+    /// Data messages whose step was already taken (kept: the first).
+    pub repeated: u64,
+}
+
+/// Reads the streams of `namespace` (or the only namespace with a `readout` topic).
+///
+/// # Errors
+/// A damaged recording, no readout stream, or a payload that does not decode.
+pub fn read_streams(rec: &Recording, namespace: Option<&str>) -> Result<Streams> {
+    let what = format!("recording {}", rec.path.display());
+    let ns = match namespace {
+        Some(n) => n.trim_end_matches('/').to_string(),
+        None => {
+            let found: Vec<String> = rec
+                .scan
+                .channels
+                .values()
+                .filter(|c| c.topic.ends_with("/readout"))
+                .map(|c| c.topic.trim_end_matches("/readout").to_string())
+                .collect();
+            match found.as_slice() {
+                [one] => one.clone(),
+                [] => {
+                    return Err(Error::format(
+                        &what,
+                        format!(
+                            "no `readout` topic (recorded: {}); eval needs the readout, signal and target streams",
+                            rec.scan
+                                .channels
+                                .values()
+                                .map(|c| c.topic.as_str())
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                    ));
+                }
+                many => {
+                    return Err(Error::format(
+                        &what,
+                        format!(
+                            "readout streams in several namespaces ({}): choose one with --namespace",
+                            many.join(", ")
+                        ),
+                    ));
+                }
+            }
+        }
+    };
+    let mut s = Streams {
+        namespace: ns.clone(),
+        ..Default::default()
+    };
+    fn put<M>(map: &mut BTreeMap<u64, M>, step: u64, m: M, repeated: &mut u64) {
+        match map.entry(step) {
+            std::collections::btree_map::Entry::Occupied(_) => *repeated += 1,
+            std::collections::btree_map::Entry::Vacant(v) => {
+                v.insert(m);
+            }
+        }
+    }
+    rec.for_each(|m| {
+        let Some(base) = m.channel.topic.strip_prefix(&ns) else {
+            return Ok(());
+        };
+        let Some(ty) = m.message_type else {
+            return Ok(());
+        };
+        let want = match base {
+            "/signal" | "/target" | "/prediction" => MessageType::Signal,
+            "/readout" => MessageType::ContactReadout,
+            "/current" => MessageType::CurrentWaveform,
+            "/readout_status" => MessageType::ReadoutStatus,
+            _ => return Ok(()),
+        };
+        if ty != want {
+            return Err(Error::format(
+                &what,
+                format!(
+                    "topic {} holds {}, expected {}",
+                    m.channel.topic,
+                    ty.schema_name(),
+                    want.schema_name()
+                ),
+            ));
+        }
+        let decoded = ty.decode(m.data).map_err(|e| {
+            Error::format(
+                &what,
+                format!(
+                    "topic {} message {} does not decode: {e}",
+                    m.channel.topic, m.sequence
+                ),
+            )
+        })?;
+        match (base, decoded) {
+            ("/signal", AnyMessage::Signal(x)) => put(&mut s.signal, x.step, x, &mut s.repeated),
+            ("/target", AnyMessage::Signal(x)) => put(&mut s.target, x.step, x, &mut s.repeated),
+            ("/prediction", AnyMessage::Signal(x)) => {
+                put(&mut s.prediction, x.step, x, &mut s.repeated)
+            }
+            ("/readout", AnyMessage::ContactReadout(x)) => {
+                put(&mut s.readout, x.step, x, &mut s.repeated)
+            }
+            ("/current", AnyMessage::CurrentWaveform(x)) => {
+                put(&mut s.current, x.step, x, &mut s.repeated)
+            }
+            ("/readout_status", AnyMessage::ReadoutStatus(x)) => s.last_status = Some(x),
+            _ => {}
+        }
+        Ok(())
+    })?;
+    if s.readout.is_empty() {
+        return Err(Error::format(&what, format!("no messages on {ns}/readout")));
+    }
+    if s.signal.is_empty() {
+        return Err(Error::format(&what, format!("no messages on {ns}/signal")));
+    }
+    Ok(s)
+}
+
+/// How the recorded run was set up, from its metadata record.
+#[derive(Debug, Clone)]
+pub struct RunSetup {
+    pub config: RunConfig,
+    pub task: Option<String>,
+    pub solver: String,
+    pub rls_delta: f64,
+    pub namespace: Option<String>,
+    /// Whether the config came from the recording.
+    pub recorded: bool,
+}
+
+/// The run setup: the recording's metadata, replaced by `--config` and the flags.
+///
+/// # Errors
+/// A metadata record or config file that does not parse or validate.
+pub fn run_setup(rec: &Recording, args: &EvalArgs) -> Result<RunSetup> {
+    let md = rec.metadata(RUN_METADATA);
+    let what = format!("recording {} metadata {RUN_METADATA}", rec.path.display());
+    let mut config = match (&args.config, md.and_then(|m| m.get("config"))) {
+        (Some(p), _) => RunConfig::from_toml_file(p)?,
+        (None, Some(json)) => serde_json::from_str::<RunConfig>(json)
+            .map_err(|e| Error::format(&what, format!("config does not parse: {e}")))?,
+        (None, None) => RunConfig::default(),
+    };
+    if let Some(v) = args.burn_in {
+        config.burn_in = v;
+    }
+    if let Some(v) = args.train {
+        config.train = v;
+    }
+    if let Some(v) = args.test {
+        config.test = v;
+    }
+    config.validate()?;
+    let get = |k: &str| md.and_then(|m| m.get(k)).cloned();
+    let rls_delta = match get("rls_delta") {
+        Some(v) => v
+            .parse()
+            .map_err(|_| Error::format(&what, format!("rls_delta = {v} is not a number")))?,
+        None => 1e-20,
+    };
+    Ok(RunSetup {
+        config,
+        task: get("task"),
+        solver: args
+            .solver
+            .clone()
+            .or_else(|| get("solver"))
+            .unwrap_or_else(|| "lstsq".into()),
+        rls_delta,
+        namespace: args.namespace.clone().or_else(|| get("namespace")),
+        recorded: md.is_some() && args.config.is_none(),
+    })
+}
+
+/// How the recomputed run agrees with what was recorded.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Agreement {
+    /// Currents encoded here and found in the recording, and how many were bit-identical.
+    pub currents_checked: u64,
+    pub currents_equal: u64,
+    /// Predictions made here and found in the recording, and the largest difference.
+    pub predictions_checked: u64,
+    pub predictions_max_abs_diff: f64,
+    /// The live run's final score from its last `readout_status`, if recorded.
+    pub live_nrmse: Option<f64>,
+    pub live_vpt: Option<f64>,
+}
+
+/// What `swrc eval` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalReport {
+    pub file: String,
+    pub task: String,
+    pub namespace: String,
+    pub config_from_recording: bool,
+    pub steps: u64,
+    /// Data messages whose step had already been recorded (the first one is used).
+    pub repeated_messages: u64,
+    #[serde(flatten)]
+    pub readout: Option<ReadoutReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mc: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mc_0: Option<f64>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub mc_curve: Vec<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mc_rank: Option<usize>,
+    pub agreement: Agreement,
+    pub wall_s: f64,
+}
+
+/// Scores a recording.
+///
+/// # Errors
+/// A damaged recording, streams that do not fit the settings, or a failed fit.
+pub fn evaluate(path: &Path, args: &EvalArgs) -> Result<EvalReport> {
+    let t0 = std::time::Instant::now();
+    let rec = Recording::open(path)?;
+    let setup = run_setup(&rec, args)?;
+    let streams = read_streams(&rec, setup.namespace.as_deref())?;
+    let what = format!("recording {}", path.display());
+    let task_name = match args.task {
+        EvalTask::Narma10 => "narma10",
+        EvalTask::Mc => "mc",
+        EvalTask::Lorenz => "lorenz",
+    };
+    if let Some(t) = &setup.task
+        && args.task != EvalTask::Mc
+        && t != task_name
+    {
+        return Err(Error::invalid(
+            "--task",
+            task_name,
+            &format!("{t}, the task this recording ran (mc works on any recording)"),
+        ));
+    }
+    let first = streams.readout.values().next().map(|r| r.contacts as usize);
+    if let Some(np) = first
+        && np != setup.config.np
+    {
+        return Err(Error::format(
+            &what,
+            format!(
+                "readouts have {np} contacts, the config {} (np); pass --config with the run's settings",
+                setup.config.np
+            ),
+        ));
+    }
+    let mut report = EvalReport {
+        file: path.display().to_string(),
+        task: task_name.into(),
+        namespace: streams.namespace.clone(),
+        config_from_recording: setup.recorded,
+        steps: streams.readout.len() as u64,
+        repeated_messages: streams.repeated,
+        readout: None,
+        mc: None,
+        mc_0: None,
+        mc_curve: Vec::new(),
+        mc_rank: None,
+        agreement: Agreement {
+            live_nrmse: streams
+                .last_status
+                .as_ref()
+                .map(|s| s.nrmse)
+                .filter(|v| v.is_finite()),
+            live_vpt: streams
+                .last_status
+                .as_ref()
+                .map(|s| s.vpt)
+                .filter(|v| v.is_finite()),
+            ..Default::default()
+        },
+        wall_s: 0.0,
+    };
+    match args.task {
+        EvalTask::Mc => {
+            let mc = memory_capacity(&streams, &setup.config, &what)?;
+            report.mc = Some(mc.mc);
+            report.mc_0 = Some(mc.mc0);
+            report.mc_rank = Some(mc.rank);
+            report.mc_curve = mc.curve;
+        }
+        EvalTask::Narma10 | EvalTask::Lorenz => {
+            let task = if args.task == EvalTask::Narma10 {
+                Task::Narma10
+            } else {
+                Task::Lorenz
+            };
+            let (r, agreement) = replay_core(&streams, &setup, task, &what)?;
+            report.agreement = Agreement {
+                live_nrmse: report.agreement.live_nrmse,
+                live_vpt: report.agreement.live_vpt,
+                ..agreement
+            };
+            report.readout = Some(r);
+        }
+    }
+    report.wall_s = t0.elapsed().as_secs_f64();
+    Ok(report)
+}
+
+/// Feeds the recorded streams to a readout core as the live graph did.
+fn replay_core(
+    s: &Streams,
+    setup: &RunSetup,
+    task: Task,
+    what: &str,
+) -> Result<(ReadoutReport, Agreement)> {
+    let mut core = ReadoutCore::new(
+        &setup.config,
+        task,
+        &setup.solver,
+        setup.rls_delta,
+        crate::ros::node::FLOW_WINDOW,
+    )?;
+    let mut agree = Agreement::default();
+    let check = |outs: Vec<Output>, agree: &mut Agreement| -> Result<()> {
+        for o in outs {
+            match o {
+                Output::Current(c) => {
+                    if let Some(r) = s.current.get(&c.step) {
+                        agree.currents_checked += 1;
+                        if r.current_density == c.current_density && r.reset == c.reset {
+                            agree.currents_equal += 1;
+                        } else if agree.currents_checked == agree.currents_equal + 1 {
+                            return Err(Error::format(
+                                what,
+                                format!(
+                                    "the current this config encodes for step {} differs from the recorded one: the run used other settings (seed, np, nv, theta, masks); pass --config with the run's settings",
+                                    c.step
+                                ),
+                            ));
+                        }
+                    }
+                }
+                Output::Prediction(p) => {
+                    if let Some(r) = s.prediction.get(&p.step) {
+                        agree.predictions_checked += 1;
+                        for (a, b) in p.values.iter().zip(&r.values) {
+                            agree.predictions_max_abs_diff =
+                                agree.predictions_max_abs_diff.max((a - b).abs());
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    };
+    let mut signals = s.signal.values().peekable();
+    for r in s.readout.values() {
+        // Inputs go in only below the credit, as the live source sent them.
+        while let Some(sig) = signals.peek() {
+            if sig.step >= core.accept_until() {
+                break;
+            }
+            if let Some(t) = s.target.get(&sig.step) {
+                let o = core.on_target(t)?;
+                check(o, &mut agree)?;
+            }
+            let o = core.on_signal(sig)?;
+            check(o, &mut agree)?;
+            signals.next();
+        }
+        let o = core.on_readout(r)?;
+        check(o, &mut agree)?;
+        if core.is_done() {
+            break;
+        }
+    }
+    if !core.is_done() {
+        return Err(Error::format(
+            what,
+            format!(
+                "the recording ends before the schedule: {} readouts processed, the schedule has {} steps (burn_in {} + train {} + test {}{}); pass --burn-in / --train / --test or --config with the run's settings",
+                core.status.received,
+                core.total_steps(),
+                setup.config.burn_in,
+                setup.config.train,
+                setup.config.test,
+                if task == Task::Lorenz {
+                    format!(", per trajectory, x {}", setup.config.lorenz_trajectories)
+                } else {
+                    String::new()
+                }
+            ),
+        ));
+    }
+    if core.status.rejected > 0 {
+        return Err(Error::format(
+            what,
+            format!(
+                "{} recorded messages were rejected by the readout: {}",
+                core.status.rejected, core.status.last_rejection
+            ),
+        ));
+    }
+    Ok((core.report(), agree))
+}
+
+/// Memory capacity of the recorded features against the recorded input.
+fn memory_capacity(s: &Streams, cfg: &RunConfig, what: &str) -> Result<capacity::MemoryCapacity> {
+    let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
+    let n = b + tr + te;
+    if b < cfg.mc_max_delay {
+        return Err(Error::invalid(
+            "burn_in",
+            b,
+            &format!("at least mc_max_delay = {}", cfg.mc_max_delay),
+        ));
+    }
+    let features = cfg.features()?;
+    let nf = features.count(cfg.np, cfg.nv);
+    let mut u = Vec::with_capacity(n);
+    let mut x = nalgebra::DMatrix::<f64>::zeros(tr + te, nf);
+    let mut states = ContactStates::new(cfg.np);
+    let mut row = vec![0.0; nf];
+    for k in 0..n as u64 {
+        let sig = s.signal.get(&k).ok_or_else(|| {
+            Error::format(
+                what,
+                format!("signal step {k} is missing (mc needs steps 0..{n} without gaps)"),
+            )
+        })?;
+        u.push(sig.values.first().copied().unwrap_or(f64::NAN));
+        if (k as usize) < b {
+            continue;
+        }
+        let r = s.readout.get(&k).ok_or_else(|| {
+            Error::format(
+                what,
+                format!("readout step {k} is missing (mc needs steps {b}..{n} without gaps)"),
+            )
+        })?;
+        let m = cfg.np * cfg.nv;
+        if r.m_x.len() != m || r.m_y.len() != m || r.m_z.len() != m {
+            return Err(Error::format(
+                what,
+                format!(
+                    "readout step {k} has {} values per component, np x nv = {m}",
+                    r.m_x.len()
+                ),
+            ));
+        }
+        states.mx.clone_from(&r.m_x);
+        states.my.clone_from(&r.m_y);
+        states.mz.clone_from(&r.m_z);
+        features.extract(&states, &mut row)?;
+        x.row_mut(k as usize - b).copy_from_slice(&row);
+    }
+    let xtr = x.rows(0, tr).into_owned();
+    let xte = x.rows(tr, te).into_owned();
+    let opts = MemoryCapacityOptions {
+        k_max: cfg.mc_max_delay,
+        rcond: cfg.rcond,
+        ..Default::default()
+    };
+    capacity::memory_capacity(
+        &u,
+        StepBlock::new(&xtr, b),
+        StepBlock::new(&xte, b + tr),
+        &opts,
+    )
+}
+
+/// `swrc eval`: prints the figures (and JSON with `--json`).
+///
+/// # Errors
+/// See [`evaluate`].
+pub fn run(args: &EvalArgs) -> Result<()> {
+    let r = evaluate(&args.file, args)?;
+    let a = &r.agreement;
+    let live = match (a.live_nrmse, a.live_vpt) {
+        (Some(n), _) => format!("; the live run's nrmse {n}"),
+        (None, Some(v)) => format!("; the live run's vpt {v}"),
+        _ => String::new(),
+    };
+    let checks = format!(
+        "{} of {} recomputed currents equal the recorded ones, {} predictions differ by at most {:e}",
+        a.currents_equal, a.currents_checked, a.predictions_checked, a.predictions_max_abs_diff
+    );
+    match (&r.readout, r.mc) {
+        (Some(rr), _) if rr.nrmse.is_some() => println!(
+            "eval narma10 ({} steps of {}): nrmse {} (paper's form {:.6}), rank {}; {checks}{live}",
+            r.steps,
+            r.namespace,
+            rr.nrmse.unwrap_or(f64::NAN),
+            rr.nrmse_paper.unwrap_or(f64::NAN),
+            rr.rank.unwrap_or(0)
+        ),
+        (Some(rr), _) => println!(
+            "eval lorenz ({} steps of {}): median VPT {} Lyapunov times ({}); {checks}{live}",
+            r.steps,
+            r.namespace,
+            rr.vpt_lyapunov.unwrap_or(f64::NAN),
+            rr.vpt_each
+                .iter()
+                .map(|v| format!("{v:.5}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+        (None, Some(mc)) => println!(
+            "eval mc ({} steps of {}): MC {mc:.4} (k = 1..{}), MC_0 {:.4}, rank {}",
+            r.steps,
+            r.namespace,
+            r.mc_curve.len().saturating_sub(1),
+            r.mc_0.unwrap_or(f64::NAN),
+            r.mc_rank.unwrap_or(0)
+        ),
+        _ => {}
+    }
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string(&r).map_err(|e| Error::format("json", e))?
+        );
+    }
+    Ok(())
+}

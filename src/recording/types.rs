@@ -1,0 +1,221 @@
+//! The message types a recording may hold: their MCAP schema names and texts, and typed
+//! decoding of recorded payloads.
+
+use crate::ros::msgs::{
+    ContactReadout, CurrentWaveform, DeviceStatus, PACKAGE, ReadoutStatus, RecorderStatus, Signal,
+    SpinwaveMessage, from_cdr, ros2msg_schema,
+};
+use crate::{Error, Result};
+
+/// One of the `spinwave_msgs` types.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum MessageType {
+    CurrentWaveform,
+    ContactReadout,
+    Signal,
+    DeviceStatus,
+    ReadoutStatus,
+    RecorderStatus,
+}
+
+impl MessageType {
+    /// Every type, in a fixed order.
+    pub const ALL: [MessageType; 6] = [
+        MessageType::CurrentWaveform,
+        MessageType::ContactReadout,
+        MessageType::Signal,
+        MessageType::DeviceStatus,
+        MessageType::ReadoutStatus,
+        MessageType::RecorderStatus,
+    ];
+
+    /// The type's name inside the package (`ContactReadout`).
+    pub fn short_name(self) -> &'static str {
+        match self {
+            MessageType::CurrentWaveform => CurrentWaveform::NAME,
+            MessageType::ContactReadout => ContactReadout::NAME,
+            MessageType::Signal => Signal::NAME,
+            MessageType::DeviceStatus => DeviceStatus::NAME,
+            MessageType::ReadoutStatus => ReadoutStatus::NAME,
+            MessageType::RecorderStatus => RecorderStatus::NAME,
+        }
+    }
+
+    /// The MCAP schema name, `spinwave_msgs/msg/ContactReadout`.
+    pub fn schema_name(self) -> String {
+        format!("{PACKAGE}/msg/{}", self.short_name())
+    }
+
+    /// The `ros2msg` schema text this build writes.
+    pub fn schema_text(self) -> String {
+        match self {
+            MessageType::CurrentWaveform => ros2msg_schema::<CurrentWaveform>(),
+            MessageType::ContactReadout => ros2msg_schema::<ContactReadout>(),
+            MessageType::Signal => ros2msg_schema::<Signal>(),
+            MessageType::DeviceStatus => ros2msg_schema::<DeviceStatus>(),
+            MessageType::ReadoutStatus => ros2msg_schema::<ReadoutStatus>(),
+            MessageType::RecorderStatus => ros2msg_schema::<RecorderStatus>(),
+        }
+    }
+
+    /// The type of a schema name (`spinwave_msgs/msg/Signal`, also `spinwave_msgs/Signal`).
+    pub fn from_schema_name(name: &str) -> Option<Self> {
+        let short = name
+            .strip_prefix(PACKAGE)
+            .and_then(|r| r.strip_prefix("/msg/").or_else(|| r.strip_prefix('/')))?;
+        Self::ALL.into_iter().find(|t| t.short_name() == short)
+    }
+
+    /// The type of a Rust mirror.
+    pub fn of<M: SpinwaveMessage>() -> Self {
+        Self::ALL
+            .into_iter()
+            .find(|t| t.short_name() == M::NAME)
+            .unwrap_or(MessageType::Signal)
+    }
+
+    /// Decodes a CDR payload of this type.
+    ///
+    /// # Errors
+    /// [`Error::Format`] for a payload that does not decode as this type.
+    pub fn decode(self, data: &[u8]) -> Result<AnyMessage> {
+        Ok(match self {
+            MessageType::CurrentWaveform => AnyMessage::CurrentWaveform(from_cdr(data)?),
+            MessageType::ContactReadout => AnyMessage::ContactReadout(from_cdr(data)?),
+            MessageType::Signal => AnyMessage::Signal(from_cdr(data)?),
+            MessageType::DeviceStatus => AnyMessage::DeviceStatus(from_cdr(data)?),
+            MessageType::ReadoutStatus => AnyMessage::ReadoutStatus(from_cdr(data)?),
+            MessageType::RecorderStatus => AnyMessage::RecorderStatus(from_cdr(data)?),
+        })
+    }
+}
+
+/// A decoded recorded message.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AnyMessage {
+    CurrentWaveform(CurrentWaveform),
+    ContactReadout(ContactReadout),
+    Signal(Signal),
+    DeviceStatus(DeviceStatus),
+    ReadoutStatus(ReadoutStatus),
+    RecorderStatus(RecorderStatus),
+}
+
+impl AnyMessage {
+    /// The step index of a data message (`None` for status messages).
+    pub fn step(&self) -> Option<u64> {
+        match self {
+            AnyMessage::CurrentWaveform(m) => Some(m.step),
+            AnyMessage::ContactReadout(m) => Some(m.step),
+            AnyMessage::Signal(m) => Some(m.step),
+            _ => None,
+        }
+    }
+
+    /// The message's type.
+    pub fn message_type(&self) -> MessageType {
+        match self {
+            AnyMessage::CurrentWaveform(_) => MessageType::CurrentWaveform,
+            AnyMessage::ContactReadout(_) => MessageType::ContactReadout,
+            AnyMessage::Signal(_) => MessageType::Signal,
+            AnyMessage::DeviceStatus(_) => MessageType::DeviceStatus,
+            AnyMessage::ReadoutStatus(_) => MessageType::ReadoutStatus,
+            AnyMessage::RecorderStatus(_) => MessageType::RecorderStatus,
+        }
+    }
+}
+
+/// Checks that a recorded schema is one this build can decode: a known name, encoding
+/// `ros2msg` and the same message definition (comments and blank lines aside).
+///
+/// # Errors
+/// [`Error::Format`] naming the schema and what differs.
+pub fn check_schema(name: &str, encoding: &str, data: &[u8]) -> Result<MessageType> {
+    let ty = MessageType::from_schema_name(name).ok_or_else(|| {
+        Error::format(
+            "recording schema",
+            format!(
+                "'{name}' is not a {PACKAGE} type this build knows (known: {})",
+                MessageType::ALL
+                    .iter()
+                    .map(|t| t.schema_name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        )
+    })?;
+    if encoding != "ros2msg" {
+        return Err(Error::format(
+            "recording schema",
+            format!("'{name}' has encoding '{encoding}', expected ros2msg"),
+        ));
+    }
+    let text = std::str::from_utf8(data).map_err(|e| {
+        Error::format(
+            "recording schema",
+            format!("'{name}' text is not UTF-8: {e}"),
+        )
+    })?;
+    let (got, want) = (definition(text), definition(&ty.schema_text()));
+    if got != want {
+        let first = got
+            .iter()
+            .zip(&want)
+            .position(|(a, b)| a != b)
+            .unwrap_or(got.len().min(want.len()));
+        return Err(Error::format(
+            "recording schema",
+            format!(
+                "'{name}' does not match this build's definition: field line {} is '{}', expected '{}'",
+                first + 1,
+                got.get(first).map_or("(none)", |s| s.as_str()),
+                want.get(first).map_or("(none)", |s| s.as_str()),
+            ),
+        ));
+    }
+    Ok(ty)
+}
+
+/// The definition lines of a `ros2msg` text: comments, blank lines and spacing removed.
+fn definition(text: &str) -> Vec<String> {
+    text.lines()
+        .map(|l| l.split('#').next().unwrap_or("").trim())
+        .filter(|l| !l.is_empty())
+        .map(|l| l.split_whitespace().collect::<Vec<_>>().join(" "))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip_and_schemas_check() {
+        for t in MessageType::ALL {
+            assert_eq!(MessageType::from_schema_name(&t.schema_name()), Some(t));
+            assert_eq!(
+                check_schema(&t.schema_name(), "ros2msg", t.schema_text().as_bytes()).unwrap(),
+                t
+            );
+        }
+        assert_eq!(
+            MessageType::from_schema_name("spinwave_msgs/Signal"),
+            Some(MessageType::Signal)
+        );
+        assert!(MessageType::from_schema_name("std_msgs/msg/String").is_none());
+        let bad = MessageType::Signal
+            .schema_text()
+            .replace("uint64 step", "uint32 step");
+        let e = check_schema("spinwave_msgs/msg/Signal", "ros2msg", bad.as_bytes())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("uint32 step") && e.contains("uint64 step"),
+            "{e}"
+        );
+        let e = check_schema("spinwave_msgs/msg/Signal", "ros2idl", b"")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("ros2idl"), "{e}");
+    }
+}

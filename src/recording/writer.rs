@@ -1,0 +1,439 @@
+//! The MCAP writer behind the recorder: one schema per message type, one channel per
+//! topic with rosbag2's `offered_qos_profiles` metadata, zstd chunks, and `flush` that
+//! closes the open chunk so a process killed afterwards leaves every message up to it
+//! readable.
+
+use crate::recording::types::MessageType;
+use crate::{Error, Result};
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// Chunk compression.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChunkCompression {
+    Zstd,
+    Lz4,
+    None,
+}
+
+impl ChunkCompression {
+    /// Parses `zstd`, `lz4` or `none`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming `compression`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "zstd" => Ok(Self::Zstd),
+            "lz4" => Ok(Self::Lz4),
+            "none" => Ok(Self::None),
+            _ => Err(Error::invalid("compression", s, "zstd, lz4 or none")),
+        }
+    }
+
+    fn to_mcap(self) -> Option<mcap::Compression> {
+        match self {
+            Self::Zstd => Some(mcap::Compression::Zstd),
+            Self::Lz4 => Some(mcap::Compression::Lz4),
+            Self::None => None,
+        }
+    }
+}
+
+/// How a recording is written.
+#[derive(Debug, Clone)]
+pub struct RecordOptions {
+    pub compression: ChunkCompression,
+    /// Uncompressed bytes after which a chunk is closed.
+    pub chunk_size: u64,
+}
+
+impl Default for RecordOptions {
+    fn default() -> Self {
+        RecordOptions {
+            compression: ChunkCompression::Zstd,
+            chunk_size: 1 << 20,
+        }
+    }
+}
+
+impl RecordOptions {
+    /// Checks the values.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a chunk size outside 1 KiB .. 1 GiB.
+    pub fn validate(&self) -> Result<()> {
+        if !(1024..=(1 << 30)).contains(&self.chunk_size) {
+            return Err(Error::invalid(
+                "chunk_size",
+                self.chunk_size,
+                "1024 ..= 1073741824 bytes",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The QoS a channel's publishers offered, as rosbag2 writes it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct OfferedQos {
+    pub depth: usize,
+    pub reliable: bool,
+    pub transient_local: bool,
+}
+
+impl OfferedQos {
+    /// The data topics' profile (reliable, volatile, deep keep-last).
+    pub fn stream() -> Self {
+        OfferedQos {
+            depth: crate::ros::node::STREAM_DEPTH,
+            reliable: true,
+            transient_local: false,
+        }
+    }
+
+    /// The status topics' profile (ROS 2's default: reliable, volatile, keep-last 10).
+    pub fn status() -> Self {
+        OfferedQos {
+            depth: 10,
+            reliable: true,
+            transient_local: false,
+        }
+    }
+
+    /// The profile of a topic of type `t` published by swrc nodes.
+    pub fn for_type(t: MessageType) -> Self {
+        match t {
+            MessageType::CurrentWaveform | MessageType::ContactReadout | MessageType::Signal => {
+                Self::stream()
+            }
+            _ => Self::status(),
+        }
+    }
+
+    /// `offered_qos_profiles` in rosbag2's integer form (read as metadata version 8 when
+    /// the file has no rosbag2 metadata record): history KEEP_LAST = 1, reliability
+    /// RELIABLE = 1 / BEST_EFFORT = 2, durability TRANSIENT_LOCAL = 1 / VOLATILE = 2,
+    /// liveliness AUTOMATIC = 1, infinite durations.
+    pub fn yaml(&self) -> String {
+        let inf = "{sec: 9223372036, nsec: 854775807}";
+        format!(
+            "- history: 1\n  depth: {}\n  reliability: {}\n  durability: {}\n  deadline: {inf}\n  lifespan: {inf}\n  liveliness: 1\n  liveliness_lease_duration: {inf}\n  avoid_ros_namespace_conventions: false\n",
+            self.depth,
+            if self.reliable { 1 } else { 2 },
+            if self.transient_local { 1 } else { 2 },
+        )
+    }
+}
+
+/// What a finished recording holds.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct WriteSummary {
+    pub messages: u64,
+    /// Message payload bytes (uncompressed).
+    pub payload_bytes: u64,
+    /// Bytes in the file.
+    pub file_bytes: u64,
+    pub chunks: u64,
+}
+
+/// An MCAP file being written.
+pub struct McapRecorder {
+    path: PathBuf,
+    writer: mcap::Writer<BufWriter<File>>,
+    schemas: HashMap<MessageType, u16>,
+    channels: BTreeMap<String, (u16, MessageType)>,
+    counts: BTreeMap<u16, u64>,
+    sequence: u32,
+    payload_bytes: u64,
+    messages: u64,
+    chunk_size: u64,
+    /// Uncompressed bytes of the open chunk (0: none open), counted as the mcap writer
+    /// counts them to decide when a chunk is full, so `chunks` is the number it closed.
+    in_chunk: u64,
+    chunks: u64,
+}
+
+/// Bytes of a serialised string or byte array with its 4-byte length prefix.
+fn prefixed(len: usize) -> u64 {
+    4 + len as u64
+}
+
+fn write_err(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::format(
+        &format!("recording {}", path.display()),
+        format!("write failed: {e}"),
+    )
+}
+
+impl McapRecorder {
+    /// Creates (truncates) `path` and writes the MCAP header, profile `ros2`.
+    ///
+    /// # Errors
+    /// Invalid options or a file that cannot be created.
+    pub fn create(path: &Path, opts: &RecordOptions) -> Result<Self> {
+        opts.validate()?;
+        let file = File::create(path).map_err(|e| Error::Io {
+            path: path.display().to_string(),
+            source: e,
+        })?;
+        let writer = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library(format!("swrc/{}", env!("CARGO_PKG_VERSION")))
+            .compression(opts.compression.to_mcap())
+            .chunk_size(Some(opts.chunk_size))
+            .create(BufWriter::with_capacity(1 << 20, file))
+            .map_err(|e| write_err(path, e))?;
+        Ok(McapRecorder {
+            path: path.to_path_buf(),
+            writer,
+            schemas: HashMap::new(),
+            channels: BTreeMap::new(),
+            counts: BTreeMap::new(),
+            sequence: 0,
+            payload_bytes: 0,
+            messages: 0,
+            chunk_size: opts.chunk_size,
+            in_chunk: 0,
+            chunks: 0,
+        })
+    }
+
+    /// The file's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The channel of `topic` (created with its schema on first use).
+    ///
+    /// # Errors
+    /// The topic already recorded with another type, or a write failure.
+    pub fn channel(&mut self, topic: &str, ty: MessageType, qos: OfferedQos) -> Result<u16> {
+        if let Some(&(id, t)) = self.channels.get(topic) {
+            if t != ty {
+                return Err(Error::format(
+                    "recording channel",
+                    format!(
+                        "topic {topic} is recorded as {}, not {}",
+                        t.schema_name(),
+                        ty.schema_name()
+                    ),
+                ));
+            }
+            return Ok(id);
+        }
+        let schema = match self.schemas.get(&ty) {
+            Some(&s) => s,
+            None => {
+                let (name, text) = (ty.schema_name(), ty.schema_text());
+                let s = self
+                    .writer
+                    .add_schema(&name, "ros2msg", text.as_bytes())
+                    .map_err(|e| write_err(&self.path, e))?;
+                // Schema record (in the open chunk): opcode + length, id, name, encoding, data.
+                self.in_chunk += 9 + 2 + prefixed(name.len()) + prefixed(7) + prefixed(text.len());
+                self.schemas.insert(ty, s);
+                s
+            }
+        };
+        let mut md = BTreeMap::new();
+        md.insert("offered_qos_profiles".to_string(), qos.yaml());
+        let id = self
+            .writer
+            .add_channel(schema, topic, "cdr", &md)
+            .map_err(|e| write_err(&self.path, e))?;
+        // Channel record: opcode + length, id, schema id, topic, encoding, metadata map.
+        self.in_chunk += 9
+            + 2
+            + 2
+            + prefixed(topic.len())
+            + prefixed(3)
+            + 4
+            + md.iter()
+                .map(|(k, v)| prefixed(k.len()) + prefixed(v.len()))
+                .sum::<u64>();
+        self.channels.insert(topic.to_string(), (id, ty));
+        self.counts.insert(id, 0);
+        Ok(id)
+    }
+
+    /// Writes one message: `data` is the CDR payload with its encapsulation header.
+    ///
+    /// # Errors
+    /// A write failure (disk full, ...).
+    pub fn write(
+        &mut self,
+        channel: u16,
+        log_time: u64,
+        publish_time: u64,
+        data: &[u8],
+    ) -> Result<()> {
+        self.sequence = self.sequence.wrapping_add(1);
+        // The mcap writer closes the open chunk before a message once the chunk holds more
+        // than chunk_size uncompressed bytes.
+        if self.in_chunk > self.chunk_size {
+            self.chunks += 1;
+            self.in_chunk = 0;
+        }
+        self.writer
+            .write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id: channel,
+                    sequence: self.sequence,
+                    log_time,
+                    publish_time,
+                },
+                data,
+            )
+            .map_err(|e| write_err(&self.path, e))?;
+        self.messages += 1;
+        self.payload_bytes += data.len() as u64;
+        *self.counts.entry(channel).or_insert(0) += 1;
+        // A message record: opcode 1 + length 8 + channel 2 + sequence 4 + times 16.
+        self.in_chunk += data.len() as u64 + 31;
+        Ok(())
+    }
+
+    /// Writes a metadata record (e.g. the run configuration, [`super::RUN_METADATA`]).
+    ///
+    /// # Errors
+    /// A write failure.
+    pub fn write_metadata(&mut self, name: &str, values: BTreeMap<String, String>) -> Result<()> {
+        // A metadata record goes between chunks: the open one is closed first.
+        self.close_chunk();
+        self.writer
+            .write_metadata(&mcap::records::Metadata {
+                name: name.to_string(),
+                metadata: values,
+            })
+            .map_err(|e| write_err(&self.path, e))
+    }
+
+    /// Closes the open chunk and pushes everything to the OS, so a crash after this point
+    /// loses nothing written before it.
+    ///
+    /// # Errors
+    /// A write failure.
+    pub fn flush(&mut self) -> Result<()> {
+        self.close_chunk();
+        self.writer.flush().map_err(|e| write_err(&self.path, e))
+    }
+
+    fn close_chunk(&mut self) {
+        if self.in_chunk > 0 {
+            self.chunks += 1;
+            self.in_chunk = 0;
+        }
+    }
+
+    /// Messages written per topic.
+    pub fn counts(&self) -> Vec<(String, u64)> {
+        self.channels
+            .iter()
+            .map(|(t, (id, _))| (t.clone(), self.counts.get(id).copied().unwrap_or(0)))
+            .collect()
+    }
+
+    /// Messages written so far.
+    pub fn messages(&self) -> u64 {
+        self.messages
+    }
+
+    /// Bytes of the file on disk (what the last chunk boundary or flush pushed out).
+    pub fn file_bytes(&self) -> u64 {
+        std::fs::metadata(&self.path).map_or(0, |m| m.len())
+    }
+
+    /// Message payload bytes written so far (uncompressed).
+    pub fn payload_bytes(&self) -> u64 {
+        self.payload_bytes
+    }
+
+    /// Chunks closed so far (the open one not counted).
+    pub fn chunks(&self) -> u64 {
+        self.chunks
+    }
+
+    /// Writes the summary (schemas, channels, statistics, chunk and message indexes) and
+    /// the footer, and closes the file.
+    ///
+    /// # Errors
+    /// A write failure.
+    pub fn finish(mut self) -> Result<WriteSummary> {
+        let summary = self.writer.finish().map_err(|e| write_err(&self.path, e))?;
+        let path = self.path.clone();
+        let (messages, payload_bytes) = (self.messages, self.payload_bytes);
+        let chunks = summary.chunk_indexes.len() as u64;
+        let mut sink = self.writer.into_inner();
+        sink.flush().map_err(|e| write_err(&path, e))?;
+        sink.get_ref()
+            .sync_data()
+            .map_err(|e| write_err(&path, e))?;
+        drop(sink);
+        Ok(WriteSummary {
+            messages,
+            payload_bytes,
+            file_bytes: std::fs::metadata(&path).map_or(0, |m| m.len()),
+            chunks,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn qos_yaml_is_rosbag2_integer_form() {
+        let v: serde_yaml::Value = serde_yaml::from_str(&OfferedQos::stream().yaml()).unwrap();
+        let p = &v.as_sequence().expect("a YAML list")[0];
+        assert_eq!(p["history"], 1);
+        assert_eq!(p["reliability"], 1);
+        assert_eq!(p["durability"], 2);
+        assert_eq!(p["liveliness"], 1);
+        assert_eq!(p["depth"], crate::ros::node::STREAM_DEPTH as u64);
+        assert_eq!(p["deadline"]["nsec"], 854775807);
+        let v: serde_yaml::Value = serde_yaml::from_str(
+            &OfferedQos {
+                depth: 1,
+                reliable: false,
+                transient_local: true,
+            }
+            .yaml(),
+        )
+        .unwrap();
+        assert_eq!(v[0]["reliability"], 2);
+        assert_eq!(v[0]["durability"], 1);
+        assert_eq!(
+            OfferedQos::for_type(MessageType::Signal),
+            OfferedQos::stream()
+        );
+        assert_eq!(
+            OfferedQos::for_type(MessageType::DeviceStatus),
+            OfferedQos::status()
+        );
+    }
+
+    #[test]
+    fn options_are_checked() {
+        assert!(RecordOptions::default().validate().is_ok());
+        for bad in [0, 1023, (1 << 30) + 1] {
+            let o = RecordOptions {
+                chunk_size: bad,
+                ..Default::default()
+            };
+            assert!(o.validate().is_err(), "{bad}");
+        }
+        assert_eq!(
+            ChunkCompression::parse("zstd").unwrap(),
+            ChunkCompression::Zstd
+        );
+        assert_eq!(
+            ChunkCompression::parse("none").unwrap(),
+            ChunkCompression::None
+        );
+        let e = ChunkCompression::parse("gzip").unwrap_err().to_string();
+        assert!(e.contains("compression") && e.contains("zstd"), "{e}");
+    }
+}
