@@ -3,6 +3,8 @@
 # input. Prints the median valid prediction time (Lyapunov times) as a JSON line and
 # writes the attractor PNG. Same figures as `swrc run lorenz` with the same settings.
 #   swrc launch launch_configs/lorenz_closed_loop.yaml [seed:=2] [plot:=lorenz.png] ...
+# record:=run.mcap logs every topic to MCAP; source:=false leaves the signal and target
+# streams to `swrc replay`.
 launch:
 - arg: {name: namespace, default: /spinwave_lorenz}
 - arg: {name: seed, default: "1"}
@@ -12,6 +14,9 @@ launch:
 - arg: {name: theta, default: "2.0e-10"}
 - arg: {name: trajectories, default: "5", description: "trajectories; the VPT is their median"}
 - arg: {name: plot, default: lorenz_closed_loop.png, description: "attractor PNG (empty: none)"}
+- arg: {name: record, default: "", description: "MCAP file to record every topic to (empty: no recording)"}
+- arg: {name: source, default: "true", description: "run the signal source (false: replay signal and target into the graph)"}
+- let: {name: recording, value: "$(not-equals '$(var record)' '')"}
 - node:
     pkg: swrc
     exec: spinwave_device
@@ -40,10 +45,26 @@ launch:
     - {name: lorenz_trajectories, value: $(var trajectories)}
 - node:
     pkg: swrc
+    exec: recorder
+    name: recorder
+    namespace: $(var namespace)
+    if: $(var recording)
+    param:
+    - {name: output, value: $(var record)}
+    - {name: task, value: lorenz}
+    - {name: seed, value: $(var seed)}
+    - {name: np, value: $(var np)}
+    - {name: nv, value: $(var nv)}
+    - {name: theta, value: $(var theta)}
+    - {name: lorenz_trajectories, value: $(var trajectories)}
+- node:
+    pkg: swrc
     exec: signal_source
     name: source
     namespace: $(var namespace)
+    if: $(var source)
     param:
     - {name: task, value: lorenz}
+    - {name: wait_for_recorder, value: $(var recording)}
     - {name: seed, value: $(var seed)}
     - {name: lorenz_trajectories, value: $(var trajectories)}

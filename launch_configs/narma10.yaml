@@ -3,6 +3,9 @@
 # NRMSE as a JSON line and ends the launch. Same figures as `swrc run narma10` with the
 # same settings.
 #   swrc launch launch_configs/narma10.yaml [seed:=2] [solver:=rls] [backend:=llg] ...
+# record:=run.mcap logs every topic to MCAP (the source waits for the recorder and stays
+# within its credit, so the file holds every step); source:=false leaves the signal and
+# target streams to `swrc replay`.
 launch:
 - arg: {name: namespace, default: /spinwave, description: "namespace of the three nodes"}
 - arg: {name: seed, default: "1", description: "seed of the masks and the input series"}
@@ -16,6 +19,9 @@ launch:
 - arg: {name: solver, default: lstsq, description: "readout training", choice: [{value: lstsq}, {value: rls}]}
 - arg: {name: rls_delta, default: "1.0e-20", description: "rls: prior on standardised features (below the rank cutoff)"}
 - arg: {name: rate, default: "0.0", description: "source rate in Hz (0: as fast as the graph takes it)"}
+- arg: {name: record, default: "", description: "MCAP file to record every topic to (empty: no recording)"}
+- arg: {name: source, default: "true", description: "run the signal source (false: replay signal and target into the graph)"}
+- let: {name: recording, value: "$(not-equals '$(var record)' '')"}
 - node:
     pkg: swrc
     exec: spinwave_device
@@ -47,11 +53,31 @@ launch:
     - {name: test, value: $(var test)}
 - node:
     pkg: swrc
+    exec: recorder
+    name: recorder
+    namespace: $(var namespace)
+    if: $(var recording)
+    param:
+    - {name: output, value: $(var record)}
+    - {name: task, value: narma10}
+    - {name: solver, value: $(var solver)}
+    - {name: rls_delta, value: $(var rls_delta)}
+    - {name: seed, value: $(var seed)}
+    - {name: np, value: $(var np)}
+    - {name: nv, value: $(var nv)}
+    - {name: theta, value: $(var theta)}
+    - {name: burn_in, value: $(var burn_in)}
+    - {name: train, value: $(var train)}
+    - {name: test, value: $(var test)}
+- node:
+    pkg: swrc
     exec: signal_source
     name: source
     namespace: $(var namespace)
+    if: $(var source)
     param:
     - {name: task, value: narma10}
+    - {name: wait_for_recorder, value: $(var recording)}
     - {name: rate, value: $(var rate)}
     - {name: seed, value: $(var seed)}
     - {name: burn_in, value: $(var burn_in)}

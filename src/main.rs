@@ -33,6 +33,37 @@ enum Command {
     Node(NodeArgs),
     /// Run a ROS 2 YAML launch file (`name:=value` sets its args).
     Launch(LaunchArgs),
+    /// Record topics of a running graph to MCAP (ROS 2 profile) until SIGINT / SIGTERM.
+    Record(swrc::ros::recorder_node::RecordArgs),
+    /// Topics, types, message counts, time range and compression of a recording.
+    Info(InfoArgs),
+    /// Republish a recording on its topics, at its pace, scaled, or as fast as the graph
+    /// takes it.
+    Replay(swrc::ros::replay::ReplayArgs),
+    /// Retrain and score from a recording's readout, signal and target streams (no device).
+    Eval(swrc::recording::eval::EvalArgs),
+    /// Copy every message of the complete chunks of a damaged recording into a new file.
+    Recover(RecoverArgs),
+}
+
+#[derive(Args)]
+struct InfoArgs {
+    /// The MCAP recording.
+    file: PathBuf,
+    /// Print the figures as one JSON object on the last line of stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct RecoverArgs {
+    /// The damaged recording.
+    input: PathBuf,
+    /// The complete file to write.
+    output: PathBuf,
+    /// Print the figures as one JSON object on the last line of stdout.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -44,6 +75,8 @@ enum NodeKind {
     Readout,
     /// signal_source: `signal` and `target` of narma10, lorenz or uniform.
     Source,
+    /// recorder: every topic of the graph to MCAP (`-p output:=FILE`).
+    Recorder,
 }
 
 #[derive(Args)]
@@ -110,6 +143,11 @@ struct RunArgs {
 }
 
 fn main() -> ExitCode {
+    // Die quietly on a closed pipe (`swrc info f.mcap | head`), as command-line tools do.
+    // SAFETY: setting a signal's disposition to the default before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     match dispatch(cli) {
         Ok(()) => ExitCode::SUCCESS,
@@ -127,6 +165,28 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Bench(args) => swrc::bench::run_bench(&args),
         Command::Physics(args) => physics(args),
         Command::Node(args) => node(args),
+        Command::Record(args) => swrc::ros::recorder_node::run_cli(&args),
+        Command::Info(args) => info(&args),
+        Command::Replay(args) => swrc::ros::replay::run(&args),
+        Command::Eval(args) => swrc::recording::eval::run(&args),
+        Command::Recover(args) => {
+            let r = swrc::recording::reader::recover(&args.input, &args.output)?;
+            println!(
+                "recovered {} messages on {} topics from {} complete chunks into {}{}",
+                r.messages,
+                r.topics,
+                r.chunks,
+                args.output.display(),
+                match &r.stopped_at {
+                    Some(at) => format!(
+                        "; the input stops at {at} ({} bytes after it lost)",
+                        r.lost_bytes
+                    ),
+                    None => "; the input was complete".into(),
+                }
+            );
+            print_json(args.json, &r)
+        }
         Command::Launch(args) => {
             let code = swrc::ros::launcher::launch(&args.file, &args.overrides)?.code;
             if code != 0 {
@@ -171,7 +231,16 @@ fn node(args: NodeArgs) -> Result<()> {
         NodeKind::Device => swrc::ros::device_node::run(ros),
         NodeKind::Readout => swrc::ros::readout_node::run(ros),
         NodeKind::Source => swrc::ros::source_node::run(ros),
+        NodeKind::Recorder => swrc::ros::recorder_node::run(ros),
     }
+}
+
+fn info(args: &InfoArgs) -> Result<()> {
+    let rec = swrc::recording::Recording::open_lenient(&args.file)?;
+    let info = rec.info();
+    print!("{info}");
+    print_json(args.json, &info)?;
+    rec.check()
 }
 
 fn print_json<T: serde::Serialize>(json: bool, v: &T) -> Result<()> {

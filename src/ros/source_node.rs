@@ -9,7 +9,7 @@
 
 use crate::config::RunConfig;
 use crate::ros::args::{ParamValue, RosArgs};
-use crate::ros::msgs::{Header, ReadoutStatus, Signal};
+use crate::ros::msgs::{Header, ReadoutStatus, RecorderStatus, Signal};
 use crate::ros::node::{RosNode, shutdown_signal, status_qos, stream_qos};
 use crate::ros::params::NodeParams;
 use crate::tasks::experiment::{narma_series, uniform_series};
@@ -33,6 +33,9 @@ pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
         ),
         ("steps", ParamValue::Int(0)),
         ("exit_when_done", ParamValue::Bool(false)),
+        // Wait for a recorder on `recorder_status` and stay within its credit too, so a
+        // recording holds every step.
+        ("wait_for_recorder", ParamValue::Bool(false)),
     ]
 }
 
@@ -193,16 +196,42 @@ async fn serve(args: RosArgs) -> Result<()> {
             }
         });
     }
+    let wait_for_recorder = params.bool("wait_for_recorder");
+    // The recorder's credit (no limit without a recorder) and whether it is ready.
+    let recorder_credit = Arc::new(AtomicU64::new(if wait_for_recorder { 0 } else { u64::MAX }));
+    if wait_for_recorder {
+        let sub = node.subscription::<RecorderStatus>("recorder_status", status_qos())?;
+        let credit = recorder_credit.clone();
+        tokio::spawn(async move {
+            let mut stream = Box::pin(sub.async_stream());
+            while let Some(Ok((s, _))) = stream.next().await {
+                if s.ready {
+                    credit.fetch_max(s.accept_until, Ordering::Relaxed);
+                }
+            }
+        });
+    }
     node.log(&format!(
-        "{task}: {} steps on {}, waiting for a subscriber",
+        "{task}: {} steps on {}, waiting for a subscriber{}",
         series.len(),
-        node.resolve("signal")?
+        node.resolve("signal")?,
+        if wait_for_recorder {
+            " and a ready recorder"
+        } else {
+            ""
+        }
     ));
     let shutdown = shutdown_signal();
     tokio::pin!(shutdown);
     tokio::select! {
         _ = &mut shutdown => return Ok(()),
         r = node.wait_for_subscriber("signal") => r?,
+    }
+    while recorder_credit.load(Ordering::Relaxed) == 0 {
+        tokio::select! {
+            _ = &mut shutdown => return Ok(()),
+            _ = tokio::time::sleep(Duration::from_millis(20)) => {}
+        }
     }
     tokio::time::sleep(Duration::from_millis(300)).await;
     let t0 = Instant::now();
@@ -213,7 +242,11 @@ async fn serve(args: RosArgs) -> Result<()> {
         let Some((u, y)) = series.step(i) else { break };
         let n = i as u64;
         if window > 0 {
-            while n >= credit.load(Ordering::Relaxed) {
+            while n
+                >= credit
+                    .load(Ordering::Relaxed)
+                    .min(recorder_credit.load(Ordering::Relaxed))
+            {
                 tokio::select! {
                     _ = &mut shutdown => return Ok(()),
                     _ = tokio::time::sleep(Duration::from_micros(200)) => {}

@@ -309,6 +309,33 @@ pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
     })
 }
 
+/// Memory capacity of the reservoir driven by the input `u` (burn_in + train + test
+/// steps), through the device's step-by-step path: the features a device node streams.
+///
+/// # Errors
+/// Invalid config, a short input or a failed fit.
+pub fn memory_capacity_for_input(cfg: &RunConfig, u: &[f64]) -> Result<capacity::MemoryCapacity> {
+    let (b, tr) = (cfg.burn_in, cfg.train);
+    if b < cfg.mc_max_delay {
+        return Err(Error::invalid(
+            "burn_in",
+            b,
+            &format!("at least mc_max_delay = {}", cfg.mc_max_delay),
+        ));
+    }
+    let x = drive(cfg, u, true, true)?;
+    capacity::memory_capacity(
+        u,
+        StepBlock::new(&x.train, b),
+        StepBlock::new(&x.test, b + tr),
+        &MemoryCapacityOptions {
+            k_max: cfg.mc_max_delay,
+            rcond: cfg.rcond,
+            ..Default::default()
+        },
+    )
+}
+
 /// IPC figures (degree 2 unless named otherwise).
 #[derive(Debug, Clone, Serialize)]
 pub struct IpcReport {

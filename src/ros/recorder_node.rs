@@ -1,0 +1,594 @@
+//! `recorder`: logs the graph's topics to an MCAP file in the ROS 2 profile (DESIGN §6).
+//!
+//! One typed subscription per topic takes messages as they arrive and hands their CDR
+//! payloads (receive time as `log_time`, the sender's stamp as `publish_time`) to a writer
+//! thread, which compresses chunks and closes the open chunk every `flush_period`, so a
+//! recorder killed with SIGKILL leaves a file readable up to its last complete chunk. On
+//! SIGINT / SIGTERM it keeps taking messages until the graph has been quiet for `drain`
+//! seconds, then writes the summary and closes the file.
+//!
+//! `recorder_status` reports progress and a flow-control credit: a source started with
+//! `wait_for_recorder` waits until the recorder has a publisher on every topic and never
+//! runs more than `window` steps ahead of what has been written, so nothing is lost and the
+//! writer's queue (its memory) stays bounded however long the run.
+
+use crate::recording::writer::{ChunkCompression, OfferedQos};
+use crate::recording::{McapRecorder, MessageType, RUN_METADATA, RecordOptions};
+use crate::ros::args::{ParamValue, RosArgs};
+use crate::ros::msgs::{
+    ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, RecorderStatus, Signal,
+    SpinwaveMessage, to_cdr,
+};
+use crate::ros::node::{FLOW_WINDOW, RosNode, now_ns, shutdown_signal, status_qos, stream_qos};
+use crate::ros::params::NodeParams;
+use crate::{Error, Result};
+use futures::StreamExt;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// The graph's topics (relative to the recorder's namespace) and their types.
+pub const GRAPH_TOPICS: [(&str, MessageType); 7] = [
+    ("signal", MessageType::Signal),
+    ("target", MessageType::Signal),
+    ("current", MessageType::CurrentWaveform),
+    ("readout", MessageType::ContactReadout),
+    ("prediction", MessageType::Signal),
+    ("device_status", MessageType::DeviceStatus),
+    ("readout_status", MessageType::ReadoutStatus),
+];
+
+/// The node's own parameters (besides the run config's keys, kept as run metadata).
+pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
+    vec![
+        ("output", ParamValue::Str(String::new())),
+        // Topics as `name` or `name:Type`; empty: the graph's topics.
+        ("topics", ParamValue::StrArray(Vec::new())),
+        ("compression", ParamValue::Str("zstd".into())),
+        ("chunk_size", ParamValue::Int(1 << 20)),
+        ("flush_period", ParamValue::Double(1.0)),
+        ("status_period", ParamValue::Double(0.5)),
+        ("window", ParamValue::Int(FLOW_WINDOW as i64)),
+        ("drain", ParamValue::Double(0.5)),
+        // The graph's readout settings, written as run metadata for `swrc eval`.
+        ("task", ParamValue::Str(String::new())),
+        ("solver", ParamValue::Str("lstsq".into())),
+        ("rls_delta", ParamValue::Double(1e-20)),
+    ]
+}
+
+/// Flags of `swrc record`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RecordArgs {
+    /// The MCAP file to write.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Topics to record, `name` or `name:Type` (Type: Signal, CurrentWaveform,
+    /// ContactReadout, DeviceStatus, ReadoutStatus, RecorderStatus); relative names are in
+    /// the namespace (`-r __ns:=`). Default: the graph's seven topics.
+    #[arg(long, num_args = 1..)]
+    pub topics: Vec<String>,
+    /// Chunk compression: zstd, lz4 or none.
+    #[arg(long, default_value = "zstd")]
+    pub compression: String,
+    /// Uncompressed bytes per chunk.
+    #[arg(long, default_value_t = 1 << 20)]
+    pub chunk_size: u64,
+    /// `--ros-args ...` (`-r __ns:=/spinwave`, `-p flush_period:=0.5`, ...).
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+    pub ros_args: Vec<String>,
+}
+
+/// `swrc record`: the recorder node with its flags as parameters.
+///
+/// # Errors
+/// Bad flags or parameters, a file that cannot be written, middleware failure.
+pub fn run_cli(args: &RecordArgs) -> Result<()> {
+    let (rest, mut ros) = crate::ros::args::split_ros_args(&args.ros_args)?;
+    if let Some(a) = rest.first() {
+        return Err(Error::invalid(
+            "record argument",
+            a,
+            "-o FILE [--topics ...] [--compression zstd|lz4|none] [--chunk-size N] [--ros-args ...]",
+        ));
+    }
+    let mut given = vec![
+        (
+            "output".to_string(),
+            ParamValue::Str(args.output.display().to_string()),
+        ),
+        (
+            "compression".to_string(),
+            ParamValue::Str(args.compression.clone()),
+        ),
+        (
+            "chunk_size".to_string(),
+            ParamValue::Int(i64::try_from(args.chunk_size).unwrap_or(i64::MAX)),
+        ),
+    ];
+    if !args.topics.is_empty() {
+        given.push((
+            "topics".to_string(),
+            ParamValue::StrArray(args.topics.clone()),
+        ));
+    }
+    given.append(&mut ros.params);
+    ros.params = given;
+    run(ros)
+}
+
+/// Runs the recorder until SIGINT / SIGTERM.
+///
+/// # Errors
+/// Bad parameters, a file that cannot be written, middleware failure.
+pub fn run(args: RosArgs) -> Result<()> {
+    let rt = crate::ros::node::runtime()?;
+    rt.block_on(serve(args))
+}
+
+/// One topic to record.
+#[derive(Debug, Clone)]
+struct TopicSpec {
+    name: String,
+    ty: MessageType,
+}
+
+/// Parses `name` or `name:Type`.
+fn topic_spec(s: &str) -> Result<TopicSpec> {
+    let (name, ty) = match s.rsplit_once(':') {
+        Some((n, t)) => {
+            let ty = MessageType::ALL
+                .into_iter()
+                .find(|m| m.short_name() == t)
+                .ok_or_else(|| {
+                    Error::invalid(
+                        "topics",
+                        s,
+                        "name or name:Type with Type one of Signal, CurrentWaveform, ContactReadout, DeviceStatus, ReadoutStatus, RecorderStatus",
+                    )
+                })?;
+            (n.to_string(), ty)
+        }
+        None => {
+            let base = s.rsplit('/').next().unwrap_or(s);
+            let ty = GRAPH_TOPICS
+                .iter()
+                .find(|(n, _)| *n == base)
+                .map(|(_, t)| *t)
+                .ok_or_else(|| {
+                    Error::invalid(
+                        "topics",
+                        s,
+                        "a graph topic (signal, target, current, readout, prediction, device_status, readout_status) or name:Type",
+                    )
+                })?;
+            (s.to_string(), ty)
+        }
+    };
+    if name.is_empty() {
+        return Err(Error::invalid("topics", s, "a non-empty topic name"));
+    }
+    Ok(TopicSpec { name, ty })
+}
+
+/// A message on its way to the writer thread.
+enum Item {
+    Message {
+        topic: usize,
+        log_time: u64,
+        publish_time: u64,
+        step: Option<u64>,
+        data: Vec<u8>,
+    },
+    Flush,
+}
+
+/// What the writer has done, shared with the status task.
+#[derive(Debug, Default, Clone)]
+struct Progress {
+    counts: Vec<u64>,
+    /// Last step written of each input topic (`signal`, `target`: the steps the credit
+    /// gates); `None` for the other topics.
+    last_step: Vec<Option<u64>>,
+    messages: u64,
+    bytes: u64,
+    chunks: u64,
+    error: Option<String>,
+}
+
+impl Progress {
+    /// Steps below this may be published: `window` past the slowest input topic written.
+    /// Everything downstream of an input step reaches the writer's queue after it, so a
+    /// writer that falls behind holds the inputs back first.
+    fn accept_until(&self, window: u64) -> u64 {
+        self.last_step
+            .iter()
+            .flatten()
+            .min()
+            .map_or(window, |s| s + 1 + window)
+    }
+}
+
+fn spawn_topic<M: SpinwaveMessage>(
+    sub: ros2_client::Subscription<M>,
+    index: usize,
+    step_of: fn(&M) -> Option<u64>,
+    stamp_of: fn(&M) -> u64,
+    tx: tokio::sync::mpsc::Sender<Item>,
+) -> tokio::task::JoinHandle<()> {
+    tokio::spawn(async move {
+        let mut stream = Box::pin(sub.async_stream());
+        while let Some(item) = stream.next().await {
+            let Ok((m, info)) = item else { continue };
+            let log_time = now_ns();
+            let publish_time = info
+                .source_timestamp()
+                .map(|t| t.to_nanos())
+                .and_then(|t| u64::try_from(t).ok())
+                .filter(|&t| t > 0)
+                .unwrap_or_else(|| stamp_of(&m));
+            let Ok(data) = to_cdr(&m) else { continue };
+            let it = Item::Message {
+                topic: index,
+                log_time,
+                publish_time,
+                step: step_of(&m),
+                data,
+            };
+            if tx.send(it).await.is_err() {
+                break;
+            }
+        }
+    })
+}
+
+async fn serve(args: RosArgs) -> Result<()> {
+    let params = NodeParams::parse(&args.params, &own_parameters())?;
+    let output = params.str("output");
+    if output.is_empty() {
+        return Err(Error::invalid(
+            "output",
+            "(empty)",
+            "the MCAP file to write (-p output:=FILE, or swrc record -o FILE)",
+        ));
+    }
+    let opts = RecordOptions {
+        compression: ChunkCompression::parse(&params.str("compression"))?,
+        chunk_size: params.u64("chunk_size"),
+    };
+    opts.validate()?;
+    let period = |key: &str| -> Result<Duration> {
+        let v = params.f64(key);
+        if !(v.is_finite() && (0.01..=3600.0).contains(&v)) {
+            return Err(Error::invalid(key, v, "0.01 ..= 3600 s"));
+        }
+        Ok(Duration::from_secs_f64(v))
+    };
+    let (flush_period, status_period, drain) = (
+        period("flush_period")?,
+        period("status_period")?,
+        period("drain")?,
+    );
+    let window = params.u64("window").max(1);
+    let specs: Vec<TopicSpec> = match params.own.get("topics") {
+        Some(ParamValue::StrArray(t)) if !t.is_empty() => {
+            t.iter().map(|s| topic_spec(s)).collect::<Result<_>>()?
+        }
+        Some(ParamValue::Str(s)) if !s.is_empty() => s
+            .split(',')
+            .map(|s| topic_spec(s.trim()))
+            .collect::<Result<_>>()?,
+        _ => GRAPH_TOPICS
+            .iter()
+            .map(|(n, t)| TopicSpec {
+                name: n.to_string(),
+                ty: *t,
+            })
+            .collect(),
+    };
+    let mut node = RosNode::new("recorder", args, &params.declared)?;
+    let fqns: Vec<String> = specs
+        .iter()
+        .map(|s| node.resolve(&s.name))
+        .collect::<Result<_>>()?;
+
+    let mut recorder = McapRecorder::create(std::path::Path::new(&output), &opts)?;
+    let mut channels = Vec::with_capacity(specs.len());
+    for (s, fqn) in specs.iter().zip(&fqns) {
+        channels.push(recorder.channel(fqn, s.ty, OfferedQos::for_type(s.ty))?);
+    }
+    let task = params.str("task");
+    if !task.is_empty() {
+        let mut md = BTreeMap::new();
+        md.insert("task".into(), task.clone());
+        md.insert("solver".into(), params.str("solver"));
+        md.insert("rls_delta".into(), format!("{:e}", params.f64("rls_delta")));
+        md.insert("namespace".into(), node.namespace.clone());
+        md.insert(
+            "config".into(),
+            serde_json::to_string(&params.config).map_err(|e| Error::format("run config", e))?,
+        );
+        md.insert("swrc_version".into(), env!("CARGO_PKG_VERSION").into());
+        recorder.write_metadata(RUN_METADATA, md)?;
+    }
+    recorder.flush()?;
+
+    let (tx, mut rx) = tokio::sync::mpsc::channel::<Item>(4 * window as usize + 64);
+    let progress = Arc::new(Mutex::new(Progress {
+        counts: vec![0; specs.len()],
+        last_step: vec![None; specs.len()],
+        ..Default::default()
+    }));
+    let is_input = |s: &TopicSpec| {
+        let base = s.name.rsplit('/').next().unwrap_or(&s.name);
+        s.ty == MessageType::Signal && (base == "signal" || base == "target")
+    };
+    let gates: Vec<bool> = if specs.iter().any(is_input) {
+        specs.iter().map(is_input).collect()
+    } else {
+        specs.iter().map(|s| s.ty == MessageType::Signal).collect()
+    };
+    // The writer thread: compression and file I/O off the runtime's threads.
+    let writer = {
+        let progress = progress.clone();
+        std::thread::spawn(move || -> Result<crate::recording::writer::WriteSummary> {
+            let mut since_flush = Instant::now();
+            while let Some(item) = rx.blocking_recv() {
+                let r = match item {
+                    Item::Message {
+                        topic,
+                        log_time,
+                        publish_time,
+                        step,
+                        data,
+                    } => recorder
+                        .write(channels[topic], log_time, publish_time, &data)
+                        .map(|()| {
+                            let mut p = progress.lock().unwrap_or_else(|e| e.into_inner());
+                            p.counts[topic] += 1;
+                            p.messages += 1;
+                            if step.is_some() && gates[topic] {
+                                p.last_step[topic] = step;
+                            }
+                        }),
+                    Item::Flush => {
+                        if since_flush.elapsed() < flush_period / 2 {
+                            continue;
+                        }
+                        since_flush = Instant::now();
+                        recorder.flush().map(|()| {
+                            let mut p = progress.lock().unwrap_or_else(|e| e.into_inner());
+                            p.bytes = recorder.file_bytes();
+                            p.chunks = recorder.chunks();
+                        })
+                    }
+                };
+                if let Err(e) = r {
+                    progress.lock().unwrap_or_else(|e| e.into_inner()).error = Some(e.to_string());
+                    return Err(e);
+                }
+            }
+            recorder.finish()
+        })
+    };
+
+    let mut tasks = Vec::new();
+    for (i, s) in specs.iter().enumerate() {
+        let qos = match OfferedQos::for_type(s.ty) {
+            q if q == OfferedQos::stream() => stream_qos(),
+            _ => status_qos(),
+        };
+        let tx = tx.clone();
+        let h = match s.ty {
+            MessageType::Signal => spawn_topic::<Signal>(
+                node.subscription(&s.name, qos)?,
+                i,
+                |m| Some(m.step),
+                |m| m.header.stamp.as_nanos(),
+                tx,
+            ),
+            MessageType::CurrentWaveform => spawn_topic::<CurrentWaveform>(
+                node.subscription(&s.name, qos)?,
+                i,
+                |m| Some(m.step),
+                |m| m.header.stamp.as_nanos(),
+                tx,
+            ),
+            MessageType::ContactReadout => spawn_topic::<ContactReadout>(
+                node.subscription(&s.name, qos)?,
+                i,
+                |m| Some(m.step),
+                |m| m.header.stamp.as_nanos(),
+                tx,
+            ),
+            MessageType::DeviceStatus => spawn_topic::<DeviceStatus>(
+                node.subscription(&s.name, qos)?,
+                i,
+                |_| None,
+                |m| m.header.stamp.as_nanos(),
+                tx,
+            ),
+            MessageType::ReadoutStatus => spawn_topic::<ReadoutStatus>(
+                node.subscription(&s.name, qos)?,
+                i,
+                |_| None,
+                |m| m.header.stamp.as_nanos(),
+                tx,
+            ),
+            MessageType::RecorderStatus => spawn_topic::<RecorderStatus>(
+                node.subscription(&s.name, qos)?,
+                i,
+                |_| None,
+                |m| m.header.stamp.as_nanos(),
+                tx,
+            ),
+        };
+        tasks.push(h);
+    }
+    let status_pub = node.publisher::<RecorderStatus>("recorder_status", status_qos())?;
+    node.log(&format!(
+        "recording {} topics to {output} ({:?}, {} B chunks): {}",
+        fqns.len(),
+        opts.compression,
+        opts.chunk_size,
+        fqns.join(", ")
+    ));
+
+    let status_of = |p: &Progress, ready: bool, closed: bool| RecorderStatus {
+        header: Header::now("recorder"),
+        path: output.clone(),
+        topics: fqns.clone(),
+        counts: p.counts.clone(),
+        messages: p.messages,
+        bytes: p.bytes,
+        chunks: p.chunks,
+        accept_until: p.accept_until(window),
+        ready,
+        closed,
+    };
+    let mut ready = false;
+    let mut matched_at: Option<Instant> = None;
+    let mut status_tick = tokio::time::interval(status_period);
+    let mut flush_tick = tokio::time::interval(flush_period);
+    let mut poll = tokio::time::interval(Duration::from_millis(5));
+    let shutdown = shutdown_signal();
+    tokio::pin!(shutdown);
+    let mut last_grant = 0u64;
+    let credit_step = (window / 4).max(1);
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            _ = status_tick.tick() => {}
+            _ = flush_tick.tick() => {
+                if tx.send(Item::Flush).await.is_err() {
+                    break;
+                }
+                continue;
+            }
+            _ = poll.tick() => {
+                if !ready {
+                    let all = fqns.iter().all(|t| node.node.publisher_count(t) > 0);
+                    match (all, matched_at) {
+                        (true, None) => matched_at = Some(Instant::now()),
+                        (false, _) => matched_at = None,
+                        // Discovery saw every writer; give the readers a moment to match them.
+                        (true, Some(t)) if t.elapsed() > Duration::from_millis(300) => {
+                            ready = true;
+                            node.log("every topic has a publisher: ready");
+                        }
+                        _ => {}
+                    }
+                }
+                let p = progress.lock().unwrap_or_else(|e| e.into_inner()).clone();
+                if let Some(e) = &p.error {
+                    return Err(Error::format("recorder", e));
+                }
+                // Send the credit as it grows, as the readout does.
+                let grant = p.accept_until(window);
+                if !(ready && grant >= last_grant + credit_step) {
+                    continue;
+                }
+                last_grant = grant;
+            }
+        }
+        let p = progress.lock().unwrap_or_else(|e| e.into_inner()).clone();
+        if let Err(e) = status_pub.async_publish(status_of(&p, ready, false)).await {
+            eprintln!("[recorder] status publish failed: {e:?}");
+        }
+    }
+    // Drain: the graph's last messages (the readout's final status) may still be in flight.
+    let t_stop = Instant::now();
+    let mut seen = u64::MAX;
+    let mut quiet_since = Instant::now();
+    while t_stop.elapsed() < Duration::from_secs(5) {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        let n = progress.lock().unwrap_or_else(|e| e.into_inner()).messages;
+        if n != seen {
+            seen = n;
+            quiet_since = Instant::now();
+        } else if quiet_since.elapsed() >= drain {
+            break;
+        }
+    }
+    for t in &tasks {
+        t.abort();
+    }
+    for t in tasks {
+        let _ = t.await;
+    }
+    drop(tx);
+    let summary = writer
+        .join()
+        .map_err(|_| Error::format("recorder", "the writer thread panicked"))??;
+    let mut p = progress.lock().unwrap_or_else(|e| e.into_inner()).clone();
+    p.bytes = summary.file_bytes;
+    p.chunks = summary.chunks;
+    let _ = status_pub.async_publish(status_of(&p, ready, true)).await;
+    node.log(&format!(
+        "closed {output}: {} messages, {} bytes, {} chunks",
+        summary.messages, summary.file_bytes, summary.chunks
+    ));
+    let topics: BTreeMap<&str, u64> = fqns
+        .iter()
+        .map(String::as_str)
+        .zip(p.counts.iter().copied())
+        .collect();
+    println!(
+        "{}",
+        serde_json::json!({
+            "output": output,
+            "messages": summary.messages,
+            "payload_bytes": summary.payload_bytes,
+            "file_bytes": summary.file_bytes,
+            "chunks": summary.chunks,
+            "topics": topics,
+        })
+    );
+    // Let the final status reach its subscribers.
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn topic_specs() {
+        let s = topic_spec("/ns/readout").unwrap();
+        assert_eq!(
+            (s.name.as_str(), s.ty),
+            ("/ns/readout", MessageType::ContactReadout)
+        );
+        let s = topic_spec("other:Signal").unwrap();
+        assert_eq!((s.name.as_str(), s.ty), ("other", MessageType::Signal));
+        assert!(
+            topic_spec("other")
+                .unwrap_err()
+                .to_string()
+                .contains("name:Type")
+        );
+        assert!(
+            topic_spec("x:Nope")
+                .unwrap_err()
+                .to_string()
+                .contains("Nope")
+        );
+        assert!(topic_spec(":Signal").is_err());
+    }
+
+    #[test]
+    fn credit_follows_the_slowest_written_topic() {
+        let mut p = Progress {
+            counts: vec![0; 3],
+            last_step: vec![None; 3],
+            ..Default::default()
+        };
+        assert_eq!(p.accept_until(512), 512);
+        p.last_step[0] = Some(100);
+        assert_eq!(p.accept_until(512), 613);
+        p.last_step[2] = Some(40);
+        assert_eq!(p.accept_until(512), 553);
+    }
+}

@@ -1,0 +1,328 @@
+//! Recording a live graph over real DDS (loopback): `swrc launch ... record:=FILE` writes
+//! every stream to MCAP, an independent reader (Python `mcap` + `mcap-ros2-support`)
+//! decodes every message, `swrc eval` scores the file to the live run's NRMSE, a recorder
+//! killed with SIGKILL leaves a file `swrc recover` restores up to its last complete chunk,
+//! and SIGINT / SIGTERM close the file cleanly.
+
+mod common;
+
+use common::{Proc, dds_allowed, domain_id, python, start_node, work_dir};
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn swrc() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_swrc"))
+}
+
+/// Runs `cmd`, asserting success; returns stdout.
+fn run_ok(mut cmd: Command, what: &str) -> String {
+    let out = cmd.output().unwrap_or_else(|e| panic!("{what}: {e}"));
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{what} failed ({}):\n{stdout}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+}
+
+fn last_json(stdout: &str, what: &str) -> serde_json::Value {
+    let last = stdout.lines().last().unwrap_or_default();
+    serde_json::from_str(last)
+        .unwrap_or_else(|e| panic!("{what}: no JSON last line ({e}):\n{stdout}"))
+}
+
+/// The Python reader's report on `file` (script in tests/interop).
+fn py_report(script: &str, file: &Path) -> serde_json::Value {
+    let mut cmd = Command::new(python());
+    cmd.arg(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/interop")
+            .join(script),
+    )
+    .arg(file)
+    .env("PYTHONDONTWRITEBYTECODE", "1");
+    let out = cmd.output().expect("python runs");
+    assert!(
+        out.status.success(),
+        "{script} failed ({}); install: pip install mcap mcap-ros2-support\n{}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    last_json(&String::from_utf8_lossy(&out.stdout), script)
+}
+
+#[test]
+fn narma10_launch_recording_is_read_independently_and_evaluates_to_the_live_nrmse() {
+    if !dds_allowed("narma10_launch_recording") {
+        return;
+    }
+    let dir = work_dir("ros_recording", "narma10");
+    let file = dir.join("narma10.mcap");
+    let ns = format!("/t_rec_{}", std::process::id());
+    let (burn_in, train, test) = (200u64, 600u64, 300u64);
+    let mut cmd = swrc();
+    cmd.arg("launch")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("launch_configs/narma10.yaml"))
+        .args([
+            format!("namespace:={ns}"),
+            "seed:=3".into(),
+            format!("burn_in:={burn_in}"),
+            format!("train:={train}"),
+            format!("test:={test}"),
+            format!("record:={}", file.display()),
+        ])
+        .env("ROS_DOMAIN_ID", domain_id(220, 4, 0).to_string())
+        .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE");
+    let live = last_json(&run_ok(cmd, "swrc launch narma10.yaml record:="), "launch");
+    let live_nrmse = live["nrmse"].as_f64().expect("live nrmse");
+
+    // The independent reader decodes every message of every topic.
+    let r = py_report("read_mcap.py", &file);
+    let n = burn_in + train + test;
+    let topic = |t: &str| &r["topics"][format!("{ns}/{t}")];
+    for (t, count) in [
+        ("signal", n),
+        ("target", n),
+        ("current", n),
+        ("readout", n),
+        ("prediction", test),
+    ] {
+        let tp = topic(t);
+        assert_eq!(tp["count"].as_u64(), Some(count), "{t}: {tp}\n{r}");
+        assert_eq!(
+            tp["steps_consecutive"], true,
+            "{t} steps not consecutive: {tp}"
+        );
+        let first = if t == "prediction" {
+            burn_in + train
+        } else {
+            0
+        };
+        assert_eq!(tp["first_step"].as_u64(), Some(first), "{t}: {tp}");
+        assert_eq!(tp["last_step"].as_u64(), Some(n - 1), "{t}: {tp}");
+    }
+    for t in ["device_status", "readout_status"] {
+        assert!(topic(t)["count"].as_u64().unwrap_or(0) >= 1, "{t}: {r}");
+    }
+    assert_eq!(r["profile"], "ros2", "{r}");
+
+    // Offline evaluation from the file alone gives the live score.
+    let mut cmd = swrc();
+    cmd.args(["eval", "--task", "narma10", "--json"]).arg(&file);
+    let e = last_json(&run_ok(cmd, "swrc eval"), "eval");
+    let nrmse = e["nrmse"].as_f64().expect("eval nrmse");
+    assert!(
+        (nrmse - live_nrmse).abs() < 1e-9,
+        "eval {nrmse} vs live {live_nrmse}"
+    );
+    let a = &e["agreement"];
+    assert_eq!(a["currents_checked"].as_u64(), Some(n), "{e}");
+    assert_eq!(a["currents_equal"].as_u64(), Some(n), "{e}");
+    assert_eq!(a["predictions_checked"].as_u64(), Some(test), "{e}");
+    assert_eq!(a["predictions_max_abs_diff"].as_f64(), Some(0.0), "{e}");
+    assert_eq!(a["live_nrmse"].as_f64(), Some(live_nrmse), "{e}");
+}
+
+/// Nodes of a paced NARMA10 graph with a recorder, each a separate process.
+fn paced_graph(
+    ns: &str,
+    domain: u32,
+    dir: &Path,
+    file: &Path,
+    recorder: &[(&str, String)],
+) -> Vec<Proc> {
+    let sched = [
+        ("seed", "5".to_string()),
+        ("burn_in", "100".into()),
+        ("train", "1400".into()),
+        ("test", "500".into()),
+    ];
+    let mut nodes = Vec::new();
+    nodes.push(start_node("device", ns, None, domain, &sched[..1], dir));
+    let mut ro: Vec<(&str, String)> = sched.to_vec();
+    ro.push(("task", "narma10".into()));
+    nodes.push(start_node("readout", ns, None, domain, &ro, dir));
+    let mut rec: Vec<(&str, String)> = vec![
+        ("output", file.display().to_string()),
+        ("task", "narma10".into()),
+    ];
+    rec.extend(sched.iter().cloned());
+    rec.extend(recorder.iter().cloned());
+    nodes.push(start_node("recorder", ns, None, domain, &rec, dir));
+    let mut src: Vec<(&str, String)> = sched.to_vec();
+    src.push(("rate", "500".into()));
+    src.push(("wait_for_recorder", "true".into()));
+    nodes.push(start_node("source", ns, None, domain, &src, dir));
+    nodes
+}
+
+fn logs(nodes: &[Proc]) -> String {
+    nodes
+        .iter()
+        .map(Proc::report)
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Waits until the recording on disk holds `chunks` complete chunks.
+fn wait_for_chunks(file: &Path, chunks: u64, limit: Duration, nodes: &[Proc]) {
+    let t0 = Instant::now();
+    loop {
+        if file.exists() {
+            let r = py_report("mcap_prefix.py", file);
+            if r["chunks"].as_u64().unwrap_or(0) >= chunks {
+                return;
+            }
+        }
+        assert!(
+            t0.elapsed() < limit,
+            "the recording did not reach {chunks} chunks in {limit:?}\n{}",
+            logs(nodes)
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+#[test]
+fn sigkilled_recorder_file_is_recovered_up_to_its_last_complete_chunk() {
+    if !dds_allowed("sigkilled_recorder") {
+        return;
+    }
+    let dir = work_dir("ros_recording", "sigkill");
+    let file = dir.join("killed.mcap");
+    let ns = format!("/t_kill_{}", std::process::id());
+    let mut nodes = paced_graph(
+        &ns,
+        domain_id(220, 4, 4),
+        &dir,
+        &file,
+        &[
+            ("flush_period", "0.2".into()),
+            ("chunk_size", "65536".into()),
+        ],
+    );
+    // Mid-run: a few chunks are on disk, the source is still publishing (500 steps/s).
+    wait_for_chunks(&file, 4, Duration::from_secs(60), &nodes);
+    let recorder = &mut nodes[2];
+    assert!(recorder.still_running(), "{}", recorder.report());
+    // SIGKILL: no handler runs, nothing more is written.
+    recorder.child.kill().unwrap();
+    recorder.child.wait().unwrap();
+    let cut = std::fs::metadata(&file).unwrap().len();
+    drop(nodes);
+
+    // The independent reader counts the messages of the complete chunks of the cut file.
+    let prefix = py_report("mcap_prefix.py", &file);
+    let expected = prefix["messages"].as_u64().unwrap();
+    assert!(
+        expected > 0 && prefix["chunks"].as_u64().unwrap() >= 4,
+        "{prefix}"
+    );
+    // The cut file is reported as damaged, with what could be read.
+    let out = swrc().arg("info").arg(&file).output().unwrap();
+    assert_eq!(out.status.code(), Some(1), "swrc info on a killed file");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("recover") && err.contains(&format!("{expected} messages")),
+        "{err}"
+    );
+
+    let fixed = dir.join("recovered.mcap");
+    let mut cmd = swrc();
+    cmd.arg("recover").arg(&file).arg(&fixed).arg("--json");
+    let rep = last_json(&run_ok(cmd, "swrc recover"), "recover");
+    assert_eq!(
+        rep["messages"].as_u64(),
+        Some(expected),
+        "{rep} vs {prefix}"
+    );
+
+    // The restored file is complete: strict read, and the Python reader decodes it all.
+    let info = last_json(
+        &run_ok(
+            {
+                let mut c = swrc();
+                c.arg("info").arg(&fixed).arg("--json");
+                c
+            },
+            "swrc info recovered",
+        ),
+        "info",
+    );
+    assert_eq!(info["messages"].as_u64(), Some(expected), "{info}");
+    let full = py_report("read_mcap.py", &fixed);
+    assert_eq!(full["messages"].as_u64(), Some(expected), "{full}");
+    for (t, c) in prefix["topics"].as_object().unwrap() {
+        assert_eq!(
+            full["topics"][t]["count"], *c,
+            "{t}: recovered vs complete chunks"
+        );
+    }
+    eprintln!("killed at {cut} bytes: {expected} messages recovered");
+}
+
+#[test]
+fn recorder_closes_the_file_on_sigint_and_sigterm() {
+    if !dds_allowed("recorder_closes_the_file") {
+        return;
+    }
+    for (i, sig) in [libc::SIGINT, libc::SIGTERM].into_iter().enumerate() {
+        let dir = work_dir("ros_recording", &format!("signal{sig}"));
+        let file = dir.join("closed.mcap");
+        let ns = format!("/t_sig{sig}_{}", std::process::id());
+        let mut nodes = paced_graph(
+            &ns,
+            domain_id(220, 4, 8 + i as u32),
+            &dir,
+            &file,
+            &[("flush_period", "0.2".into())],
+        );
+        wait_for_chunks(&file, 2, Duration::from_secs(60), &nodes);
+        let pid = nodes[2].child.id() as i32;
+        // SAFETY: signalling a child process this test started.
+        unsafe {
+            libc::kill(pid, sig);
+        }
+        let code = nodes[2].wait_for(Duration::from_secs(15));
+        assert_eq!(
+            code,
+            Some(0),
+            "recorder after signal {sig}\n{}",
+            logs(&nodes)
+        );
+        let log = std::fs::read_to_string(&nodes[2].log).unwrap_or_default();
+        drop(nodes);
+        // A clean close: the strict reader accepts it, and the Python reader reads it all.
+        let info = last_json(
+            &run_ok(
+                {
+                    let mut c = swrc();
+                    c.arg("info").arg(&file).arg("--json");
+                    c
+                },
+                "swrc info",
+            ),
+            "info",
+        );
+        assert_eq!(info["summary"], "present", "{info}");
+        let r = py_report("read_mcap.py", &file);
+        assert_eq!(r["messages"], info["messages"], "{r}\n{info}");
+        assert_eq!(
+            r["statistics_message_count"], info["messages"],
+            "summary statistics: {r}"
+        );
+        // Everything written reached the file: its closing report equals the file's count.
+        let closing: serde_json::Value = log
+            .lines()
+            .rev()
+            .find_map(|l| serde_json::from_str(l).ok())
+            .unwrap_or_else(|| panic!("no closing JSON in the recorder log:\n{log}"));
+        assert_eq!(closing["messages"], info["messages"], "{closing}");
+        let signal = &r["topics"][format!("{ns}/signal")];
+        assert_eq!(signal["steps_consecutive"], true, "{signal}");
+    }
+}
