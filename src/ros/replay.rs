@@ -1,0 +1,1121 @@
+//! `swrc replay`: republishes a recording on its topics, at the recorded pace (scaled by
+//! `--rate`) or as fast as the graph takes it (`--max`).
+//!
+//! The recording is opened strictly and every selected message is decoded before anything
+//! is published, so a damaged file or payload stops the replay with the reader's error and
+//! nothing half-sent. Messages go out in `log_time` order (a stable sort of the file order),
+//! each on a typed publisher of its topic (ros2-client publishers are serde-typed), with its
+//! content, headers included, exactly as recorded.
+//!
+//! Paced replay publishes message i at `t0 + (log_time_i - log_time_0) / rate`: a thread
+//! sleep to shortly before the due time, then a spin, and it reports how late each publish
+//! started (p50 / p99 / max) and how far each interval between publishes was from the
+//! recorded one. `--max` honours the readout's flow-control credit as the signal source
+//! does: when a `readout_status` publisher exists in the namespace of a replayed `signal`
+//! topic, step n of that namespace's `signal` and `target` goes out only below its
+//! `accept_until` (FLOW_WINDOW steps before the first status arrives). Other topics, and
+//! every topic without such a readout, rely on the reliable writers' back-pressure.
+
+use crate::recording::{AnyMessage, MessageType, Recording};
+use crate::ros::args::{RosArgs, validate_topic_name};
+use crate::ros::msgs::{
+    ContactReadout, CurrentWaveform, DeviceStatus, ReadoutStatus, RecorderStatus, Signal,
+};
+use crate::ros::node::{FLOW_WINDOW, RosNode, runtime, shutdown_signal, status_qos, stream_qos};
+use crate::{Error, Result};
+use futures::StreamExt;
+use ros2_client::qos::WhenFull;
+use ros2_client::{Publisher, QosProfile, WriteError};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::future::Future;
+use std::path::PathBuf;
+use std::pin::Pin;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// Flags of `swrc replay`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ReplayArgs {
+    /// The MCAP recording.
+    pub file: PathBuf,
+    /// Pace: 1.0 replays at the recorded pace, 2.0 twice as fast.
+    #[arg(long, default_value_t = 1.0, conflicts_with = "max")]
+    pub rate: f64,
+    /// As fast as the graph takes it, without loss.
+    #[arg(long)]
+    pub max: bool,
+    /// Replay only these topics (as recorded, e.g. /spinwave/signal).
+    #[arg(long, num_args = 1..)]
+    pub topics: Vec<String>,
+    /// Publish a recorded topic under another name, `from:=to` (repeatable).
+    #[arg(long)]
+    pub remap: Vec<String>,
+    /// Print the report as one JSON object on the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Seconds to wait for a subscriber on every replayed data topic before publishing
+    /// (0: publish without waiting).
+    #[arg(long, default_value_t = 30.0)]
+    pub wait: f64,
+}
+
+/// How long the publishing thread spins before a due time instead of sleeping.
+const SPIN: Duration = Duration::from_micros(300);
+
+/// Longest single sleep, so SIGINT / SIGTERM is noticed promptly.
+const SLEEP_SLICE: Duration = Duration::from_millis(20);
+
+/// How long a reliable publish may block before the loop checks for a shutdown and retries.
+const PUBLISH_BLOCK: Duration = Duration::from_millis(100);
+
+/// Time after the last publish for the reliable writers to deliver what is in flight.
+const LINGER: Duration = Duration::from_millis(500);
+
+/// Time for readers found by discovery to match the writers, as the source node allows.
+const SETTLE: Duration = Duration::from_millis(300);
+
+/// A stall on a credit longer than this is reported once on stderr.
+const STALL_NOTICE: Duration = Duration::from_secs(5);
+
+/// One published topic of a replay.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayTopic {
+    /// The name it is published under (after remaps).
+    pub topic: String,
+    /// The recorded topics published on it (one, unless remaps merge topics).
+    pub recorded: Vec<String>,
+    pub message_type: MessageType,
+    /// Messages to publish.
+    pub messages: u64,
+}
+
+impl ReplayTopic {
+    /// Data topics (Signal, CurrentWaveform, ContactReadout) travel on the deep, reliable
+    /// stream profile and must have a subscriber before the replay starts.
+    pub fn is_data(&self) -> bool {
+        is_data_type(self.message_type)
+    }
+}
+
+fn is_data_type(t: MessageType) -> bool {
+    matches!(
+        t,
+        MessageType::Signal | MessageType::CurrentWaveform | MessageType::ContactReadout
+    )
+}
+
+/// One message to publish.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannedMessage {
+    /// Index into [`ReplayPlan::topics`].
+    pub topic: usize,
+    pub log_time: u64,
+    pub message: AnyMessage,
+}
+
+/// What a replay publishes, decoded and in order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayPlan {
+    pub topics: Vec<ReplayTopic>,
+    /// Messages sorted by `log_time` (stable: ties keep the file order).
+    pub messages: Vec<PlannedMessage>,
+    /// The remaps applied, `from -> to`.
+    pub remaps: BTreeMap<String, String>,
+}
+
+/// Parses a `--remap from:=to` rule: two absolute, valid topic names.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] naming the rule and what is wrong with it.
+pub fn parse_remap(rule: &str) -> Result<(String, String)> {
+    const FORM: &str = "from:=to with absolute topic names, e.g. /spinwave/signal:=/other/signal";
+    let Some((from, to)) = rule.split_once(":=") else {
+        return Err(Error::invalid("--remap", format!("'{rule}'"), FORM));
+    };
+    for name in [from, to] {
+        if !name.starts_with('/') {
+            return Err(Error::invalid(
+                "--remap",
+                format!("'{rule}'"),
+                &format!("{FORM} ('{name}' is not absolute)"),
+            ));
+        }
+        validate_topic_name(name).map_err(|e| Error::format(&format!("--remap {rule}"), e))?;
+    }
+    Ok((from.to_string(), to.to_string()))
+}
+
+impl ReplayPlan {
+    /// Picks the topics (`selected`, or every recorded topic when empty), applies the remaps
+    /// and decodes every message of the picked topics.
+    ///
+    /// # Errors
+    /// A topic or remap that names no recorded topic (the error lists them), remaps that put
+    /// two types on one topic, a payload that does not decode, or a damaged file.
+    pub fn build(
+        rec: &Recording,
+        selected: &[String],
+        remaps: &[(String, String)],
+    ) -> Result<Self> {
+        let what = format!("recording {}", rec.path.display());
+        // Recorded topics and their types; a topic on several channels must keep its type.
+        let mut recorded: BTreeMap<String, MessageType> = BTreeMap::new();
+        for c in rec.scan.channels.values() {
+            let ty = rec.channel_type(c)?;
+            if let Some(old) = recorded.insert(c.topic.clone(), ty)
+                && old != ty
+            {
+                return Err(Error::format(
+                    &what,
+                    format!(
+                        "topic {} is recorded on channels of two types ({} and {})",
+                        c.topic,
+                        old.schema_name(),
+                        ty.schema_name()
+                    ),
+                ));
+            }
+        }
+        let listing = || {
+            if recorded.is_empty() {
+                "the recording has no topics".to_string()
+            } else {
+                format!(
+                    "recorded topics: {}",
+                    recorded.keys().cloned().collect::<Vec<_>>().join(", ")
+                )
+            }
+        };
+        let mut picked: Vec<String> = Vec::new();
+        if selected.is_empty() {
+            picked.extend(recorded.keys().cloned());
+        } else {
+            for t in selected {
+                if !recorded.contains_key(t) {
+                    return Err(Error::invalid(
+                        "--topics",
+                        t,
+                        &format!("a topic of the recording ({})", listing()),
+                    ));
+                }
+                if !picked.contains(t) {
+                    picked.push(t.clone());
+                }
+            }
+        }
+        let mut remap_of: BTreeMap<String, String> = BTreeMap::new();
+        for (from, to) in remaps {
+            if !picked.contains(from) {
+                return Err(Error::invalid(
+                    "--remap",
+                    format!("{from}:={to}"),
+                    &format!(
+                        "a rule whose left side is a replayed topic ({})",
+                        if selected.is_empty() {
+                            listing()
+                        } else {
+                            format!("replayed topics: {}", picked.join(", "))
+                        }
+                    ),
+                ));
+            }
+            if remap_of.insert(from.clone(), to.clone()).is_some() {
+                return Err(Error::invalid(
+                    "--remap",
+                    format!("{from}:={to}"),
+                    &format!("one rule per topic ({from} is remapped twice)"),
+                ));
+            }
+        }
+        // Published topics, in the order the recorded topics were picked.
+        let mut topics: Vec<ReplayTopic> = Vec::new();
+        let mut index_of: BTreeMap<String, usize> = BTreeMap::new();
+        for t in &picked {
+            let ty = recorded[t];
+            let out = remap_of.get(t).cloned().unwrap_or_else(|| t.clone());
+            match topics.iter_mut().position(|o| o.topic == out) {
+                Some(i) => {
+                    if topics[i].message_type != ty {
+                        return Err(Error::format(
+                            "--remap",
+                            format!(
+                                "{t} ({}) and {} ({}) would both be published on {out}",
+                                ty.schema_name(),
+                                topics[i].recorded.join(", "),
+                                topics[i].message_type.schema_name()
+                            ),
+                        ));
+                    }
+                    topics[i].recorded.push(t.clone());
+                    index_of.insert(t.clone(), i);
+                }
+                None => {
+                    index_of.insert(t.clone(), topics.len());
+                    topics.push(ReplayTopic {
+                        topic: out,
+                        recorded: vec![t.clone()],
+                        message_type: ty,
+                        messages: 0,
+                    });
+                }
+            }
+        }
+        let mut messages = Vec::new();
+        let mut ordinal = 0u64;
+        rec.for_each(|m| {
+            ordinal += 1;
+            let Some(&i) = index_of.get(&m.channel.topic) else {
+                return Ok(());
+            };
+            let message = topics[i].message_type.decode(m.data).map_err(|e| {
+                Error::format(
+                    &format!("{what} topic {}", m.channel.topic),
+                    format!(
+                        "message {ordinal} of the file (sequence {}, log_time {}): {e}",
+                        m.sequence, m.log_time
+                    ),
+                )
+            })?;
+            topics[i].messages += 1;
+            messages.push(PlannedMessage {
+                topic: i,
+                log_time: m.log_time,
+                message,
+            });
+            Ok(())
+        })?;
+        messages.sort_by_key(|m| m.log_time);
+        Ok(ReplayPlan {
+            topics,
+            messages,
+            remaps: remap_of,
+        })
+    }
+
+    /// Recorded time from the first to the last message, in seconds.
+    pub fn recorded_s(&self) -> f64 {
+        match (self.messages.first(), self.messages.last()) {
+            (Some(a), Some(b)) => b.log_time.saturating_sub(a.log_time) as f64 * 1e-9,
+            _ => 0.0,
+        }
+    }
+
+    /// The flow-control credits `--max` may follow: for every published `<ns>/signal` of
+    /// type Signal whose `<ns>/readout_status` is not itself replayed, that status topic and
+    /// the indexes of the topics it gates (`<ns>/signal` and, if replayed, `<ns>/target`).
+    pub fn credit_gates(&self) -> Vec<(String, Vec<usize>)> {
+        let mut gates = Vec::new();
+        for t in &self.topics {
+            let Some(ns) = t.topic.strip_suffix("/signal") else {
+                continue;
+            };
+            if t.message_type != MessageType::Signal {
+                continue;
+            }
+            let status = format!("{ns}/readout_status");
+            if self.topics.iter().any(|o| o.topic == status) {
+                // We would be hearing our own replayed statuses.
+                continue;
+            }
+            let gated = self
+                .topics
+                .iter()
+                .enumerate()
+                .filter(|(_, o)| {
+                    o.message_type == MessageType::Signal
+                        && (o.topic == format!("{ns}/signal") || o.topic == format!("{ns}/target"))
+                })
+                .map(|(i, _)| i)
+                .collect();
+            gates.push((status, gated));
+        }
+        gates
+    }
+}
+
+/// Quantile `q` (nearest rank) of `v`, which must be sorted; `None` when empty.
+pub fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
+    if sorted.is_empty() {
+        return None;
+    }
+    let rank = (q * sorted.len() as f64).ceil().max(1.0) as usize;
+    Some(sorted[rank.min(sorted.len()) - 1])
+}
+
+/// What `swrc replay` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReplayReport {
+    pub file: String,
+    /// Messages published.
+    pub messages: u64,
+    /// Messages published per topic (published names).
+    pub topics: BTreeMap<String, u64>,
+    /// Remaps applied, `from -> to`.
+    pub remaps: BTreeMap<String, String>,
+    /// From the first publish to the end of the last.
+    pub wall_s: f64,
+    pub messages_per_s: f64,
+    /// Recorded time between the first and last message.
+    pub recorded_s: f64,
+    /// The pace (`None` with `--max`).
+    pub rate: Option<f64>,
+    pub max: bool,
+    /// Status topics whose credit paced `signal` / `target` (`--max`).
+    pub flow_control: Vec<String>,
+    /// Steps that waited for credit.
+    pub credit_waits: u64,
+    /// Publishes that found the reliable writer's window full and retried.
+    pub blocked: u64,
+    /// How late each publish started after its due time (paced replay).
+    pub timing_error_p50_s: Option<f64>,
+    pub timing_error_p99_s: Option<f64>,
+    pub timing_error_max_s: Option<f64>,
+    /// |actual interval between publishes - recorded interval / rate| (paced replay).
+    pub interval_error_p50_s: Option<f64>,
+    pub interval_error_p99_s: Option<f64>,
+    pub interval_error_max_s: Option<f64>,
+    /// Ended early by SIGINT / SIGTERM.
+    pub interrupted: bool,
+}
+
+impl std::fmt::Display for ReplayReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let per_topic: Vec<String> = self
+            .topics
+            .iter()
+            .map(|(t, n)| format!("{t} {n}"))
+            .collect();
+        write!(
+            f,
+            "replayed {} messages ({}) in {:.3} s ({:.0} messages/s, {})",
+            self.messages,
+            per_topic.join(", "),
+            self.wall_s,
+            self.messages_per_s,
+            match self.rate {
+                Some(r) => format!("rate {r}, recorded {:.3} s", self.recorded_s),
+                None => "as fast as the graph takes it".into(),
+            }
+        )?;
+        let ms = |v: Option<f64>| v.map_or("-".to_string(), |s| format!("{:.3}", s * 1e3));
+        if self.rate.is_some() {
+            write!(
+                f,
+                "; timing error p50 {} / p99 {} / max {} ms, interval error p50 {} / p99 {} / max {} ms",
+                ms(self.timing_error_p50_s),
+                ms(self.timing_error_p99_s),
+                ms(self.timing_error_max_s),
+                ms(self.interval_error_p50_s),
+                ms(self.interval_error_p99_s),
+                ms(self.interval_error_max_s),
+            )?;
+        }
+        if !self.flow_control.is_empty() {
+            write!(
+                f,
+                "; credit from {} ({} steps waited)",
+                self.flow_control.join(", "),
+                self.credit_waits
+            )?;
+        }
+        if self.blocked > 0 {
+            write!(f, "; {} publishes blocked on a full writer", self.blocked)?;
+        }
+        if self.interrupted {
+            write!(f, "; interrupted")?;
+        }
+        Ok(())
+    }
+}
+
+/// Stream topics block a little at a time so a shutdown is noticed; the rest as the graph.
+fn qos_for(ty: MessageType) -> QosProfile {
+    if is_data_type(ty) {
+        stream_qos().reliability_reliable(WhenFull::Wait(PUBLISH_BLOCK))
+    } else {
+        status_qos()
+    }
+}
+
+type WaitFuture<'a> = Pin<Box<dyn Future<Output = ()> + Send + 'a>>;
+
+macro_rules! typed_publishers {
+    ($($t:ident),*) => {
+        /// A typed publisher of one replayed topic.
+        enum Out {
+            $($t(Publisher<$t>),)*
+        }
+
+        impl Out {
+            fn create(node: &mut RosNode, topic: &str, ty: MessageType) -> Result<Self> {
+                Ok(match ty {
+                    $(MessageType::$t => Out::$t(node.publisher::<$t>(topic, qos_for(ty))?),)*
+                })
+            }
+
+            /// Publishes `m`; gives it back when the writer's window stayed full.
+            fn try_publish(&self, m: AnyMessage) -> Result<Option<AnyMessage>> {
+                match (self, m) {
+                    $((Out::$t(p), AnyMessage::$t(m)) => match p.publish(m) {
+                        Ok(()) => Ok(None),
+                        Err(WriteError::WouldBlock { data }) => Ok(Some(AnyMessage::$t(data))),
+                        Err(e) => Err(Error::middleware("publish", e.to_string())),
+                    },)*
+                    (_, m) => Err(Error::format(
+                        "replay",
+                        format!("a {} message reached another type's publisher", m.message_type().schema_name()),
+                    )),
+                }
+            }
+
+            fn wait_for_subscription<'a>(&'a self, node: &'a ros2_client::Node) -> WaitFuture<'a> {
+                match self {
+                    $(Out::$t(p) => Box::pin(p.wait_for_subscription(node)),)*
+                }
+            }
+        }
+    };
+}
+
+typed_publishers!(
+    CurrentWaveform,
+    ContactReadout,
+    Signal,
+    DeviceStatus,
+    ReadoutStatus,
+    RecorderStatus
+);
+
+/// The credit of one namespace's readout.
+struct Gate {
+    status_topic: String,
+    credit: Arc<AtomicU64>,
+    /// A status arrived (or a publisher of it was discovered): follow the credit.
+    active: Arc<AtomicBool>,
+}
+
+/// Sleeps until `due` (thread sleep, then a spin for the last [`SPIN`]); false when a
+/// shutdown was asked for meanwhile.
+fn sleep_until(due: Instant, stop: &AtomicBool) -> bool {
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            return false;
+        }
+        let now = Instant::now();
+        if now >= due {
+            return true;
+        }
+        let left = due - now;
+        if left > SPIN {
+            std::thread::sleep((left - SPIN).min(SLEEP_SLICE));
+        } else {
+            std::hint::spin_loop();
+        }
+    }
+}
+
+/// Replays the recording.
+///
+/// # Errors
+/// A damaged recording, bad flags or middleware failure.
+pub fn run(args: &ReplayArgs) -> Result<()> {
+    let rate = if args.max {
+        None
+    } else {
+        if !(args.rate.is_finite() && args.rate > 0.0) {
+            return Err(Error::invalid(
+                "--rate",
+                args.rate,
+                "a finite factor > 0 (1.0: the recorded pace), or --max",
+            ));
+        }
+        Some(args.rate)
+    };
+    if !(args.wait.is_finite() && (0.0..=86_400.0).contains(&args.wait)) {
+        return Err(Error::invalid(
+            "--wait",
+            args.wait,
+            "0 ..= 86400 seconds (0: publish without waiting for subscribers)",
+        ));
+    }
+    let remaps = args
+        .remap
+        .iter()
+        .map(|r| parse_remap(r))
+        .collect::<Result<Vec<_>>>()?;
+    let plan = {
+        let rec = Recording::open(&args.file)?;
+        ReplayPlan::build(&rec, &args.topics, &remaps)?
+    };
+    if plan.messages.is_empty() {
+        return Err(Error::format(
+            &format!("recording {}", args.file.display()),
+            format!(
+                "no messages to replay on {}",
+                if plan.topics.is_empty() {
+                    "any topic".to_string()
+                } else {
+                    plan.topics
+                        .iter()
+                        .map(|t| t.topic.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                }
+            ),
+        ));
+    }
+    // The due time of the last message must be representable.
+    if let Some(r) = rate {
+        let span = plan.recorded_s() / r;
+        if !(span.is_finite() && span < 1e9) {
+            return Err(Error::invalid(
+                "--rate",
+                r,
+                &format!(
+                    "a factor that replays the recorded {:.3} s in under 1e9 s",
+                    plan.recorded_s()
+                ),
+            ));
+        }
+    }
+    let rt = runtime()?;
+    let _guard = rt.enter();
+    let report = replay(&rt, plan, rate, args)?;
+    println!("{report}");
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string(&report).map_err(|e| Error::format("replay report", e))?
+        );
+    }
+    Ok(())
+}
+
+fn replay(
+    rt: &tokio::runtime::Runtime,
+    plan: ReplayPlan,
+    rate: Option<f64>,
+    args: &ReplayArgs,
+) -> Result<ReplayReport> {
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        rt.spawn(async move {
+            shutdown_signal().await;
+            stop.store(true, Ordering::SeqCst);
+        });
+    }
+    let mut node = RosNode::new("replay", RosArgs::default(), &[])?;
+    let mut outs = Vec::with_capacity(plan.topics.len());
+    for t in &plan.topics {
+        outs.push(Out::create(&mut node, &t.topic, t.message_type)?);
+    }
+    // Credit gates (--max): the readout's status in the namespace of each replayed signal.
+    let mut gates: Vec<Gate> = Vec::new();
+    let mut gate_of: Vec<Option<usize>> = vec![None; plan.topics.len()];
+    if rate.is_none() {
+        for (status_topic, gated) in plan.credit_gates() {
+            let sub = node.subscription::<ReadoutStatus>(&status_topic, status_qos())?;
+            let gate = Gate {
+                status_topic,
+                credit: Arc::new(AtomicU64::new(FLOW_WINDOW)),
+                active: Arc::new(AtomicBool::new(false)),
+            };
+            let (credit, active) = (gate.credit.clone(), gate.active.clone());
+            rt.spawn(async move {
+                let mut stream = Box::pin(sub.async_stream());
+                while let Some(item) = stream.next().await {
+                    if let Ok((s, _)) = item {
+                        credit.fetch_max(s.accept_until, Ordering::SeqCst);
+                        active.store(true, Ordering::SeqCst);
+                    }
+                }
+            });
+            for i in gated {
+                gate_of[i] = Some(gates.len());
+            }
+            gates.push(gate);
+        }
+    }
+
+    // Subscribers of every data topic with messages, within --wait.
+    let waiting: Vec<usize> = plan
+        .topics
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| t.is_data() && t.messages > 0)
+        .map(|(i, _)| i)
+        .collect();
+    if args.wait > 0.0 && !waiting.is_empty() {
+        let limit = Duration::from_secs_f64(args.wait);
+        let names: Vec<&str> = waiting
+            .iter()
+            .map(|&i| plan.topics[i].topic.as_str())
+            .collect();
+        node.log(&format!(
+            "{} messages from {}; waiting up to {} s for subscribers on {}",
+            plan.messages.len(),
+            args.file.display(),
+            args.wait,
+            names.join(", ")
+        ));
+        let found: Option<Vec<bool>> = rt.block_on(async {
+            let waits = waiting.iter().map(|&i| {
+                let w = outs[i].wait_for_subscription(&node.node);
+                async move { tokio::time::timeout(limit, w).await.is_ok() }
+            });
+            tokio::select! {
+                r = futures::future::join_all(waits) => Some(r),
+                _ = stopped(&stop) => None,
+            }
+        });
+        let Some(found) = found else {
+            return Ok(empty_report(&plan, rate, args));
+        };
+        let missing: Vec<&str> = names
+            .iter()
+            .zip(&found)
+            .filter(|(_, f)| !**f)
+            .map(|(n, _)| *n)
+            .collect();
+        if !missing.is_empty() {
+            return Err(Error::middleware(
+                "replay",
+                format!(
+                    "no subscriber on {} after {} s (domain {}): start the nodes that take {}, replay other topics (--topics), or publish anyway with --wait 0",
+                    missing.join(", "),
+                    args.wait,
+                    node.node.domain_id(),
+                    if missing.len() == 1 { "it" } else { "them" },
+                ),
+            ));
+        }
+        std::thread::sleep(SETTLE);
+    }
+    for g in &gates {
+        if node.node.publisher_count(&g.status_topic) > 0 {
+            g.active.store(true, Ordering::SeqCst);
+        }
+    }
+    let flow_control: Vec<String> = gates
+        .iter()
+        .filter(|g| g.active.load(Ordering::SeqCst))
+        .map(|g| g.status_topic.clone())
+        .collect();
+    node.log(&format!(
+        "replaying {} messages {}{}",
+        plan.messages.len(),
+        match rate {
+            Some(r) => format!("at rate {r}"),
+            None => "as fast as the graph takes them".into(),
+        },
+        if flow_control.is_empty() {
+            String::new()
+        } else {
+            format!(", within the credit of {}", flow_control.join(", "))
+        }
+    ));
+
+    let mut counts = vec![0u64; plan.topics.len()];
+    let mut timing = Vec::with_capacity(if rate.is_some() {
+        plan.messages.len()
+    } else {
+        0
+    });
+    let mut intervals = Vec::with_capacity(timing.capacity());
+    let (mut credit_waits, mut blocked) = (0u64, 0u64);
+    let mut interrupted = false;
+    let lt0 = plan.messages[0].log_time;
+    let recorded_s = plan.recorded_s();
+    let mut previous: Option<(Instant, u64)> = None;
+    let t0 = Instant::now();
+    let mut t_end = t0;
+    for pm in plan.messages {
+        if stop.load(Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
+        let due = match rate {
+            Some(r) => {
+                let offset = Duration::try_from_secs_f64((pm.log_time - lt0) as f64 * 1e-9 / r)
+                    .map_err(|e| Error::invalid("--rate", r, &format!("a usable pace ({e})")))?;
+                let due = t0.checked_add(offset).ok_or_else(|| {
+                    Error::invalid("--rate", r, "a pace whose due times fit the clock")
+                })?;
+                if !sleep_until(due, &stop) {
+                    interrupted = true;
+                    break;
+                }
+                Some(due)
+            }
+            None => None,
+        };
+        if let (Some(g), Some(step)) = (gate_of[pm.topic], pm.message.step()) {
+            let g = &gates[g];
+            if g.active.load(Ordering::Relaxed) && step >= g.credit.load(Ordering::Relaxed) {
+                credit_waits += 1;
+                let since = Instant::now();
+                let mut noticed = false;
+                while g.active.load(Ordering::Relaxed) && step >= g.credit.load(Ordering::Relaxed) {
+                    if stop.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    if !noticed && since.elapsed() > STALL_NOTICE {
+                        noticed = true;
+                        node.log(&format!(
+                            "step {step} waits for credit on {} (accept_until {}): is its readout running and fed by a device?",
+                            g.status_topic,
+                            g.credit.load(Ordering::Relaxed)
+                        ));
+                    }
+                    std::thread::sleep(Duration::from_micros(100));
+                }
+                if stop.load(Ordering::Relaxed) {
+                    interrupted = true;
+                    break;
+                }
+            }
+        }
+        let sent = Instant::now();
+        let mut message = Some(pm.message);
+        while let Some(m) = message.take() {
+            message = outs[pm.topic].try_publish(m)?;
+            if message.is_some() {
+                blocked += 1;
+                if stop.load(Ordering::Relaxed) {
+                    break;
+                }
+            }
+        }
+        if message.is_some() {
+            interrupted = true;
+            break;
+        }
+        t_end = Instant::now();
+        counts[pm.topic] += 1;
+        if let Some(due) = due {
+            timing.push(sent.saturating_duration_since(due).as_secs_f64());
+            if let (Some((prev, prev_lt)), Some(r)) = (previous, rate) {
+                let recorded = (pm.log_time - prev_lt) as f64 * 1e-9 / r;
+                intervals.push(((sent - prev).as_secs_f64() - recorded).abs());
+            }
+            previous = Some((sent, pm.log_time));
+        }
+    }
+    let wall = (t_end - t0).as_secs_f64();
+    // Let the reliable writers deliver (and resend) what is still in flight.
+    std::thread::sleep(LINGER);
+    timing.sort_by(f64::total_cmp);
+    intervals.sort_by(f64::total_cmp);
+    let messages: u64 = counts.iter().sum();
+    let mut topics = BTreeMap::new();
+    for (t, n) in plan.topics.iter().zip(&counts) {
+        *topics.entry(t.topic.clone()).or_insert(0) += n;
+    }
+    let report = ReplayReport {
+        file: args.file.display().to_string(),
+        messages,
+        topics,
+        remaps: plan.remaps.clone(),
+        wall_s: wall,
+        messages_per_s: if wall > 0.0 {
+            messages as f64 / wall
+        } else {
+            0.0
+        },
+        recorded_s,
+        rate,
+        max: rate.is_none(),
+        flow_control,
+        credit_waits,
+        blocked,
+        timing_error_p50_s: quantile(&timing, 0.5),
+        timing_error_p99_s: quantile(&timing, 0.99),
+        timing_error_max_s: timing.last().copied(),
+        interval_error_p50_s: quantile(&intervals, 0.5),
+        interval_error_p99_s: quantile(&intervals, 0.99),
+        interval_error_max_s: intervals.last().copied(),
+        interrupted,
+    };
+    Ok(report)
+}
+
+/// Resolves once a shutdown was asked for.
+async fn stopped(stop: &AtomicBool) {
+    while !stop.load(Ordering::Relaxed) {
+        tokio::time::sleep(SLEEP_SLICE).await;
+    }
+}
+
+/// The report of a replay stopped before it published anything.
+fn empty_report(plan: &ReplayPlan, rate: Option<f64>, args: &ReplayArgs) -> ReplayReport {
+    ReplayReport {
+        file: args.file.display().to_string(),
+        messages: 0,
+        topics: plan.topics.iter().map(|t| (t.topic.clone(), 0)).collect(),
+        remaps: plan.remaps.clone(),
+        wall_s: 0.0,
+        messages_per_s: 0.0,
+        recorded_s: plan.recorded_s(),
+        rate,
+        max: rate.is_none(),
+        flow_control: Vec::new(),
+        credit_waits: 0,
+        blocked: 0,
+        timing_error_p50_s: None,
+        timing_error_p99_s: None,
+        timing_error_max_s: None,
+        interval_error_p50_s: None,
+        interval_error_p99_s: None,
+        interval_error_max_s: None,
+        interrupted: true,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::recording::writer::OfferedQos;
+    use crate::recording::{McapRecorder, RecordOptions};
+    use crate::ros::msgs::{Header, Time, to_cdr};
+
+    fn signal(step: u64) -> Signal {
+        Signal {
+            header: Header {
+                stamp: Time::from_nanos(1_700_000_000_000_000_000 + step),
+                frame_id: "src".into(),
+            },
+            step,
+            values: vec![step as f64 * 0.25],
+        }
+    }
+
+    /// A recording with /a/signal and /a/target (steps 0..n) and one /a/readout_status,
+    /// written with log_times slightly out of order.
+    fn write(path: &std::path::Path, n: u64) {
+        let mut w = McapRecorder::create(path, &RecordOptions::default()).unwrap();
+        let sig = w
+            .channel("/a/signal", MessageType::Signal, OfferedQos::stream())
+            .unwrap();
+        let tgt = w
+            .channel("/a/target", MessageType::Signal, OfferedQos::stream())
+            .unwrap();
+        let st = w
+            .channel(
+                "/a/readout_status",
+                MessageType::ReadoutStatus,
+                OfferedQos::status(),
+            )
+            .unwrap();
+        for k in 0..n {
+            let lt = 1_000 + k * 1_000;
+            // The target of step k is logged just before its signal, but written after it.
+            w.write(sig, lt, lt, &to_cdr(&signal(k)).unwrap()).unwrap();
+            w.write(tgt, lt - 1, lt, &to_cdr(&signal(k + 100)).unwrap())
+                .unwrap();
+        }
+        let status = ReadoutStatus {
+            accept_until: 7,
+            ..Default::default()
+        };
+        w.write(st, 1_500, 1_500, &to_cdr(&status).unwrap())
+            .unwrap();
+        w.finish().unwrap();
+    }
+
+    /// A file in a directory of this test process (removed when the test ends).
+    fn tmp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("swrc-replay-unit-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        d.join(name)
+    }
+
+    fn remove(paths: &[&std::path::Path]) {
+        for p in paths {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+
+    #[test]
+    fn remap_rules_are_checked() {
+        assert_eq!(
+            parse_remap("/a/signal:=/b/signal").unwrap(),
+            ("/a/signal".into(), "/b/signal".into())
+        );
+        for bad in [
+            "/a/signal",
+            "/a/signal:=b/signal",
+            "a:=/b",
+            "/a:=/b c",
+            "/a:=",
+            ":=/b",
+        ] {
+            let e = parse_remap(bad).unwrap_err().to_string();
+            assert!(e.contains("--remap"), "{bad}: {e}");
+        }
+        assert!(
+            parse_remap("/a/signal=/b/signal")
+                .unwrap_err()
+                .to_string()
+                .contains("from:=to")
+        );
+    }
+
+    #[test]
+    fn plan_selects_remaps_sorts_and_decodes() {
+        let p = tmp("plan.mcap");
+        write(&p, 5);
+        let rec = Recording::open(&p).unwrap();
+        let all = ReplayPlan::build(&rec, &[], &[]).unwrap();
+        assert_eq!(all.topics.len(), 3);
+        assert_eq!(all.messages.len(), 11);
+        // log_time order, ties in file order: target k (lt - 1) before signal k.
+        let lts: Vec<u64> = all.messages.iter().map(|m| m.log_time).collect();
+        assert!(lts.windows(2).all(|w| w[0] <= w[1]), "{lts:?}");
+        let first = &all.messages[0];
+        assert_eq!(all.topics[first.topic].topic, "/a/target");
+        assert_eq!(first.message, AnyMessage::Signal(signal(100)));
+        // Replaying the readout's status too: no credit to follow.
+        assert!(all.credit_gates().is_empty());
+
+        let sel = vec!["/a/signal".to_string(), "/a/target".to_string()];
+        let remaps = vec![
+            parse_remap("/a/signal:=/b/signal").unwrap(),
+            parse_remap("/a/target:=/b/target").unwrap(),
+        ];
+        let plan = ReplayPlan::build(&rec, &sel, &remaps).unwrap();
+        let names: Vec<&str> = plan.topics.iter().map(|t| t.topic.as_str()).collect();
+        assert_eq!(names, ["/b/signal", "/b/target"]);
+        assert_eq!(plan.topics[0].messages, 5);
+        assert_eq!(plan.remaps["/a/signal"], "/b/signal");
+        assert_eq!(
+            plan.credit_gates(),
+            vec![("/b/readout_status".to_string(), vec![0, 1])]
+        );
+        let steps: Vec<u64> = plan
+            .messages
+            .iter()
+            .filter(|m| m.topic == 0)
+            .filter_map(|m| m.message.step())
+            .collect();
+        assert_eq!(steps, [0, 1, 2, 3, 4]);
+        assert!((plan.recorded_s() - 4_001e-9).abs() < 1e-15);
+        drop(rec);
+        remove(&[&p]);
+    }
+
+    #[test]
+    fn plan_errors_name_what_is_recorded() {
+        let p = tmp("errors.mcap");
+        write(&p, 2);
+        let rec = Recording::open(&p).unwrap();
+        let e = ReplayPlan::build(&rec, &["/a/signals".into()], &[])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("/a/signals") && e.contains("/a/signal, /a/target"),
+            "{e}"
+        );
+        let e = ReplayPlan::build(&rec, &[], &[parse_remap("/x:=/y").unwrap()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("/x:=/y") && e.contains("/a/readout_status"),
+            "{e}"
+        );
+        let twice = [
+            parse_remap("/a/signal:=/b/signal").unwrap(),
+            parse_remap("/a/signal:=/c/signal").unwrap(),
+        ];
+        let e = ReplayPlan::build(&rec, &[], &twice)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("twice"), "{e}");
+        // Two types on one topic.
+        let clash = [parse_remap("/a/readout_status:=/a/signal").unwrap()];
+        let e = ReplayPlan::build(&rec, &[], &clash)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("ReadoutStatus") && e.contains("/a/signal"),
+            "{e}"
+        );
+        // Two topics of one type may merge.
+        let merge = [parse_remap("/a/target:=/a/signal").unwrap()];
+        let plan = ReplayPlan::build(&rec, &[], &merge).unwrap();
+        let sig = plan.topics.iter().find(|t| t.topic == "/a/signal").unwrap();
+        assert_eq!(sig.recorded, ["/a/signal", "/a/target"]);
+        assert_eq!(sig.messages, 4);
+        drop(rec);
+        remove(&[&p]);
+    }
+
+    #[test]
+    fn damaged_files_and_bad_flags_give_errors() {
+        let p = tmp("cut.mcap");
+        write(&p, 50);
+        let bytes = std::fs::read(&p).unwrap();
+        std::fs::write(&p, &bytes[..bytes.len() * 2 / 3]).unwrap();
+        let args = |file: PathBuf| ReplayArgs {
+            file,
+            rate: 1.0,
+            max: false,
+            topics: vec![],
+            remap: vec![],
+            json: false,
+            wait: 1.0,
+        };
+        let e = run(&args(p.clone())).unwrap_err().to_string();
+        assert!(e.contains("cut.mcap"), "{e}");
+        let e = run(&args(tmp("missing.mcap"))).unwrap_err().to_string();
+        assert!(e.contains("missing.mcap"), "{e}");
+        let good = tmp("good.mcap");
+        write(&good, 2);
+        for (rate, wait) in [(0.0, 1.0), (f64::NAN, 1.0), (-1.0, 1.0), (1.0, -1.0)] {
+            let mut a = args(good.clone());
+            a.rate = rate;
+            a.wait = wait;
+            assert!(run(&a).is_err());
+        }
+        let mut a = args(good.clone());
+        a.rate = 1e-300;
+        let e = run(&a).unwrap_err().to_string();
+        assert!(e.contains("--rate"), "{e}");
+        let mut a = args(good.clone());
+        a.remap = vec!["nope".into()];
+        assert!(run(&a).unwrap_err().to_string().contains("from:=to"));
+        remove(&[&p, &good]);
+    }
+
+    #[test]
+    fn a_payload_that_does_not_decode_is_named() {
+        let p = tmp("payload.mcap");
+        let mut w = McapRecorder::create(&p, &RecordOptions::default()).unwrap();
+        let sig = w
+            .channel("/a/signal", MessageType::Signal, OfferedQos::stream())
+            .unwrap();
+        w.write(sig, 10, 10, &to_cdr(&signal(0)).unwrap()).unwrap();
+        w.write(sig, 20, 20, &[0, 1, 0, 0, 9]).unwrap();
+        w.finish().unwrap();
+        let rec = Recording::open(&p).unwrap();
+        let e = ReplayPlan::build(&rec, &[], &[]).unwrap_err().to_string();
+        assert!(
+            e.contains("/a/signal") && e.contains("message 2") && e.contains("log_time 20"),
+            "{e}"
+        );
+        drop(rec);
+        remove(&[&p]);
+    }
+
+    #[test]
+    fn quantiles_use_the_nearest_rank() {
+        assert_eq!(quantile(&[], 0.5), None);
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(quantile(&v, 0.5), Some(50.0));
+        assert_eq!(quantile(&v, 0.99), Some(99.0));
+        assert_eq!(quantile(&v, 1.0), Some(100.0));
+        assert_eq!(quantile(&[3.0], 0.99), Some(3.0));
+    }
+}
