@@ -182,6 +182,11 @@ impl McapRecorder {
             .profile("ros2")
             .library(format!("swrc/{}", env!("CARGO_PKG_VERSION")))
             .compression(opts.compression.to_mcap())
+            // zstd's fastest level, compressed on the calling thread: the recorder already
+            // writes on a thread of its own, and extra compression threads only compete
+            // with the graph for cores.
+            .compression_level(1)
+            .compression_threads(0)
             .chunk_size(Some(opts.chunk_size))
             .create(BufWriter::with_capacity(1 << 20, file))
             .map_err(|e| write_err(path, e))?;

@@ -23,6 +23,7 @@ use crate::ros::node::{FLOW_WINDOW, RosNode, now_ns, shutdown_signal, status_qos
 use crate::ros::params::NodeParams;
 use crate::{Error, Result};
 use futures::StreamExt;
+use ros2_client::qos::History;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
@@ -184,13 +185,39 @@ enum Item {
     Flush,
 }
 
+/// Keep-last depth of the recorder's data subscriptions. The credit keeps every data topic
+/// within `window + DOWNSTREAM_SLACK` steps of what has been written, well inside this, so
+/// no sample is overwritten before the recorder takes it however late it takes it.
+pub const RECORDER_DEPTH: usize = 16 * 1024;
+
+/// How far the topics downstream of the input (`current`, `readout`, `prediction`) may lag
+/// the credit on top of `window`: the graph's own latency and the readout's lookahead (a
+/// Lorenz episode reads its whole teacher window, 2401 steps, before encoding its first
+/// step), so the recorder never holds a run back the readout itself would let through.
+pub const DOWNSTREAM_SLACK: u64 = 4096;
+
+/// A topic that has not delivered for this long has stopped (a mode change, the end of a
+/// test block) and no longer holds the credit back.
+const IDLE: Duration = Duration::from_millis(500);
+
+/// Which part of the credit a topic takes part in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Role {
+    /// `signal`, `target`: the steps the credit gates.
+    Input,
+    /// Other per-step data topics.
+    Downstream,
+    /// Status topics (no step).
+    Status,
+}
+
 /// What the writer has done, shared with the status task.
-#[derive(Debug, Default, Clone)]
+#[derive(Debug, Clone)]
 struct Progress {
     counts: Vec<u64>,
-    /// Last step written of each input topic (`signal`, `target`: the steps the credit
-    /// gates); `None` for the other topics.
-    last_step: Vec<Option<u64>>,
+    roles: Vec<Role>,
+    /// Last step written of each data topic, and when.
+    last_step: Vec<Option<(u64, Instant)>>,
     messages: u64,
     bytes: u64,
     chunks: u64,
@@ -198,15 +225,36 @@ struct Progress {
 }
 
 impl Progress {
-    /// Steps below this may be published: `window` past the slowest input topic written.
-    /// Everything downstream of an input step reaches the writer's queue after it, so a
-    /// writer that falls behind holds the inputs back first.
-    fn accept_until(&self, window: u64) -> u64 {
-        self.last_step
-            .iter()
-            .flatten()
-            .min()
-            .map_or(window, |s| s + 1 + window)
+    fn new(roles: Vec<Role>) -> Self {
+        Progress {
+            counts: vec![0; roles.len()],
+            last_step: vec![None; roles.len()],
+            roles,
+            messages: 0,
+            bytes: 0,
+            chunks: 0,
+            error: None,
+        }
+    }
+
+    /// Steps below this may be published: `window` past the slowest input topic written,
+    /// and `window + DOWNSTREAM_SLACK` past the slowest downstream topic still flowing, so
+    /// a writer that falls behind holds the source back before any subscription's history
+    /// could overflow.
+    fn accept_until(&self, window: u64, now: Instant) -> u64 {
+        let mut credit = None::<u64>;
+        for (role, last) in self.roles.iter().zip(&self.last_step) {
+            let Some((step, at)) = *last else { continue };
+            let c = match role {
+                Role::Input => step + 1 + window,
+                Role::Downstream if now.duration_since(at) < IDLE => {
+                    step + 1 + window + DOWNSTREAM_SLACK
+                }
+                _ => continue,
+            };
+            credit = Some(credit.map_or(c, |x| x.min(c)));
+        }
+        credit.unwrap_or(window)
     }
 }
 
@@ -315,20 +363,24 @@ async fn serve(args: RosArgs) -> Result<()> {
     recorder.flush()?;
 
     let (tx, mut rx) = tokio::sync::mpsc::channel::<Item>(4 * window as usize + 64);
-    let progress = Arc::new(Mutex::new(Progress {
-        counts: vec![0; specs.len()],
-        last_step: vec![None; specs.len()],
-        ..Default::default()
-    }));
     let is_input = |s: &TopicSpec| {
         let base = s.name.rsplit('/').next().unwrap_or(&s.name);
         s.ty == MessageType::Signal && (base == "signal" || base == "target")
     };
-    let gates: Vec<bool> = if specs.iter().any(is_input) {
-        specs.iter().map(is_input).collect()
-    } else {
-        specs.iter().map(|s| s.ty == MessageType::Signal).collect()
-    };
+    let any_input = specs.iter().any(is_input);
+    let roles: Vec<Role> = specs
+        .iter()
+        .map(|s| match s.ty {
+            _ if is_input(s) => Role::Input,
+            // Without the graph's input topics, every Signal topic is an input.
+            MessageType::Signal if !any_input => Role::Input,
+            MessageType::Signal | MessageType::CurrentWaveform | MessageType::ContactReadout => {
+                Role::Downstream
+            }
+            _ => Role::Status,
+        })
+        .collect();
+    let progress = Arc::new(Mutex::new(Progress::new(roles)));
     // The writer thread: compression and file I/O off the runtime's threads.
     let writer = {
         let progress = progress.clone();
@@ -348,8 +400,8 @@ async fn serve(args: RosArgs) -> Result<()> {
                             let mut p = progress.lock().unwrap_or_else(|e| e.into_inner());
                             p.counts[topic] += 1;
                             p.messages += 1;
-                            if step.is_some() && gates[topic] {
-                                p.last_step[topic] = step;
+                            if let Some(step) = step {
+                                p.last_step[topic] = Some((step, Instant::now()));
                             }
                         }),
                     Item::Flush => {
@@ -376,7 +428,9 @@ async fn serve(args: RosArgs) -> Result<()> {
     let mut tasks = Vec::new();
     for (i, s) in specs.iter().enumerate() {
         let qos = match OfferedQos::for_type(s.ty) {
-            q if q == OfferedQos::stream() => stream_qos(),
+            q if q == OfferedQos::stream() => stream_qos().history(History::KeepLast {
+                depth: RECORDER_DEPTH,
+            }),
             _ => status_qos(),
         };
         let tx = tx.clone();
@@ -443,7 +497,7 @@ async fn serve(args: RosArgs) -> Result<()> {
         messages: p.messages,
         bytes: p.bytes,
         chunks: p.chunks,
-        accept_until: p.accept_until(window),
+        accept_until: p.accept_until(window, Instant::now()),
         ready,
         closed,
     };
@@ -485,7 +539,7 @@ async fn serve(args: RosArgs) -> Result<()> {
                     return Err(Error::format("recorder", e));
                 }
                 // Send the credit as it grows, as the readout does.
-                let grant = p.accept_until(window);
+                let grant = p.accept_until(window, Instant::now());
                 if !(ready && grant >= last_grant + credit_step) {
                     continue;
                 }
@@ -580,15 +634,29 @@ mod tests {
 
     #[test]
     fn credit_follows_the_slowest_written_topic() {
-        let mut p = Progress {
-            counts: vec![0; 3],
-            last_step: vec![None; 3],
-            ..Default::default()
-        };
-        assert_eq!(p.accept_until(512), 512);
-        p.last_step[0] = Some(100);
-        assert_eq!(p.accept_until(512), 613);
-        p.last_step[2] = Some(40);
-        assert_eq!(p.accept_until(512), 553);
+        let mut p = Progress::new(vec![
+            Role::Input,
+            Role::Downstream,
+            Role::Input,
+            Role::Status,
+        ]);
+        let now = Instant::now();
+        assert_eq!(p.accept_until(512, now), 512);
+        p.last_step[0] = Some((100, now));
+        assert_eq!(p.accept_until(512, now), 613);
+        p.last_step[2] = Some((40, now));
+        assert_eq!(p.accept_until(512, now), 553);
+        // A downstream topic lagging by less than the slack does not hold the inputs back...
+        p.last_step[1] = Some((0, now));
+        assert_eq!(p.accept_until(512, now), 553);
+        // ... one lagging by more does ...
+        p.last_step[2] = Some((9000, now));
+        p.last_step[0] = Some((9000, now));
+        assert_eq!(p.accept_until(512, now), 1 + 512 + DOWNSTREAM_SLACK);
+        // ... until it has stopped delivering.
+        assert_eq!(p.accept_until(512, now + IDLE * 2), 9513);
+        // Status topics never count.
+        p.last_step[3] = Some((0, now));
+        assert_eq!(p.accept_until(512, now + IDLE * 2), 9513);
     }
 }
