@@ -3,6 +3,9 @@
 # readout predicts every step; the run ends after `steps` readouts with a JSON line of
 # steps/s, step latency (current published -> readout received) p50 / p99, gaps and
 # rejections. `swrc bench pipeline` runs this file.
+# record:=run.mcap also logs every topic to MCAP (the source waits for the recorder and
+# stays within its credit, so the file holds every step); `swrc bench record` compares
+# the graph's throughput with and without it.
 launch:
 - arg: {name: namespace, default: /spinwave_bench}
 - arg: {name: steps, default: "100000"}
@@ -12,6 +15,10 @@ launch:
 - arg: {name: nv, default: "8"}
 - arg: {name: theta, default: "2.0e-10"}
 - arg: {name: status_period, default: "0.5"}
+- arg: {name: record, default: "", description: "MCAP file to record every topic to (empty: no recording)"}
+- arg: {name: compression, default: zstd, description: "recording chunk compression", choice: [{value: zstd}, {value: lz4}, {value: none}]}
+- arg: {name: chunk_size, default: "1048576", description: "recording: uncompressed bytes per chunk"}
+- let: {name: recording, value: "$(not-equals '$(var record)' '')"}
 - node:
     pkg: swrc
     exec: spinwave_device
@@ -40,10 +47,21 @@ launch:
     - {name: theta, value: $(var theta)}
 - node:
     pkg: swrc
+    exec: recorder
+    name: recorder
+    namespace: $(var namespace)
+    if: $(var recording)
+    param:
+    - {name: output, value: $(var record)}
+    - {name: compression, value: $(var compression)}
+    - {name: chunk_size, value: $(var chunk_size)}
+- node:
+    pkg: swrc
     exec: signal_source
     name: source
     namespace: $(var namespace)
     param:
     - {name: task, value: uniform}
+    - {name: wait_for_recorder, value: $(var recording)}
     - {name: steps, value: $(var steps)}
     - {name: rate, value: $(var rate)}

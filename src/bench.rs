@@ -18,6 +18,12 @@ pub enum BenchTarget {
     /// `--seconds` as fast as the graph goes, then `--seconds` paced at 1 kHz; steps/s,
     /// step latency, lost and rejected steps, device_status and peak memory.
     Pipeline,
+    /// The recorder: the throughput graph's steps/s with recording off vs on (alternated,
+    /// `--pairs` of each, `--seconds` each; medians and their ratio), lost steps and the
+    /// recording's counts against what the graph sent; the MCAP writer alone (zstd, lz4,
+    /// none) in messages/s and MB/s; the recorder's peak RSS for `--memory-steps` vs 10x
+    /// as many steps.
+    Record,
 }
 
 /// Flags of `swrc bench`.
@@ -31,9 +37,31 @@ pub struct BenchArgs {
     pub runs: usize,
     #[command(flatten)]
     pub device: crate::cli::DeviceArgs,
-    /// pipeline: wall time of each of its two runs, s.
-    #[arg(long, default_value_t = 60.0)]
-    pub seconds: f64,
+    /// pipeline: wall time of each of its two runs, s (default 60). record: wall time of
+    /// each throughput run without recording, s (default 10; sets the step count).
+    #[arg(long)]
+    pub seconds: Option<f64>,
+    /// record: throughput steps per run (default: --seconds at the rate of a calibration).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// record: off / on pairs of throughput runs.
+    #[arg(long, default_value_t = 3)]
+    pub pairs: usize,
+    /// record: steps per run of the writer alone (4 messages a step).
+    #[arg(long, default_value_t = 100_000)]
+    pub write_steps: u64,
+    /// record: runs of the writer alone per compression.
+    #[arg(long, default_value_t = 3)]
+    pub write_runs: usize,
+    /// record: steps of the short memory recording; the long one has 10x as many.
+    #[arg(long, default_value_t = 200_000)]
+    pub memory_steps: u64,
+    /// record: the recorder's chunk compression in the graph runs (zstd, lz4, none).
+    #[arg(long, default_value = "zstd")]
+    pub compression: String,
+    /// record: the recorder's uncompressed bytes per chunk in the graph runs.
+    #[arg(long, default_value_t = 1 << 20)]
+    pub chunk_size: u64,
     /// Print one JSON object on the last line.
     #[arg(long)]
     pub json: bool,
@@ -48,7 +76,22 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         return bench_llg(args);
     }
     if let BenchTarget::Pipeline = args.target {
-        return crate::ros::pipeline_bench::run(args.seconds, args.json).map(|_| ());
+        return crate::ros::pipeline_bench::run(args.seconds.unwrap_or(60.0), args.json)
+            .map(|_| ());
+    }
+    if let BenchTarget::Record = args.target {
+        let d = crate::ros::pipeline_bench::RecordBenchOptions::default();
+        let opts = crate::ros::pipeline_bench::RecordBenchOptions {
+            seconds: args.seconds.unwrap_or(d.seconds),
+            steps: args.steps,
+            pairs: args.pairs,
+            write_steps: args.write_steps,
+            write_runs: args.write_runs,
+            memory_steps: args.memory_steps,
+            compression: args.compression.clone(),
+            chunk_size: args.chunk_size,
+        };
+        return crate::ros::pipeline_bench::run_record(&opts, args.json).map(|_| ());
     }
     let cfg: RunConfig = args.device.resolve()?;
     let runs = args.runs.max(1);
