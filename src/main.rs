@@ -24,7 +24,8 @@ enum Command {
     /// Sweep one or two parameters over tasks; writes CSV, JSON and PNG.
     Sweep(swrc::sweep::SweepArgs),
     /// Time the full NARMA10 protocol (median of repeated runs); `bench llg` times the
-    /// micromagnetic field evaluation.
+    /// micromagnetic field evaluation, `bench pipeline` the ROS 2 graph, `bench record`
+    /// the graph with and without the recorder.
     Bench(swrc::bench::BenchArgs),
     /// Validation cases of the micromagnetic solver.
     Physics(PhysicsArgs),
