@@ -80,8 +80,8 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
             .map(|_| ());
     }
     if let BenchTarget::Record = args.target {
-        let d = crate::ros::pipeline_bench::RecordBenchOptions::default();
-        let opts = crate::ros::pipeline_bench::RecordBenchOptions {
+        let d = crate::ros::record_bench::RecordBenchOptions::default();
+        let opts = crate::ros::record_bench::RecordBenchOptions {
             seconds: args.seconds.unwrap_or(d.seconds),
             steps: args.steps,
             pairs: args.pairs,
@@ -91,7 +91,7 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
             compression: args.compression.clone(),
             chunk_size: args.chunk_size,
         };
-        return crate::ros::pipeline_bench::run_record(&opts, args.json).map(|_| ());
+        return crate::ros::record_bench::run_record(&opts, args.json).map(|_| ());
     }
     let cfg: RunConfig = args.device.resolve()?;
     let runs = args.runs.max(1);

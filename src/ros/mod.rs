@@ -11,6 +11,7 @@ pub mod params;
 pub mod pipeline_bench;
 pub mod readout_core;
 pub mod readout_node;
+pub mod record_bench;
 pub mod recorder_node;
 pub mod replay;
 pub mod source_node;
