@@ -169,3 +169,37 @@ fn shipped_recordings_are_read_by_the_independent_reader() {
         assert!(rec.scan.compression.contains_key("zstd"), "{name}");
     }
 }
+
+#[test]
+fn eval_reports_settings_that_do_not_match_the_recording() {
+    let file = recording("narma10.mcap");
+    let cfg = recorded_config(&file);
+    // Other masks (seed): the re-encoded currents differ from the recorded ones.
+    let toml = std::env::temp_dir().join(format!("swrc-seed-{}.toml", std::process::id()));
+    std::fs::write(
+        &toml,
+        toml::to_string(&RunConfig {
+            seed: cfg.seed + 1,
+            ..cfg.clone()
+        })
+        .unwrap(),
+    )
+    .unwrap();
+    let mut a = args(&file, EvalTask::Narma10);
+    a.config = Some(toml.clone());
+    let err = evaluate(&file, &a).unwrap_err().to_string();
+    let _ = std::fs::remove_file(&toml);
+    assert!(
+        err.contains("differs from the recorded one") && err.contains("--config"),
+        "{err}"
+    );
+    // A schedule longer than the recording.
+    let mut a = args(&file, EvalTask::Narma10);
+    a.test = Some(cfg.test + 100);
+    let err = evaluate(&file, &a).unwrap_err().to_string();
+    assert!(
+        err.contains("ends before the schedule")
+            && err.contains(&format!("test {}", cfg.test + 100)),
+        "{err}"
+    );
+}
