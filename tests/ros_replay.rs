@@ -388,23 +388,52 @@ fn paced(
     );
 }
 
+/// A recording of `PACE_N` signals on `/rp_<name>_<pid>/signal`, `PACE_DT_NS` apart, and a
+/// subscriber of that topic on the test's domain.
+struct PaceFixture {
+    dir: PathBuf,
+    domain: u32,
+    file: PathBuf,
+    sent: Vec<Signal>,
+    sink: Sink,
+}
+
+impl PaceFixture {
+    fn new(name: &str, domain_offset: u32) -> Self {
+        let dir = work_dir("ros_replay", name);
+        let domain = domain_id(200, 15, domain_offset);
+        let ns = format!("/rp_{name}_{}", std::process::id());
+        let file = dir.join(format!("{name}.mcap"));
+        let sent: Vec<Signal> = (0..PACE_N).map(pace_message).collect();
+        write_signals(
+            &file,
+            &[(&format!("{ns}/signal"), sent.clone())],
+            PACE_DT_NS,
+        );
+        let sink = Sink::new(domain, &ns, "signal");
+        PaceFixture {
+            dir,
+            domain,
+            file,
+            sent,
+            sink,
+        }
+    }
+}
+
 #[test]
 fn paced_replay_keeps_every_message_and_the_recorded_pace() {
     if !dds_allowed("paced_replay_keeps_every_message_and_the_recorded_pace") {
         return;
     }
     let _s = serial();
-    let dir = work_dir("ros_replay", "pace");
-    let domain = domain_id(200, 15, 0);
-    let ns = format!("/rp_pace_{}", std::process::id());
-    let file = dir.join("pace.mcap");
-    let sent: Vec<Signal> = (0..PACE_N).map(pace_message).collect();
-    write_signals(
-        &file,
-        &[(&format!("{ns}/signal"), sent.clone())],
-        PACE_DT_NS,
-    );
-    let sink = Sink::new(domain, &ns, "signal");
+    let PaceFixture {
+        dir,
+        domain,
+        file,
+        sent,
+        sink,
+    } = PaceFixture::new("pace", 0);
     let r1 = paced(&sink, &file, 1.0, &dir, domain, &sent);
     let r4 = paced(&sink, &file, 4.0, &dir, domain, &sent);
     let ratio = f(&r1, "wall_s") / f(&r4, "wall_s");
@@ -420,17 +449,13 @@ fn replay_stops_cleanly_on_sigint() {
         return;
     }
     let _s = serial();
-    let dir = work_dir("ros_replay", "sigint");
-    let domain = domain_id(200, 15, 1);
-    let ns = format!("/rp_int_{}", std::process::id());
-    let file = dir.join("int.mcap");
-    let sent: Vec<Signal> = (0..PACE_N).map(pace_message).collect();
-    write_signals(
-        &file,
-        &[(&format!("{ns}/signal"), sent.clone())],
-        PACE_DT_NS,
-    );
-    let sink = Sink::new(domain, &ns, "signal");
+    let PaceFixture {
+        dir,
+        domain,
+        file,
+        sent,
+        sink,
+    } = PaceFixture::new("sigint", 1);
     // 8 s at a quarter of the pace; interrupted after a few messages.
     let mut r = Run::spawn(
         "replay-int",

@@ -258,11 +258,39 @@ impl Progress {
     }
 }
 
-fn spawn_topic<M: SpinwaveMessage>(
+/// What the recorder reads off a message besides its payload.
+trait Stamped: SpinwaveMessage {
+    /// The step index of a data message (`None` for status messages).
+    fn step(&self) -> Option<u64>;
+    /// The header stamp, ns (the publish time when DDS gives no source timestamp).
+    fn stamp_ns(&self) -> u64;
+}
+
+macro_rules! stamped {
+    ($($t:ident: $step:expr),*) => {
+        $(impl Stamped for $t {
+            fn step(&self) -> Option<u64> {
+                let f: fn(&$t) -> Option<u64> = $step;
+                f(self)
+            }
+            fn stamp_ns(&self) -> u64 {
+                self.header.stamp.as_nanos()
+            }
+        })*
+    };
+}
+stamped!(
+    Signal: |m| Some(m.step),
+    CurrentWaveform: |m| Some(m.step),
+    ContactReadout: |m| Some(m.step),
+    DeviceStatus: |_| None,
+    ReadoutStatus: |_| None,
+    RecorderStatus: |_| None
+);
+
+fn spawn_topic<M: Stamped>(
     sub: ros2_client::Subscription<M>,
     index: usize,
-    step_of: fn(&M) -> Option<u64>,
-    stamp_of: fn(&M) -> u64,
     tx: tokio::sync::mpsc::Sender<Item>,
 ) -> tokio::task::JoinHandle<()> {
     tokio::spawn(async move {
@@ -275,13 +303,13 @@ fn spawn_topic<M: SpinwaveMessage>(
                 .map(|t| t.to_nanos())
                 .and_then(|t| u64::try_from(t).ok())
                 .filter(|&t| t > 0)
-                .unwrap_or_else(|| stamp_of(&m));
+                .unwrap_or_else(|| m.stamp_ns());
             let Ok(data) = to_cdr(&m) else { continue };
             let it = Item::Message {
                 topic: index,
                 log_time,
                 publish_time,
-                step: step_of(&m),
+                step: m.step(),
                 data,
             };
             if tx.send(it).await.is_err() {
@@ -434,50 +462,22 @@ async fn serve(args: RosArgs) -> Result<()> {
             _ => status_qos(),
         };
         let tx = tx.clone();
-        let h = match s.ty {
-            MessageType::Signal => spawn_topic::<Signal>(
-                node.subscription(&s.name, qos)?,
-                i,
-                |m| Some(m.step),
-                |m| m.header.stamp.as_nanos(),
-                tx,
-            ),
-            MessageType::CurrentWaveform => spawn_topic::<CurrentWaveform>(
-                node.subscription(&s.name, qos)?,
-                i,
-                |m| Some(m.step),
-                |m| m.header.stamp.as_nanos(),
-                tx,
-            ),
-            MessageType::ContactReadout => spawn_topic::<ContactReadout>(
-                node.subscription(&s.name, qos)?,
-                i,
-                |m| Some(m.step),
-                |m| m.header.stamp.as_nanos(),
-                tx,
-            ),
-            MessageType::DeviceStatus => spawn_topic::<DeviceStatus>(
-                node.subscription(&s.name, qos)?,
-                i,
-                |_| None,
-                |m| m.header.stamp.as_nanos(),
-                tx,
-            ),
-            MessageType::ReadoutStatus => spawn_topic::<ReadoutStatus>(
-                node.subscription(&s.name, qos)?,
-                i,
-                |_| None,
-                |m| m.header.stamp.as_nanos(),
-                tx,
-            ),
-            MessageType::RecorderStatus => spawn_topic::<RecorderStatus>(
-                node.subscription(&s.name, qos)?,
-                i,
-                |_| None,
-                |m| m.header.stamp.as_nanos(),
-                tx,
-            ),
-        };
+        // The variants of MessageType are named as the message types.
+        macro_rules! spawn {
+            ($($t:ident),*) => {
+                match s.ty {
+                    $(MessageType::$t => spawn_topic::<$t>(node.subscription(&s.name, qos)?, i, tx),)*
+                }
+            };
+        }
+        let h = spawn!(
+            Signal,
+            CurrentWaveform,
+            ContactReadout,
+            DeviceStatus,
+            ReadoutStatus,
+            RecorderStatus
+        );
         tasks.push(h);
     }
     let status_pub = node.publisher::<RecorderStatus>("recorder_status", status_qos())?;
