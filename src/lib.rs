@@ -4,6 +4,7 @@ pub mod cli;
 pub mod config;
 pub mod device;
 pub mod error;
+pub mod fuzz;
 pub mod geometry;
 pub mod linalg;
 pub mod micromag;
