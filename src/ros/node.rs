@@ -62,8 +62,11 @@ impl NetworkSettings {
     }
 }
 
-/// A DDS participant for one node. Bound to 127.0.0.1 unless the range is `Subnet`
-/// (FINDINGS risk 1: RustDDS otherwise announces itself on every interface).
+/// A DDS participant for one node. Unless the range is `Subnet`, every socket is on
+/// loopback: unicast listeners and the sender bound to 127.0.0.1, multicast listeners bound
+/// to the group with membership on `lo` only and `IP_MULTICAST_ALL` off (the vendored
+/// RustDDS's loopback-only mode, vendor/rustdds/PATCHES.md; FINDINGS risk 1). `Subnet` binds
+/// 0.0.0.0 and joins the group on every multicast interface (docs/NETWORK.md).
 ///
 /// # Errors
 /// [`Error::Middleware`] when discovery is off or the participant cannot be created.
@@ -71,7 +74,11 @@ pub fn new_context(net: NetworkSettings) -> Result<Context> {
     let mut builder = DomainParticipantBuilder::new(net.domain_id);
     match net.range {
         DiscoveryRange::Localhost => {
-            builder = builder.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+            // Loopback only (the patched RustDDS binds every socket to loopback for this
+            // filter); same-host unicast discovery covers a `lo` without multicast.
+            builder = builder
+                .with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)])
+                .same_host_loopback(true);
         }
         DiscoveryRange::Subnet => {}
         DiscoveryRange::Off => {
