@@ -13,6 +13,9 @@ uint64 rejected_non_finite
 uint64 rejected_order
 uint64 rejected_contacts
 uint64 rejected_slot_duration
+# Samples over max_message_bytes (refused before reassembly) and samples that do not decode.
+uint64 rejected_oversize
+uint64 rejected_undecodable
 # Steps missing between accepted messages (a jump from n to n + k counts k - 1).
 uint64 gaps
 # Reason of the last rejection (empty if none).

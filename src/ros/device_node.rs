@@ -10,18 +10,36 @@ use crate::Result;
 use crate::device::ContactStates;
 use crate::ros::args::{ParamValue, RosArgs};
 use crate::ros::msgs::{ContactReadout, CurrentWaveform, DeviceStatus, Header};
-use crate::ros::node::{RosNode, now_ns, shutdown_signal, status_qos, stream_qos};
+use crate::ros::node::{FLOW_WINDOW, RosNode, now_ns, shutdown_signal, status_qos, stream_qos};
 use crate::ros::params::NodeParams;
 use crate::tasks::experiment::build_device;
 use futures::StreamExt;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 /// The node's own parameters (besides the run config's keys).
 pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
-    vec![("status_period", ParamValue::Double(0.5))]
+    vec![
+        ("status_period", ParamValue::Double(0.5)),
+        // Largest serialized CurrentWaveform taken, bytes (0: from np x nv, see
+        // `default_max_message_bytes`); larger ones are refused and counted.
+        ("max_message_bytes", ParamValue::Int(0)),
+    ]
 }
+
+/// Twice the serialized size of a waveform of `np x nv` values, plus 64 KiB for the
+/// header and frame id: any waveform this device can use fits, a far larger one does not.
+pub fn default_max_message_bytes(np: usize, nv: usize) -> usize {
+    np.saturating_mul(nv)
+        .saturating_mul(16)
+        .saturating_add(64 * 1024)
+}
+
+/// Waveforms held between DDS and the backend. The readout keeps at most its credit
+/// window in flight, so this never fills in a well-formed graph; past it the drain waits
+/// and the reliable writer is held back (DDS history), so memory stays bounded.
+pub const INPUT_QUEUE: usize = FLOW_WINDOW as usize;
 
 /// Why a waveform was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -158,35 +176,57 @@ async fn serve(args: RosArgs) -> Result<()> {
     let cfg = params.config.clone();
     let (mut device, _) = build_device(&cfg)?;
     let mut node = RosNode::new("spinwave_device", args, &params.declared)?;
-    let sub = node.subscription::<CurrentWaveform>("current", stream_qos())?;
+    let max_bytes = match params.u64("max_message_bytes") {
+        0 => default_max_message_bytes(cfg.np, cfg.nv),
+        n if n >= 1024 && n <= 1 << 32 => n as usize,
+        n => {
+            return Err(crate::Error::invalid(
+                "max_message_bytes",
+                n,
+                "bytes in [1024, 2^32], or 0 for the default from np x nv",
+            ));
+        }
+    };
+    let (sub, oversize) =
+        node.capped_subscription::<CurrentWaveform>("current", stream_qos(), max_bytes)?;
     let readout_pub = node.publisher::<ContactReadout>("readout", stream_qos())?;
     let status_pub = node.publisher::<DeviceStatus>("device_status", status_qos())?;
     node.log(&format!(
-        "{} backend, {} contacts, {} slots of {} s per step; listening on {}",
+        "{} backend, {} contacts, {} slots of {} s per step; listening on {} (waveforms up to {} bytes)",
         device.backend(),
         cfg.np,
         cfg.nv,
         cfg.theta,
-        node.resolve("current")?
+        node.resolve("current")?,
+        max_bytes
     ));
 
     let depth = Arc::new(AtomicUsize::new(0));
-    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<CurrentWaveform>();
-    let drain_depth = depth.clone();
+    let undecodable = Arc::new(AtomicU64::new(0));
+    let (tx, mut rx) = tokio::sync::mpsc::channel::<CurrentWaveform>(INPUT_QUEUE);
+    let (drain_depth, drain_undecodable) = (depth.clone(), undecodable.clone());
     tokio::spawn(async move {
         let mut stream = Box::pin(sub.async_stream());
         while let Some(item) = stream.next().await {
             match item {
                 Ok((msg, _info)) => {
                     drain_depth.fetch_add(1, Ordering::Relaxed);
-                    if tx.send(msg).is_err() {
+                    if tx.send(msg).await.is_err() {
                         break;
                     }
                 }
-                Err(e) => eprintln!("[spinwave_device] read error: {e:?}"),
+                Err(e) => {
+                    drain_undecodable.fetch_add(1, Ordering::Relaxed);
+                    eprintln!("[spinwave_device] undecodable sample on current: {e:?}");
+                }
             }
         }
     });
+    let counters = Counters {
+        depth,
+        undecodable,
+        oversize,
+    };
 
     let mut intake = Intake::new(cfg.np, cfg.nv, cfg.theta, device.backend());
     let mut states = ContactStates::new(cfg.np);
@@ -207,15 +247,15 @@ async fn serve(args: RosArgs) -> Result<()> {
                     intake.status.real_time_factor = simulated / wall;
                 }
                 window = (Instant::now(), device.simulated_time());
-                publish_status(&status_pub, &mut intake, &depth).await;
+                publish_status(&status_pub, &mut intake, &counters).await;
             }
             msg = rx.recv() => {
                 let Some(msg) = msg else { break };
-                depth.fetch_sub(1, Ordering::Relaxed);
+                counters.depth.fetch_sub(1, Ordering::Relaxed);
                 if let Err((kind, reason)) = intake.admit(&msg) {
                     eprintln!("[spinwave_device] rejected: {reason}");
                     intake.count(kind, reason);
-                    publish_status(&status_pub, &mut intake, &depth).await;
+                    publish_status(&status_pub, &mut intake, &counters).await;
                     continue;
                 }
                 if msg.reset {
@@ -225,7 +265,7 @@ async fn serve(args: RosArgs) -> Result<()> {
                     // The solver refused the step (e.g. |m| drift): report, never publish it.
                     eprintln!("[spinwave_device] step {} failed: {e}", msg.step);
                     intake.count(Rejection::NonFinite, format!("step {}: device failure: {e}", msg.step));
-                    publish_status(&status_pub, &mut intake, &depth).await;
+                    publish_status(&status_pub, &mut intake, &counters).await;
                     continue;
                 }
                 let out = ContactReadout {
@@ -249,17 +289,48 @@ async fn serve(args: RosArgs) -> Result<()> {
             }
         }
     }
-    publish_status(&status_pub, &mut intake, &depth).await;
+    publish_status(&status_pub, &mut intake, &counters).await;
     Ok(())
+}
+
+/// What the DDS side counts for the status: queue length and samples refused before the
+/// intake saw them.
+struct Counters {
+    depth: Arc<AtomicUsize>,
+    undecodable: Arc<AtomicU64>,
+    oversize: Arc<ros2_client::dds::rustdds::sample_limit::SampleLimit>,
+}
+
+impl Counters {
+    /// Folds the DDS-side refusals into `status` (totals and last reason).
+    fn apply(&self, status: &mut DeviceStatus) {
+        let oversize = self.oversize.rejected();
+        let undecodable = self.undecodable.load(Ordering::Relaxed);
+        if oversize > status.rejected_oversize {
+            status.rejected += oversize - status.rejected_oversize;
+            status.last_rejection = format!(
+                "a waveform of {} bytes is over max_message_bytes = {}: refused",
+                self.oversize.last_size(),
+                self.oversize.max_bytes()
+            );
+            status.rejected_oversize = oversize;
+        }
+        if undecodable > status.rejected_undecodable {
+            status.rejected += undecodable - status.rejected_undecodable;
+            status.last_rejection = "a sample on current does not decode as CurrentWaveform".into();
+            status.rejected_undecodable = undecodable;
+        }
+        status.queue_depth = self.depth.load(Ordering::Relaxed) as u32;
+    }
 }
 
 async fn publish_status(
     publisher: &ros2_client::Publisher<DeviceStatus>,
     intake: &mut Intake,
-    depth: &AtomicUsize,
+    counters: &Counters,
 ) {
     intake.status.header = Header::now("spinwave_device");
-    intake.status.queue_depth = depth.load(Ordering::Relaxed) as u32;
+    counters.apply(&mut intake.status);
     if let Err(e) = publisher.async_publish(intake.status.clone()).await {
         eprintln!("[spinwave_device] status publish failed: {e:?}");
     }

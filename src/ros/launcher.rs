@@ -118,6 +118,7 @@ fn spawn(n: &NodeLaunch, index: usize) -> Result<Running> {
     cmd.stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .stdin(Stdio::null());
+    die_with_launcher(&mut cmd);
     let mut child = cmd.spawn().map_err(|source| Error::Io {
         path: format!("swrc node {kind}"),
         source,
@@ -161,6 +162,38 @@ fn spawn(n: &NodeLaunch, index: usize) -> Result<Running> {
     })
 }
 
+/// Makes the child get SIGTERM when the launcher dies, however it dies (SIGKILL included),
+/// so no node outlives it and joins the next run as a second device.
+fn die_with_launcher(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: getpid before the fork; the closure runs in the child between fork and exec and
+    // calls only async-signal-safe functions (prctl, getppid, _exit).
+    let launcher = unsafe { libc::getpid() };
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The launcher died before the signal was armed: nothing would send it.
+            if libc::getppid() != launcher {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
+}
+
+/// The exit status a launch reports for a node's status: its exit code, or 128 + N for a
+/// node killed by signal N (as a shell reports it); and the words for the log.
+pub fn describe_status(status: std::process::ExitStatus) -> (i32, String) {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(c), _) => (c, format!("exit code {c}")),
+        (None, Some(sig)) => (128 + sig, format!("killed by signal {sig}")),
+        (None, None) => (1, "ended without an exit code".into()),
+    }
+}
+
 fn signal(pid: u32, sig: i32) {
     // SAFETY: kill(2) on a child's pid has no memory effects.
     unsafe {
@@ -197,7 +230,7 @@ pub fn run_plan(plan: &LaunchPlan) -> Result<LaunchOutcome> {
             }
         }
     }
-    let mut result: Option<(String, i32, Option<String>)> = None;
+    let mut result: Option<(String, i32, String, Option<String>)> = None;
     let mut exited = vec![false; running.len()];
     loop {
         for (i, r) in running.iter_mut().enumerate() {
@@ -209,16 +242,16 @@ pub fn run_plan(plan: &LaunchPlan) -> Result<LaunchOutcome> {
             }
             if let Ok(Some(status)) = r.child.try_wait() {
                 exited[i] = true;
-                let code = status.code().unwrap_or(1);
+                let (code, how) = describe_status(status);
                 eprintln!(
-                    "[INFO] [launch]: process has finished: {} (exit code {code})",
+                    "[INFO] [launch]: process has finished: {} ({how})",
                     r.label
                 );
                 if r.shutdown_on_exit || code != 0 {
                     // Give the output threads a moment to flush the child's last lines.
                     std::thread::sleep(Duration::from_millis(100));
                     let last = r.last_line.lock().ok().and_then(|l| l.clone());
-                    result.get_or_insert((r.label.clone(), code, last));
+                    result.get_or_insert((r.label.clone(), code, how, last));
                 }
             }
         }
@@ -244,9 +277,17 @@ pub fn run_plan(plan: &LaunchPlan) -> Result<LaunchOutcome> {
     );
     let interrupted = INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst);
     Ok(match result {
-        Some((label, code, last)) => {
+        Some((label, code, how, last)) => {
             if code != 0 {
-                eprintln!("[ERROR] [launch]: {label} failed with exit code {code}");
+                eprintln!("[ERROR] [launch]: {label} failed ({how})");
+            }
+            // A failed run's last line is still printed (the readout's JSON names the
+            // reason), but not returned as a result.
+            if code != 0
+                && let Some(line) = &last
+                && line.starts_with('{')
+            {
+                println!("{line}");
             }
             let result = last.filter(|_| code == 0);
             if let Some(line) = &result {
@@ -289,5 +330,21 @@ fn stop_all(running: &mut [Running]) {
                 Ok(None) => std::thread::sleep(Duration::from_millis(20)),
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_node_killed_by_a_signal_is_reported_as_such() {
+        let st = Command::new("sh")
+            .args(["-c", "kill -9 $$"])
+            .status()
+            .unwrap();
+        assert_eq!(describe_status(st), (137, "killed by signal 9".to_string()));
+        let st = Command::new("sh").args(["-c", "exit 3"]).status().unwrap();
+        assert_eq!(describe_status(st), (3, "exit code 3".to_string()));
     }
 }

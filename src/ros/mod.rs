@@ -7,6 +7,7 @@ pub mod launch_file;
 pub mod launcher;
 pub mod msgs;
 pub mod node;
+pub mod pairing;
 pub mod params;
 pub mod pipeline_bench;
 pub mod readout_core;

@@ -105,6 +105,8 @@ pub struct DeviceStatus {
     pub rejected_order: u64,
     pub rejected_contacts: u64,
     pub rejected_slot_duration: u64,
+    pub rejected_oversize: u64,
+    pub rejected_undecodable: u64,
     pub gaps: u64,
     pub last_rejection: String,
     pub last_step: u64,

@@ -228,6 +228,32 @@ impl RosNode {
             .map_err(|e| Error::middleware("create_subscription", format!("{topic}: {e:?}")))
     }
 
+    /// A subscription to `M` on `topic` whose samples over `max_bytes` (serialized) are
+    /// refused by the DDS reader before reassembly, without blocking their writer; the
+    /// returned counter says how many were.
+    ///
+    /// # Errors
+    /// Invalid name or middleware failure.
+    pub fn capped_subscription<M: SpinwaveMessage>(
+        &mut self,
+        topic: &str,
+        qos: QosProfile,
+        max_bytes: usize,
+    ) -> Result<(
+        ros2_client::Subscription<M>,
+        std::sync::Arc<ros2_client::dds::rustdds::sample_limit::SampleLimit>,
+    )> {
+        use ros2_client::dds::rustdds::TopicDescription;
+        let t = self.topic::<M>(topic, &qos)?;
+        // Set before the reader exists, so no sample is ever taken uncapped.
+        let limit = ros2_client::dds::rustdds::sample_limit::set_max_sample_size(&t.name(), max_bytes);
+        let sub = self
+            .node
+            .create_subscription::<M>(&t, Some(qos))
+            .map_err(|e| Error::middleware("create_subscription", format!("{topic}: {e:?}")))?;
+        Ok((sub, limit))
+    }
+
     /// Waits until a subscriber of `topic` (as this node names it) is discovered.
     pub async fn wait_for_subscriber(&self, topic: &str) -> Result<()> {
         let fqn = self.resolve(topic)?;

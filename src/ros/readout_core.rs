@@ -95,6 +95,32 @@ impl Mode {
     }
 }
 
+/// What the run does when a step sent to the device is never answered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnGap {
+    /// End the run with an error naming the step (the default).
+    Fail,
+    /// Go on without the step and mark the result partial (where the schedule allows it).
+    Skip,
+}
+
+impl OnGap {
+    /// Parses `fail` or `skip`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming `on_gap`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "fail" => Ok(OnGap::Fail),
+            "skip" => Ok(OnGap::Skip),
+            _ => Err(Error::invalid("on_gap", s, "fail or skip")),
+        }
+    }
+}
+
+/// Lost step ranges kept one by one in the report; later ones are only counted.
+const MAX_LOST_RANGES: usize = 32;
+
 /// How the readout is trained.
 #[derive(Debug, Clone)]
 enum Trainer {
@@ -230,6 +256,14 @@ pub struct ReadoutReport {
     pub predictions: u64,
     pub rejected: u64,
     pub gaps: u64,
+    /// Steps whose readout never came and were skipped (`on_gap = skip`), as
+    /// `[first, last]` ranges; the score is then over the steps that remain.
+    pub partial: bool,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub lost_steps: Vec<[u64; 2]>,
+    /// Why the run ended early (a lost step under `on_gap = fail`, a restarted device).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
     #[serde(skip)]
     pub trajectories: Vec<LorenzTrajectory>,
 }
@@ -289,6 +323,11 @@ pub struct ReadoutCore {
     pub status: ReadoutStatus,
     states: ContactStates,
     done: bool,
+    on_gap: OnGap,
+    /// Test steps that will never be scored (lost readouts or inputs).
+    test_lost: usize,
+    lost_ranges: Vec<[u64; 2]>,
+    failure: Option<String>,
 }
 
 impl ReadoutCore {
@@ -371,6 +410,10 @@ impl ReadoutCore {
             },
             states: ContactStates::new(cfg.np),
             done: false,
+            on_gap: OnGap::Fail,
+            test_lost: 0,
+            lost_ranges: Vec::new(),
+            failure: None,
         })
     }
 
@@ -416,6 +459,97 @@ impl ReadoutCore {
         }
         self.done = true;
         self.status.done = true;
+    }
+
+    /// Sets what a lost step does.
+    pub fn set_on_gap(&mut self, on_gap: OnGap) {
+        self.on_gap = on_gap;
+    }
+
+    /// The oldest step sent to the device and not answered yet.
+    pub fn awaited(&self) -> Option<u64> {
+        (self.next_readout < self.next_encode).then_some(self.next_readout)
+    }
+
+    /// Ends the run now with `reason` (reported in the status and the final JSON).
+    pub fn fail(&mut self, reason: String) {
+        if self.failure.is_none() {
+            self.status.last_rejection.clone_from(&reason);
+            self.failure = Some(reason);
+        }
+        self.done = true;
+        self.status.done = true;
+    }
+
+    /// Why the run failed, if it did.
+    pub fn failure(&self) -> Option<&str> {
+        self.failure.as_deref()
+    }
+
+    /// Whether the schedule can go on without step `n`'s readout: not in a free run, whose
+    /// next input is the prediction of this step.
+    fn can_skip(&self, n: u64) -> bool {
+        match (self.task, self.mode) {
+            (_, Mode::ClosedLoop) => false,
+            (Task::Lorenz, Mode::Auto) => (n % self.period()) < lorenz::TEACHER_STEPS as u64,
+            _ => true,
+        }
+    }
+
+    /// The readouts of steps `from..to` (sent, before `next_encode`) will not come: `why`
+    /// says how that was found. Counted as gaps; under [`OnGap::Fail`], or where the schedule
+    /// cannot go on without them, the run fails; otherwise it goes on, partial.
+    pub fn lose_readouts(&mut self, from: u64, to: u64, why: &str) -> Result<Vec<Output>> {
+        let to = to.min(self.next_encode);
+        if from >= to || from < self.next_readout {
+            return Ok(Vec::new());
+        }
+        self.status.gaps += to - from;
+        let what = if to - from == 1 {
+            format!("step {from}")
+        } else {
+            format!("steps {from}..={}", to - 1)
+        };
+        if self.on_gap == OnGap::Fail {
+            self.fail(format!(
+                "{what}: no readout ({why}); the run fails (on_gap:=skip goes on without it and marks the result partial)"
+            ));
+            return Ok(Vec::new());
+        }
+        if let Some(n) = (from..to).find(|&n| !self.can_skip(n)) {
+            self.fail(format!(
+                "{what}: no readout ({why}); step {n} feeds the closed loop, which cannot skip a step"
+            ));
+            return Ok(Vec::new());
+        }
+        eprintln!("[reservoir_readout] gap: {what} skipped ({why})");
+        self.status.last_rejection = format!("gap: {what} skipped ({why})");
+        self.record_lost(from, to);
+        self.next_readout = to;
+        self.pump()
+    }
+
+    /// Books steps `from..to` as never scored: their targets are dropped and the test
+    /// count shrinks.
+    fn record_lost(&mut self, from: u64, to: u64) {
+        for n in from..to {
+            self.targets.remove(&n);
+        }
+        if self.task == Task::Narma10 && self.mode == Mode::Auto {
+            let lo = (self.cfg.burn_in + self.cfg.train) as u64;
+            let hi = lo + self.cfg.test as u64;
+            let (a, b) = (from.max(lo), to.min(hi));
+            if a < b {
+                self.test_lost += (b - a) as usize;
+            }
+        }
+        let full = self.lost_ranges.len() >= MAX_LOST_RANGES;
+        match self.lost_ranges.last_mut() {
+            Some(r) if r[1] + 1 == from => r[1] = to - 1,
+            _ if !full => self.lost_ranges.push([from, to - 1]),
+            _ => {}
+        }
+        self.score_narma();
     }
 
     /// The current mode.
@@ -492,6 +626,9 @@ impl ReadoutCore {
 
     /// A device readout arrived.
     pub fn on_readout(&mut self, msg: &ContactReadout) -> Result<Vec<Output>> {
+        if self.failure.is_some() {
+            return Ok(Vec::new());
+        }
         let n = self.cfg.np * self.cfg.nv;
         if msg.contacts as usize != self.cfg.np
             || msg.m_x.len() != n
@@ -524,10 +661,23 @@ impl ReadoutCore {
             ));
             return Ok(Vec::new());
         }
-        let missing = (self.next_readout..msg.step)
-            .filter(|s| !self.skipped.remove(s))
-            .count();
-        self.status.gaps += missing as u64;
+        // Steps before this one that were sent and not answered are lost (a reliable
+        // stream that moved on will not deliver them); inputs that never came were counted
+        // as gaps when the signal stream moved past them.
+        let mut lost: Vec<u64> = Vec::new();
+        for s in self.next_readout..msg.step {
+            if !self.skipped.remove(&s) {
+                lost.push(s);
+            }
+        }
+        let mut early = Vec::new();
+        for s in lost {
+            let r = self.lose_readouts(s, s + 1, &format!("readout step {} arrived first", msg.step))?;
+            early.extend(r);
+            if self.failure.is_some() {
+                return Ok(early);
+            }
+        }
         self.next_readout = msg.step + 1;
         self.status.received += 1;
         self.states.mx.clone_from(&msg.m_x);
@@ -536,7 +686,8 @@ impl ReadoutCore {
         let mut row = vec![0.0; self.n_features];
         self.features.extract(&self.states, &mut row)?;
         self.rows.insert(msg.step, row);
-        self.pump()
+        early.extend(self.pump()?);
+        Ok(early)
     }
 
     /// Advances encoding and readout processing as far as the data allow.
@@ -608,6 +759,7 @@ impl ReadoutCore {
                 match later {
                     Some(k) if !self.feeds_back(n) => {
                         self.skipped.extend(n..k);
+                        self.record_lost(n, k);
                         self.next_encode = k;
                         progressed = true;
                         continue;
@@ -810,7 +962,7 @@ impl ReadoutCore {
             self.test_pred.push(p);
             self.test_truth.push(y[0]);
         }
-        if self.test_truth.len() == self.cfg.test {
+        if self.test_truth.len() + self.test_lost >= self.cfg.test {
             self.status.nrmse =
                 metrics::nrmse(&self.test_pred, &self.test_truth).unwrap_or(f64::NAN);
             self.done = true;
@@ -937,6 +1089,9 @@ impl ReadoutCore {
             predictions: self.status.predicted,
             rejected: self.status.rejected,
             gaps: self.status.gaps,
+            partial: !self.lost_ranges.is_empty(),
+            lost_steps: self.lost_ranges.clone(),
+            error: self.failure.clone(),
             trajectories: self.episodes_done.clone(),
         }
     }
@@ -1006,6 +1161,76 @@ mod tests {
             }
         }
         core
+    }
+
+    /// Like [`drive_core`] for narma10, with the device's answers to the steps in `drop`
+    /// lost: the next readout reveals the loss (even steps in `drop`), or the node's deadline
+    /// does (`lose_readouts` at once, odd ones).
+    fn drive_core_losing(cfg: &RunConfig, on_gap: OnGap, drop: &[u64]) -> ReadoutCore {
+        let (mut device, _) = build_device(cfg).unwrap();
+        let mut core = ReadoutCore::new(cfg, Task::Narma10, "lstsq", 1e-20, 64).unwrap();
+        core.set_on_gap(on_gap);
+        let series = task_series(cfg, "narma10", 0).unwrap();
+        let mut queue: std::collections::VecDeque<Output> = Default::default();
+        for (n, (u, y)) in series.iter().enumerate() {
+            let sig = Signal { step: n as u64, values: u.clone(), ..Default::default() };
+            let tgt = Signal { step: n as u64, values: y.clone().unwrap(), ..Default::default() };
+            queue.extend(core.on_target(&tgt).unwrap());
+            queue.extend(core.on_signal(&sig).unwrap());
+        }
+        let mut states = ContactStates::new(cfg.np);
+        while let Some(o) = queue.pop_front() {
+            let Output::Current(c) = o else { continue };
+            device.process(&c.current_density, &mut states).unwrap();
+            if drop.contains(&c.step) {
+                if c.step % 2 == 1 {
+                    queue.extend(core.lose_readouts(c.step, c.step + 1, "deadline").unwrap());
+                }
+                continue;
+            }
+            let r = ContactReadout {
+                step: c.step,
+                contacts: cfg.np as u32,
+                m_x: states.mx.clone(),
+                m_y: states.my.clone(),
+                m_z: states.mz.clone(),
+                ..Default::default()
+            };
+            queue.extend(core.on_readout(&r).unwrap());
+        }
+        core
+    }
+
+    #[test]
+    fn a_lost_readout_fails_the_run_unless_skipping_is_asked_for() {
+        let cfg = small();
+        let core = drive_core_losing(&cfg, OnGap::Fail, &[700]);
+        assert!(core.is_done(), "a failed run ends, it does not wait");
+        let e = core.failure().unwrap();
+        assert!(e.contains("step 700") && e.contains("on_gap"), "{e}");
+        assert_eq!(core.report().error.as_deref(), Some(e));
+
+        // Two test steps lost (one seen by the next readout, one by the deadline) and one
+        // training step: the run ends, scored over the test steps that remain.
+        let core = drive_core_losing(&cfg, OnGap::Skip, &[100, 700, 801]);
+        assert!(core.is_done() && core.failure().is_none());
+        let r = core.report();
+        assert!(r.partial);
+        assert_eq!(r.gaps, 3);
+        assert_eq!(r.lost_steps, vec![[100, 100], [700, 700], [801, 801]]);
+        assert_eq!(r.predictions, cfg.test as u64 - 2);
+        assert!(r.nrmse.unwrap().is_finite());
+    }
+
+    #[test]
+    fn a_closed_loop_cannot_skip_a_step() {
+        let cfg = small();
+        let mut core = ReadoutCore::new(&cfg, Task::Narma10, "lstsq", 1e-20, 8).unwrap();
+        core.set_on_gap(OnGap::Skip);
+        core.set_mode(Mode::ClosedLoop);
+        core.next_encode = 3;
+        core.lose_readouts(0, 1, "deadline").unwrap();
+        assert!(core.failure().unwrap().contains("closed loop"));
     }
 
     fn small() -> RunConfig {

@@ -4,10 +4,11 @@
 
 use crate::Result;
 use crate::ros::args::{ParamValue, RosArgs};
-use crate::ros::msgs::{ContactReadout, CurrentWaveform, Header, ReadoutStatus, Signal};
+use crate::ros::msgs::{ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, Signal};
+use crate::ros::pairing::{Partner, Verdict, gid_text, participant_of};
 use crate::ros::node::{FLOW_WINDOW, RosNode, shutdown_signal, status_qos, stream_qos};
 use crate::ros::params::NodeParams;
-use crate::ros::readout_core::{Mode, Output, ReadoutCore, Task};
+use crate::ros::readout_core::{Mode, OnGap, Output, ReadoutCore, Task};
 use futures::StreamExt;
 use std::time::{Duration, Instant};
 
@@ -25,13 +26,29 @@ pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
         ("plot", ParamValue::Str(String::new())),
         // Ends the run after this many readouts (0: the task's schedule decides).
         ("stop_after", ParamValue::Int(0)),
+        // Seconds a sent step may wait for its readout once the device has nothing older
+        // to answer (0: from the backend, see `default_deadline`).
+        ("step_deadline", ParamValue::Double(0.0)),
+        // What a step that missed its deadline (or that the stream skipped) does: fail or skip.
+        ("on_gap", ParamValue::Str("fail".into())),
     ]
+}
+
+/// The step deadline when `step_deadline` is 0: generous multiples of a step's expected
+/// wall time (the response backend answers in microseconds; an llg step integrates a
+/// mesh for `nv` slots and can take seconds).
+pub fn default_deadline(cfg: &crate::config::RunConfig) -> Duration {
+    match cfg.backend.as_str() {
+        "llg" => Duration::from_secs(300),
+        _ => Duration::from_secs(10),
+    }
 }
 
 enum Event {
     Signal(Signal),
     Target(Signal),
-    Readout(ContactReadout),
+    Readout(ContactReadout, ros2_client::Gid),
+    Device(DeviceStatus, ros2_client::Gid),
 }
 
 /// Runs the readout node until its schedule is done (with `exit_when_done`) or SIGINT.
@@ -46,14 +63,14 @@ pub fn run(args: RosArgs) -> Result<()> {
 fn forward<M: crate::ros::msgs::SpinwaveMessage>(
     sub: ros2_client::Subscription<M>,
     tx: tokio::sync::mpsc::UnboundedSender<Event>,
-    wrap: fn(M) -> Event,
+    wrap: fn(M, ros2_client::Gid) -> Event,
 ) {
     tokio::spawn(async move {
         let mut stream = Box::pin(sub.async_stream());
         while let Some(item) = stream.next().await {
             match item {
-                Ok((m, _)) => {
-                    if tx.send(wrap(m)).is_err() {
+                Ok((m, info)) => {
+                    if tx.send(wrap(m, info.publisher_gid())).is_err() {
                         break;
                     }
                 }
@@ -75,6 +92,18 @@ async fn serve(args: RosArgs) -> Result<()> {
     )?;
     let mut mode = Mode::parse(&params.str("mode"))?;
     core.set_mode(mode);
+    core.set_on_gap(OnGap::parse(&params.str("on_gap"))?);
+    let deadline = match params.f64("step_deadline") {
+        d if d == 0.0 => default_deadline(&params.config),
+        d if d.is_finite() && d > 0.0 && d <= 86_400.0 => Duration::from_secs_f64(d),
+        d => {
+            return Err(crate::Error::invalid(
+                "step_deadline",
+                d,
+                "seconds in (0, 86400], or 0 for the backend's default",
+            ));
+        }
+    };
     let check: crate::ros::node::ParameterCheck = Box::new(|name, value| match (name, value) {
         ("mode", ros2_client::ParameterValue::String(m)) => {
             Mode::parse(m).err().map(|e| e.to_string())
@@ -97,29 +126,48 @@ async fn serve(args: RosArgs) -> Result<()> {
         node.resolve("current")?,
         node.resolve("readout")?
     ));
-    node.wait_for_subscriber("current").await?;
-    node.wait_for_publisher("readout").await?;
-    tokio::time::sleep(Duration::from_millis(300)).await;
+    let shutdown = shutdown_signal();
+    tokio::pin!(shutdown);
+    tokio::select! {
+        _ = &mut shutdown => return Ok(()),
+        r = async {
+            node.wait_for_subscriber("current").await?;
+            node.wait_for_publisher("readout").await?;
+            tokio::time::sleep(Duration::from_millis(300)).await;
+            Ok::<(), crate::Error>(())
+        } => r?,
+    }
     let signal_sub = node.subscription::<Signal>("signal", stream_qos())?;
     let target_sub = node.subscription::<Signal>("target", stream_qos())?;
+    let device_sub = node.subscription::<DeviceStatus>("device_status", status_qos())?;
     node.log(&format!(
-        "device found; {} mode, {} steps scheduled, solver {}",
+        "device found; {} mode, {} steps scheduled, solver {}, step deadline {} s, on_gap {}",
         mode.name(),
         core.total_steps(),
-        params.str("solver")
+        params.str("solver"),
+        deadline.as_secs_f64(),
+        params.str("on_gap")
     ));
 
     let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<Event>();
-    forward(signal_sub, tx.clone(), Event::Signal);
-    forward(target_sub, tx.clone(), Event::Target);
+    forward(signal_sub, tx.clone(), |m, _| Event::Signal(m));
+    forward(target_sub, tx.clone(), |m, _| Event::Target(m));
+    forward(device_sub, tx.clone(), Event::Device);
     forward(readout_sub, tx, Event::Readout);
 
     let period = Duration::from_secs_f64(params.f64("status_period").clamp(0.01, 60.0));
     let mut ticker = tokio::time::interval(period);
     let mut param_poll = tokio::time::interval(Duration::from_millis(100));
-    let shutdown = shutdown_signal();
-    tokio::pin!(shutdown);
     let started = Instant::now();
+    // The device this run pairs with: the writer of the first readout. Readouts from any
+    // other writer are counted, named in the log and the final JSON, and never used.
+    let mut devices = Partner::default();
+    // What each device process last said about itself (by DDS participant).
+    let mut device_settings: std::collections::BTreeMap<[u8; 12], String> = Default::default();
+    let mut last_partner_readout = Instant::now();
+    // The last readout of the paired device, and the first foreign one after it.
+    let mut partner_last: Option<(u64, f64)> = None;
+    let mut foreign_since: Option<(String, u64, f64)> = None;
     let mut last_grant = 0u64;
     let credit_step = (params.u64("window") / 4).max(1);
     let mut sent_at: std::collections::VecDeque<(u64, Instant)> = Default::default();
@@ -146,14 +194,93 @@ async fn serve(args: RosArgs) -> Result<()> {
                         Err(e) => node.log(&format!("ignored mode change: {e}")),
                     }
                 }
-                continue;
+                let Some(n) = core.awaited() else { continue };
+                // Waiting since the step went out or the device last answered, whichever
+                // is later: a slow device answering in order is not late.
+                let sent = sent_at.iter().find(|(s, _)| *s == n).map(|p| p.1);
+                let since = sent.map_or(last_partner_readout, |t| t.max(last_partner_readout));
+                if since.elapsed() <= deadline {
+                    continue;
+                }
+                let why = format!(
+                    "not answered within the step deadline of {} s",
+                    deadline.as_secs_f64()
+                );
+                node.log(&format!("step {n}: {why}"));
+                if let Some((g, step, sim)) = &foreign_since {
+                    core.fail(format!(
+                        "step {n}: {why}; the paired device {} last answered step {} but writer {g} answers since step {step} with sim_time {sim} s: a restarted or replaced device ends the run",
+                        devices.partner().map(|p| gid_text(&p)).unwrap_or_else(|| "(none)".into()),
+                        partner_last.map_or_else(|| "(none)".into(), |p| p.0.to_string()),
+                    ));
+                    Ok(Vec::new())
+                } else {
+                    while sent_at.front().is_some_and(|(s, _)| *s <= n) {
+                        sent_at.pop_front();
+                    }
+                    // The next step's wait starts now.
+                    last_partner_readout = Instant::now();
+                    core.lose_readouts(n, n + 1, &why)
+                }
             }
             ev = rx.recv() => {
                 let Some(ev) = ev else { break };
                 match ev {
                     Event::Signal(m) => core.on_signal(&m),
                     Event::Target(m) => core.on_target(&m),
-                    Event::Readout(m) => {
+                    Event::Device(d, gid) => {
+                        device_settings.insert(
+                            participant_of(&gid),
+                            format!(
+                                "{} backend, {} contacts, theta {} s, {} processed",
+                                d.backend, d.contacts, d.slot_duration, d.processed
+                            ),
+                        );
+                        continue;
+                    }
+                    Event::Readout(m, gid) => {
+                        let describe = || {
+                            format!(
+                                "step {} sim_time {} s, frame_id {:?}{}",
+                                m.step,
+                                m.sim_time,
+                                m.header.frame_id,
+                                device_settings
+                                    .get(&participant_of(&gid))
+                                    .map(|d| format!(", {d}"))
+                                    .unwrap_or_default()
+                            )
+                        };
+                        match devices.check(gid, describe) {
+                            Verdict::Paired => {
+                                node.log(&format!("paired with the device writing readouts as {}", gid_text(&gid)));
+                            }
+                            Verdict::Partner => {}
+                            Verdict::Foreign { first } => {
+                                core.status.rejected += 1;
+                                core.status.last_rejection = format!(
+                                    "readout step {} from a second device {}, not used",
+                                    m.step,
+                                    gid_text(&gid)
+                                );
+                                if first {
+                                    let f = devices.foreign();
+                                    let info = f.iter().find(|f| f.guid == gid_text(&gid)).map(|f| f.first.clone()).unwrap_or_default();
+                                    node.log(&format!(
+                                        "second device on {}: writer {} ({info}); its readouts are counted and never used, and the run will end non-zero",
+                                        node.resolve("readout").unwrap_or_default(),
+                                        gid_text(&gid)
+                                    ));
+                                }
+                                if foreign_since.is_none() {
+                                    foreign_since = Some((gid_text(&gid), m.step, m.sim_time));
+                                }
+                                continue;
+                            }
+                        }
+                        last_partner_readout = Instant::now();
+                        partner_last = Some((m.step, m.sim_time));
+                        foreign_since = None;
                         while let Some(&(s, t)) = sent_at.front() {
                             if s > m.step { break; }
                             sent_at.pop_front();
@@ -215,6 +342,15 @@ async fn serve(args: RosArgs) -> Result<()> {
                     "steps_per_s".into(),
                     (core.status.received as f64 / streaming.max(1e-9)).into(),
                 );
+                obj.insert(
+                    "device".into(),
+                    devices.partner().map(|g| gid_text(&g)).unwrap_or_default().into(),
+                );
+                obj.insert("foreign_readouts".into(), devices.foreign_samples().into());
+                obj.insert(
+                    "second_devices".into(),
+                    serde_json::to_value(devices.foreign()).unwrap_or_default(),
+                );
             }
             let plot = params.str("plot");
             if !plot.is_empty() && task == Task::Lorenz {
@@ -222,6 +358,22 @@ async fn serve(args: RosArgs) -> Result<()> {
                 node.log(&format!("attractor written to {plot}"));
             }
             println!("{report}");
+            let failure = match (core.failure(), devices.foreign().first()) {
+                (Some(f), _) => Some(f.to_string()),
+                (None, Some(d)) => Some(format!(
+                    "a second device wrote readouts during the run: {} ({}, {} readouts); the score uses only {}'s",
+                    d.guid,
+                    d.first,
+                    d.samples,
+                    devices.partner().map(|g| gid_text(&g)).unwrap_or_default()
+                )),
+                (None, None) => None,
+            };
+            if let Some(f) = failure {
+                node.log(&format!("run failed: {f}"));
+                tokio::time::sleep(Duration::from_millis(300)).await;
+                return Err(crate::Error::format("reservoir_readout", f));
+            }
             if params.bool("exit_when_done") {
                 // Let reliable writers deliver the last samples before the process exits.
                 tokio::time::sleep(Duration::from_millis(300)).await;

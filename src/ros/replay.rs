@@ -22,6 +22,7 @@ use crate::ros::msgs::{
     ContactReadout, CurrentWaveform, DeviceStatus, ReadoutStatus, RecorderStatus, Signal,
 };
 use crate::ros::node::{FLOW_WINDOW, RosNode, runtime, shutdown_signal, status_qos, stream_qos};
+use crate::ros::pairing::{Credit, Verdict, gid_text};
 use crate::{Error, Result};
 use futures::StreamExt;
 use ros2_client::qos::WhenFull;
@@ -32,7 +33,7 @@ use std::future::Future;
 use std::path::PathBuf;
 use std::pin::Pin;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// Flags of `swrc replay`.
@@ -488,10 +489,12 @@ typed_publishers!(
     RecorderStatus
 );
 
-/// The credit of one namespace's readout.
+/// The credit of one namespace's readout: only from the readout the replay pairs with
+/// (the first writer of that status), never more than [`FLOW_WINDOW`] steps past the inputs
+/// it has taken.
 struct Gate {
     status_topic: String,
-    credit: Arc<AtomicU64>,
+    credit: Arc<Credit>,
     /// A status arrived (or a publisher of it was discovered): follow the credit.
     active: Arc<AtomicBool>,
 }
@@ -619,16 +622,27 @@ fn replay(
         for (status_topic, gated) in plan.credit_gates() {
             let sub = node.subscription::<ReadoutStatus>(&status_topic, status_qos())?;
             let gate = Gate {
-                status_topic,
-                credit: Arc::new(AtomicU64::new(FLOW_WINDOW)),
+                status_topic: status_topic.clone(),
+                credit: Credit::new(FLOW_WINDOW),
                 active: Arc::new(AtomicBool::new(false)),
             };
             let (credit, active) = (gate.credit.clone(), gate.active.clone());
             rt.spawn(async move {
                 let mut stream = Box::pin(sub.async_stream());
                 while let Some(item) = stream.next().await {
-                    if let Ok((s, _)) = item {
-                        credit.fetch_max(s.accept_until, Ordering::SeqCst);
+                    let Ok((s, info)) = item else { continue };
+                    let gid = info.publisher_gid();
+                    let verdict = credit.offer(gid, s.accept_until, s.signals, FLOW_WINDOW, || {
+                        format!("accept_until {}", s.accept_until)
+                    });
+                    if let Verdict::Foreign { first: true } = verdict {
+                        eprintln!(
+                            "[replay] ignoring credit from another writer of {status_topic}: {} (accept_until {}); only the paired readout's counts",
+                            gid_text(&gid),
+                            s.accept_until
+                        );
+                    }
+                    if verdict.usable() {
                         active.store(true, Ordering::SeqCst);
                     }
                 }
@@ -754,11 +768,11 @@ fn replay(
         };
         if let (Some(g), Some(step)) = (gate_of[pm.topic], pm.message.step()) {
             let g = &gates[g];
-            if g.active.load(Ordering::Relaxed) && step >= g.credit.load(Ordering::Relaxed) {
+            if g.active.load(Ordering::Relaxed) && step >= g.credit.get() {
                 credit_waits += 1;
                 let since = Instant::now();
                 let mut noticed = false;
-                while g.active.load(Ordering::Relaxed) && step >= g.credit.load(Ordering::Relaxed) {
+                while g.active.load(Ordering::Relaxed) && step >= g.credit.get() {
                     if stop.load(Ordering::Relaxed) {
                         break;
                     }
@@ -767,7 +781,7 @@ fn replay(
                         node.log(&format!(
                             "step {step} waits for credit on {} (accept_until {}): is its readout running and fed by a device?",
                             g.status_topic,
-                            g.credit.load(Ordering::Relaxed)
+                            g.credit.get()
                         ));
                     }
                     std::thread::sleep(Duration::from_micros(100));

@@ -10,7 +10,8 @@
 use crate::config::RunConfig;
 use crate::ros::args::{ParamValue, RosArgs};
 use crate::ros::msgs::{Header, ReadoutStatus, RecorderStatus, Signal};
-use crate::ros::node::{RosNode, shutdown_signal, status_qos, stream_qos};
+use crate::ros::node::{RosNode, STREAM_DEPTH, shutdown_signal, status_qos, stream_qos};
+use crate::ros::pairing::{Credit, Verdict, gid_text};
 use crate::ros::params::NodeParams;
 use crate::tasks::experiment::{narma_series, uniform_series};
 use crate::tasks::lorenz::{DT, EPISODE_STEPS};
@@ -18,7 +19,7 @@ use crate::tasks::lorenz_system::{LorenzParams, integrate, random_initial_condit
 use crate::{Error, Result};
 use futures::StreamExt;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// The node's own parameters (besides the run config's keys).
@@ -182,31 +183,70 @@ async fn serve(args: RosArgs) -> Result<()> {
     let signal_pub = node.publisher::<Signal>("signal", stream_qos())?;
     let target_pub = node.publisher::<Signal>("target", stream_qos())?;
     let status_sub = node.subscription::<ReadoutStatus>("readout_status", status_qos())?;
-    let credit = Arc::new(AtomicU64::new(params.u64("window")));
+    let status_topic = node.resolve("readout_status")?;
+    // Credit only from the readout this source pairs with (the first writer of its
+    // status), never more than `window` steps past the inputs that readout has taken.
+    let credit = Credit::new(window);
     let readout_done = Arc::new(AtomicBool::new(false));
     {
         let (credit, done) = (credit.clone(), readout_done.clone());
         tokio::spawn(async move {
             let mut stream = Box::pin(status_sub.async_stream());
-            while let Some(Ok((s, _))) = stream.next().await {
-                credit.fetch_max(s.accept_until, Ordering::Relaxed);
-                if s.done {
+            while let Some(item) = stream.next().await {
+                let Ok((s, info)) = item else { continue };
+                let gid = info.publisher_gid();
+                let verdict = credit.offer(gid, s.accept_until, s.signals, window, || {
+                    format!("accept_until {}, signals {}", s.accept_until, s.signals)
+                });
+                match verdict {
+                    Verdict::Paired => eprintln!(
+                        "[signal_source] paired with the readout writing {status_topic} as {}",
+                        gid_text(&gid)
+                    ),
+                    Verdict::Foreign { first: true } => eprintln!(
+                        "[signal_source] ignoring credit from another writer of {status_topic}: {} (accept_until {}); only the paired readout's counts",
+                        gid_text(&gid),
+                        s.accept_until
+                    ),
+                    _ => {}
+                }
+                if verdict.usable() && s.done {
                     done.store(true, Ordering::Relaxed);
                 }
             }
         });
     }
     let wait_for_recorder = params.bool("wait_for_recorder");
-    // The recorder's credit (no limit without a recorder) and whether it is ready.
-    let recorder_credit = Arc::new(AtomicU64::new(if wait_for_recorder { 0 } else { u64::MAX }));
+    // The recorder's credit (no limit without a recorder), once it is ready.
+    let recorder_credit = Credit::new(if wait_for_recorder { 0 } else { u64::MAX });
     if wait_for_recorder {
         let sub = node.subscription::<RecorderStatus>("recorder_status", status_qos())?;
+        let signal_topic = node.resolve("signal")?;
         let credit = recorder_credit.clone();
         tokio::spawn(async move {
             let mut stream = Box::pin(sub.async_stream());
-            while let Some(Ok((s, _))) = stream.next().await {
-                if s.ready {
-                    credit.fetch_max(s.accept_until, Ordering::Relaxed);
+            while let Some(item) = stream.next().await {
+                let Ok((s, info)) = item else { continue };
+                if !s.ready {
+                    continue;
+                }
+                let written = s
+                    .topics
+                    .iter()
+                    .position(|t| *t == signal_topic)
+                    .and_then(|i| s.counts.get(i).copied())
+                    .unwrap_or(0);
+                let gid = info.publisher_gid();
+                if let Verdict::Foreign { first: true } =
+                    credit.offer(gid, s.accept_until, written, STREAM_DEPTH as u64, || {
+                        format!("recorder of {}", s.path)
+                    })
+                {
+                    eprintln!(
+                        "[signal_source] ignoring credit from another recorder: {} ({})",
+                        gid_text(&gid),
+                        s.path
+                    );
                 }
             }
         });
@@ -227,28 +267,30 @@ async fn serve(args: RosArgs) -> Result<()> {
         _ = &mut shutdown => return Ok(()),
         r = node.wait_for_subscriber("signal") => r?,
     }
-    while recorder_credit.load(Ordering::Relaxed) == 0 {
+    while recorder_credit.get() == 0 {
         tokio::select! {
             _ = &mut shutdown => return Ok(()),
             _ = tokio::time::sleep(Duration::from_millis(20)) => {}
         }
     }
-    tokio::time::sleep(Duration::from_millis(300)).await;
+    tokio::select! {
+        _ = &mut shutdown => return Ok(()),
+        _ = tokio::time::sleep(Duration::from_millis(300)) => {}
+    }
     let t0 = Instant::now();
     // Paced mode: how many steps went out after their due time, and the worst delay.
     let (mut late, mut late_max) = (0u64, 0.0f64);
     let total = series.len();
-    for i in 0..total {
+    let mut published = 0usize;
+    // Every wait below also watches for SIGINT / SIGTERM, so a paced source stops at once.
+    let mut interrupted = false;
+    'steps: for i in 0..total {
         let Some((u, y)) = series.step(i) else { break };
         let n = i as u64;
         if window > 0 {
-            while n
-                >= credit
-                    .load(Ordering::Relaxed)
-                    .min(recorder_credit.load(Ordering::Relaxed))
-            {
+            while n >= credit.get().min(recorder_credit.get()) {
                 tokio::select! {
-                    _ = &mut shutdown => return Ok(()),
+                    _ = &mut shutdown => { interrupted = true; break 'steps; }
                     _ = tokio::time::sleep(Duration::from_micros(200)) => {}
                 }
             }
@@ -257,7 +299,10 @@ async fn serve(args: RosArgs) -> Result<()> {
             let due = t0 + Duration::from_secs_f64(n as f64 / rate);
             let now = Instant::now();
             if due > now {
-                tokio::time::sleep_until(due.into()).await;
+                tokio::select! {
+                    _ = &mut shutdown => { interrupted = true; break 'steps; }
+                    _ = tokio::time::sleep_until(due.into()) => {}
+                }
             } else {
                 late += 1;
                 late_max = late_max.max((now - due).as_secs_f64());
@@ -270,26 +315,32 @@ async fn serve(args: RosArgs) -> Result<()> {
                 step: n,
                 values: y.clone(),
             };
-            target_pub
-                .async_publish(t)
-                .await
-                .map_err(|e| Error::middleware("publish target", format!("{e:?}")))?;
+            tokio::select! {
+                _ = &mut shutdown => { interrupted = true; break 'steps; }
+                r = target_pub.async_publish(t) => {
+                    r.map_err(|e| Error::middleware("publish target", format!("{e:?}")))?;
+                }
+            }
         }
         let s = Signal {
             header,
             step: n,
             values: u.clone(),
         };
-        signal_pub
-            .async_publish(s)
-            .await
-            .map_err(|e| Error::middleware("publish signal", format!("{e:?}")))?;
+        tokio::select! {
+            _ = &mut shutdown => { interrupted = true; break 'steps; }
+            r = signal_pub.async_publish(s) => {
+                r.map_err(|e| Error::middleware("publish signal", format!("{e:?}")))?;
+            }
+        }
+        published += 1;
     }
     let wall = t0.elapsed().as_secs_f64();
     node.log(&format!(
-        "published {} steps in {wall:.3} s ({:.0} steps/s){}",
-        total,
-        total as f64 / wall.max(1e-9),
+        "published {}{} steps in {wall:.3} s ({:.0} steps/s){}{}{}",
+        published,
+        if published < total { format!(" of {total}") } else { String::new() },
+        published as f64 / wall.max(1e-9),
         if rate > 0.0 {
             format!(
                 ", target {rate} Hz, {} steps late (max {:.2} ms)",
@@ -298,8 +349,16 @@ async fn serve(args: RosArgs) -> Result<()> {
             )
         } else {
             String::new()
-        }
+        },
+        match credit.foreign_summary() {
+            Some(f) => format!("; credit ignored from {f}"),
+            None => String::new(),
+        },
+        if interrupted { "; stopped by a signal" } else { "" }
     ));
+    if interrupted {
+        return Ok(());
+    }
     let exit_when_done = params.bool("exit_when_done");
     loop {
         tokio::select! {

@@ -74,6 +74,8 @@ class DeviceStatus(IdlStruct, typename="spinwave_msgs::msg::dds_::DeviceStatus_"
     rejected_order: uint64
     rejected_contacts: uint64
     rejected_slot_duration: uint64
+    rejected_oversize: uint64
+    rejected_undecodable: uint64
     gaps: uint64
     last_rejection: str
     last_step: uint64
