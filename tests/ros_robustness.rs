@@ -168,43 +168,42 @@ fn a_gap_under_on_gap_skip_is_counted_and_the_result_marked_partial() {
     if !dds_allowed("a_gap_under_on_gap_skip_is_counted_and_the_result_marked_partial") {
         return;
     }
+    check_cyclonedds();
     let dir = common::work_dir("ros_robustness", "skip");
     let d = domain(2);
     let ns = format!("/rb_skip_{}", std::process::id());
     let steps = [("burn_in", "50"), ("train", "300"), ("test", "150")];
-    let mut first = start_node("device", &ns, None, d, &SMALL, &dir);
+    // A stand-in device that never answers a training step (60) and a test step (400).
+    let mut cmd = Command::new(python());
+    cmd.arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/rogue.py"))
+        .args(["device", "--domain", &d.to_string(), "--ns", &ns])
+        .args(["--contacts", "2", "--slots", "4", "--drop", "60", "--drop", "400"])
+        .arg("--output")
+        .arg(dir.join("rogue-device.json"))
+        .env("PYTHONDONTWRITEBYTECODE", "1");
+    let mut device = Proc::spawn("rogue device", cmd, dir.join("rogue-device.log"));
     let mut ro: Vec<(&str, &str)> = SMALL.iter().chain(steps.iter()).copied().collect();
     ro.extend([
         ("exit_when_done", "true"),
-        ("step_deadline", "1.0"),
+        ("step_deadline", "2.0"),
         ("on_gap", "skip"),
     ]);
     let mut readout = start_node("readout", &ns, None, d, &ro, &dir);
-    let mut src: Vec<(&str, &str)> = steps.to_vec();
-    src.push(("rate", "100"));
-    let mut source = start_node("source", &ns, None, d, &src, &dir);
-    let t0 = Instant::now();
-    while !read(&readout.log).contains("paired with the device") && t0.elapsed() < Duration::from_secs(20) {
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    // Stop the device for longer than the deadline, then let it go on.
-    std::thread::sleep(Duration::from_millis(500));
-    let pid = first.child.id() as i32;
-    unsafe { libc::kill(pid, libc::SIGSTOP) };
-    std::thread::sleep(Duration::from_millis(2500));
-    unsafe { libc::kill(pid, libc::SIGCONT) };
+    let mut source = start_node("source", &ns, None, d, &steps, &dir);
     let code = readout.wait_for(Duration::from_secs(40));
     let log = read(&readout.log);
-    assert_eq!(code, Some(0), "on_gap:=skip goes on\n{log}");
+    assert_eq!(code, Some(0), "on_gap:=skip goes on\n{log}\n{}", device.report());
     let json = last_json(&log).unwrap_or_else(|| panic!("no final JSON\n{log}"));
     assert_eq!(json["partial"], serde_json::Value::Bool(true), "{json}");
-    let gaps = json["gaps"].as_u64().unwrap_or(0);
-    assert!(gaps >= 1, "{json}");
-    assert!(!json["lost_steps"].as_array().unwrap().is_empty(), "{json}");
-    assert!(log.contains("skipped"), "every gap is logged\n{log}");
+    assert_eq!(json["gaps"].as_u64(), Some(2), "{json}");
+    assert_eq!(json["lost_steps"], serde_json::json!([[60, 60], [400, 400]]), "{json}");
+    assert_eq!(json["predictions"].as_u64(), Some(149), "{json}");
     assert!(json["nrmse"].as_f64().is_some_and(f64::is_finite), "{json}");
+    assert!(
+        log.contains("gap: step 60 skipped") && log.contains("gap: step 400 skipped"),
+        "every gap is logged\n{log}"
+    );
     let _ = source.child.kill();
-    let _ = first.child.kill();
 }
 
 #[test]

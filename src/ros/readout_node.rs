@@ -208,6 +208,8 @@ async fn serve(args: RosArgs) -> Result<()> {
                 );
                 node.log(&format!("step {n}: {why}"));
                 if let Some((g, step, sim)) = &foreign_since {
+                    // The step is lost whatever the policy: count it before failing.
+                    core.status.gaps += 1;
                     core.fail(format!(
                         "step {n}: {why}; the paired device {} last answered step {} but writer {g} answers since step {step} with sim_time {sim} s: a restarted or replaced device ends the run",
                         devices.partner().map(|p| gid_text(&p)).unwrap_or_else(|| "(none)".into()),

@@ -12,7 +12,11 @@ oversize: publishes on NS/current one CurrentWaveform of N values (step 0; far o
   NS/readout and NS/device_status until the readout of step 1 and a status counting the
   refusal arrive.
 
-Both write out.json and exit 0 when done, 3 on timeout (out.json written either way).
+device: stands in for the device on NS/current -> NS/readout, answering every step with a
+  made-up leaky-tanh readout except the steps given with --drop (those are never answered);
+  ends 3 s after the last waveform.
+
+All write out.json and exit 0 when done, 3 on timeout (out.json written either way).
 """
 import argparse
 import json
@@ -141,9 +145,55 @@ def run_oversize(args):
     return 3
 
 
+def run_device(args):
+    import math
+
+    dp = DomainParticipant(args.domain)
+    sq = m.stream_qos()
+    cur = Topic(dp, m.dds_topic(f"{args.ns}/current"), m.CurrentWaveform, qos=sq)
+    reader = DataReader(dp, cur, qos=sq)
+    rd = Topic(dp, m.dds_topic(f"{args.ns}/readout"), m.ContactReadout, qos=sq)
+    writer = DataWriter(dp, rd, qos=sq)
+    drop = set(args.drop)
+    end = time.monotonic() + args.timeout
+    last = None
+    state = [0.0] * (args.contacts * args.slots)
+    answered, dropped = 0, []
+    while time.monotonic() < end:
+        if last is not None and time.monotonic() - last > 3.0:
+            write_out(args.output, {"answered": answered, "dropped": dropped})
+            return 0
+        waves = take(reader, m.CurrentWaveform)
+        if not waves:
+            time.sleep(0.002)
+            continue
+        for w in sorted(waves, key=lambda w: w.step):
+            last = time.monotonic()
+            j = list(w.current_density)
+            state = [0.6 * s + math.tanh(x * 1e-11) for s, x in zip(state, j)]
+            if int(w.step) in drop:
+                dropped.append(int(w.step))
+                continue
+            writer.write(
+                m.ContactReadout(
+                    header=m.stamp_now("rogue_device"),
+                    step=w.step,
+                    sim_time=1e-9 * (int(w.step) + 1),
+                    contacts=args.contacts,
+                    m_x=state,
+                    m_y=[s * s for s in state],
+                    m_z=[1.0 - abs(s) for s in state],
+                )
+            )
+            answered += 1
+    write_out(args.output, {"answered": answered, "dropped": dropped})
+    return 3
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("mode", choices=["credit", "oversize"])
+    ap.add_argument("mode", choices=["credit", "oversize", "device"])
+    ap.add_argument("--drop", type=int, action="append", default=[])
     ap.add_argument("--domain", type=int, required=True)
     ap.add_argument("--ns", required=True)
     ap.add_argument("--output", required=True)
@@ -154,7 +204,8 @@ def main():
     ap.add_argument("--slot-duration", type=float, default=2e-10)
     ap.add_argument("--values", type=int, default=250_000)
     args = ap.parse_args()
-    sys.exit(run_credit(args) if args.mode == "credit" else run_oversize(args))
+    run = {"credit": run_credit, "oversize": run_oversize, "device": run_device}[args.mode]
+    sys.exit(run(args))
 
 
 if __name__ == "__main__":
