@@ -45,7 +45,12 @@ fn small_launch_args(ns: &str) -> Vec<String> {
 }
 
 /// Runs a rogue.py mode; returns (exit code, result JSON).
-fn rogue(mode: &str, args: &[String], dir: &Path, limit: Duration) -> (Option<i32>, serde_json::Value) {
+fn rogue(
+    mode: &str,
+    args: &[String],
+    dir: &Path,
+    limit: Duration,
+) -> (Option<i32>, serde_json::Value) {
     let outp = dir.join(format!("rogue-{mode}.json"));
     let mut cmd = Command::new(python());
     cmd.arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/rogue.py"))
@@ -54,7 +59,11 @@ fn rogue(mode: &str, args: &[String], dir: &Path, limit: Duration) -> (Option<i3
         .arg("--output")
         .arg(&outp)
         .env("PYTHONDONTWRITEBYTECODE", "1");
-    let mut p = Proc::spawn(&format!("rogue {mode}"), cmd, dir.join(format!("rogue-{mode}.log")));
+    let mut p = Proc::spawn(
+        &format!("rogue {mode}"),
+        cmd,
+        dir.join(format!("rogue-{mode}.log")),
+    );
     let code = p.wait_for(limit);
     let v = fs::read(&outp)
         .ok()
@@ -98,7 +107,10 @@ fn a_second_device_with_another_alpha_fails_the_run_and_is_named() {
     );
     let json = last_json(&stdout)
         .unwrap_or_else(|| panic!("no final JSON:\n{stdout}\n{stderr}\n{}", intruder.report()));
-    let second = json["second_devices"].as_array().cloned().unwrap_or_default();
+    let second = json["second_devices"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
     assert_eq!(second.len(), 1, "{json}");
     let guid = second[0]["guid"].as_str().unwrap_or_default().to_string();
     assert_eq!(guid.len(), 33, "a GUID in hex: {guid}");
@@ -129,7 +141,9 @@ fn a_device_replaced_mid_run_ends_the_run_within_the_deadline() {
     let mut source = start_node("source", &ns, None, d, &src, &dir);
     // Let the run get going, then replace the device: a fresh one, sim_time from 0.
     let t0 = Instant::now();
-    while !read(&readout.log).contains("paired with the device") && t0.elapsed() < Duration::from_secs(20) {
+    while !read(&readout.log).contains("paired with the device")
+        && t0.elapsed() < Duration::from_secs(20)
+    {
         std::thread::sleep(Duration::from_millis(50));
     }
     std::thread::sleep(Duration::from_millis(800));
@@ -158,7 +172,10 @@ fn a_device_replaced_mid_run_ends_the_run_within_the_deadline() {
         assert!(log.contains("restarted or replaced device"), "{log}");
     }
     let json = last_json(&log).unwrap_or_else(|| panic!("no final JSON\n{log}"));
-    assert!(json["error"].as_str().is_some_and(|e| e.contains("step")), "{json}");
+    assert!(
+        json["error"].as_str().is_some_and(|e| e.contains("step")),
+        "{json}"
+    );
     assert!(json["gaps"].as_u64().unwrap_or(0) >= 1, "{json}");
     let _ = source.child.kill();
 }
@@ -177,7 +194,16 @@ fn a_gap_under_on_gap_skip_is_counted_and_the_result_marked_partial() {
     let mut cmd = Command::new(python());
     cmd.arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/rogue.py"))
         .args(["device", "--domain", &d.to_string(), "--ns", &ns])
-        .args(["--contacts", "2", "--slots", "4", "--drop", "60", "--drop", "400"])
+        .args([
+            "--contacts",
+            "2",
+            "--slots",
+            "4",
+            "--drop",
+            "60",
+            "--drop",
+            "400",
+        ])
         .arg("--output")
         .arg(dir.join("rogue-device.json"))
         .env("PYTHONDONTWRITEBYTECODE", "1");
@@ -192,11 +218,20 @@ fn a_gap_under_on_gap_skip_is_counted_and_the_result_marked_partial() {
     let mut source = start_node("source", &ns, None, d, &steps, &dir);
     let code = readout.wait_for(Duration::from_secs(40));
     let log = read(&readout.log);
-    assert_eq!(code, Some(0), "on_gap:=skip goes on\n{log}\n{}", device.report());
+    assert_eq!(
+        code,
+        Some(0),
+        "on_gap:=skip goes on\n{log}\n{}",
+        device.report()
+    );
     let json = last_json(&log).unwrap_or_else(|| panic!("no final JSON\n{log}"));
     assert_eq!(json["partial"], serde_json::Value::Bool(true), "{json}");
     assert_eq!(json["gaps"].as_u64(), Some(2), "{json}");
-    assert_eq!(json["lost_steps"], serde_json::json!([[60, 60], [400, 400]]), "{json}");
+    assert_eq!(
+        json["lost_steps"],
+        serde_json::json!([[60, 60], [400, 400]]),
+        "{json}"
+    );
     assert_eq!(json["predictions"].as_u64(), Some(149), "{json}");
     assert!(json["nrmse"].as_f64().is_some_and(f64::is_finite), "{json}");
     assert!(
@@ -215,12 +250,22 @@ fn a_rogue_credit_publisher_neither_floods_nor_loses_a_step() {
     let dir = common::work_dir("ros_robustness", "credit");
     let d = domain(3);
     let ns = format!("/rb_credit_{}", std::process::id());
-    let mut child = launch_cmd(d, &small_launch_args(&ns)
+    let mut child = launch_cmd(
+        d,
+        &small_launch_args(&ns)
             .into_iter()
             .chain(["train:=1500".to_string(), "rate:=500".to_string()])
-            .collect::<Vec<_>>());
+            .collect::<Vec<_>>(),
+    );
     let launch_log = dir.join("launch.log");
-    let mut launch = Proc::spawn("launch", { child.env("RUST_LOG", "warn"); child }, launch_log.clone());
+    let mut launch = Proc::spawn(
+        "launch",
+        {
+            child.env("RUST_LOG", "warn");
+            child
+        },
+        launch_log.clone(),
+    );
     let (code, res) = rogue(
         "credit",
         &[
@@ -280,7 +325,10 @@ fn an_oversized_waveform_is_refused_counted_and_the_next_one_processed() {
     assert_eq!(res["rejected_oversize"].as_u64(), Some(1), "{res}");
     assert_eq!(res["readout_steps"], serde_json::json!([1]), "{res}");
     assert!(
-        res["last_rejection"].as_str().unwrap_or_default().contains("max_message_bytes"),
+        res["last_rejection"]
+            .as_str()
+            .unwrap_or_default()
+            .contains("max_message_bytes"),
         "{res}"
     );
     assert!(device.still_running());
@@ -353,7 +401,11 @@ fn sigkill_of_the_launcher_leaves_no_node_running() {
     };
     assert_eq!(pids.len(), 3, "three nodes started\n{}", read(&log));
     std::thread::sleep(Duration::from_secs(3));
-    assert!(pids.iter().all(|&p| alive(p)), "the nodes run\n{}", read(&log));
+    assert!(
+        pids.iter().all(|&p| alive(p)),
+        "the nodes run\n{}",
+        read(&log)
+    );
     let _ = launch.child.kill();
     let _ = launch.child.wait();
     let killed = Instant::now();

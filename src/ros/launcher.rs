@@ -243,10 +243,7 @@ pub fn run_plan(plan: &LaunchPlan) -> Result<LaunchOutcome> {
             if let Ok(Some(status)) = r.child.try_wait() {
                 exited[i] = true;
                 let (code, how) = describe_status(status);
-                eprintln!(
-                    "[INFO] [launch]: process has finished: {} ({how})",
-                    r.label
-                );
+                eprintln!("[INFO] [launch]: process has finished: {} ({how})", r.label);
                 if r.shutdown_on_exit || code != 0 {
                     // Give the output threads a moment to flush the child's last lines.
                     std::thread::sleep(Duration::from_millis(100));

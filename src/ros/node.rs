@@ -246,7 +246,8 @@ impl RosNode {
         use ros2_client::dds::rustdds::TopicDescription;
         let t = self.topic::<M>(topic, &qos)?;
         // Set before the reader exists, so no sample is ever taken uncapped.
-        let limit = ros2_client::dds::rustdds::sample_limit::set_max_sample_size(&t.name(), max_bytes);
+        let limit =
+            ros2_client::dds::rustdds::sample_limit::set_max_sample_size(&t.name(), max_bytes);
         let sub = self
             .node
             .create_subscription::<M>(&t, Some(qos))

@@ -672,7 +672,11 @@ impl ReadoutCore {
         }
         let mut early = Vec::new();
         for s in lost {
-            let r = self.lose_readouts(s, s + 1, &format!("readout step {} arrived first", msg.step))?;
+            let r = self.lose_readouts(
+                s,
+                s + 1,
+                &format!("readout step {} arrived first", msg.step),
+            )?;
             early.extend(r);
             if self.failure.is_some() {
                 return Ok(early);
@@ -1173,8 +1177,16 @@ mod tests {
         let series = task_series(cfg, "narma10", 0).unwrap();
         let mut queue: std::collections::VecDeque<Output> = Default::default();
         for (n, (u, y)) in series.iter().enumerate() {
-            let sig = Signal { step: n as u64, values: u.clone(), ..Default::default() };
-            let tgt = Signal { step: n as u64, values: y.clone().unwrap(), ..Default::default() };
+            let sig = Signal {
+                step: n as u64,
+                values: u.clone(),
+                ..Default::default()
+            };
+            let tgt = Signal {
+                step: n as u64,
+                values: y.clone().unwrap(),
+                ..Default::default()
+            };
             queue.extend(core.on_target(&tgt).unwrap());
             queue.extend(core.on_signal(&sig).unwrap());
         }

@@ -4,9 +4,11 @@
 
 use crate::Result;
 use crate::ros::args::{ParamValue, RosArgs};
-use crate::ros::msgs::{ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, Signal};
-use crate::ros::pairing::{Partner, Verdict, gid_text, participant_of};
+use crate::ros::msgs::{
+    ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, Signal,
+};
 use crate::ros::node::{FLOW_WINDOW, RosNode, shutdown_signal, status_qos, stream_qos};
+use crate::ros::pairing::{Partner, Verdict, gid_text, participant_of};
 use crate::ros::params::NodeParams;
 use crate::ros::readout_core::{Mode, OnGap, Output, ReadoutCore, Task};
 use futures::StreamExt;
@@ -346,7 +348,11 @@ async fn serve(args: RosArgs) -> Result<()> {
                 );
                 obj.insert(
                     "device".into(),
-                    devices.partner().map(|g| gid_text(&g)).unwrap_or_default().into(),
+                    devices
+                        .partner()
+                        .map(|g| gid_text(&g))
+                        .unwrap_or_default()
+                        .into(),
                 );
                 obj.insert("foreign_readouts".into(), devices.foreign_samples().into());
                 obj.insert(

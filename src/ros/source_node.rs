@@ -339,7 +339,11 @@ async fn serve(args: RosArgs) -> Result<()> {
     node.log(&format!(
         "published {}{} steps in {wall:.3} s ({:.0} steps/s){}{}{}",
         published,
-        if published < total { format!(" of {total}") } else { String::new() },
+        if published < total {
+            format!(" of {total}")
+        } else {
+            String::new()
+        },
         published as f64 / wall.max(1e-9),
         if rate > 0.0 {
             format!(
@@ -354,7 +358,11 @@ async fn serve(args: RosArgs) -> Result<()> {
             Some(f) => format!("; credit ignored from {f}"),
             None => String::new(),
         },
-        if interrupted { "; stopped by a signal" } else { "" }
+        if interrupted {
+            "; stopped by a signal"
+        } else {
+            ""
+        }
     ));
     if interrupted {
         return Ok(());
