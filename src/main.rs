@@ -43,7 +43,10 @@ enum Command {
     Replay(swrc::ros::replay::ReplayArgs),
     /// Retrain and score from a recording's readout, signal and target streams (no device).
     Eval(swrc::recording::eval::EvalArgs),
-    /// Copy every message of the complete chunks of a damaged recording into a new file.
+    /// Copy every message of the complete chunks of a damaged recording into a new file,
+    /// reading on after each damaged stretch. Exit status 0: nothing lost; 3: a complete
+    /// file was written, but damaged parts of the input were lost (listed); 1: error or
+    /// nothing recoverable.
     Recover(RecoverArgs),
 }
 
@@ -60,8 +63,11 @@ struct InfoArgs {
 struct RecoverArgs {
     /// The damaged recording.
     input: PathBuf,
-    /// The complete file to write.
+    /// The complete file to write (never the input; an existing file only with --overwrite).
     output: PathBuf,
+    /// Replace the output file if it exists.
+    #[arg(long)]
+    overwrite: bool,
     /// Print the figures as one JSON object on the last line of stdout.
     #[arg(long)]
     json: bool,
@@ -171,22 +177,19 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Replay(args) => swrc::ros::replay::run(&args),
         Command::Eval(args) => swrc::recording::eval::run(&args),
         Command::Recover(args) => {
-            let r = swrc::recording::reader::recover(&args.input, &args.output)?;
-            println!(
-                "recovered {} messages on {} topics from {} complete chunks into {}{}",
-                r.messages,
-                r.topics,
-                r.chunks,
-                args.output.display(),
-                match &r.stopped_at {
-                    Some(at) => format!(
-                        "; the input stops at {at} ({} bytes after it lost)",
-                        r.lost_bytes
-                    ),
-                    None => "; the input was complete".into(),
-                }
-            );
-            print_json(args.json, &r)
+            use swrc::recording::reader::{RECOVER_LOSSY, recover};
+            let overwrite = if args.overwrite {
+                swrc::recording::writer::Overwrite::Yes
+            } else {
+                swrc::recording::writer::Overwrite::No
+            };
+            let r = recover(&args.input, &args.output, overwrite)?;
+            println!("{}", r.summary(&args.output));
+            print_json(args.json, &r)?;
+            if !r.lossless {
+                std::process::exit(RECOVER_LOSSY);
+            }
+            Ok(())
         }
         Command::Launch(args) => {
             let code = swrc::ros::launcher::launch(&args.file, &args.overrides)?.code;

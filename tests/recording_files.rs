@@ -14,6 +14,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use swrc::recording::reader::{Recording, SummaryState, recover};
+use swrc::recording::writer::Overwrite;
 use swrc::recording::types::{AnyMessage, MessageType};
 use swrc::recording::writer::{
     ChunkCompression, McapRecorder, OfferedQos, RecordOptions, WriteSummary,
@@ -637,9 +638,10 @@ fn flipped_bytes_inside_a_chunk() {
         let buf = fs::read(&w.path).unwrap();
         let table = chunk_table(&buf);
         let k = table.len() / 2;
-        let (start, end, _) = table[k];
+        let (start, end, lost) = table[k];
         let before: u64 = table[..k].iter().map(|c| c.2).sum();
-        assert!(before > 0);
+        let after: u64 = table[k + 1..].iter().map(|c| c.2).sum();
+        assert!(before > 0 && after > 0 && lost > 0);
         // The last bytes of a chunk record are its (compressed) records: for "none" a
         // float of the last message, which only the chunk CRC catches.
         let mut bad = buf.clone();
@@ -653,16 +655,18 @@ fn flipped_bytes_inside_a_chunk() {
             &[
                 &format!("damaged at byte {start}"),
                 "chunk",
-                &msgs(before),
-                &format!("in {k} complete chunks could be read"),
+                &msgs(before + after),
+                &format!("in {} complete chunks could be read", table.len() - 1),
+                &format!("around the damaged bytes {start}..{}", table[k + 1].0),
                 "recover",
             ],
         );
         let lenient = Recording::open_lenient(&p).unwrap();
-        assert_eq!(lenient.scan.messages, before, "{name}");
+        assert_eq!(lenient.scan.messages, before + after, "{name}");
         assert_eq!(lenient.scan.error.as_ref().unwrap().offset, start);
         assert!(lenient.info().problem.is_some());
-        // What can be read is the prefix as written; for_each says where it stopped.
+        // What can be read is every chunk but the damaged one, as written; for_each says
+        // where the damage is.
         let mut got = Vec::new();
         let e = lenient
             .for_each(|m| {
@@ -672,21 +676,31 @@ fn flipped_bytes_inside_a_chunk() {
             .unwrap_err()
             .to_string();
         assert!(e.contains("damaged at byte"), "{e}");
-        assert_eq!(got.len() as u64, before);
-        assert!(got.iter().zip(&w.sent).all(|(a, b)| *a == b.data));
+        let kept: Vec<Sent> = [
+            &w.sent[..before as usize],
+            &w.sent[(before + lost) as usize..],
+        ]
+        .concat();
+        assert_eq!(got.len(), kept.len());
+        assert!(got.iter().zip(&kept).all(|(a, b)| *a == b.data));
 
         let out = d.join(format!("{name}-recovered.mcap"));
-        let r = recover(&p, &out).unwrap();
-        assert_eq!((r.messages, r.chunks), (before, k as u64), "{name}");
-        assert!(
-            r.stopped_at
-                .as_deref()
-                .unwrap()
-                .contains(&start.to_string())
+        let r = recover(&p, &out, Overwrite::No).unwrap();
+        assert_eq!(
+            (r.messages, r.chunks, r.lossless),
+            (before + after, table.len() as u64 - 1, false),
+            "{name}"
         );
-        assert!(r.lost_bytes > 0);
+        assert_eq!(r.damaged.len(), 1, "{:?}", r.damaged);
+        assert_eq!(
+            (r.damaged[0].start, r.damaged[0].end, r.damaged[0].messages),
+            (start, table[k + 1].0, Some(lost)),
+            "{name}: the damaged chunk and its message indexes, up to the next chunk"
+        );
+        assert_eq!(r.lost_messages, Some(lost));
+        assert_eq!(r.lost_bytes, table[k + 1].0 - start);
         let back = Recording::open(&out).unwrap();
-        assert_eq!(read_all(&back), w.sent[..before as usize].to_vec());
+        assert_eq!(read_all(&back), kept);
         assert_eq!(back.metadata(META), Some(&run_metadata()));
 
         if c == ChunkCompression::None {
@@ -849,7 +863,7 @@ fn truncated_headers() {
         assert!(e.contains(&p.display().to_string()), "{e}: names the file");
         assert!(Recording::open_lenient(&p).is_err(), "{name}");
         assert!(
-            recover(&p, &d.join(format!("{name}-out.mcap"))).is_err(),
+            recover(&p, &d.join(format!("{name}-out.mcap")), Overwrite::Yes).is_err(),
             "{name}"
         );
         assert!(python_read(&p).is_err(), "{name}: read_mcap.py exits 1");
@@ -929,7 +943,7 @@ fn missing_summary() {
     assert_eq!(lenient_payloads(&rec), sent);
     assert!(rec.info().summary.starts_with("missing"));
     let out = d.join("nosummary-recovered.mcap");
-    let r = recover(&p, &out).unwrap();
+    let r = recover(&p, &out, Overwrite::Yes).unwrap();
     assert_eq!((r.messages, r.lost_bytes), (300, 0));
     assert!(r.stopped_at.is_none());
     let back = Recording::open(&out).unwrap();
@@ -1106,7 +1120,7 @@ fn flipped_bytes_in_the_summary_and_footer() {
         assert_eq!(rec.scan.messages, n as u64, "{name}");
         // recover writes a complete file with every message (checked per chunk CRC).
         let out = d.join(format!("{name}-recovered.mcap"));
-        let r = recover(&p, &out).unwrap();
+        let r = recover(&p, &out, Overwrite::Yes).unwrap();
         assert_eq!(r.messages, n as u64, "{name}");
         let back = Recording::open_lenient(&out).unwrap();
         back.check().unwrap_or_else(|e| {
@@ -1143,7 +1157,7 @@ fn file_cut_at_many_offsets() {
             Err(e2) => {
                 assert_eq!(want, 0, "cut {cut}: {e2}");
                 assert!(e.contains("nothing could be read"), "cut {cut}: {e}");
-                assert!(recover(&p, &d.join("cut-out.mcap")).is_err());
+                assert!(recover(&p, &d.join("cut-out.mcap"), Overwrite::Yes).is_err());
                 continue;
             }
         };
@@ -1159,7 +1173,7 @@ fn file_cut_at_many_offsets() {
         assert!(e.contains(&msgs(want)), "cut {cut}: {e}");
         assert!(lenient.scan.good_bytes <= cut);
         let out = d.join("cut-out.mcap");
-        let r = recover(&p, &out).unwrap();
+        let r = recover(&p, &out, Overwrite::Yes).unwrap();
         assert_eq!(r.messages, want, "cut {cut}");
         let lost = if lenient.scan.data_end {
             0
@@ -1252,7 +1266,7 @@ fn random_byte_flips_never_panic() {
                     Ok(())
                 });
             }
-            if let Ok(r) = recover(&p, &out) {
+            if let Ok(r) = recover(&p, &out, Overwrite::Yes) {
                 recovered += 1;
                 let back = Recording::open_lenient(&out).unwrap();
                 assert!(
@@ -1309,7 +1323,7 @@ fn copy_of_an_open_file_recovers_up_to_the_last_flush() {
         let e = open_err(&copy);
         assert!(e.contains("recover"), "{e}");
         let out = d.join(format!("{name}-recovered.mcap"));
-        let r = recover(&copy, &out).unwrap();
+        let r = recover(&copy, &out, Overwrite::Yes).unwrap();
         assert!(
             r.messages as usize >= flushed,
             "{name}: {} recovered, {flushed} flushed",
@@ -1364,7 +1378,7 @@ fn independent_reader_reports_step_breaks() {
 mod cli {
     use super::*;
 
-    fn swrc(args: &[&str]) -> (i32, String, String) {
+    pub(super) fn swrc(args: &[&str]) -> (i32, String, String) {
         let out = Command::new(env!("CARGO_BIN_EXE_swrc"))
             .args(args)
             .output()
@@ -1376,7 +1390,7 @@ mod cli {
         )
     }
 
-    fn last_json(stdout: &str) -> serde_json::Value {
+    pub(super) fn last_json(stdout: &str) -> serde_json::Value {
         let line = stdout.lines().last().unwrap_or("");
         serde_json::from_str(line)
             .unwrap_or_else(|e| panic!("last line is not JSON: {e}\n{stdout}"))
@@ -1429,11 +1443,17 @@ mod cli {
         let rec_path = d.join("recovered.mcap");
         let rec_s = rec_path.to_str().unwrap();
         let (code, out, err) = swrc(&["recover", cut_s, rec_s, "--json"]);
-        assert_eq!(code, 0, "{err}");
+        assert_eq!(code, 3, "a lossy recovery has its own exit status: {out}\n{err}");
         assert!(out.contains(&format!("recovered {want} messages")), "{out}");
+        assert!(out.contains(&format!("..{cut} (")), "the lost range ends at the cut: {out}");
         let j = last_json(&out);
         assert_eq!(j["messages"], want);
-        assert!(j["stopped_at"].is_string());
+        assert_eq!(j["lossless"], false);
+        assert_eq!(j["damaged"][0]["end"], cut);
+        // A complete file recovers losslessly: exit 0.
+        let (code, out, err) = swrc(&["recover", good, d.join("copy.mcap").to_str().unwrap()]);
+        assert_eq!(code, 0, "{out}\n{err}");
+        assert!(out.contains("nothing was lost"), "{out}");
         let (code, out, err) = swrc(&["info", rec_s]);
         assert_eq!(code, 0, "{err}");
         assert!(out.contains(&format!("messages:    {want}")), "{out}");
@@ -1444,11 +1464,243 @@ mod cli {
         let (code, _, err) = swrc(&["info", junk.to_str().unwrap()]);
         assert_eq!(code, 1);
         assert_has(&err, &["error: ", "not an MCAP file"]);
-        let (code, _, err) = swrc(&["recover", junk.to_str().unwrap(), rec_s]);
+        let (code, _, err) = swrc(&["recover", junk.to_str().unwrap(), d.join("junk-out.mcap").to_str().unwrap()]);
         assert_eq!(code, 1);
         assert!(err.contains("not an MCAP file"), "{err}");
+        assert!(!d.join("junk-out.mcap").exists(), "no output for an unreadable input");
         let (code, _, err) = swrc(&["info", d.join("none.mcap").to_str().unwrap()]);
         assert_eq!(code, 1);
         assert!(err.contains("none.mcap"), "{err}");
     }
+}
+
+/// `mcap_chunks.py FILE`: every chunk of the data section with its messages per topic,
+/// read by the Python `mcap` reader alone.
+fn python_chunks(path: &Path) -> Vec<(u64, BTreeMap<String, u64>, bool)> {
+    let py = python();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/mcap_chunks.py");
+    let out = Command::new(&py)
+        .arg(&script)
+        .arg(path)
+        .env("PYTHONDONTWRITEBYTECODE", "1")
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run `{py} {}`: {e}", script.display()));
+    assert!(
+        out.status.success(),
+        "mcap_chunks.py failed (pip install mcap mcap-ros2-support):\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    j["chunks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            let topics = c["topics"]
+                .as_object()
+                .unwrap()
+                .iter()
+                .map(|(t, n)| (t.clone(), n.as_u64().unwrap()))
+                .collect();
+            (c["offset"].as_u64().unwrap(), topics, c["error"].is_null())
+        })
+        .collect()
+}
+
+/// Per-topic message counts of `read_mcap.py`'s report.
+fn python_topic_counts(path: &Path) -> BTreeMap<String, u64> {
+    let py = python_read(path).unwrap_or_else(|e| panic!("read_mcap.py: {e}"));
+    py["topics"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .map(|(t, v)| (t.clone(), v["count"].as_u64().unwrap()))
+        .collect()
+}
+
+/// One bit flipped in the middle chunk of six (in its compressed payload, or in its length
+/// field): recover copies every other chunk, says which bytes and how many messages were
+/// lost, and exits with the lossy status; the counts are checked against the Python reader.
+#[test]
+fn recover_resynchronises_after_a_damaged_middle_chunk() {
+    let d = dir("resync");
+    let w = write_synthetic_with(&d.join("good.mcap"), ChunkCompression::Zstd, 16384, 200);
+    let buf = fs::read(&w.path).unwrap();
+    let table = chunk_table(&buf);
+    assert_eq!(table.len(), 6, "six chunks: {table:?}");
+    let k = 2;
+    let (start, end, _) = table[k];
+    // Per chunk and topic, from Python on the intact file.
+    let chunks = python_chunks(&w.path);
+    assert_eq!(
+        chunks.iter().map(|c| c.0).collect::<Vec<_>>(),
+        table.iter().map(|c| c.0).collect::<Vec<_>>()
+    );
+    let mut want: BTreeMap<String, u64> = BTreeMap::new();
+    for (i, (_, topics, ok)) in chunks.iter().enumerate() {
+        assert!(ok);
+        if i != k {
+            for (t, n) in topics {
+                *want.entry(t.clone()).or_default() += n;
+            }
+        }
+    }
+    let lost: u64 = chunks[k].1.values().sum();
+    assert_eq!(lost, table[k].2);
+    assert!(want.values().all(|&n| n > 0) && want.len() == 3, "{want:?}");
+    for (case, at, bit, count_known) in [
+        // A bit of the compressed records: the chunk's CRC (or zstd) fails.
+        ("payload", (start + end) / 2, 0x08u8, true),
+        // The top byte of the chunk's length: the record seems to run past the file's end,
+        // so the next chunk is found by scanning.
+        ("length", start + 8, 0x40, false),
+    ] {
+        let mut bad = buf.clone();
+        bad[at as usize] ^= bit;
+        let p = d.join(format!("{case}.mcap"));
+        fs::write(&p, &bad).unwrap();
+        if case == "payload" {
+            // Python sees the same damage: that chunk alone fails.
+            let py = python_chunks(&p);
+            let failed: Vec<u64> = py.iter().filter(|c| !c.2).map(|c| c.0).collect();
+            assert_eq!(failed, vec![start], "{case}");
+        }
+        let out = d.join(format!("{case}-recovered.mcap"));
+        let (code, stdout, stderr) = cli::swrc(&[
+            "recover",
+            p.to_str().unwrap(),
+            out.to_str().unwrap(),
+            "--json",
+        ]);
+        assert_eq!(code, 3, "{case}: lossy exit status\n{stdout}\n{stderr}");
+        let j = cli::last_json(&stdout);
+        assert_eq!(j["lossless"], false);
+        assert_eq!(j["damaged"][0]["start"], start, "{case}: {j}");
+        assert_eq!(j["damaged"][0]["end"], table[k + 1].0, "{case}: {j}");
+        assert_eq!(j["damaged"].as_array().unwrap().len(), 1, "{case}: {j}");
+        assert_eq!(
+            j["damaged"][0]["messages"].as_u64(),
+            count_known.then_some(lost),
+            "{case}: {j}"
+        );
+        // Where the range does not say, the summary's statistics do.
+        assert_eq!(j["lost_messages"], lost, "{case}: {j}");
+        assert_eq!(j["messages"], w.sent.len() as u64 - lost, "{case}: {j}");
+        assert_has(
+            &stdout,
+            &[
+                &format!("lost bytes {start}..{}", table[k + 1].0),
+                &format!("{lost} messages"),
+            ],
+        );
+        // Every other chunk's messages, per topic, counted by the Python reader.
+        assert_eq!(python_topic_counts(&out), want, "{case}");
+        let back = Recording::open(&out).unwrap();
+        let kept: Vec<Sent> = w
+            .sent
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| {
+                let before: u64 = table[..k].iter().map(|c| c.2).sum();
+                (*i as u64) < before || (*i as u64) >= before + lost
+            })
+            .map(|(_, s)| s.clone())
+            .collect();
+        assert_eq!(read_all(&back), kept, "{case}: the kept messages, in order");
+    }
+}
+
+/// The writer creates its file exclusively and locks it; recover never writes its input
+/// or an existing file unasked.
+#[test]
+fn output_files_are_never_replaced() {
+    let d = dir("never_replace");
+    let opts = RecordOptions::default();
+    let w = write_synthetic(&d.join("done.mcap"), ChunkCompression::Zstd, 50);
+    let done = fs::read(&w.path).unwrap();
+    let e = McapRecorder::create(&w.path, &opts)
+        .err()
+        .expect("an existing file is refused")
+        .to_string();
+    assert_has(&e, &["done.mcap", "does not exist yet", "--overwrite"]);
+    assert_eq!(fs::read(&w.path).unwrap(), done, "the refused file is untouched");
+
+    // Two writers on one file: the second is refused even with overwrite, and the first
+    // writes a complete file.
+    let p = d.join("live.mcap");
+    let mut first = McapRecorder::create(&p, &opts).unwrap();
+    let ch = first
+        .channel("/l/signal", MessageType::Signal, OfferedQos::stream())
+        .unwrap();
+    for k in 0..100u64 {
+        first
+            .write(ch, T0 + k, T0 + k, &to_cdr(&signal(k)).unwrap())
+            .unwrap();
+        if k == 50 {
+            first.flush().unwrap();
+            for ow in [Overwrite::Yes, Overwrite::No] {
+                let e = McapRecorder::create_with(&p, &opts, ow)
+                    .err()
+                    .expect("a second writer is refused")
+                    .to_string();
+                assert!(e.contains("live.mcap"), "{e}");
+            }
+            let e = McapRecorder::create_with(&p, &opts, Overwrite::Yes)
+                .err()
+                .unwrap()
+                .to_string();
+            assert!(e.contains("another process is writing"), "{e}");
+            let e = recover(&w.path, &p, Overwrite::Yes).unwrap_err().to_string();
+            assert!(e.contains("another process is writing"), "{e}");
+        }
+    }
+    assert_eq!(first.finish().unwrap().messages, 100);
+    assert_eq!(Recording::open(&p).unwrap().scan.messages, 100);
+    assert_eq!(python_read(&p).unwrap()["messages"], 100);
+    // Closed, the lock is gone: overwrite is allowed now.
+    McapRecorder::create_with(&p, &opts, Overwrite::Yes)
+        .unwrap()
+        .finish()
+        .unwrap();
+    assert_eq!(Recording::open(&p).unwrap().scan.messages, 0);
+
+    // recover: never its input (directly, through a hard link or a symbolic link), and an
+    // existing output only with overwrite.
+    let hard = d.join("hard.mcap");
+    fs::hard_link(&w.path, &hard).unwrap();
+    let soft = d.join("soft.mcap");
+    std::os::unix::fs::symlink(&w.path, &soft).unwrap();
+    for out in [&w.path, &hard, &soft] {
+        let e = recover(&w.path, out, Overwrite::Yes).unwrap_err().to_string();
+        assert_has(&e, &["output", "same file", "done.mcap"]);
+    }
+    let (code, _, err) = cli::swrc(&["recover", w.path.to_str().unwrap(), hard.to_str().unwrap(), "--overwrite"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("same file"), "{err}");
+    assert_eq!(fs::read(&w.path).unwrap(), done, "the input is untouched");
+    let other = d.join("other.mcap");
+    fs::write(&other, b"keep me").unwrap();
+    let e = recover(&w.path, &other, Overwrite::No).unwrap_err().to_string();
+    assert_has(&e, &["other.mcap", "--overwrite"]);
+    assert_eq!(fs::read(&other).unwrap(), b"keep me");
+    let (code, _, err) = cli::swrc(&["recover", w.path.to_str().unwrap(), other.to_str().unwrap()]);
+    assert_eq!(code, 1, "{err}");
+    assert_eq!(fs::read(&other).unwrap(), b"keep me");
+    let r = recover(&w.path, &other, Overwrite::Yes).unwrap();
+    assert!(r.lossless);
+    assert_eq!(read_all(&Recording::open(&other).unwrap()), w.sent);
+}
+
+/// A write that fails for lack of space says so, with the path and the bytes written.
+#[test]
+fn a_full_disk_is_reported_as_one() {
+    // Linux's /dev/full fails every write with ENOSPC.
+    let full = Path::new("/dev/full");
+    let mut w = McapRecorder::create_with(full, &RecordOptions::default(), Overwrite::Yes).unwrap();
+    let ch = w
+        .channel("/f/signal", MessageType::Signal, OfferedQos::stream())
+        .unwrap();
+    w.write(ch, T0, T0, &to_cdr(&signal(0)).unwrap()).unwrap();
+    let e = w.flush().unwrap_err().to_string();
+    assert_has(&e, &["disk full", "/dev/full", "bytes were written"]);
 }

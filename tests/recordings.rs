@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use swrc::config::RunConfig;
 use swrc::recording::Recording;
-use swrc::recording::eval::{EvalArgs, EvalTask, evaluate};
+use swrc::recording::eval::{EvalArgs, EvalTask, OnGap, evaluate};
 
 fn recording(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -25,6 +25,7 @@ fn args(file: &Path, task: EvalTask) -> EvalArgs {
         burn_in: None,
         train: None,
         test: None,
+        on_gap: OnGap::Refuse,
         json: false,
     }
 }
@@ -202,4 +203,109 @@ fn eval_reports_settings_that_do_not_match_the_recording() {
             && err.contains(&format!("test {}", cfg.test + 100)),
         "{err}"
     );
+}
+
+/// A copy of `file` without the messages of `drop` (topic suffix, step).
+fn copy_without(file: &Path, out: &Path, drop: &[(&str, u64)]) {
+    use swrc::recording::writer::OfferedQos;
+    use swrc::recording::{McapRecorder, RecordOptions};
+    let _ = std::fs::remove_file(out);
+    let rec = Recording::open(file).unwrap();
+    let mut w = McapRecorder::create(out, &RecordOptions::default()).unwrap();
+    if let Some(md) = rec.metadata(swrc::recording::RUN_METADATA) {
+        w.write_metadata(swrc::recording::RUN_METADATA, md.clone())
+            .unwrap();
+    }
+    let mut dropped = 0;
+    rec.for_each(|m| {
+        let ty = m.message_type.unwrap();
+        let step = ty.decode(m.data).unwrap().step();
+        if drop
+            .iter()
+            .any(|(t, k)| m.channel.topic.ends_with(t) && step == Some(*k))
+        {
+            dropped += 1;
+            return Ok(());
+        }
+        let ch = w.channel(&m.channel.topic, ty, OfferedQos::for_type(ty))?;
+        w.write(ch, m.log_time, m.publish_time, m.data)
+    })
+    .unwrap();
+    assert_eq!(dropped, drop.len());
+    w.finish().unwrap();
+}
+
+#[test]
+fn eval_refuses_a_recording_with_missing_steps_unless_told_to_skip() {
+    let file = recording("narma10.mcap");
+    let cfg = recorded_config(&file);
+    let n = (cfg.burn_in + cfg.train + cfg.test) as u64;
+    let (r_gap, t_gap) = (cfg.burn_in as u64 + 12, n - 40);
+    let gappy = std::env::temp_dir().join(format!("swrc-gappy-{}.mcap", std::process::id()));
+    copy_without(&file, &gappy, &[("/readout", r_gap), ("/target", t_gap)]);
+    let err = evaluate(&gappy, &args(&gappy, EvalTask::Narma10))
+        .unwrap_err()
+        .to_string();
+    for w in [
+        format!("{} readouts recorded for a schedule of {n} steps", n - 1),
+        format!("readout step {r_gap}"),
+        format!("target step {t_gap}"),
+        "--on-gap skip".to_string(),
+    ] {
+        assert!(err.contains(&w), "'{w}' missing from: {err}");
+    }
+    // mc cannot skip: it needs every step.
+    let err = evaluate(&gappy, &args(&gappy, EvalTask::Mc))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("mc needs every step"), "{err}");
+
+    let mut a = args(&gappy, EvalTask::Narma10);
+    a.on_gap = OnGap::Skip;
+    let e = evaluate(&gappy, &a).unwrap();
+    assert!(e.partial);
+    assert_eq!(
+        (e.missing_steps["readout"].count, &e.missing_steps["readout"].steps),
+        (1, &vec![r_gap])
+    );
+    assert_eq!(e.missing_steps["target"].steps, vec![t_gap]);
+    assert!(!e.missing_steps.contains_key("signal"));
+    assert_eq!(e.steps, n - 1, "recorded readouts");
+    let r = e.readout.as_ref().unwrap();
+    assert_eq!(r.steps, n - 2, "readouts used: both gap steps left out");
+    assert!(r.nrmse.unwrap().is_finite());
+
+    // The CLI: refused with exit 1; with --on-gap skip, marked partial, and its JSON
+    // holds each key once.
+    let swrc = |extra: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_swrc"))
+            .args(["eval", "--task", "narma10"])
+            .arg(&gappy)
+            .args(extra)
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let (code, _, err) = swrc(&[]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains(&format!("readout step {r_gap}")), "{err}");
+    let (code, out, err) = swrc(&["--on-gap", "skip", "--json"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("partial"), "{out}");
+    let line = out.lines().last().unwrap();
+    for key in ["task", "steps", "recorded_readouts", "partial", "nrmse"] {
+        assert_eq!(
+            line.matches(&format!("\"{key}\":")).count(),
+            1,
+            "key {key} once in: {line}"
+        );
+    }
+    let j: serde_json::Value = serde_json::from_str(line).unwrap();
+    assert_eq!(j["partial"], true);
+    assert_eq!(j["missing_steps"]["readout"]["steps"][0], r_gap);
+    let _ = std::fs::remove_file(&gappy);
 }

@@ -232,14 +232,32 @@ fn sigkilled_recorder_file_is_recovered_up_to_its_last_complete_chunk() {
     );
 
     let fixed = dir.join("recovered.mcap");
-    let mut cmd = swrc();
-    cmd.arg("recover").arg(&file).arg(&fixed).arg("--json");
-    let rep = last_json(&run_ok(cmd, "swrc recover"), "recover");
+    let out = swrc()
+        .arg("recover")
+        .arg(&file)
+        .arg(&fixed)
+        .arg("--json")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let rep = last_json(&stdout, "recover");
+    // A kill between flushes leaves whole chunks (nothing lost: exit 0); one during a
+    // write leaves a cut record (lost, listed: exit 3).
+    let lossless = rep["lossless"].as_bool().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(if lossless { 0 } else { 3 }),
+        "swrc recover: {stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert_eq!(
         rep["messages"].as_u64(),
         Some(expected),
         "{rep} vs {prefix}"
     );
+    if !lossless {
+        assert_eq!(rep["damaged"][0]["end"].as_u64(), Some(cut), "{rep}");
+    }
 
     // The restored file is complete: strict read, and the Python reader decodes it all.
     let info = last_json(
@@ -324,5 +342,74 @@ fn recorder_closes_the_file_on_sigint_and_sigterm() {
         assert_eq!(closing["messages"], info["messages"], "{closing}");
         let signal = &r["topics"][format!("{ns}/signal")];
         assert_eq!(signal["steps_consecutive"], true, "{signal}");
+    }
+}
+
+#[test]
+fn a_second_recorder_on_the_same_file_is_refused() {
+    if !dds_allowed("second_recorder") {
+        return;
+    }
+    let dir = work_dir("ros_recording", "two_recorders");
+    let file = dir.join("one.mcap");
+    let ns = format!("/t_two_{}", std::process::id());
+    let domain = domain_id(220, 4, 12);
+    let mut nodes = paced_graph(&ns, domain, &dir, &file, &[("flush_period", "0.2".into())]);
+    wait_for_chunks(&file, 2, Duration::from_secs(60), &nodes);
+    // A second recorder on the same file, with and without overwrite: refused at once,
+    // naming the file, before it joins the graph.
+    for (args, words) in [
+        (
+            vec!["record", "-o", file.to_str().unwrap(), "--overwrite"],
+            "another process is writing",
+        ),
+        (
+            vec!["record", "-o", file.to_str().unwrap()],
+            "does not exist yet",
+        ),
+    ] {
+        let t0 = Instant::now();
+        let out = swrc()
+            .args(&args)
+            .args(["--ros-args", "-r", &format!("__ns:={ns}")])
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains(file.to_str().unwrap()) && err.contains(words),
+            "{args:?}: {err}"
+        );
+        assert!(t0.elapsed() < Duration::from_secs(10), "{args:?}: refused late");
+    }
+    // The first recorder goes on; the run ends; SIGINT closes its file complete.
+    let code = nodes[3].wait_for(Duration::from_secs(60));
+    assert_eq!(code, Some(0), "source\n{}", logs(&nodes));
+    let pid = nodes[2].child.id() as i32;
+    // SAFETY: signalling a child process this test started.
+    unsafe {
+        libc::kill(pid, libc::SIGINT);
+    }
+    assert_eq!(nodes[2].wait_for(Duration::from_secs(15)), Some(0), "{}", logs(&nodes));
+    drop(nodes);
+    let info = last_json(
+        &run_ok(
+            {
+                let mut c = swrc();
+                c.arg("info").arg(&file).arg("--json");
+                c
+            },
+            "swrc info",
+        ),
+        "info",
+    );
+    let r = py_report("read_mcap.py", &file);
+    assert_eq!(r["messages"], info["messages"], "{r}\n{info}");
+    for t in ["signal", "readout"] {
+        let tp = &r["topics"][format!("{ns}/{t}")];
+        assert_eq!(tp["count"].as_u64(), Some(2000), "{t}: {tp}");
+        assert_eq!(tp["steps_consecutive"], true, "{t}: {tp}");
     }
 }

@@ -29,6 +29,17 @@ pub enum EvalTask {
     Lorenz,
 }
 
+/// What `swrc eval` does with a recording that misses steps of the schedule.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OnGap {
+    /// Refuse to score it, listing the missing steps (exit status 1).
+    #[default]
+    Refuse,
+    /// Leave the missing steps out of every stream and score the rest; the result is
+    /// marked partial and lists them.
+    Skip,
+}
+
 /// Flags of `swrc eval`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct EvalArgs {
@@ -54,6 +65,10 @@ pub struct EvalArgs {
     pub train: Option<usize>,
     #[arg(long)]
     pub test: Option<usize>,
+    /// A recording missing steps of the schedule (on any of signal, target, readout) is
+    /// refused (default) or, with `skip`, scored without them and marked partial.
+    #[arg(long, value_enum, default_value = "refuse")]
+    pub on_gap: OnGap,
     /// Print the figures as one JSON object on the last line of stdout.
     #[arg(long)]
     pub json: bool,
@@ -260,17 +275,24 @@ pub struct Agreement {
     pub live_vpt: Option<f64>,
 }
 
-/// What `swrc eval` prints.
+/// What `swrc eval` prints; [`EvalReport::to_json`] gives its JSON object.
 #[derive(Debug, Clone, Serialize)]
 pub struct EvalReport {
     pub file: String,
     pub task: String,
     pub namespace: String,
     pub config_from_recording: bool,
+    /// Readout messages recorded in the namespace.
+    #[serde(rename = "recorded_readouts")]
     pub steps: u64,
     /// Data messages whose step had already been recorded (the first one is used).
     pub repeated_messages: u64,
-    #[serde(flatten)]
+    /// Steps of the schedule the recording misses, by stream (signal, target, readout).
+    pub missing_steps: BTreeMap<String, MissingSteps>,
+    /// Whether steps were left out (`--on-gap skip`): the score is from the rest.
+    pub partial: bool,
+    /// The readout's figures, merged into the top level of the JSON object.
+    #[serde(skip)]
     pub readout: Option<ReadoutReport>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mc: Option<f64>,
@@ -284,6 +306,209 @@ pub struct EvalReport {
     pub wall_s: f64,
 }
 
+impl EvalReport {
+    /// The report as one JSON object: its own fields and the readout's figures, each key
+    /// once (`task`, in both, agrees by construction; anything else is an error).
+    ///
+    /// # Errors
+    /// A key of the readout's figures that the report already holds with another value.
+    pub fn to_json(&self) -> Result<serde_json::Value> {
+        let mut v = serde_json::to_value(self).map_err(|e| Error::format("json", e))?;
+        if let Some(r) = &self.readout {
+            let rv = serde_json::to_value(r).map_err(|e| Error::format("json", e))?;
+            let (Some(obj), Some(add)) = (v.as_object_mut(), rv.as_object()) else {
+                return Err(Error::format("json", "the report is not a JSON object"));
+            };
+            for (k, x) in add {
+                match obj.get(k) {
+                    Some(y) if y == x => {}
+                    Some(y) => {
+                        return Err(Error::format(
+                            "json",
+                            format!("key {k} is {y} in the report and {x} in the readout's figures"),
+                        ));
+                    }
+                    None => {
+                        obj.insert(k.clone(), x.clone());
+                    }
+                }
+            }
+        }
+        Ok(v)
+    }
+}
+
+/// Steps of one stream that the schedule needs and the recording misses.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct MissingSteps {
+    pub count: u64,
+    /// The first [`LISTED_GAPS`] of them.
+    pub steps: Vec<u64>,
+}
+
+/// Missing steps listed per stream (the count is always complete).
+pub const LISTED_GAPS: usize = 100;
+
+impl MissingSteps {
+    fn add(&mut self, from: u64, to: u64) {
+        self.count += to - from;
+        let room = LISTED_GAPS.saturating_sub(self.steps.len()) as u64;
+        self.steps.extend(from..to.min(from.saturating_add(room)));
+    }
+}
+
+/// The holes of `map`'s keys in `from..end` (walking the keys, not the range, so a
+/// hostile step number costs nothing).
+fn holes<M>(map: &BTreeMap<u64, M>, from: u64, end: u64) -> MissingSteps {
+    let mut m = MissingSteps::default();
+    let mut next = from;
+    for &k in map.range(from..end).map(|(k, _)| k) {
+        if k > next {
+            m.add(next, k);
+        }
+        next = k + 1;
+    }
+    if end > next {
+        m.add(next, end);
+    }
+    m
+}
+
+/// Which streams the schedule needs at each step: `(signal, target from, readout)`,
+/// where Lorenz readouts are expected only for the steps whose current was recorded (an
+/// episode whose free run diverged is cut short on purpose), when currents were.
+struct Expected {
+    end: u64,
+    target_from: Option<u64>,
+    readout_by_current: bool,
+}
+
+fn expected(s: &Streams, total: u64, task: EvalTask) -> Option<Expected> {
+    let last = [
+        s.signal.keys().next_back(),
+        s.target.keys().next_back(),
+        s.readout.keys().next_back(),
+    ]
+    .into_iter()
+    .flatten()
+    .max()
+    .copied()?;
+    let target_from = if task == EvalTask::Mc || s.target.is_empty() {
+        None
+    } else if task == EvalTask::Lorenz {
+        s.target.keys().next().copied()
+    } else {
+        Some(0)
+    };
+    Some(Expected {
+        end: total.min(last.saturating_add(1)),
+        target_from,
+        readout_by_current: task == EvalTask::Lorenz && !s.current.is_empty(),
+    })
+}
+
+/// The steps of the schedule (`0..total`) each stream misses, up to the last step any of
+/// them recorded (a recording that simply ends early is reported as such, not as gaps).
+fn schedule_gaps(s: &Streams, total: u64, task: EvalTask) -> BTreeMap<String, MissingSteps> {
+    let Some(x) = expected(s, total, task) else {
+        return BTreeMap::new();
+    };
+    let mut out = BTreeMap::new();
+    let mut put = |name: &str, m: MissingSteps| {
+        if m.count > 0 {
+            out.insert(name.to_string(), m);
+        }
+    };
+    put("signal", holes(&s.signal, 0, x.end));
+    if let Some(from) = x.target_from {
+        put("target", holes(&s.target, from, x.end));
+    }
+    if x.readout_by_current {
+        let mut m = MissingSteps::default();
+        for &k in s.current.range(0..x.end).map(|(k, _)| k) {
+            if !s.readout.contains_key(&k) {
+                m.add(k, k + 1);
+            }
+        }
+        put("readout", m);
+    } else {
+        put("readout", holes(&s.readout, 0, x.end));
+    }
+    out
+}
+
+/// Keeps, in every stream, only the steps the schedule has complete (so the readout core
+/// sees one clean gap per left-out step, never a readout without its input or a row
+/// without its target).
+fn drop_incomplete_steps(s: &mut Streams, total: u64, task: EvalTask) {
+    let Some(x) = expected(s, total, task) else {
+        return;
+    };
+    let complete = |k: u64, s: &Streams| {
+        k >= x.end
+            || (s.signal.contains_key(&k)
+                && x.target_from.is_none_or(|f| k < f || s.target.contains_key(&k))
+                && (s.readout.contains_key(&k)
+                    || (x.readout_by_current && !s.current.contains_key(&k))))
+    };
+    let keep: std::collections::BTreeSet<u64> = s
+        .signal
+        .keys()
+        .chain(s.target.keys())
+        .chain(s.readout.keys())
+        .chain(s.current.keys())
+        .chain(s.prediction.keys())
+        .copied()
+        .filter(|&k| complete(k, s))
+        .collect();
+    s.signal.retain(|k, _| keep.contains(k));
+    s.target.retain(|k, _| keep.contains(k));
+    s.readout.retain(|k, _| keep.contains(k));
+    s.current.retain(|k, _| keep.contains(k));
+    s.prediction.retain(|k, _| keep.contains(k));
+}
+
+/// "readout step 312; target steps 3, 7": the missing steps, the first of each stream.
+fn describe_gaps(g: &BTreeMap<String, MissingSteps>) -> String {
+    let parts: Vec<String> = g
+        .iter()
+        .map(|(stream, m)| {
+            let shown: Vec<String> = m.steps.iter().take(20).map(u64::to_string).collect();
+            format!(
+                "{stream} step{} {}{}",
+                if m.count == 1 { "" } else { "s" },
+                shown.join(", "),
+                if m.count > shown.len() as u64 {
+                    format!(" and {} more", m.count - shown.len() as u64)
+                } else {
+                    String::new()
+                }
+            )
+        })
+        .collect();
+    parts.join("; ")
+}
+
+/// Steps of the whole schedule of `task` under `cfg`.
+fn schedule_steps(cfg: &RunConfig, task: EvalTask) -> Result<u64> {
+    let n = match task {
+        EvalTask::Narma10 | EvalTask::Mc => cfg
+            .burn_in
+            .checked_add(cfg.train)
+            .and_then(|n| n.checked_add(cfg.test)),
+        EvalTask::Lorenz => {
+            crate::tasks::lorenz::EPISODE_STEPS.checked_mul(cfg.lorenz_trajectories)
+        }
+    };
+    n.map(|n| n as u64).ok_or_else(|| {
+        Error::invalid(
+            "schedule",
+            format!("burn_in {} + train {} + test {}", cfg.burn_in, cfg.train, cfg.test),
+            "a total number of steps that fits in 64 bits",
+        )
+    })
+}
+
 /// Scores a recording.
 ///
 /// # Errors
@@ -292,7 +517,7 @@ pub fn evaluate(path: &Path, args: &EvalArgs) -> Result<EvalReport> {
     let t0 = std::time::Instant::now();
     let rec = Recording::open(path)?;
     let setup = run_setup(&rec, args)?;
-    let streams = read_streams(&rec, setup.namespace.as_deref())?;
+    let mut streams = read_streams(&rec, setup.namespace.as_deref())?;
     let what = format!("recording {}", path.display());
     let task_name = match args.task {
         EvalTask::Narma10 => "narma10",
@@ -321,13 +546,35 @@ pub fn evaluate(path: &Path, args: &EvalArgs) -> Result<EvalReport> {
             ),
         ));
     }
+    let total = schedule_steps(&setup.config, args.task)?;
+    let gaps = schedule_gaps(&streams, total, args.task);
+    let recorded_readouts = streams.readout.len() as u64;
+    if !gaps.is_empty() {
+        if args.on_gap == OnGap::Refuse || args.task == EvalTask::Mc {
+            return Err(Error::format(
+                &what,
+                format!(
+                    "{recorded_readouts} readouts recorded for a schedule of {total} steps, and steps are missing: {}; {}",
+                    describe_gaps(&gaps),
+                    if args.task == EvalTask::Mc {
+                        "mc needs every step (its delays span them), so it cannot skip any"
+                    } else {
+                        "refused; pass --on-gap skip to score without them (the result is marked partial)"
+                    }
+                ),
+            ));
+        }
+        drop_incomplete_steps(&mut streams, total, args.task);
+    }
     let mut report = EvalReport {
         file: path.display().to_string(),
         task: task_name.into(),
         namespace: streams.namespace.clone(),
         config_from_recording: setup.recorded,
-        steps: streams.readout.len() as u64,
+        steps: recorded_readouts,
         repeated_messages: streams.repeated,
+        partial: !gaps.is_empty(),
+        missing_steps: gaps,
         readout: None,
         mc: None,
         mc_0: None,
@@ -363,6 +610,15 @@ pub fn evaluate(path: &Path, args: &EvalArgs) -> Result<EvalReport> {
                 Task::Lorenz
             };
             let (r, agreement) = replay_core(&streams, &setup, task, &what)?;
+            if r.gaps > 0 && !report.partial {
+                return Err(Error::format(
+                    &what,
+                    format!(
+                        "the readout counted {} gaps in the recorded streams: refused; pass --on-gap skip to score without them",
+                        r.gaps
+                    ),
+                ));
+            }
             report.agreement = Agreement {
                 live_nrmse: report.agreement.live_nrmse,
                 live_vpt: report.agreement.live_vpt,
@@ -447,9 +703,13 @@ fn replay_core(
         return Err(Error::format(
             what,
             format!(
-                "the recording ends before the schedule: {} readouts processed, the schedule has {} steps (burn_in {} + train {} + test {}{}); pass --burn-in / --train / --test or --config with the run's settings",
+                "the recording ends before the schedule: {} readouts processed, the schedule has {} steps{} (burn_in {} + train {} + test {}{}); pass --burn-in / --train / --test or --config with the run's settings",
                 core.status.received,
                 core.total_steps(),
+                match core.status.gaps {
+                    0 => String::new(),
+                    g => format!(", {g} of them gaps"),
+                },
                 setup.config.burn_in,
                 setup.config.train,
                 setup.config.test,
@@ -584,11 +844,34 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         ),
         _ => {}
     }
-    if args.json {
+    if r.partial {
         println!(
-            "{}",
-            serde_json::to_string(&r).map_err(|e| Error::format("json", e))?
+            "partial: scored without the missing steps {}",
+            describe_gaps(&r.missing_steps)
         );
     }
+    if args.json {
+        println!("{}", r.to_json()?);
+    }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn holes_are_counted_without_walking_the_range() {
+        let map: BTreeMap<u64, ()> = [0, 1, 5, 6, u64::MAX - 1].into_iter().map(|k| (k, ())).collect();
+        let m = holes(&map, 0, u64::MAX);
+        // 2..5, 7..u64::MAX-1
+        assert_eq!(m.count, 3 + (u64::MAX - 1 - 7));
+        assert_eq!(m.steps.len(), LISTED_GAPS);
+        assert_eq!(&m.steps[..4], &[2, 3, 4, 7]);
+        let m = holes(&map, 0, 7);
+        assert_eq!((m.count, m.steps), (3, vec![2, 3, 4]));
+        assert_eq!(holes(&map, 5, 7).count, 0);
+        let g = BTreeMap::from([("readout".to_string(), holes(&map, 0, 7))]);
+        assert_eq!(describe_gaps(&g), "readout steps 2, 3, 4");
+    }
 }

@@ -5,6 +5,7 @@
 //! into a new, complete one.
 
 use crate::recording::types::{MessageType, check_schema};
+use crate::recording::writer::{MAX_CHUNK_BYTES, MAX_CHUNK_SIZE, MAX_MESSAGE_BYTES, Overwrite};
 use crate::{Error, Result};
 use mcap::records::{MessageHeader, Record};
 use std::collections::BTreeMap;
@@ -56,19 +57,33 @@ pub struct ScanReport {
     pub good_bytes: u64,
     /// Whether the data section ended with its DataEnd record.
     pub data_end: bool,
+    /// Whether the header record was read.
+    pub header: bool,
+    /// The first problem found.
     pub error: Option<ScanError>,
+    /// Every stretch that could not be read, in file order (reading went on after each).
+    pub damaged: Vec<DamagedRange>,
 }
 
 impl ScanReport {
     /// "N messages on T topics in C chunks, up to byte B" — what could be read.
     pub fn readable(&self) -> String {
         let n = |n: u64, what: &str| format!("{n} {what}{}", if n == 1 { "" } else { "s" });
+        let where_ = if self.damaged.is_empty() {
+            format!("up to byte {}", self.good_bytes)
+        } else {
+            let ranges: Vec<String> = self
+                .damaged
+                .iter()
+                .map(|d| format!("{}..{}", d.start, d.end))
+                .collect();
+            format!("around the damaged bytes {}", ranges.join(", "))
+        };
         format!(
-            "{} on {} in {} could be read (up to byte {})",
+            "{} on {} in {} could be read ({where_})",
             n(self.messages, "message"),
             n(self.channels.len() as u64, "topic"),
             n(self.chunks, "complete chunk"),
-            self.good_bytes
         )
     }
 }
@@ -116,9 +131,58 @@ fn le_u32(b: &[u8]) -> u32 {
 type OnMessage<'f> =
     dyn FnMut(&ChannelInfo, Option<MessageType>, &MessageHeader, &[u8]) -> Result<()> + 'f;
 
+/// Why a record could not be taken in: the file is damaged there, or the caller's
+/// callback stopped the scan (its error is handed back as it is, not as damage).
+enum Fail {
+    Damage(String),
+    Caller(Error),
+}
+
+impl From<String> for Fail {
+    fn from(reason: String) -> Self {
+        Fail::Damage(reason)
+    }
+}
+
+/// A stretch of the data section that could not be read; reading goes on after it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct DamagedRange {
+    /// Byte offset of the record that could not be read.
+    pub start: u64,
+    /// Offset of the next chunk that checks out (header and CRC), where reading went on,
+    /// or the end of the file.
+    pub end: u64,
+    pub reason: String,
+    /// Messages in the range, where the file says: a damaged chunk's message index
+    /// records (they follow it) list its messages. `None`: not knowable from the range.
+    pub messages: Option<u64>,
+}
+
+impl DamagedRange {
+    /// "bytes 120..4711 (37 messages): reason".
+    pub fn describe(&self) -> String {
+        format!(
+            "bytes {}..{} ({}): {}",
+            self.start,
+            self.end,
+            match self.messages {
+                Some(1) => "1 message".to_string(),
+                Some(n) => format!("{n} messages"),
+                None => "an unknown number of messages".to_string(),
+            },
+            self.reason
+        )
+    }
+}
+
 /// Scans the data section of `buf` (which starts with the magic) record by record.
 /// Messages of a chunk reach `on_message` only once the whole chunk has been read and its
-/// CRC checked, so what a damaged file yields is exactly its complete chunks.
+/// CRC checked, so what a damaged file yields is exactly its complete chunks. After a
+/// record that cannot be read the scan resynchronises on the next chunk that checks out
+/// (see [`next_valid_chunk`]), so damage loses only the records it hits.
+///
+/// # Errors
+/// Only what `on_message` returns; damage is reported in the [`ScanReport`].
 fn scan(buf: &[u8], on_message: &mut OnMessage<'_>) -> Result<ScanReport> {
     let mut r = ScanReport {
         good_bytes: MAGIC.len() as u64,
@@ -127,102 +191,39 @@ fn scan(buf: &[u8], on_message: &mut OnMessage<'_>) -> Result<ScanReport> {
     let mut pos = MAGIC.len();
     let mut data_crc_end = None;
     while pos < buf.len() {
-        if buf.len() - pos < 9 {
-            r.error = Some(ScanError {
-                offset: pos as u64,
-                reason: format!(
-                    "file ends inside a record header ({} of 9 bytes)",
-                    buf.len() - pos
-                ),
-            });
-            break;
-        }
-        let op = buf[pos];
-        let len = le_u64(&buf[pos + 1..]);
-        let body_start = pos + 9;
-        if len > (buf.len() - body_start) as u64 {
-            let left = buf.len() - body_start;
-            r.error = Some(ScanError {
-                offset: pos as u64,
-                reason: if op == 0x06 && len == u64::MAX {
-                    format!(
-                        "a chunk the writer had not finished ({left} bytes of it are in the file): the file was cut short while it was being written"
-                    )
-                } else {
-                    format!(
-                        "record (opcode 0x{op:02x}) of {len} bytes runs past the end of the file ({left} bytes left): the file was cut short, or the length is damaged"
-                    )
-                },
-            });
-            break;
-        }
-        let body = &buf[body_start..body_start + len as usize];
-        let next = body_start + len as usize;
-        let record = match mcap::read::parse_record(op, body) {
-            Ok(rec) => rec,
-            Err(e) => {
-                r.error = Some(ScanError {
-                    offset: pos as u64,
-                    reason: format!("record (opcode 0x{op:02x}) does not parse: {e}"),
-                });
-                break;
-            }
-        };
-        let step = (|| -> std::result::Result<bool, String> {
-            if pos == MAGIC.len() && !matches!(record, Record::Header(_)) {
-                return Err(format!(
-                    "the first record has opcode 0x{op:02x}, not the header (0x01)"
-                ));
-            }
-            match record {
-                Record::Header(h) => {
-                    if pos != MAGIC.len() {
-                        return Err("a second header record".into());
-                    }
-                    r.profile = h.profile;
-                    r.library = h.library;
-                }
-                Record::DataEnd(d) => {
-                    data_crc_end = Some((pos, d.data_section_crc));
-                    r.data_end = true;
-                    return Ok(true);
-                }
-                Record::Footer(_) => return Ok(true),
-                Record::Chunk { header, .. } => {
-                    let compression = header.compression.clone();
-                    let inner = chunk_records(&buf[pos..next], &header)?;
-                    // The chunk is whole: take in its records.
-                    for rec in inner {
-                        absorb(&mut r, rec, on_message)?;
-                    }
-                    r.chunks += 1;
-                    let c = if compression.is_empty() {
-                        "none".to_string()
-                    } else {
-                        compression
-                    };
-                    *r.compression.entry(c).or_insert(0) += 1;
-                }
-                other => absorb(&mut r, other, on_message)?,
-            }
-            Ok(false)
-        })();
-        match step {
-            Ok(stop) => {
+        match read_record(buf, pos, &mut r, on_message, &mut data_crc_end) {
+            Ok((next, stop)) => {
                 r.good_bytes = next as u64;
                 if stop {
                     break;
                 }
+                pos = next;
             }
-            Err(reason) => {
-                r.error = Some(ScanError {
+            Err(Fail::Caller(e)) => return Err(e),
+            Err(Fail::Damage(reason)) => {
+                // Without the header the file is not taken for MCAP at all: no resync.
+                let resume = if r.header {
+                    next_valid_chunk(buf, pos + 1)
+                } else {
+                    None
+                };
+                let end = resume.unwrap_or(buf.len());
+                r.damaged.push(DamagedRange {
+                    start: pos as u64,
+                    end: end as u64,
+                    reason: reason.clone(),
+                    messages: messages_in(buf, pos, end),
+                });
+                r.error.get_or_insert(ScanError {
                     offset: pos as u64,
                     reason,
                 });
-                break;
+                match resume {
+                    Some(q) => pos = q,
+                    None => break,
+                }
             }
         }
-        pos = next;
     }
     if let Some((end, crc)) = data_crc_end
         && crc != 0
@@ -240,19 +241,181 @@ fn scan(buf: &[u8], on_message: &mut OnMessage<'_>) -> Result<ScanReport> {
     Ok(r)
 }
 
-/// Most uncompressed bytes a chunk may hold: the writer's largest chunk_size (1 GiB) and
-/// room for the message that fills it.
-const MAX_CHUNK_BYTES: u64 = (1 << 30) + (1 << 28);
+/// Reads the record at `pos` into `r`: the offset after it, and whether the data section
+/// ends there (DataEnd or Footer).
+fn read_record(
+    buf: &[u8],
+    pos: usize,
+    r: &mut ScanReport,
+    on_message: &mut OnMessage<'_>,
+    data_crc_end: &mut Option<(usize, u32)>,
+) -> std::result::Result<(usize, bool), Fail> {
+    if buf.len() - pos < 9 {
+        return Err(Fail::Damage(format!(
+            "file ends inside a record header ({} of 9 bytes)",
+            buf.len() - pos
+        )));
+    }
+    let op = buf[pos];
+    let len = le_u64(&buf[pos + 1..]);
+    let body_start = pos + 9;
+    if len > (buf.len() - body_start) as u64 {
+        let left = buf.len() - body_start;
+        return Err(Fail::Damage(if op == 0x06 && len == u64::MAX {
+            format!(
+                "a chunk the writer had not finished ({left} bytes of it are in the file): the file was cut short while it was being written"
+            )
+        } else {
+            format!(
+                "record (opcode 0x{op:02x}) of {len} bytes runs past the end of the file ({left} bytes left): the file was cut short, or the length is damaged"
+            )
+        }));
+    }
+    let next = body_start + len as usize;
+    let record = mcap::read::parse_record(op, &buf[body_start..next])
+        .map_err(|e| format!("record (opcode 0x{op:02x}) does not parse: {e}"))?;
+    if pos == MAGIC.len() && !matches!(record, Record::Header(_)) {
+        return Err(Fail::Damage(format!(
+            "the first record has opcode 0x{op:02x}, not the header (0x01)"
+        )));
+    }
+    match record {
+        Record::Header(h) => {
+            if pos != MAGIC.len() {
+                return Err(Fail::Damage("a second header record".into()));
+            }
+            r.header = true;
+            r.profile = h.profile;
+            r.library = h.library;
+        }
+        Record::DataEnd(d) => {
+            *data_crc_end = Some((pos, d.data_section_crc));
+            r.data_end = true;
+            return Ok((next, true));
+        }
+        Record::Footer(_) => return Ok((next, true)),
+        Record::Chunk { header, .. } => {
+            let compression = header.compression.clone();
+            let inner = chunk_records(&buf[pos..next], &header, pos as u64)?;
+            // The chunk is whole: take in its records.
+            for rec in inner {
+                absorb(r, rec, on_message)?;
+            }
+            r.chunks += 1;
+            let c = if compression.is_empty() {
+                "none".to_string()
+            } else {
+                compression
+            };
+            *r.compression.entry(c).or_insert(0) += 1;
+        }
+        other => absorb(r, other, on_message)?,
+    }
+    Ok((next, false))
+}
 
-/// The records of one chunk (`record`: the whole chunk record, opcode and length first).
-/// The chunk is decompressed whole and its CRC checked before any record is parsed, and
-/// every size is bounded by what its compressed bytes can hold, so a damaged chunk is an
-/// error, never an allocation the size of a damaged length field.
+/// The offset of the first chunk record at or after `from` that checks out: its length
+/// fits the file, its header parses with a known compression, and its records decompress
+/// and match its CRC. Only a chunk under a CRC counts, so bytes that merely parse as a
+/// chunk header are never taken for one.
+fn next_valid_chunk(buf: &[u8], from: usize) -> Option<usize> {
+    let mut q = from;
+    while q < buf.len() {
+        q += buf[q..].iter().position(|&b| b == 0x06)?;
+        if chunk_checks_out(buf, q) {
+            return Some(q);
+        }
+        q += 1;
+    }
+    None
+}
+
+fn chunk_checks_out(buf: &[u8], q: usize) -> bool {
+    if buf.len() - q < 9 {
+        return false;
+    }
+    let len = le_u64(&buf[q + 1..]);
+    if len > (buf.len() - q - 9) as u64 {
+        return false;
+    }
+    let end = q + 9 + len as usize;
+    match mcap::read::parse_record(0x06, &buf[q + 9..end]) {
+        Ok(Record::Chunk { header, .. }) => {
+            header.uncompressed_crc != 0
+                && matches!(header.compression.as_str(), "" | "zstd" | "lz4")
+                && chunk_records(&buf[q..end], &header, q as u64).is_ok()
+        }
+        _ => false,
+    }
+}
+
+/// Messages in the damaged range `start..end`, where the records' own lengths lead from
+/// `start` exactly to `end` (so they can be trusted) and every chunk in it is followed by
+/// its message index records, one entry per message. `None` where that is not so.
+fn messages_in(buf: &[u8], start: usize, end: usize) -> Option<u64> {
+    let mut p = start;
+    let mut n = 0u64;
+    // Whether the last chunk seen is still waiting for a message index record.
+    let mut chunk_without_index = false;
+    let mut in_chunk = false;
+    while p < end {
+        if end - p < 9 {
+            return None;
+        }
+        let op = buf[p];
+        let len = usize::try_from(le_u64(&buf[p + 1..])).ok()?;
+        let e = p.checked_add(9)?.checked_add(len)?;
+        if e > end {
+            return None;
+        }
+        match op {
+            0x06 => {
+                if chunk_without_index {
+                    return None;
+                }
+                chunk_without_index = true;
+                in_chunk = true;
+            }
+            // Message indexes before the range's first chunk belong to a chunk already read.
+            0x07 if in_chunk => match mcap::read::parse_record(op, &buf[p + 9..e]) {
+                Ok(Record::MessageIndex(mi)) => {
+                    n += mi.records.len() as u64;
+                    chunk_without_index = false;
+                }
+                _ => return None,
+            },
+            0x05 => n += 1,
+            0x01..=0x10 => {}
+            _ => return None,
+        }
+        p = e;
+    }
+    (!chunk_without_index).then_some(n)
+}
+
+/// The records of one chunk (`record`: the whole chunk record, opcode and length first;
+/// `at`: its offset in the file). The declared uncompressed size is checked against
+/// [`MAX_CHUNK_BYTES`] and against what the compressed bytes can hold before anything is
+/// allocated, decompression never goes past the declared size, and the CRC is checked
+/// before any record is parsed, so a damaged or hostile chunk is an error, never an
+/// allocation the size of a length field.
 fn chunk_records(
     record: &[u8],
     header: &mcap::records::ChunkHeader,
+    at: u64,
 ) -> std::result::Result<Vec<Record<'static>>, String> {
     use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let stored = if header.compression.is_empty() {
+        "stored"
+    } else {
+        header.compression.as_str()
+    };
+    if header.uncompressed_size > MAX_CHUNK_BYTES {
+        return Err(format!(
+            "chunk header says {} uncompressed bytes (the chunk at byte {at}, from {} {stored} bytes), more than the cap of {MAX_CHUNK_BYTES} bytes per chunk (a chunk_size of at most {MAX_CHUNK_SIZE} bytes and one message of at most {MAX_MESSAGE_BYTES}): refused before decompressing; the header is damaged or the chunk is a decompression bomb",
+            header.uncompressed_size, header.compressed_size
+        ));
+    }
     // Largest expansion of each compression: zstd RLE blocks (4 bytes per 128 KiB block),
     // lz4 (about 255x), stored data (1x).
     let ratio: u64 = match header.compression.as_str() {
@@ -273,14 +436,8 @@ fn chunk_records(
     }
     if header.uncompressed_size > most {
         return Err(format!(
-            "chunk header says {} uncompressed bytes, more than its {} {} bytes can hold (at most {most}): the chunk header is damaged",
-            header.uncompressed_size,
-            header.compressed_size,
-            if header.compression.is_empty() {
-                "stored"
-            } else {
-                header.compression.as_str()
-            }
+            "chunk header says {} uncompressed bytes, more than its {} {stored} bytes can hold (at most {most}): the chunk header is damaged",
+            header.uncompressed_size, header.compressed_size,
         ));
     }
     let limit = usize::try_from(most.max(record.len() as u64)).unwrap_or(usize::MAX);
@@ -320,7 +477,7 @@ fn absorb(
     r: &mut ScanReport,
     rec: Record<'_>,
     on_message: &mut OnMessage<'_>,
-) -> std::result::Result<(), String> {
+) -> std::result::Result<(), Fail> {
     match rec {
         Record::Schema { header, data } => {
             let s = SchemaInfo {
@@ -331,7 +488,7 @@ fn absorb(
             if let Some(old) = r.schemas.get(&header.id)
                 && *old != s
             {
-                return Err(format!("schema {} redefined differently", header.id));
+                return Err(format!("schema {} redefined differently", header.id).into());
             }
             r.schemas.insert(header.id, s);
         }
@@ -340,7 +497,8 @@ fn absorb(
                 return Err(format!(
                     "channel {} ({}) names schema {}, which was not defined before it",
                     c.id, c.topic, c.schema_id
-                ));
+                )
+                .into());
             }
             let info = ChannelInfo {
                 id: c.id,
@@ -352,7 +510,7 @@ fn absorb(
             };
             match r.channels.get(&c.id) {
                 Some(old) if old.topic != info.topic || old.schema_id != info.schema_id => {
-                    return Err(format!("channel {} redefined differently", c.id));
+                    return Err(format!("channel {} redefined differently", c.id).into());
                 }
                 Some(_) => {}
                 None => {
@@ -372,7 +530,7 @@ fn absorb(
                 .get(&ch.schema_id)
                 .and_then(|s| MessageType::from_schema_name(&s.name));
             ch.messages += 1;
-            on_message(ch, ty, &header, &data).map_err(|e| e.to_string())?;
+            on_message(ch, ty, &header, &data).map_err(Fail::Caller)?;
             r.messages += 1;
             r.start_ns = Some(
                 r.start_ns
@@ -453,7 +611,7 @@ impl Recording {
             ));
         }
         let scan = scan(&data, &mut |_, _, _, _| Ok(()))?;
-        if scan.profile.is_empty() && scan.good_bytes <= MAGIC.len() as u64 {
+        if !scan.header {
             let why = scan
                 .error
                 .as_ref()
@@ -600,8 +758,6 @@ impl Recording {
     /// # Errors
     /// What `f` returns, or a damaged file ([`Recording::check`] first to know in advance).
     pub fn for_each(&self, mut f: impl FnMut(Recorded<'_>) -> Result<()>) -> Result<()> {
-        // An error of `f` stops the scan; it is handed back as it is, not as damage.
-        let mut stopped: Option<Error> = None;
         let mut cb = |c: &ChannelInfo, ty: Option<MessageType>, h: &MessageHeader, d: &[u8]| {
             f(Recorded {
                 channel: c,
@@ -611,15 +767,9 @@ impl Recording {
                 publish_time: h.publish_time,
                 data: d,
             })
-            .map_err(|e| {
-                stopped = Some(e);
-                Error::format("recording", "stopped by the caller")
-            })
         };
+        // An error of `f` stops the scan and comes back as it is, not as damage.
         let r = scan(&self.data, &mut cb)?;
-        if let Some(e) = stopped {
-            return Err(e);
-        }
         match &r.error {
             Some(e) => Err(Error::format(
                 &format!("recording {}", self.path.display()),
@@ -771,34 +921,121 @@ impl std::fmt::Display for RecordingInfo {
     }
 }
 
-/// What `swrc recover` restored.
+/// What `swrc recover` restored, and what it could not.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct RecoverReport {
+    /// Messages copied.
     pub messages: u64,
+    /// Complete chunks they came from.
     pub chunks: u64,
     pub topics: usize,
-    /// Bytes of the input after the last complete record (lost).
+    /// Whether every record of the input's data section was read (nothing lost).
+    pub lossless: bool,
+    /// Bytes of the input in damaged ranges (lost).
     pub lost_bytes: u64,
-    pub stopped_at: Option<String>,
+    /// Messages lost: the sum over the damaged ranges where each is known, else what the
+    /// input's intact summary statistics count beyond the messages copied; `None` where
+    /// neither says.
+    pub lost_messages: Option<u64>,
+    /// The damaged ranges, in file order.
+    pub damaged: Vec<DamagedRange>,
 }
 
-/// Copies every message of the complete chunks of `input` (damaged or not) into a new,
-/// complete file `output`, with the same schemas, channels and metadata records.
+impl RecoverReport {
+    /// What `swrc recover` prints: what was copied into `output`, then one line per
+    /// damaged range.
+    pub fn summary(&self, output: &Path) -> String {
+        let mut s = format!(
+            "recovered {} messages on {} topics from {} complete chunks into {}",
+            self.messages,
+            self.topics,
+            self.chunks,
+            output.display()
+        );
+        if self.lossless {
+            s.push_str("; nothing was lost");
+            return s;
+        }
+        s.push_str(&format!(
+            "; lost {} bytes in {} damaged range{} ({}):",
+            self.lost_bytes,
+            self.damaged.len(),
+            if self.damaged.len() == 1 { "" } else { "s" },
+            match self.lost_messages {
+                Some(n) => format!("{n} messages"),
+                None => "an unknown number of messages".into(),
+            }
+        ));
+        for d in &self.damaged {
+            s.push_str("\n  lost ");
+            s.push_str(&d.describe());
+        }
+        s
+    }
+}
+
+/// Exit status of `swrc recover` when every message was copied.
+pub const RECOVER_LOSSLESS: i32 = 0;
+/// Exit status of `swrc recover` when a complete file was written but parts of the input
+/// were damaged and lost (what, by byte range and message count, is in the report).
+pub const RECOVER_LOSSY: i32 = 3;
+
+fn same_file(a: &std::fs::Metadata, b: &std::fs::Metadata) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    a.dev() == b.dev() && a.ino() == b.ino()
+}
+
+/// Copies every message of the complete chunks of `input` (damaged or not, reading on
+/// after each damaged stretch) into a new, complete file `output`, with the same schemas,
+/// channels and metadata records. `output` must not exist unless `overwrite` says so, is
+/// never the input itself (also not through a link), and is locked while it is written.
 ///
 /// # Errors
-/// An input that is not MCAP, or a write failure.
-pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
-    let rec = Recording::open_lenient(input)?;
-    let werr = |e: mcap::McapError| {
-        Error::format(
-            &format!("recording {}", output.display()),
-            format!("write failed: {e}"),
-        )
-    };
-    let file = std::fs::File::create(output).map_err(|e| Error::Io {
-        path: output.display().to_string(),
+/// An input that is not MCAP or holds nothing readable, an output that exists (without
+/// overwrite), is the input or is locked, or a write failure.
+pub fn recover(input: &Path, output: &Path, overwrite: Overwrite) -> Result<RecoverReport> {
+    let in_meta = std::fs::metadata(input).map_err(|e| Error::Io {
+        path: input.display().to_string(),
         source: e,
     })?;
+    if let Ok(out_meta) = std::fs::metadata(output) {
+        if same_file(&in_meta, &out_meta) {
+            return Err(Error::invalid(
+                "output",
+                output.display(),
+                &format!(
+                    "a file other than the input {} (it is the same file, directly or through a link: writing it would destroy the input)",
+                    input.display()
+                ),
+            ));
+        }
+        if overwrite == Overwrite::No {
+            return Err(Error::invalid(
+                "output",
+                output.display(),
+                "a file that does not exist yet: an existing file is never replaced unless asked (--overwrite)",
+            ));
+        }
+    }
+    let rec = Recording::open_lenient(input)?;
+    if rec.scan.messages == 0 && !rec.scan.damaged.is_empty() {
+        let d: Vec<String> = rec.scan.damaged.iter().map(DamagedRange::describe).collect();
+        return Err(Error::format(
+            &format!("recording {}", input.display()),
+            format!(
+                "nothing could be recovered (no complete chunk holds a message); damaged: {}",
+                d.join("; ")
+            ),
+        ));
+    }
+    let werr = |e: mcap::McapError| {
+        let io = match &e {
+            mcap::McapError::Io(io) => Some(io),
+            _ => None,
+        };
+        crate::recording::writer::write_failure(output, &e, io)
+    };
+    let file = crate::recording::writer::open_exclusive(output, overwrite)?;
     let profile = if rec.scan.profile.is_empty() {
         "ros2".to_string()
     } else {
@@ -834,8 +1071,6 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
         .map_err(werr)?;
     }
     let mut copied = 0u64;
-    // A write failure stops the copy and is returned as such (not as damage of the input).
-    let mut failed: Option<Error> = None;
     let mut cb = |c: &ChannelInfo, _: Option<MessageType>, h: &MessageHeader, d: &[u8]| {
         let ch = channel_ids.get(&c.id).copied().unwrap_or(c.id);
         w.write_to_known_channel(
@@ -845,36 +1080,38 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
             },
             d,
         )
-        .map_err(|e| {
-            failed = Some(werr(e));
-            Error::format("recover", "write failed")
-        })?;
+        .map_err(werr)?;
         copied += 1;
         Ok(())
     };
+    // A write failure stops the copy and comes back as such (not as damage of the input).
     let scan2 = scan(&rec.data, &mut cb)?;
-    if let Some(e) = failed {
-        return Err(e);
-    }
     w.finish().map_err(werr)?;
     let mut sink = w.into_inner();
-    std::io::Write::flush(&mut sink).map_err(|e| Error::Io {
-        path: output.display().to_string(),
-        source: e,
+    std::io::Write::flush(&mut sink).map_err(|e| {
+        crate::recording::writer::write_failure(output, &e, Some(&e))
     })?;
     drop(sink);
+    let damaged = scan2.damaged;
+    let lost_messages = if damaged.iter().all(|d| d.messages.is_some()) {
+        Some(damaged.iter().filter_map(|d| d.messages).sum())
+    } else {
+        match &rec.summary {
+            SummaryState::Present(s) => s
+                .stats
+                .as_ref()
+                .and_then(|st| st.message_count.checked_sub(copied)),
+            _ => None,
+        }
+    };
     Ok(RecoverReport {
         messages: copied,
         chunks: scan2.chunks,
         topics: rec.scan.channels.len(),
-        lost_bytes: if scan2.data_end && scan2.error.is_none() {
-            0
-        } else {
-            rec.data.len() as u64 - scan2.good_bytes.min(rec.data.len() as u64)
-        },
-        stopped_at: scan2
-            .error
-            .map(|e| format!("byte {}: {}", e.offset, e.reason)),
+        lossless: damaged.is_empty(),
+        lost_bytes: damaged.iter().map(|d| d.end - d.start).sum(),
+        lost_messages,
+        damaged,
     })
 }
 
@@ -919,7 +1156,7 @@ mod tests {
             ("lz4", 100, 100 * 256 + (1 << 16) + 1),
             ("", 100, 101),
         ] {
-            let e = chunk_records(&[], &header(c, compressed, uncompressed)).unwrap_err();
+            let e = chunk_records(&[], &header(c, compressed, uncompressed), 0).unwrap_err();
             assert!(e.contains("chunk header says"), "{c}: {e}");
         }
     }

@@ -10,6 +10,19 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+/// Largest `chunk_size` the writer takes (32 MiB; the default is 1 MiB).
+pub const MAX_CHUNK_SIZE: u64 = 32 << 20;
+
+/// Largest message payload the writer takes (32 MiB): one message may overfill a chunk,
+/// so it counts towards the largest chunk a reader has to expect.
+pub const MAX_MESSAGE_BYTES: u64 = 32 << 20;
+
+/// Most uncompressed bytes a reader accepts in one chunk: the largest chunk the writer
+/// closes (`MAX_CHUNK_SIZE`, then the message that overfills it, and the schema and
+/// channel records it may hold). A chunk declaring more is refused before anything is
+/// allocated or decompressed.
+pub const MAX_CHUNK_BYTES: u64 = MAX_CHUNK_SIZE + MAX_MESSAGE_BYTES + (1 << 20);
+
 /// Chunk compression.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ChunkCompression {
@@ -62,13 +75,16 @@ impl RecordOptions {
     /// Checks the values.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for a chunk size outside 1 KiB .. 1 GiB.
+    /// [`Error::InvalidParameter`] for a chunk size outside 1 KiB ..= [`MAX_CHUNK_SIZE`]
+    /// (the readers' cap on a chunk, [`MAX_CHUNK_BYTES`], is derived from it).
     pub fn validate(&self) -> Result<()> {
-        if !(1024..=(1 << 30)).contains(&self.chunk_size) {
+        if !(1024..=MAX_CHUNK_SIZE).contains(&self.chunk_size) {
             return Err(Error::invalid(
                 "chunk_size",
                 self.chunk_size,
-                "1024 ..= 1073741824 bytes",
+                &format!(
+                    "1024 ..= {MAX_CHUNK_SIZE} bytes (readers refuse chunks over {MAX_CHUNK_BYTES} uncompressed bytes)"
+                ),
             ));
         }
         Ok(())
@@ -160,24 +176,124 @@ fn prefixed(len: usize) -> u64 {
     4 + len as u64
 }
 
-fn write_err(path: &Path, e: impl std::fmt::Display) -> Error {
-    Error::format(
-        &format!("recording {}", path.display()),
-        format!("write failed: {e}"),
-    )
+/// The OS error of an mcap write failure, if it was one.
+fn io_source(e: &mcap::McapError) -> Option<&std::io::Error> {
+    match e {
+        mcap::McapError::Io(io) => Some(io),
+        _ => None,
+    }
+}
+
+/// A write failure on `path`; a full disk (ENOSPC, EDQUOT) is called one, with the bytes
+/// the file holds.
+pub fn write_failure(path: &Path, e: &dyn std::fmt::Display, io: Option<&std::io::Error>) -> Error {
+    let what = format!("recording {}", path.display());
+    let full = io.and_then(std::io::Error::raw_os_error) == Some(libc::ENOSPC)
+        || io.and_then(std::io::Error::raw_os_error) == Some(libc::EDQUOT);
+    if full {
+        let written = std::fs::metadata(path).map_or(0, |m| m.len());
+        return Error::format(
+            &what,
+            format!(
+                "disk full: the write failed after {written} bytes were written to {} ({e}); free space and record again (`swrc recover` copies the complete chunks written so far)",
+                path.display()
+            ),
+        );
+    }
+    Error::format(&what, format!("write failed: {e}"))
+}
+
+fn write_err(path: &Path, e: mcap::McapError) -> Error {
+    write_failure(path, &e, io_source(&e))
+}
+
+fn io_err(path: &Path, e: std::io::Error) -> Error {
+    write_failure(path, &e, Some(&e))
+}
+
+/// Whether an existing output file may be replaced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Overwrite {
+    /// Refuse a file that exists (the default everywhere).
+    No,
+    /// Replace it (`--overwrite`, recorder parameter `overwrite`), once this process holds
+    /// its lock.
+    Yes,
+}
+
+/// Opens `path` for writing a recording and takes an exclusive lock on it
+/// (`flock(LOCK_EX | LOCK_NB)`, held until the file is closed), so no two writers ever
+/// share a file. Without `Overwrite::Yes` the file is created exclusively (`O_EXCL`): an
+/// existing file is refused, never truncated. With it, the file is truncated only after
+/// the lock is held, so a file another writer still holds is left alone.
+///
+/// # Errors
+/// An existing file (without overwrite), a file locked by another writer, or an I/O error.
+pub fn open_exclusive(path: &Path, overwrite: Overwrite) -> Result<File> {
+    use std::os::fd::AsRawFd;
+    let shown = path.display().to_string();
+    let mut o = std::fs::OpenOptions::new();
+    o.write(true);
+    match overwrite {
+        Overwrite::No => o.create_new(true),
+        Overwrite::Yes => o.create(true).truncate(false),
+    };
+    let file = o.open(path).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::AlreadyExists {
+            Error::invalid(
+                "output",
+                &shown,
+                "a file that does not exist yet: an existing recording is never replaced unless asked (--overwrite, recorder parameter overwrite:=true)",
+            )
+        } else {
+            Error::Io {
+                path: shown.clone(),
+                source: e,
+            }
+        }
+    })?;
+    // SAFETY: flock on a descriptor this function owns; it only sets a lock.
+    let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+    if rc != 0 {
+        let e = std::io::Error::last_os_error();
+        return Err(if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
+            Error::format(
+                &format!("recording {shown}"),
+                "another process is writing this file (it holds its exclusive lock): refused, the file is left as it is; choose another output",
+            )
+        } else {
+            Error::Io {
+                path: shown,
+                source: e,
+            }
+        });
+    }
+    if overwrite == Overwrite::Yes
+        && file.metadata().is_ok_and(|m| m.is_file())
+    {
+        file.set_len(0).map_err(|e| io_err(path, e))?;
+    }
+    Ok(file)
 }
 
 impl McapRecorder {
-    /// Creates (truncates) `path` and writes the MCAP header, profile `ros2`.
+    /// Creates `path` (which must not exist yet), locks it for the writer's lifetime and
+    /// writes the MCAP header, profile `ros2`.
     ///
     /// # Errors
-    /// Invalid options or a file that cannot be created.
+    /// Invalid options, an existing or locked file, or a file that cannot be created.
     pub fn create(path: &Path, opts: &RecordOptions) -> Result<Self> {
+        Self::create_with(path, opts, Overwrite::No)
+    }
+
+    /// [`McapRecorder::create`], replacing an existing file with `Overwrite::Yes` (never
+    /// one that another writer holds locked).
+    ///
+    /// # Errors
+    /// As [`McapRecorder::create`].
+    pub fn create_with(path: &Path, opts: &RecordOptions, overwrite: Overwrite) -> Result<Self> {
         opts.validate()?;
-        let file = File::create(path).map_err(|e| Error::Io {
-            path: path.display().to_string(),
-            source: e,
-        })?;
+        let file = open_exclusive(path, overwrite)?;
         let writer = mcap::WriteOptions::new()
             .profile("ros2")
             .library(format!("swrc/{}", env!("CARGO_PKG_VERSION")))
@@ -274,6 +390,13 @@ impl McapRecorder {
         publish_time: u64,
         data: &[u8],
     ) -> Result<()> {
+        if data.len() as u64 > MAX_MESSAGE_BYTES {
+            return Err(Error::invalid(
+                "message size",
+                format!("{} bytes (channel {channel})", data.len()),
+                &format!("at most {MAX_MESSAGE_BYTES} bytes, so that every chunk stays below the readers' cap of {MAX_CHUNK_BYTES} bytes"),
+            ));
+        }
         self.sequence = self.sequence.wrapping_add(1);
         // The mcap writer closes the open chunk before a message once the chunk holds more
         // than chunk_size uncompressed bytes.
@@ -371,10 +494,8 @@ impl McapRecorder {
         let (messages, payload_bytes) = (self.messages, self.payload_bytes);
         let chunks = summary.chunk_indexes.len() as u64;
         let mut sink = self.writer.into_inner();
-        sink.flush().map_err(|e| write_err(&path, e))?;
-        sink.get_ref()
-            .sync_data()
-            .map_err(|e| write_err(&path, e))?;
+        sink.flush().map_err(|e| io_err(&path, e))?;
+        sink.get_ref().sync_data().map_err(|e| io_err(&path, e))?;
         drop(sink);
         Ok(WriteSummary {
             messages,
@@ -421,9 +542,23 @@ mod tests {
     }
 
     #[test]
+    fn a_full_disk_is_called_one() {
+        let p = Path::new("/nonexistent/dir/run.mcap");
+        let full = std::io::Error::from_raw_os_error(libc::ENOSPC);
+        let e = write_failure(p, &full, Some(&full)).to_string();
+        assert!(
+            e.contains("disk full") && e.contains("/nonexistent/dir/run.mcap") && e.contains("after 0 bytes"),
+            "{e}"
+        );
+        let other = std::io::Error::from_raw_os_error(libc::EIO);
+        let e = write_failure(p, &other, Some(&other)).to_string();
+        assert!(!e.contains("disk full") && e.contains("write failed"), "{e}");
+    }
+
+    #[test]
     fn options_are_checked() {
         assert!(RecordOptions::default().validate().is_ok());
-        for bad in [0, 1023, (1 << 30) + 1] {
+        for bad in [0, 1023, MAX_CHUNK_SIZE + 1, 1 << 30] {
             let o = RecordOptions {
                 chunk_size: bad,
                 ..Default::default()

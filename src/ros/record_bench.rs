@@ -342,6 +342,8 @@ fn write_once(
     use crate::recording::writer::OfferedQos;
     use crate::recording::{McapRecorder, RecordOptions};
     let path = dir.join(format!("write_{compression:?}.mcap"));
+    // Each run writes afresh (the writer never replaces an existing file).
+    let _ = std::fs::remove_file(&path);
     let opts = RecordOptions {
         compression,
         chunk_size,
@@ -497,6 +499,8 @@ fn record_bench_in(
     let (short, long) = (opts.memory_steps, opts.memory_steps * 10);
     let path = dir.join("memory.mcap");
     runs.push(record_run(&ns(), short, "memory S", Some(&path), opts)?);
+    // The recorder never replaces an existing file.
+    let _ = std::fs::remove_file(&path);
     runs.push(record_run(&ns(), long, "memory 10S", Some(&path), opts)?);
 
     let rate = |m: &str| {

@@ -12,7 +12,7 @@
 //! runs more than `window` steps ahead of what has been written, so nothing is lost and the
 //! writer's queue (its memory) stays bounded however long the run.
 
-use crate::recording::writer::{ChunkCompression, OfferedQos};
+use crate::recording::writer::{ChunkCompression, OfferedQos, Overwrite};
 use crate::recording::{McapRecorder, MessageType, RUN_METADATA, RecordOptions};
 use crate::ros::args::{ParamValue, RosArgs};
 use crate::ros::msgs::{
@@ -44,6 +44,8 @@ pub const GRAPH_TOPICS: [(&str, MessageType); 7] = [
 pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
     vec![
         ("output", ParamValue::Str(String::new())),
+        // Replace an existing output file (never one another recorder holds locked).
+        ("overwrite", ParamValue::Bool(false)),
         // Topics as `name` or `name:Type`; empty: the graph's topics.
         ("topics", ParamValue::StrArray(Vec::new())),
         ("compression", ParamValue::Str("zstd".into())),
@@ -73,9 +75,13 @@ pub struct RecordArgs {
     /// Chunk compression: zstd, lz4 or none.
     #[arg(long, default_value = "zstd")]
     pub compression: String,
-    /// Uncompressed bytes per chunk.
+    /// Uncompressed bytes per chunk (1024 ..= 33554432).
     #[arg(long, default_value_t = 1 << 20)]
     pub chunk_size: u64,
+    /// Replace the output file if it exists (never one another recorder is writing: the
+    /// recorder holds an exclusive lock on its file).
+    #[arg(long)]
+    pub overwrite: bool,
     /// `--ros-args ...` (`-r __ns:=/spinwave`, `-p flush_period:=0.5`, ...).
     #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
     pub ros_args: Vec<String>,
@@ -108,6 +114,9 @@ pub fn run_cli(args: &RecordArgs) -> Result<()> {
             ParamValue::Int(i64::try_from(args.chunk_size).unwrap_or(i64::MAX)),
         ),
     ];
+    if args.overwrite {
+        given.push(("overwrite".to_string(), ParamValue::Bool(true)));
+    }
     if !args.topics.is_empty() {
         given.push((
             "topics".to_string(),
@@ -363,13 +372,21 @@ async fn serve(args: RosArgs) -> Result<()> {
             })
             .collect(),
     };
+    // The file is created and locked before any participant exists, so a refused output
+    // (it exists, or another recorder holds it) touches neither the file nor the network.
+    let overwrite = if params.bool("overwrite") {
+        Overwrite::Yes
+    } else {
+        Overwrite::No
+    };
+    let mut recorder =
+        McapRecorder::create_with(std::path::Path::new(&output), &opts, overwrite)?;
     let mut node = RosNode::new("recorder", args, &params.declared)?;
     let fqns: Vec<String> = specs
         .iter()
         .map(|s| node.resolve(&s.name))
         .collect::<Result<_>>()?;
 
-    let mut recorder = McapRecorder::create(std::path::Path::new(&output), &opts)?;
     let mut channels = Vec::with_capacity(specs.len());
     for (s, fqn) in specs.iter().zip(&fqns) {
         channels.push(recorder.channel(fqn, s.ty, OfferedQos::for_type(s.ty))?);
