@@ -72,6 +72,7 @@ pub struct BenchArgs {
 /// # Errors
 /// Invalid config or run failure.
 pub fn run_bench(args: &BenchArgs) -> Result<()> {
+    check_counts(args)?;
     if let BenchTarget::Llg = args.target {
         return bench_llg(args);
     }
@@ -93,8 +94,8 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         };
         return crate::ros::record_bench::run_record(&opts, args.json).map(|_| ());
     }
-    let cfg: RunConfig = args.device.resolve()?;
-    let runs = args.runs.max(1);
+    let cfg: RunConfig = args.device.resolve_for(Some(crate::config::TaskKind::Narma10))?;
+    let runs = checked_runs(args.runs)?;
     let mut times = Vec::with_capacity(runs);
     let mut nrmse = 0.0;
     for _ in 0..runs {
@@ -107,7 +108,7 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
     sorted.sort_by(f64::total_cmp);
     let median = sorted[runs / 2];
     let peak_rss_mb = peak_rss_bytes().map(|b| b as f64 / 1e6);
-    let steps = cfg.burn_in + cfg.train + cfg.test;
+    let steps = cfg.total_steps();
     println!("| benchmark | steps | median wall (s) | min (s) | max (s) | peak RSS (MB) | NRMSE |");
     println!("|---|---|---|---|---|---|---|");
     println!(
@@ -132,6 +133,53 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
+/// Most repetitions of one benchmark.
+pub const MAX_RUNS: usize = 1000;
+
+/// `runs` (0 counts as 1), at most [`MAX_RUNS`].
+///
+/// # Errors
+/// [`crate::Error::InvalidParameter`] naming `--runs`.
+pub fn checked_runs(runs: usize) -> Result<usize> {
+    if runs > MAX_RUNS {
+        return Err(crate::Error::invalid(
+            "--runs",
+            runs,
+            &format!("1 <= runs <= {MAX_RUNS}"),
+        ));
+    }
+    Ok(runs.max(1))
+}
+
+/// Bounds every count and duration of `args` before anything is sized from them.
+fn check_counts(args: &BenchArgs) -> Result<()> {
+    checked_runs(args.runs)?;
+    let too_many = |flag: &str, v: u64, max: u64| -> Result<()> {
+        if v > max {
+            return Err(crate::Error::invalid(flag, v, &format!("at most {max}")));
+        }
+        Ok(())
+    };
+    too_many("--pairs", args.pairs as u64, 100)?;
+    too_many("--write-runs", args.write_runs as u64, 100)?;
+    too_many("--write-steps", args.write_steps, 100_000_000)?;
+    too_many("--memory-steps", args.memory_steps, 100_000_000)?;
+    too_many("--chunk-size", args.chunk_size, 1 << 30)?;
+    if let Some(steps) = args.steps {
+        too_many("--steps", steps, 1_000_000_000)?;
+    }
+    if let Some(s) = args.seconds
+        && !(s.is_finite() && s > 0.0 && s <= 3600.0)
+    {
+        return Err(crate::Error::invalid(
+            "--seconds",
+            s,
+            "a number of seconds with 0 < seconds <= 3600",
+        ));
+    }
+    Ok(())
+}
+
 /// Thread counts of `swrc bench llg`.
 pub const LLG_THREADS: [usize; 2] = [1, 2];
 
@@ -145,7 +193,7 @@ pub fn load_average() -> Option<f64> {
 /// count. The JSON keeps the 1-thread figures under their plain keys, repeats the others
 /// with a `_<n>t` suffix, and lists everything in `by_threads`.
 fn bench_llg(args: &BenchArgs) -> Result<()> {
-    let runs = args.runs.max(1) * 4;
+    let runs = checked_runs(args.runs)? * 4;
     let load_start = load_average();
     let demag = crate::validation::demag_timing(200, runs, &LLG_THREADS)?;
     let steps = crate::validation::step_timing(runs, 3, &LLG_THREADS)?;

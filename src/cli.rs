@@ -2,7 +2,7 @@
 //! (or the defaults), and the result is validated as a whole.
 
 use crate::Result;
-use crate::config::RunConfig;
+use crate::config::{RunConfig, TaskKind};
 use std::path::PathBuf;
 
 /// Device and protocol flags (DESIGN §2, §3); unset flags keep the config's value.
@@ -61,6 +61,16 @@ impl DeviceArgs {
     /// # Errors
     /// Config file errors and the first invalid field.
     pub fn resolve(&self) -> Result<RunConfig> {
+        self.resolve_for(None)
+    }
+
+    /// [`DeviceArgs::resolve`] for a run of `task`: also checks the task's keys, and
+    /// notes on stderr the keys set (in the file or by a flag) that neither the backend
+    /// nor the task reads.
+    ///
+    /// # Errors
+    /// Config file errors and the first invalid field.
+    pub fn resolve_for(&self, task: Option<TaskKind>) -> Result<RunConfig> {
         let (mut c, keys) = match &self.config {
             Some(p) => RunConfig::parse_toml_file(p)?,
             None => (RunConfig::default(), Default::default()),
@@ -85,7 +95,27 @@ impl DeviceArgs {
         if let Some(note) = c.scale_llg_geometry(r0_explicit, keys.contains("absorbing_width")) {
             eprintln!("{note}");
         }
-        c.validate()?;
+        let mut given: Vec<&str> = keys.iter().map(String::as_str).collect();
+        for (flag, set) in [
+            ("isolated", self.isolated),
+            ("speed", self.speed.is_some()),
+            ("width", self.width.is_some()),
+            ("kernel", self.kernel.is_some()),
+            ("mesh", self.mesh.is_some()),
+            ("cell", self.cell.is_some()),
+        ] {
+            if set && !given.contains(&flag) {
+                given.push(flag);
+            }
+        }
+        let unused = c.unused_keys(given, task);
+        if let Some(note) = c.unused_note(&unused, task) {
+            eprintln!("{note}");
+        }
+        match task {
+            Some(t) => c.validate_task(t)?,
+            None => c.validate()?,
+        }
         Ok(c)
     }
 }

@@ -87,7 +87,80 @@ pub struct RunConfig {
     pub llg_dt: f64,
     /// llg: relaxation time before the first input, s (at uniform damping 0.5).
     pub llg_relax: f64,
+    /// llg: largest estimated memory of the film's solver, bytes (docs/LIMITS.md).
+    pub llg_max_memory: u64,
 }
+
+/// Most steps of one schedule, `burn_in + train + test` (and each of them).
+pub const MAX_SCHEDULE_STEPS: usize = 10_000_000;
+
+/// The task a run performs: which of the task keys it reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TaskKind {
+    Narma10,
+    Mc,
+    Ipc,
+    Lorenz,
+}
+
+impl TaskKind {
+    /// Parses `narma10`, `mc`, `ipc` or `lorenz`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming `task`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "narma10" => Ok(TaskKind::Narma10),
+            "mc" => Ok(TaskKind::Mc),
+            "ipc" => Ok(TaskKind::Ipc),
+            "lorenz" => Ok(TaskKind::Lorenz),
+            _ => Err(Error::invalid("task", s, "one of narma10, mc, ipc, lorenz")),
+        }
+    }
+
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            TaskKind::Narma10 => "narma10",
+            TaskKind::Mc => "mc",
+            TaskKind::Ipc => "ipc",
+            TaskKind::Lorenz => "lorenz",
+        }
+    }
+
+    /// The task keys this task reads (IPC's degree-1 part reads `mc_max_delay`).
+    pub fn keys(self) -> &'static [&'static str] {
+        match self {
+            TaskKind::Narma10 => &[],
+            TaskKind::Mc => &["mc_max_delay"],
+            TaskKind::Ipc => &["mc_max_delay", "ipc_delays", "ipc_p"],
+            TaskKind::Lorenz => &["lorenz_trajectories", "lorenz_ridge", "lorenz_threshold"],
+        }
+    }
+}
+
+/// Keys only the response backend reads.
+pub const RESPONSE_KEYS: &[&str] = &["kernel", "isolated", "speed", "width", "kernel_cutoff"];
+/// Keys only the llg backend reads.
+pub const LLG_KEYS: &[&str] = &[
+    "mesh",
+    "cell",
+    "absorbing_width",
+    "absorbing_alpha",
+    "llg_integrator",
+    "llg_dt",
+    "llg_relax",
+    "llg_max_memory",
+];
+/// Keys only some task reads.
+pub const TASK_KEYS: &[&str] = &[
+    "mc_max_delay",
+    "ipc_delays",
+    "ipc_p",
+    "lorenz_trajectories",
+    "lorenz_ridge",
+    "lorenz_threshold",
+];
 
 impl Default for RunConfig {
     fn default() -> Self {
@@ -129,6 +202,7 @@ impl Default for RunConfig {
             llg_integrator: "rk45".into(),
             llg_dt: 0.5e-12,
             llg_relax: 1e-9,
+            llg_max_memory: crate::micromag::device::DEFAULT_LLG_MAX_MEMORY,
         }
     }
 }
@@ -152,13 +226,21 @@ impl RunConfig {
     pub fn parse_toml_file(
         path: &std::path::Path,
     ) -> Result<(Self, std::collections::BTreeSet<String>)> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
-        let config_error = |e: toml::de::Error| Error::Config {
-            path: path.display().to_string(),
-            detail: e.to_string(),
+        let text = crate::input_file::read_text(
+            path,
+            "config",
+            crate::input_file::MAX_TEXT_FILE_BYTES,
+        )?;
+        // The parser's own message quotes the offending line: give its place instead.
+        let config_error = |e: toml::de::Error| {
+            let place = e.span().map_or_else(String::new, |s| {
+                let (line, column) = crate::input_file::line_column(text.as_bytes(), s.start);
+                format!("line {line}, column {column}: ")
+            });
+            Error::Config {
+                path: path.display().to_string(),
+                detail: format!("{place}{}", e.message().trim_end()),
+            }
         };
         let cfg: RunConfig = toml::from_str(&text).map_err(config_error)?;
         let table: toml::Table = toml::from_str(&text).map_err(config_error)?;
@@ -249,6 +331,7 @@ impl RunConfig {
         spec.relax_time = self.llg_relax;
         spec.slots_per_step = self.nv.max(1);
         spec.progress = true;
+        spec.max_memory = self.llg_max_memory;
         Ok(spec)
     }
 
@@ -318,7 +401,80 @@ impl RunConfig {
         Ok(spec)
     }
 
-    /// Checks every field; the error names the field, the value and the allowed range.
+    /// `burn_in + train + test`, checked: each part and the sum at most
+    /// [`MAX_SCHEDULE_STEPS`].
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the part that is too long, or the sum.
+    pub fn schedule_steps(&self) -> Result<usize> {
+        let cap = format!("at most {MAX_SCHEDULE_STEPS} steps");
+        for (field, v) in [
+            ("burn_in", self.burn_in),
+            ("train", self.train),
+            ("test", self.test),
+        ] {
+            if v > MAX_SCHEDULE_STEPS {
+                return Err(Error::invalid(field, v, &cap));
+            }
+        }
+        self.burn_in
+            .checked_add(self.train)
+            .and_then(|v| v.checked_add(self.test))
+            .filter(|&v| v <= MAX_SCHEDULE_STEPS)
+            .ok_or_else(|| {
+                Error::invalid(
+                    "burn_in + train + test",
+                    format!("{} + {} + {}", self.burn_in, self.train, self.test),
+                    &format!("at most {MAX_SCHEDULE_STEPS} steps in all"),
+                )
+            })
+    }
+
+    /// `burn_in + train + test` of a validated config (saturating, so never wrapping).
+    pub fn total_steps(&self) -> usize {
+        self.burn_in
+            .saturating_add(self.train)
+            .saturating_add(self.test)
+    }
+
+    /// The given keys that this config's backend, or `task` when given, does not read:
+    /// they are not validated, and callers say so on stderr (docs/LIMITS.md).
+    pub fn unused_keys<'k>(
+        &self,
+        keys: impl IntoIterator<Item = &'k str>,
+        task: Option<TaskKind>,
+    ) -> Vec<&'k str> {
+        let other_backend = if self.backend == "llg" {
+            RESPONSE_KEYS
+        } else {
+            LLG_KEYS
+        };
+        keys.into_iter()
+            .filter(|k| {
+                other_backend.contains(k)
+                    || task.is_some_and(|t| TASK_KEYS.contains(k) && !t.keys().contains(k))
+            })
+            .collect()
+    }
+
+    /// The one-line note about `unused` keys, `None` when there are none.
+    pub fn unused_note(&self, unused: &[&str], task: Option<TaskKind>) -> Option<String> {
+        if unused.is_empty() {
+            return None;
+        }
+        let by = match task {
+            Some(t) => format!("the {} backend or the {} task", self.backend, t.name()),
+            None => format!("the {} backend", self.backend),
+        };
+        Some(format!(
+            "note: {} not used by {by}: ignored and not checked",
+            unused.join(", ")
+        ))
+    }
+
+    /// Checks every field the run's backend reads, the readout and the schedule; the
+    /// error names the field, the value and the allowed range. Task keys are checked by
+    /// [`RunConfig::validate_task`]; keys of the other backend are not checked.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] for the first bad field.
@@ -326,18 +482,11 @@ impl RunConfig {
         if self.backend != "response" && self.backend != "llg" {
             return Err(Error::invalid("backend", &self.backend, "response or llg"));
         }
-        self.kernel_kind()?;
+        let llg = self.backend == "llg";
         self.features()?;
+        ContactRing::new(self.np, self.r0, self.contact_radius)?;
         if self.nv == 0 || self.nv > 256 {
             return Err(Error::invalid("nv", self.nv, "1 <= nv <= 256"));
-        }
-        if let Some(v) = self.speed
-            && !(v.is_finite() && v > 0.0)
-        {
-            return Err(Error::invalid("speed", v, "a finite speed > 0 m/s"));
-        }
-        if !(self.width.is_finite() && self.width > 0.0) {
-            return Err(Error::invalid("width", self.width, "a finite width > 0 s"));
         }
         if self.train < 10 {
             return Err(Error::invalid("train", self.train, "at least 10 steps"));
@@ -345,88 +494,104 @@ impl RunConfig {
         if self.test < 10 {
             return Err(Error::invalid("test", self.test, "at least 10 steps"));
         }
-        if self.burn_in + self.train + self.test > 10_000_000 {
-            return Err(Error::invalid(
-                "burn_in + train + test",
-                self.burn_in + self.train + self.test,
-                "at most 10000000 steps",
-            ));
-        }
+        let rows = self.schedule_steps()?;
         // Feature matrix and IPC targets are held in memory: keep each under ~1.6 GB.
-        const MAX_CELLS: f64 = 2e8;
         let n_features = self.features()?.count(self.np, self.nv) as f64;
-        let rows = (self.burn_in + self.train + self.test) as f64;
-        if rows * n_features > MAX_CELLS {
+        if rows as f64 * n_features > MAX_CELLS {
             return Err(Error::invalid(
                 "np x nv x (burn_in + train + test)",
                 format!("{} features x {} steps", n_features, rows),
                 "at most 2e8 feature values (about 1.6 GB)",
             ));
         }
-        let k = self.ipc_delays as f64;
-        if (k + k * (k - 1.0) / 2.0 + 101.0) * self.train as f64 > MAX_CELLS {
-            return Err(Error::invalid(
-                "ipc_delays",
-                self.ipc_delays,
-                &format!(
-                    "a window whose IPC targets x train = {} steps stay under 2e8 values",
-                    self.train
-                ),
-            ));
-        }
         if !(self.rcond > 0.0 && self.rcond < 1.0) {
             return Err(Error::invalid("rcond", self.rcond, "0 < rcond < 1"));
         }
-        if self.mc_max_delay == 0 || self.mc_max_delay >= self.train {
+        if llg {
+            self.llg_spec()?;
+        } else {
+            if let Some(v) = self.speed
+                && !(v.is_finite() && v > 0.0)
+            {
+                return Err(Error::invalid("speed", v, "a finite speed > 0 m/s"));
+            }
+            if !(self.width.is_finite() && self.width > 0.0) {
+                return Err(Error::invalid("width", self.width, "a finite width > 0 s"));
+            }
+            // Ring, theta, material, kernel, cut-off.
+            self.response_spec()?;
+        }
+        Ok(())
+    }
+
+    /// [`RunConfig::validate`], then the keys `task` reads and their relation to the
+    /// schedule.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for the first bad field.
+    pub fn validate_task(&self, task: TaskKind) -> Result<()> {
+        self.validate()?;
+        if matches!(task, TaskKind::Mc | TaskKind::Ipc)
+            && (self.mc_max_delay == 0 || self.mc_max_delay >= self.train)
+        {
             return Err(Error::invalid(
                 "mc_max_delay",
                 self.mc_max_delay,
                 "1 <= mc_max_delay < train",
             ));
         }
-        if self.ipc_delays < 2 || self.ipc_delays > 200 {
-            return Err(Error::invalid(
-                "ipc_delays",
-                self.ipc_delays,
-                "2 <= ipc_delays <= 200",
-            ));
+        if task == TaskKind::Ipc {
+            if self.ipc_delays < 2 || self.ipc_delays > 200 {
+                return Err(Error::invalid(
+                    "ipc_delays",
+                    self.ipc_delays,
+                    "2 <= ipc_delays <= 200",
+                ));
+            }
+            let k = self.ipc_delays as f64;
+            if (k + k * (k - 1.0) / 2.0 + 101.0) * self.train as f64 > MAX_CELLS {
+                return Err(Error::invalid(
+                    "ipc_delays",
+                    self.ipc_delays,
+                    &format!(
+                        "a window whose IPC targets x train = {} steps stay under 2e8 values",
+                        self.train
+                    ),
+                ));
+            }
+            if !(self.ipc_p > 0.0 && self.ipc_p < 1.0) {
+                return Err(Error::invalid("ipc_p", self.ipc_p, "0 < ipc_p < 1"));
+            }
         }
-        if !(self.ipc_p > 0.0 && self.ipc_p < 1.0) {
-            return Err(Error::invalid("ipc_p", self.ipc_p, "0 < ipc_p < 1"));
-        }
-        if self.lorenz_trajectories == 0 || self.lorenz_trajectories > 100 {
-            return Err(Error::invalid(
-                "lorenz_trajectories",
-                self.lorenz_trajectories,
-                "1 <= lorenz_trajectories <= 100",
-            ));
-        }
-        if !(self.lorenz_ridge.is_finite() && self.lorenz_ridge >= 0.0) {
-            return Err(Error::invalid(
-                "lorenz_ridge",
-                self.lorenz_ridge,
-                "a finite value >= 0",
-            ));
-        }
-        if !(self.lorenz_threshold.is_finite() && self.lorenz_threshold > 0.0) {
-            return Err(Error::invalid(
-                "lorenz_threshold",
-                self.lorenz_threshold,
-                "a finite value > 0",
-            ));
-        }
-        // Ring, theta, material, cut-off.
-        self.response_spec()?;
-        // The llg keys are checked for every backend (they are cheap to check).
-        self.integrator()?;
-        if self.backend == "llg" {
-            self.llg_spec()?;
-        } else {
-            self.llg_spec_unchecked()?.validate_settings()?;
+        if task == TaskKind::Lorenz {
+            if self.lorenz_trajectories == 0 || self.lorenz_trajectories > 100 {
+                return Err(Error::invalid(
+                    "lorenz_trajectories",
+                    self.lorenz_trajectories,
+                    "1 <= lorenz_trajectories <= 100",
+                ));
+            }
+            if !(self.lorenz_ridge.is_finite() && self.lorenz_ridge >= 0.0) {
+                return Err(Error::invalid(
+                    "lorenz_ridge",
+                    self.lorenz_ridge,
+                    "a finite value >= 0",
+                ));
+            }
+            if !(self.lorenz_threshold.is_finite() && self.lorenz_threshold > 0.0) {
+                return Err(Error::invalid(
+                    "lorenz_threshold",
+                    self.lorenz_threshold,
+                    "a finite value > 0",
+                ));
+            }
         }
         Ok(())
     }
 }
+
+/// Most values of the feature matrix (and of the IPC targets) one run holds.
+const MAX_CELLS: f64 = 2e8;
 
 #[cfg(test)]
 mod tests {

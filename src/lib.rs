@@ -5,6 +5,7 @@ pub mod config;
 pub mod device;
 pub mod error;
 pub mod geometry;
+pub mod input_file;
 pub mod linalg;
 pub mod micromag;
 pub mod physics;

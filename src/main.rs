@@ -360,7 +360,13 @@ fn physics(args: PhysicsArgs) -> Result<()> {
 }
 
 fn run(args: RunArgs) -> Result<()> {
-    let cfg: RunConfig = args.device.resolve()?;
+    let kind = match args.task {
+        Task::Narma10 => swrc::config::TaskKind::Narma10,
+        Task::Mc => swrc::config::TaskKind::Mc,
+        Task::Ipc => swrc::config::TaskKind::Ipc,
+        Task::Lorenz => swrc::config::TaskKind::Lorenz,
+    };
+    let cfg: RunConfig = args.device.resolve_for(Some(kind))?;
     let json = match args.task {
         Task::Narma10 => {
             let r = swrc::tasks::experiment::run_narma10(&cfg)?;

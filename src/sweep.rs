@@ -5,7 +5,7 @@
 //! For two parameters the ridge of each task's figure (the best first-parameter value for
 //! every value of the second) is fitted in log-log and drawn on the heat map.
 
-use crate::config::RunConfig;
+use crate::config::{RunConfig, TaskKind};
 use crate::plot::{Series, heat_map, line_plot};
 use crate::tasks::experiment::{run_ipc, run_mc, run_narma10};
 use crate::{Error, Result};
@@ -45,6 +45,9 @@ pub struct SweepArgs {
     #[command(flatten)]
     pub device: crate::cli::DeviceArgs,
 }
+
+/// Most grid points of one sweep.
+pub const MAX_POINTS: usize = 10_000;
 
 const PARAMS: &str = "one of theta, alpha, r0, np, nv, speed, width";
 const TASKS: &str = "a comma-separated list of mc, ipc, narma10";
@@ -155,8 +158,21 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
         Some(_) => args.values2.iter().map(|&v| Some(v)).collect(),
         None => vec![None],
     };
+    // Bounded before the grid is built: every point is a full run.
+    let points = args
+        .values
+        .len()
+        .checked_mul(ys.len())
+        .filter(|&n| n <= MAX_POINTS)
+        .ok_or_else(|| {
+            Error::invalid(
+                "values x values2",
+                format!("{} x {}", args.values.len(), ys.len()),
+                &format!("at most {MAX_POINTS} grid points"),
+            )
+        })?;
     // Validate every grid point before spending time on any.
-    let mut grid = Vec::new();
+    let mut grid = Vec::with_capacity(points);
     for y in &ys {
         for &x in &args.values {
             let mut cfg = base.clone();
@@ -164,7 +180,9 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
             if let (Some(p2), Some(y)) = (&args.param2, y) {
                 set_param(&mut cfg, p2, *y)?;
             }
-            cfg.validate()?;
+            for t in &args.task {
+                cfg.validate_task(TaskKind::parse(t)?)?;
+            }
             grid.push((x, *y, cfg));
         }
     }

@@ -74,7 +74,7 @@ impl DemagSpec {
 const MAX_SPECTRUM: usize = 1 << 28;
 
 /// The smallest even 7-smooth length `>= 2n - 1`, or 1 for `n = 1`.
-fn padded_len(n: usize) -> usize {
+pub(crate) fn padded_len(n: usize) -> usize {
     if n == 1 {
         return 1;
     }

@@ -82,6 +82,22 @@ pub struct LlgSpec {
     /// Threads of the field and torque evaluation (default 1); the results do not
     /// depend on it.
     pub threads: usize,
+    /// Largest [`LlgSpec::memory_estimate`] accepted, in bytes (config key
+    /// `llg_max_memory`, default [`DEFAULT_LLG_MAX_MEMORY`]); never more than
+    /// [`MEMORY_FRACTION`] of the machine's physical memory.
+    pub max_memory: u64,
+}
+
+/// Default cap on the estimated memory of one llg device: 4 GiB (a 2,500 x 2,500 film).
+pub const DEFAULT_LLG_MAX_MEMORY: u64 = 4 << 30;
+/// Share of physical memory that no llg device may exceed, whatever `llg_max_memory` says.
+pub const MEMORY_FRACTION: f64 = 0.8;
+
+/// Physical memory of this machine in bytes, if the OS says.
+pub fn physical_memory() -> Option<u64> {
+    // SAFETY: sysconf only reads system constants.
+    let (pages, size) = unsafe { (libc::sysconf(libc::_SC_PHYS_PAGES), libc::sysconf(libc::_SC_PAGESIZE)) };
+    (pages > 0 && size > 0).then(|| (pages as u64).saturating_mul(size as u64))
 }
 
 impl LlgSpec {
@@ -101,6 +117,43 @@ impl LlgSpec {
             slots_per_step: 1,
             progress: false,
             threads: 1,
+            max_memory: DEFAULT_LLG_MAX_MEMORY,
+        }
+    }
+
+    /// Bytes the device allocates for its film, from the sizes in the code: the demag
+    /// kernel's spectra (4 real components of the padded grid, kept), the convolution's
+    /// scratch (3 complex spectra and 3 complex row blocks, kept), the kernel's
+    /// construction (the Newell tensor table and one complex spectrum and one real padded
+    /// grid, freed after), and the per-cell fields (m, trial, H, 7 RK45 stages + 1,
+    /// the relaxed copy: 12 vector fields; damping and current: 2 scalars). A few MB of
+    /// process and FFT plans come on top. Saturates instead of overflowing.
+    pub fn memory_estimate(&self) -> u64 {
+        let n = self.mesh as u64;
+        let px = super::demag::padded_len(self.mesh).max(2) as u64;
+        let py = super::demag::padded_len(self.mesh) as u64;
+        let kx = px / 2 + 1;
+        let m = |a: u64, b: u64| a.saturating_mul(b);
+        let cells = m(n, n);
+        let spectrum = m(kx, py);
+        let kernel = m(spectrum, 4 * 8);
+        let scratch = m(spectrum, 3 * 16).saturating_add(m(m(n, kx), 3 * 16));
+        let construction = m(cells, 48)
+            .saturating_add(m(spectrum, 16))
+            .saturating_add(m(m(px, py), 8));
+        let fields = m(cells, 12 * 24 + 2 * 8);
+        kernel
+            .saturating_add(scratch)
+            .saturating_add(construction)
+            .saturating_add(fields)
+    }
+
+    /// The memory limit in force: `max_memory`, lowered to [`MEMORY_FRACTION`] of the
+    /// physical memory where that is smaller.
+    pub fn memory_limit(&self) -> u64 {
+        match physical_memory() {
+            Some(phys) => self.max_memory.min((phys as f64 * MEMORY_FRACTION) as u64),
+            None => self.max_memory,
         }
     }
 
@@ -139,6 +192,25 @@ impl LlgSpec {
                 "mesh",
                 self.mesh,
                 "8 <= mesh <= 4096 cells per side",
+            ));
+        }
+        // Refused before anything is allocated: a film too large for memory would abort.
+        let need = self.memory_estimate();
+        let limit = self.memory_limit();
+        if need > limit {
+            return Err(Error::invalid(
+                "mesh",
+                self.mesh,
+                &format!(
+                    "a film whose estimated memory ({:.2} GB for {n} x {n} cells) is at most \
+                     the limit of {:.2} GB (config key llg_max_memory = {} bytes, capped at \
+                     {:.0}% of physical memory; docs/LIMITS.md)",
+                    need as f64 / 1e9,
+                    limit as f64 / 1e9,
+                    self.max_memory,
+                    MEMORY_FRACTION * 100.0,
+                    n = self.mesh
+                ),
             ));
         }
         if !(self.cell.is_finite() && self.cell >= 0.1e-9 && self.cell <= 100e-9) {

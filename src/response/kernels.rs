@@ -415,7 +415,25 @@ pub fn slot_kernels(
     for t in &mut taps {
         t.truncate(keep.max(1));
     }
-    let tail_rel_l1 = tail_estimate(classes, &taps, theta);
+    // The cut-off is relative to the largest slot, which a near-singular front can make
+    // huge (alpha -> 0): then the slowly decaying body falls under the cut-off within a
+    // few slots while most of the kernel's mass lies beyond. So the history also grows
+    // until the estimated dropped mass is within MAX_TAIL_REL_L1, and a kernel that
+    // would need more than `max_slots` for that is refused.
+    let mut tail_rel_l1 = tail_estimate(classes, &taps, theta);
+    while tail_rel_l1 > MAX_TAIL_REL_L1 && !capped {
+        let have = taps[0].len();
+        let Some(need) = slots_for_tail(classes, &taps, theta, max_slots) else {
+            return Err(tail_error(classes, &taps, theta, max_slots, tail_rel_l1));
+        };
+        let target = need.max(have + CHUNK).min(max_slots);
+        let more = extend_taps(classes, &mut taps, theta, have, target)?;
+        capped = more >= max_slots;
+        tail_rel_l1 = tail_estimate(classes, &taps, theta);
+    }
+    if tail_rel_l1 > MAX_TAIL_REL_L1 {
+        return Err(tail_error(classes, &taps, theta, max_slots, tail_rel_l1));
+    }
     Ok(SlotKernels {
         distances,
         taps,
@@ -425,35 +443,177 @@ pub fn slot_kernels(
     })
 }
 
-/// Tail L1 mass beyond the kept slots relative to the kept mass, from the late-time
-/// envelope |G| ~ C e^{-alpha h t} t^{-n} (n = 2 dipole, 1 exchange) fitted to the last slot.
-fn tail_estimate(classes: &[PairKernel], taps: &[Vec<C64>], theta: f64) -> f64 {
+/// Largest estimated L1 mass of the dropped kernel tail relative to the kept mass: it
+/// bounds the relative error of every output that the truncation causes.
+pub const MAX_TAIL_REL_L1: f64 = 1e-4;
+
+/// Slot integrals `from..to` of every class appended to `taps`; returns the new length.
+fn extend_taps(
+    classes: &[PairKernel],
+    taps: &mut [Vec<C64>],
+    theta: f64,
+    from: usize,
+    to: usize,
+) -> Result<usize> {
+    for (k, t) in classes.iter().zip(taps.iter_mut()) {
+        for j in from..to {
+            t.push(k.integral(j as f64 * theta, (j + 1) as f64 * theta)?);
+        }
+    }
+    Ok(to)
+}
+
+/// The error for a kernel whose tail does not fit in `max_slots`.
+fn tail_error(
+    classes: &[PairKernel],
+    taps: &[Vec<C64>],
+    theta: f64,
+    max_slots: usize,
+    tail_rel_l1: f64,
+) -> Error {
+    let at_cap = tail_at(classes, taps, theta, max_slots);
+    let alpha = classes.first().map_or(f64::NAN, |k| k.p.re);
+    Error::invalid(
+        "alpha",
+        alpha,
+        &format!(
+            "a damping whose response kernel fits the kept history: cutting it after {} \
+             slots drops {tail_rel_l1:.2e} of its L1 mass (bound {MAX_TAIL_REL_L1:e}), and \
+             even {max_slots} slots (max_history_slots) would drop {at_cap:.2e}; raise alpha \
+             or theta (docs/LIMITS.md)",
+            taps.first().map_or(0, Vec::len)
+        ),
+    )
+}
+
+/// Envelope of the late kernel of class `k` whose kept taps are `t`: the exponent n of
+/// |G| ~ C e^{-alpha h t} t^{-n} (2 dipole, 1 exchange; `None` for the Gaussian, which
+/// ends after its last front), the largest |K| of the last slots, and the decay per slot.
+fn envelope(k: &PairKernel, t: &[C64], theta: f64) -> Option<(f64, f64, f64)> {
+    let n = match k.kind {
+        KernelKind::Dipole => 2.0,
+        KernelKind::Exchange => 1.0,
+        KernelKind::Gaussian { .. } => return None,
+    };
+    let last = t[t.len().saturating_sub(RUN_ENVELOPE)..]
+        .iter()
+        .map(|v| v.norm())
+        .fold(0.0, f64::max);
+    Some((n, last, k.hp.re * theta))
+}
+
+/// Estimated tail mass beyond `len` slots relative to the kept mass, extrapolating each
+/// class's envelope from its kept taps (the kept mass is not extrapolated: this
+/// overestimates for `len` beyond the taps, so it is safe for sizing).
+fn tail_at(classes: &[PairKernel], taps: &[Vec<C64>], theta: f64, len: usize) -> f64 {
     let mut kept = 0.0;
     let mut tail = 0.0;
     for (k, t) in classes.iter().zip(taps) {
         kept += t.iter().map(|v| v.norm()).sum::<f64>();
-        let n = match k.kind {
-            KernelKind::Dipole => 2.0,
-            KernelKind::Exchange => 1.0,
-            KernelKind::Gaussian { .. } => continue,
+        let Some((n, last, decay)) = envelope(k, t, theta) else {
+            continue;
         };
-        let len = t.len();
-        let last = t[len.saturating_sub(RUN_ENVELOPE)..]
-            .iter()
-            .map(|v| v.norm())
-            .fold(0.0, f64::max);
-        let decay = k.hp.re * theta; // alpha h theta per slot
-        let t_last = len as f64 - 0.5;
-        // Sum of last * (t_last/(t_last+j))^n e^{-decay j}, j >= 1, bounded numerically.
-        let mut j = 1.0;
-        let mut term = f64::INFINITY;
-        while term > 1e-18 * last.max(1e-300) && j < 1e7 {
-            term = last * (t_last / (t_last + j)).powf(n) * (-decay * j).exp();
-            tail += term;
-            j += 1.0;
-        }
+        let t0 = t.len() as f64 - 0.5;
+        let t1 = (len.max(t.len()) as f64) - 0.5;
+        let at = last * (t0 / t1).powf(n) * (-decay * (t1 - t0)).exp();
+        tail += envelope_tail(at, t1, n, decay);
     }
     if kept > 0.0 { tail / kept } else { 0.0 }
+}
+
+/// Tail L1 mass beyond the kept slots relative to the kept mass, from the late-time
+/// envelope |G| ~ C e^{-alpha h t} t^{-n} (n = 2 dipole, 1 exchange) fitted to the last slots.
+fn tail_estimate(classes: &[PairKernel], taps: &[Vec<C64>], theta: f64) -> f64 {
+    tail_at(classes, taps, theta, 0)
+}
+
+/// sum_{j >= 1} a (T/(T+j))^n e^{-d j} <= a int_0^inf (T/(T+x))^n e^{-d x} dx
+/// = a T e^{dT} E_n(dT) (the summand decreases in j): an upper bound, infinite for an
+/// undamped 1/t envelope.
+fn envelope_tail(a: f64, big_t: f64, n: f64, d: f64) -> f64 {
+    if a == 0.0 {
+        return 0.0;
+    }
+    a * big_t * scaled_expint(n as u32, d * big_t)
+}
+
+/// e^x E_n(x) for n >= 1, x >= 0 (E_n the exponential integral; series for x <= 1,
+/// continued fraction beyond, as in Numerical Recipes' `expint`).
+fn scaled_expint(n: u32, x: f64) -> f64 {
+    const EULER: f64 = 0.577_215_664_901_532_9;
+    const EPS: f64 = 1e-15;
+    if x <= 0.0 || !x.is_finite() {
+        return if x <= 0.0 && n > 1 {
+            1.0 / (n - 1) as f64
+        } else if x <= 0.0 {
+            f64::INFINITY
+        } else {
+            0.0
+        };
+    }
+    let nm1 = n as i64 - 1;
+    if x > 1.0 {
+        let mut b = x + n as f64;
+        let mut c = 1.0 / 1e-300;
+        let mut d = 1.0 / b;
+        let mut h = d;
+        for i in 1..10_000 {
+            let an = -(i as f64) * (nm1 as f64 + i as f64);
+            b += 2.0;
+            d = 1.0 / (an * d + b);
+            c = b + an / c;
+            let del = c * d;
+            h *= del;
+            if (del - 1.0).abs() < EPS {
+                break;
+            }
+        }
+        return h;
+    }
+    let mut ans = if nm1 != 0 {
+        1.0 / nm1 as f64
+    } else {
+        -x.ln() - EULER
+    };
+    let mut fact = 1.0;
+    for i in 1..1000_i64 {
+        fact *= -x / i as f64;
+        let del = if i != nm1 {
+            -fact / (i - nm1) as f64
+        } else {
+            let psi = -EULER + (1..=nm1).map(|k| 1.0 / k as f64).sum::<f64>();
+            fact * (-x.ln() + psi)
+        };
+        ans += del;
+        if del.abs() < ans.abs() * EPS {
+            break;
+        }
+    }
+    ans * x.exp()
+}
+
+/// Smallest history length (<= `max_slots`) whose estimated tail is within
+/// [`MAX_TAIL_REL_L1`], `None` when even `max_slots` is not enough.
+fn slots_for_tail(
+    classes: &[PairKernel],
+    taps: &[Vec<C64>],
+    theta: f64,
+    max_slots: usize,
+) -> Option<usize> {
+    let have = taps.first().map_or(0, Vec::len);
+    if tail_at(classes, taps, theta, max_slots) > MAX_TAIL_REL_L1 {
+        return None;
+    }
+    let (mut lo, mut hi) = (have, max_slots);
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if tail_at(classes, taps, theta, mid) > MAX_TAIL_REL_L1 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(hi)
 }
 
 const RUN_ENVELOPE: usize = 8;

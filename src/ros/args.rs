@@ -483,24 +483,53 @@ pub(crate) fn param_from_yaml(v: &Value) -> std::result::Result<ParamValue, Stri
 }
 
 /// Short one-line YAML (flow style) of a value, for messages.
+/// A YAML value as written, for an error message: cut to [`ECHO_CHARS`] characters of
+/// its first line (with its full size), so that an error never echoes a file.
 pub(crate) fn yaml_text(v: &Value) -> String {
+    let full = yaml_text_full(v);
+    let first = full.lines().next().unwrap_or("");
+    if first.len() == full.len() && full.chars().count() <= ECHO_CHARS {
+        return full;
+    }
+    let cut: String = first.chars().take(ECHO_CHARS).collect();
+    format!("{cut}... ({} bytes)", full.len())
+}
+
+/// Characters of a value that an error message quotes.
+const ECHO_CHARS: usize = 60;
+
+/// What a YAML value is, without its content ("a string of 1234 bytes", "a list of 3
+/// items"): for errors about the shape of a whole file.
+pub(crate) fn yaml_kind(v: &Value) -> String {
+    match v {
+        Value::Null => "an empty document".to_string(),
+        Value::Bool(_) => "a boolean".to_string(),
+        Value::Number(_) => "a number".to_string(),
+        Value::String(s) => format!("a string of {} bytes", s.len()),
+        Value::Sequence(items) => format!("a list of {} items", items.len()),
+        Value::Mapping(m) => format!("a map of {} keys", m.len()),
+        Value::Tagged(_) => "a tagged value".to_string(),
+    }
+}
+
+fn yaml_text_full(v: &Value) -> String {
     match v {
         Value::Null => "null".to_string(),
         Value::Bool(b) => b.to_string(),
         Value::Number(n) => n.to_string(),
         Value::String(s) => s.clone(),
         Value::Sequence(items) => {
-            let parts: Vec<String> = items.iter().map(yaml_text).collect();
+            let parts: Vec<String> = items.iter().map(yaml_text_full).collect();
             format!("[{}]", parts.join(", "))
         }
         Value::Mapping(m) => {
             let parts: Vec<String> = m
                 .iter()
-                .map(|(k, v)| format!("{}: {}", yaml_text(k), yaml_text(v)))
+                .map(|(k, v)| format!("{}: {}", yaml_text_full(k), yaml_text_full(v)))
                 .collect();
             format!("{{{}}}", parts.join(", "))
         }
-        Value::Tagged(t) => format!("{} {}", t.tag, yaml_text(&t.value)),
+        Value::Tagged(t) => format!("{} {}", t.tag, yaml_text_full(&t.value)),
     }
 }
 
@@ -971,10 +1000,11 @@ fn node_key_matches(key: &str, fqn: &str) -> bool {
 /// compose a name. Nested parameter maps flatten to dotted names (`solver.dt`).
 pub fn read_params_file(path: &Path, node_fqn: &str) -> Result<Vec<(String, ParamValue)>> {
     let what = format!("params file {}", path.display());
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
+    let text = crate::input_file::read_text(
+        path,
+        "params file",
+        crate::input_file::MAX_TEXT_FILE_BYTES,
+    )?;
     let root: Value = serde_yaml::from_str(&text)
         .map_err(|e| Error::format(&what, format!("not valid YAML: {e}")))?;
     let mut out = Vec::new();
@@ -991,7 +1021,7 @@ pub fn read_params_file(path: &Path, node_fqn: &str) -> Result<Vec<(String, Para
                 &what,
                 format!(
                     "the root must be a map {{NODE: {{ros__parameters: {{...}}}}}}, got {}",
-                    yaml_text(other)
+                    yaml_kind(other)
                 ),
             ));
         }

@@ -27,7 +27,7 @@ use serde_yaml::{Mapping, Value};
 
 use super::args::{
     ParamValue, homogeneous, join_name, param_from_yaml, parse_value_text, read_params_file,
-    validate_namespace, validate_node_name, validate_param_name, validate_topic_name, yaml_text,
+    validate_namespace, validate_node_name, validate_param_name, validate_topic_name, yaml_kind, yaml_text,
 };
 use crate::{Error, Result};
 
@@ -115,10 +115,7 @@ pub fn parse_override(s: &str) -> Result<(String, String)> {
 /// See the module documentation for where evaluation differs from `ros2 launch`, notably
 /// `$(find-pkg-share PKG)`, which is `$SWRC_SHARE` or the current directory.
 pub fn load_launch_file(path: &Path, overrides: &[(String, String)]) -> Result<LaunchPlan> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
+    let text = crate::input_file::read_text(path, "launch file", MAX_LAUNCH_FILE_BYTES)?;
     let dir = parent_dir(path);
     parse_impl(&text, Some(path), &dir, overrides, &process_env)
 }
@@ -184,6 +181,8 @@ fn parse_impl(
         anon: HashMap::new(),
         nodes: Vec::new(),
         declared: BTreeSet::new(),
+        includes: 0,
+        bytes: text.len() as u64,
     };
     loader.run_list(&file, &mut scope, list, "launch")?;
     declared.extend(loader.declared);
@@ -210,12 +209,17 @@ fn parse_impl(
 fn root_list<'v>(file: &FileCtx, root: &'v Value) -> Result<&'v Value> {
     let shape = "the root must be a map with exactly one key, launch:, holding a list of entities";
     let Value::Mapping(m) = root else {
+        // The kind only: the text of a file that is not a launch file is not echoed.
         return Err(Error::format(
             &file.label,
-            format!("{shape}; got {}", yaml_text(root)),
+            format!("line 1, column 1: {shape}; got {}", yaml_kind(root)),
         ));
     };
-    let keys: Vec<String> = m.keys().map(yaml_text).collect();
+    const SHOWN: usize = 5;
+    let mut keys: Vec<String> = m.keys().take(SHOWN).map(yaml_text).collect();
+    if m.len() > SHOWN {
+        keys.push(format!("... {} keys in all", m.len()));
+    }
     match m.get("launch") {
         Some(list) if m.len() == 1 => Ok(list),
         _ => Err(Error::format(
@@ -275,9 +279,22 @@ struct Loader<'e> {
     anon: HashMap<String, String>,
     nodes: Vec<NodeLaunch>,
     declared: BTreeSet<String>,
+    /// Includes evaluated so far and bytes of launch text read (the root file's too):
+    /// a tree of includes is bounded in total, not only in depth (docs/LIMITS.md).
+    includes: usize,
+    bytes: u64,
 }
 
-const MAX_INCLUDE_DEPTH: usize = 32;
+/// Deepest chain of includes.
+pub const MAX_INCLUDE_DEPTH: usize = 32;
+/// Most includes one launch evaluates, over the whole tree (a file included twice counts
+/// twice): 2 includes per level over 30 levels would be 2^31 evaluations.
+pub const MAX_INCLUDES: usize = 256;
+/// Largest launch file, and most launch text over a whole include tree, in bytes.
+pub const MAX_LAUNCH_FILE_BYTES: u64 = crate::input_file::MAX_TEXT_FILE_BYTES;
+pub const MAX_LAUNCH_TOTAL_BYTES: u64 = 16 << 20;
+/// Most nodes one launch starts.
+pub const MAX_NODES: usize = 64;
 
 const ENTITIES: &[&str] = &[
     "arg",
@@ -541,6 +558,13 @@ impl Loader<'_> {
                     s.vars.insert(name, value);
                 }
                 "node" => {
+                    if self.nodes.len() >= MAX_NODES {
+                        return Err(ferr(
+                            f,
+                            &loc,
+                            format!("expected at most {MAX_NODES} nodes in one launch"),
+                        ));
+                    }
                     let node = self.node(f, s, &loc, body)?;
                     self.nodes.push(node);
                 }
@@ -721,16 +745,34 @@ impl Loader<'_> {
                 child.vars.insert(name, value);
             }
         }
-        let text = std::fs::read_to_string(&path).map_err(|source| {
-            ferr(
+        if self.includes >= MAX_INCLUDES {
+            return Err(ferr(
                 f,
                 loc,
-                Error::Io {
-                    path: path.display().to_string(),
-                    source,
-                },
-            )
-        })?;
+                format!(
+                    "include of '{}' would be include number {}: expected at most \
+                     {MAX_INCLUDES} includes in one launch (all files together)",
+                    path.display(),
+                    self.includes + 1
+                ),
+            ));
+        }
+        self.includes += 1;
+        let text = crate::input_file::read_text(&path, "launch file", MAX_LAUNCH_FILE_BYTES)
+            .map_err(|e| ferr(f, loc, e))?;
+        self.bytes += text.len() as u64;
+        if self.bytes > MAX_LAUNCH_TOTAL_BYTES {
+            return Err(ferr(
+                f,
+                loc,
+                format!(
+                    "include of '{}' brings the launch text read to {} bytes: expected at \
+                     most {MAX_LAUNCH_TOTAL_BYTES} bytes over all included files",
+                    path.display(),
+                    self.bytes
+                ),
+            ));
+        }
         let cf = FileCtx {
             dir: parent_dir(&path),
             label: format!("launch file {}", path.display()),

@@ -2,7 +2,7 @@
 //! a device or masks (`-p theta:=1e-10`), `config:=FILE.toml` loads a file first, and each
 //! node adds a few keys of its own. Unknown names are errors that list what is allowed.
 
-use crate::config::RunConfig;
+use crate::config::{RunConfig, TaskKind};
 use crate::ros::args::ParamValue;
 use crate::{Error, Result};
 use std::collections::BTreeMap;
@@ -49,6 +49,7 @@ impl NodeParams {
             }
             if let Some(slot) = own.get_mut(k) {
                 *slot = coerce(k, v, slot)?;
+                check_own_range(k, slot)?;
                 continue;
             }
             let Some(obj) = cfg_value.as_object_mut() else {
@@ -69,7 +70,21 @@ impl NodeParams {
             Ok(c) => c,
             Err(e) => return Err(type_error(given, &cfg_value, e)),
         };
-        config.validate()?;
+        // A node with a `task` key checks that task's keys too (the source's lorenz series
+        // is sized by lorenz_trajectories); other tasks (uniform) read none.
+        match own.get("task").and_then(|t| t.as_str()).map(TaskKind::parse) {
+            Some(Ok(task)) => config.validate_task(task)?,
+            _ => config.validate()?,
+        }
+        let backend_keys: Vec<&str> = given
+            .iter()
+            .map(|(k, _)| k.as_str())
+            .filter(|k| !own.contains_key(*k))
+            .collect();
+        let unused = config.unused_keys(backend_keys, None);
+        if let Some(note) = config.unused_note(&unused, None) {
+            eprintln!("{note}");
+        }
         let mut declared: Vec<(String, ParamValue)> =
             own.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
         if let Some(obj) = cfg_value.as_object() {
@@ -94,7 +109,7 @@ impl NodeParams {
             .unwrap_or(f64::NAN)
     }
 
-    /// A node key as u64 (negative values are 0).
+    /// A node key as u64 (its range was checked by [`NodeParams::parse`]).
     pub fn u64(&self, key: &str) -> u64 {
         self.own
             .get(key)
@@ -118,6 +133,33 @@ impl NodeParams {
             .and_then(|v| v.as_str().map(str::to_string))
             .unwrap_or_default()
     }
+}
+
+/// Ranges of the nodes' own integer keys, all counts; keys not listed take 0 ..= 2^40.
+const OWN_INT_RANGES: &[(&str, i64, i64)] = &[
+    ("window", 0, 1 << 20),
+    ("chunk_size", 1, 1 << 30),
+];
+const OWN_INT_DEFAULT_RANGE: (i64, i64) = (0, 1 << 40);
+
+/// Refuses an own integer key outside its range, naming the value as given (a negative
+/// count is reported as itself, never clamped to 0).
+fn check_own_range(key: &str, v: &ParamValue) -> Result<()> {
+    let ParamValue::Int(i) = v else {
+        return Ok(());
+    };
+    let (lo, hi) = OWN_INT_RANGES
+        .iter()
+        .find(|(k, _, _)| *k == key)
+        .map_or(OWN_INT_DEFAULT_RANGE, |&(_, lo, hi)| (lo, hi));
+    if !(lo..=hi).contains(i) {
+        return Err(Error::invalid(
+            key,
+            i,
+            &format!("an integer with {lo} <= {key} <= {hi}"),
+        ));
+    }
+    Ok(())
 }
 
 /// Names the given parameter whose value does not fit its run-config field.
@@ -209,6 +251,55 @@ mod tests {
         assert_eq!(np.config.theta, 1e-10);
         assert_eq!(np.config.np, 4);
         assert_eq!(np.f64("rate"), 1000.0);
+    }
+
+    #[test]
+    fn negative_counts_are_reported_as_given_with_their_range() {
+        let own = [
+            ("window", ParamValue::Int(512)),
+            ("steps", ParamValue::Int(0)),
+        ];
+        let e = NodeParams::parse(&[p("window", ParamValue::Int(-1))], &own)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("window = -1") && e.contains("0 <= window <= 1048576"),
+            "{e}"
+        );
+        let e = NodeParams::parse(&[p("steps", ParamValue::Int(-5))], &own)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("steps = -5"), "{e}");
+        let e = NodeParams::parse(&[p("window", ParamValue::Int(1 << 21))], &own)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("window = 2097152"), "{e}");
+        let ok = NodeParams::parse(&[p("window", ParamValue::Int(8))], &own).unwrap();
+        assert_eq!(ok.u64("window"), 8);
+    }
+
+    #[test]
+    fn only_the_keys_the_node_uses_are_checked() {
+        // absorbing_alpha below alpha is an llg error, but the response backend ignores it.
+        let bad_llg = [p("absorbing_alpha", ParamValue::Double(1e-9))];
+        NodeParams::parse(&bad_llg, &[]).unwrap();
+        let mut llg = bad_llg.to_vec();
+        llg.push(p("backend", ParamValue::Str("llg".into())));
+        let e = NodeParams::parse(&llg, &[]).unwrap_err().to_string();
+        assert!(e.contains("absorbing_alpha"), "{e}");
+        // mc_max_delay >= train matters to mc, not to narma10.
+        let short = [
+            p("train", ParamValue::Int(50)),
+            p("mc_max_delay", ParamValue::Int(100)),
+        ];
+        let narma = [("task", ParamValue::Str("narma10".into()))];
+        NodeParams::parse(&short, &narma).unwrap();
+        // A lorenz source checks the lorenz keys.
+        let lorenz = [("task", ParamValue::Str("lorenz".into()))];
+        let e = NodeParams::parse(&[p("lorenz_trajectories", ParamValue::Int(1 << 30))], &lorenz)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("lorenz_trajectories"), "{e}");
     }
 
     #[test]

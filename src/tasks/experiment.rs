@@ -35,6 +35,9 @@ pub struct RunHeader {
     /// Kernel history kept, in slots, and the estimated relative L1 mass dropped.
     pub history_slots: usize,
     pub kernel_tail_rel_l1: f64,
+    /// The bound on `kernel_tail_rel_l1` that every run meets (a kernel that would drop
+    /// more is refused).
+    pub kernel_tail_bound: f64,
     /// True when the history hit its cap before the cut-off (the tail estimate then matters).
     pub history_capped: bool,
 }
@@ -100,6 +103,7 @@ pub fn header_for(cfg: &RunConfig, task: &str, info: &DeviceInfo) -> RunHeader {
         seed: cfg.seed,
         history_slots: info.history_slots,
         kernel_tail_rel_l1: info.tail_rel_l1,
+        kernel_tail_bound: crate::response::kernels::MAX_TAIL_REL_L1,
         history_capped: info.capped,
     }
 }
@@ -129,7 +133,7 @@ pub fn build_reservoir(
 /// The i.i.d. Uniform(0, 0.5) input of MC, IPC and NARMA10 for this config's seed.
 pub fn uniform_series(cfg: &RunConfig, redraw: u64) -> Vec<f64> {
     narma::uniform_input(
-        cfg.burn_in + cfg.train + cfg.test + 1,
+        cfg.total_steps() + 1,
         0.0,
         0.5,
         input_seed(cfg.seed, redraw),
@@ -195,6 +199,7 @@ pub struct NarmaReport {
 /// # Errors
 /// Invalid config, device or solver failure.
 pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
+    cfg.validate_task(crate::config::TaskKind::Narma10)?;
     let t0 = std::time::Instant::now();
     let (u, y, redraws) = narma_series(cfg)?;
     let Blocks {
@@ -269,6 +274,7 @@ pub struct McReport {
 /// # Errors
 /// Invalid config, device or solver failure.
 pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
+    cfg.validate_task(crate::config::TaskKind::Mc)?;
     let t0 = std::time::Instant::now();
     let (b, tr) = (cfg.burn_in, cfg.train);
     if b < cfg.mc_max_delay {
@@ -372,6 +378,7 @@ pub struct IpcReport {
 /// # Errors
 /// Invalid config, device or solver failure.
 pub fn run_ipc(cfg: &RunConfig) -> Result<IpcReport> {
+    cfg.validate_task(crate::config::TaskKind::Ipc)?;
     let t0 = std::time::Instant::now();
     let b = cfg.burn_in;
     if b + 1 < cfg.ipc_delays {

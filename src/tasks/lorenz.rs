@@ -70,6 +70,7 @@ pub struct LorenzReport {
 /// # Errors
 /// Invalid config, device or solver failure.
 pub fn run_lorenz(cfg: &RunConfig) -> Result<LorenzReport> {
+    cfg.validate_task(crate::config::TaskKind::Lorenz)?;
     let t0 = std::time::Instant::now();
     let mut each = Vec::new();
     let mut trajectories = Vec::new();
