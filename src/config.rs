@@ -600,7 +600,10 @@ mod tests {
     fn err(f: impl FnOnce(&mut RunConfig)) -> String {
         let mut c = RunConfig::default();
         f(&mut c);
-        c.validate().unwrap_err().to_string()
+        let e = [TaskKind::Narma10, TaskKind::Mc, TaskKind::Ipc, TaskKind::Lorenz]
+            .into_iter()
+            .find_map(|t| c.validate_task(t).err());
+        e.expect("some task refuses the config").to_string()
     }
 
     #[test]
@@ -706,11 +709,87 @@ mod tests {
         })
         .unwrap_err();
         assert!(e.contains("absorbing_width"), "{e}");
-        // The llg keys are range-checked for the response backend too.
-        let e = err(|c| c.mesh = 0);
-        assert!(e.contains("mesh"), "{e}");
-        let e = err(|c| c.llg_integrator = "euler".into());
-        assert!(e.contains("llg_integrator"), "{e}");
+        // The response backend neither reads nor checks the llg keys, nor llg the kernel's.
+        let mut c = RunConfig {
+            mesh: 0,
+            llg_integrator: "euler".into(),
+            absorbing_alpha: f64::NAN,
+            ..RunConfig::default()
+        };
+        c.validate().unwrap();
+        let keys = ["mesh", "absorbing_alpha", "theta", "kernel"];
+        assert_eq!(c.unused_keys(keys, None), vec!["mesh", "absorbing_alpha"]);
+        let note = c.unused_note(&c.unused_keys(keys, None), None).unwrap();
+        assert!(note.contains("mesh, absorbing_alpha not used by the response backend"), "{note}");
+        c.backend = "llg".into();
+        c.mesh = PAPER_MESH;
+        c.llg_integrator = "rk45".into();
+        c.absorbing_alpha = 0.5;
+        c.kernel = "cubic".into();
+        c.validate().unwrap();
+        assert_eq!(c.unused_keys(keys, None), vec!["kernel"]);
+    }
+
+    #[test]
+    fn task_keys_are_checked_only_for_their_task() {
+        // NARMA10 with a short training block: mc_max_delay (default 100) is not its key.
+        let c = RunConfig {
+            train: 50,
+            ipc_delays: 1,
+            lorenz_trajectories: 0,
+            ..RunConfig::default()
+        };
+        c.validate_task(TaskKind::Narma10).unwrap();
+        let e = c.validate_task(TaskKind::Mc).unwrap_err().to_string();
+        assert!(e.contains("mc_max_delay = 100") && e.contains("< train"), "{e}");
+        let e = c.validate_task(TaskKind::Lorenz).unwrap_err().to_string();
+        assert!(e.contains("lorenz_trajectories = 0"), "{e}");
+        let unused = c.unused_keys(["mc_max_delay", "ipc_p", "theta"], Some(TaskKind::Mc));
+        assert_eq!(unused, vec!["ipc_p"]);
+    }
+
+    #[test]
+    fn schedule_lengths_are_summed_with_checked_arithmetic() {
+        let wrap = RunConfig {
+            burn_in: usize::MAX,
+            train: usize::MAX,
+            test: 1002,
+            ..RunConfig::default()
+        };
+        // usize::MAX + usize::MAX + 1002 wraps to 1000.
+        assert_eq!(
+            wrap.burn_in.wrapping_add(wrap.train).wrapping_add(wrap.test),
+            1000
+        );
+        let e = wrap.validate().unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("burn_in = {}", usize::MAX)) && e.contains("at most 10000000"),
+            "{e}"
+        );
+        assert_eq!(wrap.total_steps(), usize::MAX);
+        let sum = RunConfig {
+            burn_in: 6_000_000,
+            train: 4_000_000,
+            test: 10,
+            ..RunConfig::default()
+        };
+        let e = sum.schedule_steps().unwrap_err().to_string();
+        assert!(e.contains("burn_in + train + test = 6000000 + 4000000 + 10"), "{e}");
+        assert_eq!(RunConfig::default().schedule_steps().unwrap(), 11_000);
+    }
+
+    #[test]
+    fn toml_errors_give_line_and_column_without_the_text() {
+        let dir = std::env::temp_dir().join(format!("swrc-config-echo-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("passwd");
+        std::fs::write(&p, "theta = 1e-10
+root:x:0:0:root:/root:/bin/bash
+").unwrap();
+        let e = RunConfig::from_toml_file(&p).unwrap_err().to_string();
+        assert!(e.contains("line 2, column"), "{e}");
+        assert!(!e.contains("/bin/bash"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

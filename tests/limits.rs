@@ -122,9 +122,9 @@ fn a_film_too_large_for_memory_is_refused_with_its_estimate() {
         &["run", "narma10", "--backend", "llg", "--mesh", "4000"],
         &["mesh = 4000", "estimated memory", "llg_max_memory"],
     );
-    // The estimate (about 10 GB for 4000 x 4000 cells) and the 4 GiB default limit.
-    assert!(e.contains("GB for 4000 x 4000 cells"), "{e}");
-    assert!(e.contains("limit of 4.29 GB"), "{e}");
+    // The estimate (about 10 GB for 4000 x 4000 cells) and the limit in force (the 4 GiB
+    // default, or less on a machine with under 5.4 GB of memory).
+    assert!(e.contains("GB for 4000 x 4000 cells") && e.contains("limit of"), "{e}");
     // The limit is a setting: lowering it refuses the paper's film too.
     let d = dir("mesh");
     let cfg = d.join("small-limit.toml");

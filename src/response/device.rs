@@ -550,4 +550,20 @@ mod tests {
         assert!(dev.tail_rel_l1() < 1e-6, "tail {}", dev.tail_rel_l1());
         assert!(!dev.history_capped());
     }
+
+    #[test]
+    fn a_kernel_whose_tail_does_not_fit_the_history_is_refused() {
+        // alpha -> 0: the near-singular dipole front dominates the relative cut-off, and the
+        // undamped t^-2 body beyond it holds more mass than the kept slots.
+        for alpha in [1e-25, 1e-100] {
+            let ring = ContactRing::new(8, 250e-9, 20e-9).unwrap();
+            let mut s = ResponseSpec::new(ring, 0.2e-9, KernelKind::Dipole);
+            s.material.alpha = alpha;
+            let e = ResponseDevice::new(s).err().expect("refused").to_string();
+            assert!(
+                e.contains("alpha") && e.contains("bound 1e-4") && e.contains("65536 slots"),
+                "{e}"
+            );
+        }
+    }
 }

@@ -639,6 +639,38 @@ mod tests {
     }
 
     #[test]
+    fn scaled_expint_matches_the_exponential_integral() {
+        // E_n(x) by quadrature of int_0^1 e^{-x/u} u^{n-2} du (midpoint, 2e5 points).
+        for (n, x, en) in [
+            (1, 0.1, 1.822_923_958_420_269),
+            (1, 1.0, 0.219_383_934_395_521),
+            (1, 5.0, 0.001_148_295_591_247),
+            (2, 0.5, 0.326_643_862_324_241),
+            (2, 1.0, 0.148_495_506_775_536),
+            (2, 3.0, 0.010_641_925_085_117),
+        ] {
+            let got = scaled_expint(n, x) * (-x).exp();
+            assert!((got - en).abs() < 1e-9 * en, "E_{n}({x}) = {got}, want {en}");
+        }
+        assert_eq!(scaled_expint(2, 0.0), 1.0);
+        assert!(scaled_expint(1, 0.0).is_infinite());
+    }
+
+    #[test]
+    fn envelope_tail_bounds_the_sum_it_stands_for() {
+        for (n, d) in [(2.0, 1e-3), (2.0, 0.0), (1.0, 1e-2), (1.0, 1e-5)] {
+            let (a, big_t) = (3.0, 100.0);
+            let sum: f64 = (1..20_000_000)
+                .map(|j| a * (big_t / (big_t + j as f64)).powf(n) * (-d * j as f64).exp())
+                .sum();
+            let bound = envelope_tail(a, big_t, n, d);
+            // An upper bound, by less than the first term (plus the sum's own cut at 2e7).
+            let cut = 1e-4 * sum;
+            assert!(bound >= sum - cut && bound <= sum + a + cut, "n {n} d {d}: {bound} vs {sum}");
+        }
+    }
+
+    #[test]
     fn limits_as_printed() {
         for kind in [KernelKind::Dipole, KernelKind::Exchange] {
             let g = default_kernel(kind, 0.0);
