@@ -235,7 +235,21 @@ impl RunConfig {
         let config_error = |e: toml::de::Error| {
             let place = e.span().map_or_else(String::new, |s| {
                 let (line, column) = crate::input_file::line_column(text.as_bytes(), s.start);
-                format!("line {line}, column {column}: ")
+                // A type error points at the value: name its key (a short bare key only).
+                let before = text.get(..s.start).unwrap_or("");
+                let head = &before[before.rfind('\n').map_or(0, |i| i + 1)..];
+                let key = head
+                    .rsplit_once('=')
+                    .map(|(k, _)| k.trim())
+                    .filter(|k| {
+                        !k.is_empty()
+                            && k.len() <= 60
+                            && k.chars().all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
+                    });
+                match key {
+                    Some(k) => format!("line {line}, column {column} (key {k}): "),
+                    None => format!("line {line}, column {column}: "),
+                }
             });
             Error::Config {
                 path: path.display().to_string(),

@@ -475,7 +475,7 @@ fn tail_error(
     let alpha = classes.first().map_or(f64::NAN, |k| k.p.re);
     Error::invalid(
         "alpha",
-        alpha,
+        format!("{alpha:e}"),
         &format!(
             "a damping whose response kernel fits the kept history: cutting it after {} \
              slots drops {tail_rel_l1:.2e} of its L1 mass (bound {MAX_TAIL_REL_L1:e}), and \
