@@ -87,7 +87,80 @@ pub struct RunConfig {
     pub llg_dt: f64,
     /// llg: relaxation time before the first input, s (at uniform damping 0.5).
     pub llg_relax: f64,
+    /// llg: largest estimated memory of the film's solver, bytes (docs/LIMITS.md).
+    pub llg_max_memory: u64,
 }
+
+/// Most steps of one schedule, `burn_in + train + test` (and each of them).
+pub const MAX_SCHEDULE_STEPS: usize = 10_000_000;
+
+/// The task a run performs: which of the task keys it reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TaskKind {
+    Narma10,
+    Mc,
+    Ipc,
+    Lorenz,
+}
+
+impl TaskKind {
+    /// Parses `narma10`, `mc`, `ipc` or `lorenz`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming `task`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "narma10" => Ok(TaskKind::Narma10),
+            "mc" => Ok(TaskKind::Mc),
+            "ipc" => Ok(TaskKind::Ipc),
+            "lorenz" => Ok(TaskKind::Lorenz),
+            _ => Err(Error::invalid("task", s, "one of narma10, mc, ipc, lorenz")),
+        }
+    }
+
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            TaskKind::Narma10 => "narma10",
+            TaskKind::Mc => "mc",
+            TaskKind::Ipc => "ipc",
+            TaskKind::Lorenz => "lorenz",
+        }
+    }
+
+    /// The task keys this task reads (IPC's degree-1 part reads `mc_max_delay`).
+    pub fn keys(self) -> &'static [&'static str] {
+        match self {
+            TaskKind::Narma10 => &[],
+            TaskKind::Mc => &["mc_max_delay"],
+            TaskKind::Ipc => &["mc_max_delay", "ipc_delays", "ipc_p"],
+            TaskKind::Lorenz => &["lorenz_trajectories", "lorenz_ridge", "lorenz_threshold"],
+        }
+    }
+}
+
+/// Keys only the response backend reads.
+pub const RESPONSE_KEYS: &[&str] = &["kernel", "isolated", "speed", "width", "kernel_cutoff"];
+/// Keys only the llg backend reads.
+pub const LLG_KEYS: &[&str] = &[
+    "mesh",
+    "cell",
+    "absorbing_width",
+    "absorbing_alpha",
+    "llg_integrator",
+    "llg_dt",
+    "llg_relax",
+    "llg_max_memory",
+];
+/// Keys only some task reads.
+pub const TASK_KEYS: &[&str] = &[
+    "mc_max_delay",
+    "ipc_delays",
+    "ipc_p",
+    "lorenz_trajectories",
+    "lorenz_ridge",
+    "lorenz_threshold",
+];
 
 impl Default for RunConfig {
     fn default() -> Self {
@@ -129,6 +202,7 @@ impl Default for RunConfig {
             llg_integrator: "rk45".into(),
             llg_dt: 0.5e-12,
             llg_relax: 1e-9,
+            llg_max_memory: crate::micromag::device::DEFAULT_LLG_MAX_MEMORY,
         }
     }
 }
@@ -152,13 +226,35 @@ impl RunConfig {
     pub fn parse_toml_file(
         path: &std::path::Path,
     ) -> Result<(Self, std::collections::BTreeSet<String>)> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
-        let config_error = |e: toml::de::Error| Error::Config {
-            path: path.display().to_string(),
-            detail: e.to_string(),
+        let text = crate::input_file::read_text(
+            path,
+            "config",
+            crate::input_file::MAX_TEXT_FILE_BYTES,
+        )?;
+        // The parser's own message quotes the offending line: give its place instead.
+        let config_error = |e: toml::de::Error| {
+            let place = e.span().map_or_else(String::new, |s| {
+                let (line, column) = crate::input_file::line_column(text.as_bytes(), s.start);
+                // A type error points at the value: name its key (a short bare key only).
+                let before = text.get(..s.start).unwrap_or("");
+                let head = &before[before.rfind('\n').map_or(0, |i| i + 1)..];
+                let key = head
+                    .rsplit_once('=')
+                    .map(|(k, _)| k.trim())
+                    .filter(|k| {
+                        !k.is_empty()
+                            && k.len() <= 60
+                            && k.chars().all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
+                    });
+                match key {
+                    Some(k) => format!("line {line}, column {column} (key {k}): "),
+                    None => format!("line {line}, column {column}: "),
+                }
+            });
+            Error::Config {
+                path: path.display().to_string(),
+                detail: format!("{place}{}", e.message().trim_end()),
+            }
         };
         let cfg: RunConfig = toml::from_str(&text).map_err(config_error)?;
         let table: toml::Table = toml::from_str(&text).map_err(config_error)?;
@@ -249,6 +345,7 @@ impl RunConfig {
         spec.relax_time = self.llg_relax;
         spec.slots_per_step = self.nv.max(1);
         spec.progress = true;
+        spec.max_memory = self.llg_max_memory;
         Ok(spec)
     }
 
@@ -318,7 +415,80 @@ impl RunConfig {
         Ok(spec)
     }
 
-    /// Checks every field; the error names the field, the value and the allowed range.
+    /// `burn_in + train + test`, checked: each part and the sum at most
+    /// [`MAX_SCHEDULE_STEPS`].
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the part that is too long, or the sum.
+    pub fn schedule_steps(&self) -> Result<usize> {
+        let cap = format!("at most {MAX_SCHEDULE_STEPS} steps");
+        for (field, v) in [
+            ("burn_in", self.burn_in),
+            ("train", self.train),
+            ("test", self.test),
+        ] {
+            if v > MAX_SCHEDULE_STEPS {
+                return Err(Error::invalid(field, v, &cap));
+            }
+        }
+        self.burn_in
+            .checked_add(self.train)
+            .and_then(|v| v.checked_add(self.test))
+            .filter(|&v| v <= MAX_SCHEDULE_STEPS)
+            .ok_or_else(|| {
+                Error::invalid(
+                    "burn_in + train + test",
+                    format!("{} + {} + {}", self.burn_in, self.train, self.test),
+                    &format!("at most {MAX_SCHEDULE_STEPS} steps in all"),
+                )
+            })
+    }
+
+    /// `burn_in + train + test` of a validated config (saturating, so never wrapping).
+    pub fn total_steps(&self) -> usize {
+        self.burn_in
+            .saturating_add(self.train)
+            .saturating_add(self.test)
+    }
+
+    /// The given keys that this config's backend, or `task` when given, does not read:
+    /// they are not validated, and callers say so on stderr (docs/LIMITS.md).
+    pub fn unused_keys<'k>(
+        &self,
+        keys: impl IntoIterator<Item = &'k str>,
+        task: Option<TaskKind>,
+    ) -> Vec<&'k str> {
+        let other_backend = if self.backend == "llg" {
+            RESPONSE_KEYS
+        } else {
+            LLG_KEYS
+        };
+        keys.into_iter()
+            .filter(|k| {
+                other_backend.contains(k)
+                    || task.is_some_and(|t| TASK_KEYS.contains(k) && !t.keys().contains(k))
+            })
+            .collect()
+    }
+
+    /// The one-line note about `unused` keys, `None` when there are none.
+    pub fn unused_note(&self, unused: &[&str], task: Option<TaskKind>) -> Option<String> {
+        if unused.is_empty() {
+            return None;
+        }
+        let by = match task {
+            Some(t) => format!("the {} backend or the {} task", self.backend, t.name()),
+            None => format!("the {} backend", self.backend),
+        };
+        Some(format!(
+            "note: {} not used by {by}: ignored and not checked",
+            unused.join(", ")
+        ))
+    }
+
+    /// Checks every field the run's backend reads, the readout and the schedule; the
+    /// error names the field, the value and the allowed range. Task keys are checked by
+    /// [`RunConfig::validate_task`]; keys of the other backend are not checked.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] for the first bad field.
@@ -326,18 +496,11 @@ impl RunConfig {
         if self.backend != "response" && self.backend != "llg" {
             return Err(Error::invalid("backend", &self.backend, "response or llg"));
         }
-        self.kernel_kind()?;
+        let llg = self.backend == "llg";
         self.features()?;
+        ContactRing::new(self.np, self.r0, self.contact_radius)?;
         if self.nv == 0 || self.nv > 256 {
             return Err(Error::invalid("nv", self.nv, "1 <= nv <= 256"));
-        }
-        if let Some(v) = self.speed
-            && !(v.is_finite() && v > 0.0)
-        {
-            return Err(Error::invalid("speed", v, "a finite speed > 0 m/s"));
-        }
-        if !(self.width.is_finite() && self.width > 0.0) {
-            return Err(Error::invalid("width", self.width, "a finite width > 0 s"));
         }
         if self.train < 10 {
             return Err(Error::invalid("train", self.train, "at least 10 steps"));
@@ -345,88 +508,104 @@ impl RunConfig {
         if self.test < 10 {
             return Err(Error::invalid("test", self.test, "at least 10 steps"));
         }
-        if self.burn_in + self.train + self.test > 10_000_000 {
-            return Err(Error::invalid(
-                "burn_in + train + test",
-                self.burn_in + self.train + self.test,
-                "at most 10000000 steps",
-            ));
-        }
+        let rows = self.schedule_steps()?;
         // Feature matrix and IPC targets are held in memory: keep each under ~1.6 GB.
-        const MAX_CELLS: f64 = 2e8;
         let n_features = self.features()?.count(self.np, self.nv) as f64;
-        let rows = (self.burn_in + self.train + self.test) as f64;
-        if rows * n_features > MAX_CELLS {
+        if rows as f64 * n_features > MAX_CELLS {
             return Err(Error::invalid(
                 "np x nv x (burn_in + train + test)",
                 format!("{} features x {} steps", n_features, rows),
                 "at most 2e8 feature values (about 1.6 GB)",
             ));
         }
-        let k = self.ipc_delays as f64;
-        if (k + k * (k - 1.0) / 2.0 + 101.0) * self.train as f64 > MAX_CELLS {
-            return Err(Error::invalid(
-                "ipc_delays",
-                self.ipc_delays,
-                &format!(
-                    "a window whose IPC targets x train = {} steps stay under 2e8 values",
-                    self.train
-                ),
-            ));
-        }
         if !(self.rcond > 0.0 && self.rcond < 1.0) {
             return Err(Error::invalid("rcond", self.rcond, "0 < rcond < 1"));
         }
-        if self.mc_max_delay == 0 || self.mc_max_delay >= self.train {
+        if llg {
+            self.llg_spec()?;
+        } else {
+            if let Some(v) = self.speed
+                && !(v.is_finite() && v > 0.0)
+            {
+                return Err(Error::invalid("speed", v, "a finite speed > 0 m/s"));
+            }
+            if !(self.width.is_finite() && self.width > 0.0) {
+                return Err(Error::invalid("width", self.width, "a finite width > 0 s"));
+            }
+            // Ring, theta, material, kernel, cut-off.
+            self.response_spec()?;
+        }
+        Ok(())
+    }
+
+    /// [`RunConfig::validate`], then the keys `task` reads and their relation to the
+    /// schedule.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for the first bad field.
+    pub fn validate_task(&self, task: TaskKind) -> Result<()> {
+        self.validate()?;
+        if matches!(task, TaskKind::Mc | TaskKind::Ipc)
+            && (self.mc_max_delay == 0 || self.mc_max_delay >= self.train)
+        {
             return Err(Error::invalid(
                 "mc_max_delay",
                 self.mc_max_delay,
                 "1 <= mc_max_delay < train",
             ));
         }
-        if self.ipc_delays < 2 || self.ipc_delays > 200 {
-            return Err(Error::invalid(
-                "ipc_delays",
-                self.ipc_delays,
-                "2 <= ipc_delays <= 200",
-            ));
+        if task == TaskKind::Ipc {
+            if self.ipc_delays < 2 || self.ipc_delays > 200 {
+                return Err(Error::invalid(
+                    "ipc_delays",
+                    self.ipc_delays,
+                    "2 <= ipc_delays <= 200",
+                ));
+            }
+            let k = self.ipc_delays as f64;
+            if (k + k * (k - 1.0) / 2.0 + 101.0) * self.train as f64 > MAX_CELLS {
+                return Err(Error::invalid(
+                    "ipc_delays",
+                    self.ipc_delays,
+                    &format!(
+                        "a window whose IPC targets x train = {} steps stay under 2e8 values",
+                        self.train
+                    ),
+                ));
+            }
+            if !(self.ipc_p > 0.0 && self.ipc_p < 1.0) {
+                return Err(Error::invalid("ipc_p", self.ipc_p, "0 < ipc_p < 1"));
+            }
         }
-        if !(self.ipc_p > 0.0 && self.ipc_p < 1.0) {
-            return Err(Error::invalid("ipc_p", self.ipc_p, "0 < ipc_p < 1"));
-        }
-        if self.lorenz_trajectories == 0 || self.lorenz_trajectories > 100 {
-            return Err(Error::invalid(
-                "lorenz_trajectories",
-                self.lorenz_trajectories,
-                "1 <= lorenz_trajectories <= 100",
-            ));
-        }
-        if !(self.lorenz_ridge.is_finite() && self.lorenz_ridge >= 0.0) {
-            return Err(Error::invalid(
-                "lorenz_ridge",
-                self.lorenz_ridge,
-                "a finite value >= 0",
-            ));
-        }
-        if !(self.lorenz_threshold.is_finite() && self.lorenz_threshold > 0.0) {
-            return Err(Error::invalid(
-                "lorenz_threshold",
-                self.lorenz_threshold,
-                "a finite value > 0",
-            ));
-        }
-        // Ring, theta, material, cut-off.
-        self.response_spec()?;
-        // The llg keys are checked for every backend (they are cheap to check).
-        self.integrator()?;
-        if self.backend == "llg" {
-            self.llg_spec()?;
-        } else {
-            self.llg_spec_unchecked()?.validate_settings()?;
+        if task == TaskKind::Lorenz {
+            if self.lorenz_trajectories == 0 || self.lorenz_trajectories > 100 {
+                return Err(Error::invalid(
+                    "lorenz_trajectories",
+                    self.lorenz_trajectories,
+                    "1 <= lorenz_trajectories <= 100",
+                ));
+            }
+            if !(self.lorenz_ridge.is_finite() && self.lorenz_ridge >= 0.0) {
+                return Err(Error::invalid(
+                    "lorenz_ridge",
+                    self.lorenz_ridge,
+                    "a finite value >= 0",
+                ));
+            }
+            if !(self.lorenz_threshold.is_finite() && self.lorenz_threshold > 0.0) {
+                return Err(Error::invalid(
+                    "lorenz_threshold",
+                    self.lorenz_threshold,
+                    "a finite value > 0",
+                ));
+            }
         }
         Ok(())
     }
 }
+
+/// Most values of the feature matrix (and of the IPC targets) one run holds.
+const MAX_CELLS: f64 = 2e8;
 
 #[cfg(test)]
 mod tests {
@@ -435,7 +614,10 @@ mod tests {
     fn err(f: impl FnOnce(&mut RunConfig)) -> String {
         let mut c = RunConfig::default();
         f(&mut c);
-        c.validate().unwrap_err().to_string()
+        let e = [TaskKind::Narma10, TaskKind::Mc, TaskKind::Ipc, TaskKind::Lorenz]
+            .into_iter()
+            .find_map(|t| c.validate_task(t).err());
+        e.expect("some task refuses the config").to_string()
     }
 
     #[test]
@@ -541,11 +723,87 @@ mod tests {
         })
         .unwrap_err();
         assert!(e.contains("absorbing_width"), "{e}");
-        // The llg keys are range-checked for the response backend too.
-        let e = err(|c| c.mesh = 0);
-        assert!(e.contains("mesh"), "{e}");
-        let e = err(|c| c.llg_integrator = "euler".into());
-        assert!(e.contains("llg_integrator"), "{e}");
+        // The response backend neither reads nor checks the llg keys, nor llg the kernel's.
+        let mut c = RunConfig {
+            mesh: 0,
+            llg_integrator: "euler".into(),
+            absorbing_alpha: f64::NAN,
+            ..RunConfig::default()
+        };
+        c.validate().unwrap();
+        let keys = ["mesh", "absorbing_alpha", "theta", "kernel"];
+        assert_eq!(c.unused_keys(keys, None), vec!["mesh", "absorbing_alpha"]);
+        let note = c.unused_note(&c.unused_keys(keys, None), None).unwrap();
+        assert!(note.contains("mesh, absorbing_alpha not used by the response backend"), "{note}");
+        c.backend = "llg".into();
+        c.mesh = PAPER_MESH;
+        c.llg_integrator = "rk45".into();
+        c.absorbing_alpha = 0.5;
+        c.kernel = "cubic".into();
+        c.validate().unwrap();
+        assert_eq!(c.unused_keys(keys, None), vec!["kernel"]);
+    }
+
+    #[test]
+    fn task_keys_are_checked_only_for_their_task() {
+        // NARMA10 with a short training block: mc_max_delay (default 100) is not its key.
+        let c = RunConfig {
+            train: 50,
+            ipc_delays: 1,
+            lorenz_trajectories: 0,
+            ..RunConfig::default()
+        };
+        c.validate_task(TaskKind::Narma10).unwrap();
+        let e = c.validate_task(TaskKind::Mc).unwrap_err().to_string();
+        assert!(e.contains("mc_max_delay = 100") && e.contains("< train"), "{e}");
+        let e = c.validate_task(TaskKind::Lorenz).unwrap_err().to_string();
+        assert!(e.contains("lorenz_trajectories = 0"), "{e}");
+        let unused = c.unused_keys(["mc_max_delay", "ipc_p", "theta"], Some(TaskKind::Mc));
+        assert_eq!(unused, vec!["ipc_p"]);
+    }
+
+    #[test]
+    fn schedule_lengths_are_summed_with_checked_arithmetic() {
+        let wrap = RunConfig {
+            burn_in: usize::MAX,
+            train: usize::MAX,
+            test: 1002,
+            ..RunConfig::default()
+        };
+        // usize::MAX + usize::MAX + 1002 wraps to 1000.
+        assert_eq!(
+            wrap.burn_in.wrapping_add(wrap.train).wrapping_add(wrap.test),
+            1000
+        );
+        let e = wrap.validate().unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("burn_in = {}", usize::MAX)) && e.contains("at most 10000000"),
+            "{e}"
+        );
+        assert_eq!(wrap.total_steps(), usize::MAX);
+        let sum = RunConfig {
+            burn_in: 6_000_000,
+            train: 4_000_000,
+            test: 10,
+            ..RunConfig::default()
+        };
+        let e = sum.schedule_steps().unwrap_err().to_string();
+        assert!(e.contains("burn_in + train + test = 6000000 + 4000000 + 10"), "{e}");
+        assert_eq!(RunConfig::default().schedule_steps().unwrap(), 11_000);
+    }
+
+    #[test]
+    fn toml_errors_give_line_and_column_without_the_text() {
+        let dir = std::env::temp_dir().join(format!("swrc-config-echo-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("passwd");
+        std::fs::write(&p, "theta = 1e-10
+root:x:0:0:root:/root:/bin/bash
+").unwrap();
+        let e = RunConfig::from_toml_file(&p).unwrap_err().to_string();
+        assert!(e.contains("line 2, column"), "{e}");
+        assert!(!e.contains("/bin/bash"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

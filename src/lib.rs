@@ -6,6 +6,7 @@ pub mod device;
 pub mod error;
 pub mod fuzz;
 pub mod geometry;
+pub mod input_file;
 pub mod linalg;
 pub mod micromag;
 pub mod physics;
