@@ -11,6 +11,7 @@
 use crate::config::RunConfig;
 use crate::recording::reader::{Recording, recover};
 use crate::recording::types::MessageType;
+use crate::recording::writer::Overwrite;
 use crate::ros::args::{read_params_file, split_ros_args_for};
 use crate::ros::launch_file::load_launch_file;
 use crate::ros::msgs::{
@@ -429,7 +430,7 @@ fn execute(target: Target, input: &[u8], dir: &Path) -> Result<()> {
                 Ok(())
             })?;
             let _ = std::fs::remove_file(&out);
-            let recovered = recover(&path, &out);
+            let recovered = recover(&path, &out, Overwrite::No);
             rec.check()?;
             if let Some(e) = decode_error {
                 return Err(e);

@@ -198,7 +198,7 @@ fn a_decompression_bomb_is_refused_quickly_and_small() {
             &format!("cap of {MAX_CHUNK_BYTES} bytes"),
             "decompression bomb",
         ] {
-            assert!(text.contains(w.as_str()), "swrc {}: '{w}' missing from: {text}", args[0]);
+            assert!(text.contains(w), "swrc {}: '{w}' missing from: {text}", args[0]);
         }
         assert!(wall < Duration::from_secs(5), "swrc {}: {wall:?}", args[0]);
         assert!(rss < 200_000_000, "swrc {}: peak RSS {rss} bytes", args[0]);
