@@ -586,7 +586,14 @@ fn split_graph(
         })
         .unwrap_or_else(|| panic!("no JSON result from the readout\n{}", logs()));
     let _ = source.wait_for(Duration::from_secs(5));
-    assert!(device.still_running(), "the device exited\n{}", logs());
+    let running = device.still_running();
+    assert!(
+        running,
+        "the device exited\n{}\n{}\n{}",
+        readout.report(),
+        device.report(),
+        source.report()
+    );
     (result, wall)
 }
 
