@@ -50,7 +50,12 @@ fn netns_possible() -> Result<(), String> {
     }
     match Command::new("ip").arg("-V").output() {
         Ok(o) if o.status.success() => {}
-        Ok(o) => return Err(format!("`ip -V` failed: {}", String::from_utf8_lossy(&o.stderr))),
+        Ok(o) => {
+            return Err(format!(
+                "`ip -V` failed: {}",
+                String::from_utf8_lossy(&o.stderr)
+            ));
+        }
         Err(e) => return Err(format!("needs iproute2 (`ip`): {e}")),
     }
     if !Path::new("/dev/net/tun").exists() {
@@ -175,8 +180,8 @@ impl Hosts {
         let (a, b, tag, octet) = Self::namespaces();
         let (dev_a, dev_b) = (format!("vt{tag}a"), format!("vt{tag}b"));
         ip(&[
-            "-n", &a.name, "link", "add", &dev_a, "type", "veth", "peer", "name", &dev_b,
-            "netns", &b.name,
+            "-n", &a.name, "link", "add", &dev_a, "type", "veth", "peer", "name", &dev_b, "netns",
+            &b.name,
         ]);
         Hosts::addressed(a, b, dev_a, &dev_b, octet, None, None)
     }
@@ -190,16 +195,34 @@ impl Hosts {
         let stats = dir.join("link.json");
         let mut cmd = Command::new(python());
         cmd.arg(interop("netns_link.py")).args([
-            "--ns-a", &a.name, "--tun-a", &dev_a, "--ns-b", &b.name, "--tun-b", &dev_b,
-            "--delay-ms", &delay_ms.to_string(), "--loss", &loss.to_string(),
-            "--seed", &seed.to_string(),
+            "--ns-a",
+            &a.name,
+            "--tun-a",
+            &dev_a,
+            "--ns-b",
+            &b.name,
+            "--tun-b",
+            &dev_b,
+            "--delay-ms",
+            &delay_ms.to_string(),
+            "--loss",
+            &loss.to_string(),
+            "--seed",
+            &seed.to_string(),
         ]);
         cmd.arg("--ready").arg(&ready).arg("--stats").arg(&stats);
         let mut link = Proc::spawn("netns_link", cmd, dir.join("link.log"));
         let t0 = Instant::now();
         while !ready.exists() {
-            assert!(link.still_running(), "the link did not start\n{}", link.report());
-            assert!(t0.elapsed() < Duration::from_secs(10), "the link is not ready");
+            assert!(
+                link.still_running(),
+                "the link did not start\n{}",
+                link.report()
+            );
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "the link is not ready"
+            );
             std::thread::sleep(Duration::from_millis(20));
         }
         Hosts::addressed(a, b, dev_a, &dev_b, octet, Some(link), Some(stats))
@@ -267,7 +290,10 @@ fn node(
     cmd.env("ROS_DOMAIN_ID", domain.to_string())
         .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
         .env_remove("ROS_LOCALHOST_ONLY")
-        .env("RUST_LOG", std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into()));
+        .env(
+            "RUST_LOG",
+            std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into()),
+        );
     match range {
         Range::Default => {}
         Range::Subnet => {
@@ -295,7 +321,12 @@ fn peer(
     let out = dir.join(format!("{label}.json"));
     let mut cmd = Command::new("ip");
     cmd.args(["netns", "exec", netns, &python(), &interop("netns_peer.py")]);
-    cmd.args(["--domain", &domain.to_string(), "--seconds", &seconds.to_string()]);
+    cmd.args([
+        "--domain",
+        &domain.to_string(),
+        "--seconds",
+        &seconds.to_string(),
+    ]);
     cmd.args(["--until-rustdds", &until_rustdds.to_string()]);
     cmd.arg("--output").arg(&out);
     cmd.env("PYTHONDONTWRITEBYTECODE", "1");
@@ -420,7 +451,11 @@ fn assert_loopback_sockets(netns: &str, p: &mut Proc, veth_addr: Ipv4Addr) -> St
     );
     // The options behind those addresses, read from the process's own sockets.
     let opts = sockets_of(pid);
-    assert_eq!(opts.len(), socks.len(), "socket lists differ: {opts:?} vs {socks:?}");
+    assert_eq!(
+        opts.len(),
+        socks.len(),
+        "socket lists differ: {opts:?} vs {socks:?}"
+    );
     for s in &opts {
         let addr = s["addr"].as_str().unwrap();
         if addr == GROUP.to_string() {
@@ -454,16 +489,41 @@ fn default_range_is_invisible_across_the_link() {
     let (a, b) = (hosts.a.name.as_str(), hosts.b.name.as_str());
     let (d_local, d_subnet) = (11, 12);
     let device_params = [("backend", "response".to_string())];
-    let mut dev = node(a, "device", "/nt", d_local, Range::Default, &device_params, &dir, "device");
+    let mut dev = node(
+        a,
+        "device",
+        "/nt",
+        d_local,
+        Range::Default,
+        &device_params,
+        &dir,
+        "device",
+    );
     let mut dev_lo = node(
-        a, "device", "/nt2", d_local, Range::LocalhostOnly, &device_params, &dir, "device-lo-only",
+        a,
+        "device",
+        "/nt2",
+        d_local,
+        Range::LocalhostOnly,
+        &device_params,
+        &dir,
+        "device-lo-only",
     );
 
     // Alive and discoverable on loopback: a loopback-configured peer in A sees both.
     let lo_cfg = interop("cyclone-loopback.xml");
     let (mut p_lo, out_lo) = peer(a, d_local, 15.0, 2, Some(&lo_cfg), &dir, "peer-a-lo");
-    let seen_lo = peer_result(&mut p_lo, &out_lo, Duration::from_secs(25), &[&dev, &dev_lo]);
-    assert_eq!(seen_lo["rustdds"].as_u64(), Some(2), "loopback peer in A: {seen_lo}");
+    let seen_lo = peer_result(
+        &mut p_lo,
+        &out_lo,
+        Duration::from_secs(25),
+        &[&dev, &dev_lo],
+    );
+    assert_eq!(
+        seen_lo["rustdds"].as_u64(),
+        Some(2),
+        "loopback peer in A: {seen_lo}"
+    );
 
     // Socket level, before anything else in A joins a group on the link.
     let ss_dev = assert_loopback_sockets(a, &mut dev, hosts.addr_a);
@@ -480,7 +540,14 @@ fn default_range_is_invisible_across_the_link() {
     // packet from B is accepted by A's kernel: only IP_MULTICAST_ALL off keeps it from the
     // devices' sockets. The control: a SUBNET device in A on another domain.
     let mut dev_subnet = node(
-        a, "device", "/nt3", d_subnet, Range::Subnet, &device_params, &dir, "device-subnet",
+        a,
+        "device",
+        "/nt3",
+        d_subnet,
+        Range::Subnet,
+        &device_params,
+        &dir,
+        "device-subnet",
     );
     let (mut p_a, out_a) = peer(a, d_local, 6.0, 0, None, &dir, "peer-a-link");
     let (mut p_b, out_b) = peer(b, d_local, 6.0, 0, None, &dir, "peer-b");
@@ -492,7 +559,10 @@ fn default_range_is_invisible_across_the_link() {
     eprintln!(
         "{test}: peer in B (default range devices in A): {} participants, {} RustDDS; \
          peer in B (SUBNET device in A): {} RustDDS after {} s; loopback peer in A: {} RustDDS",
-        seen_b["count"], seen_b["rustdds"], seen_b2["rustdds"], seen_b2["first_rustdds_after_s"],
+        seen_b["count"],
+        seen_b["rustdds"],
+        seen_b2["rustdds"],
+        seen_b2["first_rustdds_after_s"],
         seen_lo["rustdds"]
     );
     assert_eq!(
@@ -568,13 +638,29 @@ fn split_graph(
         ("rate", "0.0".to_string()),
     ]);
     let t0 = Instant::now();
-    let mut device = node(device_ns, "device", &ns, domain, range, &dev_p, dir, "device");
-    let mut readout = node(rest_ns, "readout", &ns, domain, range, &ro_p, dir, "readout");
+    let mut device = node(
+        device_ns, "device", &ns, domain, range, &dev_p, dir, "device",
+    );
+    let mut readout = node(
+        rest_ns, "readout", &ns, domain, range, &ro_p, dir, "readout",
+    );
     let mut source = node(rest_ns, "source", &ns, domain, range, &src_p, dir, "source");
     let code = readout.wait_for(limit);
     let wall = t0.elapsed();
-    let logs = || format!("{}\n{}\n{}", readout.report(), device.report(), source.report());
-    assert_eq!(code, Some(0), "the readout did not finish cleanly\n{}", logs());
+    let logs = || {
+        format!(
+            "{}\n{}\n{}",
+            readout.report(),
+            device.report(),
+            source.report()
+        )
+    };
+    assert_eq!(
+        code,
+        Some(0),
+        "the readout did not finish cleanly\n{}",
+        logs()
+    );
     let result = fs::read_to_string(&readout.log)
         .unwrap_or_default()
         .lines()
@@ -605,7 +691,11 @@ fn assert_offline(test: &str, live: &Value, cfg: &RunConfig) {
         (nrmse - offline).abs() < 1e-9,
         "{test}: split graph {nrmse}, offline {offline}: {live}"
     );
-    assert_eq!(live["predictions"].as_u64(), Some(cfg.test as u64), "{live}");
+    assert_eq!(
+        live["predictions"].as_u64(),
+        Some(cfg.test as u64),
+        "{live}"
+    );
     assert_eq!(live["gaps"].as_u64(), Some(0), "{live}");
     assert_eq!(live["rejected"].as_u64(), Some(0), "{live}");
 }
@@ -664,8 +754,10 @@ fn subnet_graph_split_over_a_lossy_delayed_link_loses_nothing() {
         "{test}: 2 ms delay, 5 % loss (seed 7), wall {:.2} s, link {stats}",
         wall.as_secs_f64()
     );
-    let dropped = stats["a_to_b"]["dropped"].as_u64().unwrap() + stats["b_to_a"]["dropped"].as_u64().unwrap();
-    let read = stats["a_to_b"]["read"].as_u64().unwrap() + stats["b_to_a"]["read"].as_u64().unwrap();
+    let dropped =
+        stats["a_to_b"]["dropped"].as_u64().unwrap() + stats["b_to_a"]["dropped"].as_u64().unwrap();
+    let read =
+        stats["a_to_b"]["read"].as_u64().unwrap() + stats["b_to_a"]["read"].as_u64().unwrap();
     assert!(
         read > 1000 && dropped * 100 > read * 2,
         "the link carried {read} packets and dropped {dropped}: not the impaired case"
