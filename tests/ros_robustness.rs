@@ -207,7 +207,7 @@ fn a_gap_under_on_gap_skip_is_counted_and_the_result_marked_partial() {
         .arg("--output")
         .arg(dir.join("rogue-device.json"))
         .env("PYTHONDONTWRITEBYTECODE", "1");
-    let mut device = Proc::spawn("rogue device", cmd, dir.join("rogue-device.log"));
+    let device = Proc::spawn("rogue device", cmd, dir.join("rogue-device.log"));
     let mut ro: Vec<(&str, &str)> = SMALL.iter().chain(steps.iter()).copied().collect();
     ro.extend([
         ("exit_when_done", "true"),
