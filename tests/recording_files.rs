@@ -725,7 +725,8 @@ fn damaged_chunk_sizes() {
         let table = chunk_table(&buf);
         let k = table.len() / 3;
         let (start, _, _) = table[k];
-        let before: u64 = table[..k].iter().map(|c| c.2).sum();
+        // Reading goes on after the damaged chunk: every other chunk's messages are read.
+        let before: u64 = table.iter().map(|c| c.2).sum::<u64>() - table[k].2;
         let start = start as usize;
         // Chunk record: opcode 1, length 8, start time 8, end time 8, uncompressed size 8
         // (at +25), uncompressed CRC 4 (at +33), compression string, compressed size 8.
@@ -945,7 +946,7 @@ fn missing_summary() {
     let out = d.join("nosummary-recovered.mcap");
     let r = recover(&p, &out, Overwrite::Yes).unwrap();
     assert_eq!((r.messages, r.lost_bytes), (300, 0));
-    assert!(r.stopped_at.is_none());
+    assert!(r.lossless && r.damaged.is_empty());
     let back = Recording::open(&out).unwrap();
     assert_eq!(lenient_payloads(&back), sent);
 
@@ -1173,6 +1174,12 @@ fn file_cut_at_many_offsets() {
         assert!(e.contains(&msgs(want)), "cut {cut}: {e}");
         assert!(lenient.scan.good_bytes <= cut);
         let out = d.join("cut-out.mcap");
+        if want == 0 && !lenient.scan.damaged.is_empty() {
+            // Nothing usable: an error, not an empty file.
+            let e = recover(&p, &out, Overwrite::Yes).unwrap_err().to_string();
+            assert!(e.contains("nothing could be recovered"), "cut {cut}: {e}");
+            continue;
+        }
         let r = recover(&p, &out, Overwrite::Yes).unwrap();
         assert_eq!(r.messages, want, "cut {cut}");
         let lost = if lenient.scan.data_end {
@@ -1527,8 +1534,11 @@ fn recover_resynchronises_after_a_damaged_middle_chunk() {
     let w = write_synthetic_with(&d.join("good.mcap"), ChunkCompression::Zstd, 16384, 200);
     let buf = fs::read(&w.path).unwrap();
     let table = chunk_table(&buf);
-    assert_eq!(table.len(), 6, "six chunks: {table:?}");
-    let k = 2;
+    // The schemas and channels in a chunk of their own, then six chunks of messages: the
+    // damage hits the third of those.
+    assert_eq!(table.len(), 7, "{table:?}");
+    assert_eq!(table[0].2, 0, "{table:?}");
+    let k = 3;
     let (start, end, _) = table[k];
     // Per chunk and topic, from Python on the intact file.
     let chunks = python_chunks(&w.path);
@@ -1697,10 +1707,13 @@ fn a_full_disk_is_reported_as_one() {
     // Linux's /dev/full fails every write with ENOSPC.
     let full = Path::new("/dev/full");
     let mut w = McapRecorder::create_with(full, &RecordOptions::default(), Overwrite::Yes).unwrap();
-    let ch = w
-        .channel("/f/signal", MessageType::Signal, OfferedQos::stream())
-        .unwrap();
-    w.write(ch, T0, T0, &to_cdr(&signal(0)).unwrap()).unwrap();
-    let e = w.flush().unwrap_err().to_string();
+    // The first write that reaches the device fails (which one depends on buffering).
+    let e = (|| -> swrc::Result<()> {
+        let ch = w.channel("/f/signal", MessageType::Signal, OfferedQos::stream())?;
+        w.write(ch, T0, T0, &to_cdr(&signal(0)).unwrap())?;
+        w.flush()
+    })()
+    .unwrap_err()
+    .to_string();
     assert_has(&e, &["disk full", "/dev/full", "bytes were written"]);
 }

@@ -146,11 +146,11 @@ fn measured(d: &Path, args: &[&str]) -> (i32, String, Duration, u64) {
 
 #[test]
 fn the_frame_builder_makes_a_real_zstd_frame() {
-    // The same file with a chunk of 3 x 128 KiB (under the cap) reads: the frame decodes to
-    // its declared size and CRC (zero bytes parse as records of an unknown opcode, which
-    // readers skip). With the CRC off by one bit, the chunk is refused.
+    // The same file with a chunk of 9 x 128 KiB (under the cap) reads: the frame decodes to
+    // its declared size and CRC (runs of 9 zero bytes parse as empty records of an unknown
+    // opcode, which readers skip). With the CRC off by one bit, the chunk is refused.
     let d = dir("frame");
-    let n = 3 * (128 << 10);
+    let n = 9 * (128 << 10);
     let p = d.join("small.mcap");
     bomb(&p, n, 0);
     let rec = swrc::recording::Recording::open_lenient(&p).unwrap();
@@ -192,13 +192,14 @@ fn a_decompression_bomb_is_refused_quickly_and_small() {
             rss as f64 / 1e6
         );
         assert_eq!(code, 1, "swrc {args:?}: {text}");
-        for w in [
-            &format!("damaged at byte {chunk_at}"),
-            &format!("says {EXPANDED} uncompressed bytes"),
-            &format!("cap of {MAX_CHUNK_BYTES} bytes"),
-            "decompression bomb",
-        ] {
-            assert!(text.contains(w.as_str()), "swrc {}: '{w}' missing from: {text}", args[0]);
+        let words: Vec<String> = vec![
+            format!("the chunk at byte {chunk_at}"),
+            format!("says {EXPANDED} uncompressed bytes"),
+            format!("cap of {MAX_CHUNK_BYTES} bytes"),
+            "decompression bomb".into(),
+        ];
+        for w in &words {
+            assert!(text.contains(w), "swrc {}: '{w}' missing from: {text}", args[0]);
         }
         assert!(wall < Duration::from_secs(5), "swrc {}: {wall:?}", args[0]);
         assert!(rss < 200_000_000, "swrc {}: peak RSS {rss} bytes", args[0]);

@@ -265,10 +265,10 @@ fn eval_refuses_a_recording_with_missing_steps_unless_told_to_skip() {
     let e = evaluate(&gappy, &a).unwrap();
     assert!(e.partial);
     assert_eq!(
-        (e.missing_steps["readout"].count, &e.missing_steps["readout"].steps),
+        (e.missing_steps["readout"].count, &e.missing_steps["readout"].listed),
         (1, &vec![r_gap])
     );
-    assert_eq!(e.missing_steps["target"].steps, vec![t_gap]);
+    assert_eq!(e.missing_steps["target"].listed, vec![t_gap]);
     assert!(!e.missing_steps.contains_key("signal"));
     assert_eq!(e.steps, n - 1, "recorded readouts");
     let r = e.readout.as_ref().unwrap();
@@ -306,6 +306,6 @@ fn eval_refuses_a_recording_with_missing_steps_unless_told_to_skip() {
     }
     let j: serde_json::Value = serde_json::from_str(line).unwrap();
     assert_eq!(j["partial"], true);
-    assert_eq!(j["missing_steps"]["readout"]["steps"][0], r_gap);
+    assert_eq!(j["missing_steps"]["readout"]["listed"][0], r_gap);
     let _ = std::fs::remove_file(&gappy);
 }

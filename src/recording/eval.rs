@@ -343,7 +343,7 @@ impl EvalReport {
 pub struct MissingSteps {
     pub count: u64,
     /// The first [`LISTED_GAPS`] of them.
-    pub steps: Vec<u64>,
+    pub listed: Vec<u64>,
 }
 
 /// Missing steps listed per stream (the count is always complete).
@@ -352,8 +352,8 @@ pub const LISTED_GAPS: usize = 100;
 impl MissingSteps {
     fn add(&mut self, from: u64, to: u64) {
         self.count += to - from;
-        let room = LISTED_GAPS.saturating_sub(self.steps.len()) as u64;
-        self.steps.extend(from..to.min(from.saturating_add(room)));
+        let room = LISTED_GAPS.saturating_sub(self.listed.len()) as u64;
+        self.listed.extend(from..to.min(from.saturating_add(room)));
     }
 }
 
@@ -473,7 +473,7 @@ fn describe_gaps(g: &BTreeMap<String, MissingSteps>) -> String {
     let parts: Vec<String> = g
         .iter()
         .map(|(stream, m)| {
-            let shown: Vec<String> = m.steps.iter().take(20).map(u64::to_string).collect();
+            let shown: Vec<String> = m.listed.iter().take(20).map(u64::to_string).collect();
             format!(
                 "{stream} step{} {}{}",
                 if m.count == 1 { "" } else { "s" },
@@ -609,7 +609,9 @@ pub fn evaluate(path: &Path, args: &EvalArgs) -> Result<EvalReport> {
             } else {
                 Task::Lorenz
             };
-            let (r, agreement) = replay_core(&streams, &setup, task, &what)?;
+            let to_the_end = report.partial
+                && expected(&streams, total, args.task).is_some_and(|x| x.end == total);
+            let (r, agreement) = replay_core(&streams, &setup, task, &what, to_the_end)?;
             if r.gaps > 0 && !report.partial {
                 return Err(Error::format(
                     &what,
@@ -637,6 +639,7 @@ fn replay_core(
     setup: &RunSetup,
     task: Task,
     what: &str,
+    skipped_to_the_end: bool,
 ) -> Result<(ReadoutReport, Agreement)> {
     let mut core = ReadoutCore::new(
         &setup.config,
@@ -698,6 +701,11 @@ fn replay_core(
         if core.is_done() {
             break;
         }
+    }
+    if !core.is_done() && skipped_to_the_end {
+        // Steps were left out (--on-gap skip) and the streams reach the schedule's end: the
+        // core waits for steps that will not come, so score what there is.
+        core.finish();
     }
     if !core.is_done() {
         return Err(Error::format(
@@ -866,10 +874,10 @@ mod tests {
         let m = holes(&map, 0, u64::MAX);
         // 2..5, 7..u64::MAX-1
         assert_eq!(m.count, 3 + (u64::MAX - 1 - 7));
-        assert_eq!(m.steps.len(), LISTED_GAPS);
-        assert_eq!(&m.steps[..4], &[2, 3, 4, 7]);
+        assert_eq!(m.listed.len(), LISTED_GAPS);
+        assert_eq!(&m.listed[..4], &[2, 3, 4, 7]);
         let m = holes(&map, 0, 7);
-        assert_eq!((m.count, m.steps), (3, vec![2, 3, 4]));
+        assert_eq!((m.count, m.listed), (3, vec![2, 3, 4]));
         assert_eq!(holes(&map, 5, 7).count, 0);
         let g = BTreeMap::from([("readout".to_string(), holes(&map, 0, 7))]);
         assert_eq!(describe_gaps(&g), "readout steps 2, 3, 4");
