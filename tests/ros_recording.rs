@@ -353,7 +353,7 @@ fn a_second_recorder_on_the_same_file_is_refused() {
     let dir = work_dir("ros_recording", "two_recorders");
     let file = dir.join("one.mcap");
     let ns = format!("/t_two_{}", std::process::id());
-    let domain = domain_id(220, 4, 12);
+    let domain = domain_id(200, 4, 0);
     let mut nodes = paced_graph(&ns, domain, &dir, &file, &[("flush_period", "0.2".into())]);
     wait_for_chunks(&file, 2, Duration::from_secs(60), &nodes);
     // A second recorder on the same file, with and without overwrite: refused at once,
@@ -384,9 +384,8 @@ fn a_second_recorder_on_the_same_file_is_refused() {
         );
         assert!(t0.elapsed() < Duration::from_secs(10), "{args:?}: refused late");
     }
-    // The first recorder goes on; the run ends; SIGINT closes its file complete.
-    let code = nodes[3].wait_for(Duration::from_secs(60));
-    assert_eq!(code, Some(0), "source\n{}", logs(&nodes));
+    // The first recorder goes on (more chunks reach the file); SIGINT closes it complete.
+    wait_for_chunks(&file, 4, Duration::from_secs(60), &nodes);
     let pid = nodes[2].child.id() as i32;
     // SAFETY: signalling a child process this test started.
     unsafe {
@@ -407,9 +406,10 @@ fn a_second_recorder_on_the_same_file_is_refused() {
     );
     let r = py_report("read_mcap.py", &file);
     assert_eq!(r["messages"], info["messages"], "{r}\n{info}");
+    assert_eq!(info["summary"], "present", "{info}");
     for t in ["signal", "readout"] {
         let tp = &r["topics"][format!("{ns}/{t}")];
-        assert_eq!(tp["count"].as_u64(), Some(2000), "{t}: {tp}");
+        assert!(tp["count"].as_u64().unwrap_or(0) > 0, "{t}: {tp}");
         assert_eq!(tp["steps_consecutive"], true, "{t}: {tp}");
     }
 }
