@@ -16,6 +16,9 @@ launch:
 - arg: {name: plot, default: lorenz_closed_loop.png, description: "attractor PNG (empty: none)"}
 - arg: {name: record, default: "", description: "MCAP file to record every topic to (empty: no recording)"}
 - arg: {name: source, default: "true", description: "run the signal source (false: replay signal and target into the graph)"}
+- arg: {name: overwrite, default: "false", description: "replace an existing record:= file (otherwise it is refused)"}
+- arg: {name: step_deadline, default: "0.0", description: "s a step may wait for the device (0: from the backend)"}
+- arg: {name: on_gap, default: fail, description: "a lost step fails the run, or is skipped and the result marked partial", choice: [{value: fail}, {value: skip}]}
 - let: {name: recording, value: "$(not-equals '$(var record)' '')"}
 - node:
     pkg: swrc
@@ -35,6 +38,8 @@ launch:
     namespace: $(var namespace)
     on_exit: shutdown
     param:
+    - {name: step_deadline, value: $(var step_deadline)}
+    - {name: on_gap, value: $(var on_gap)}
     - {name: task, value: lorenz}
     - {name: exit_when_done, value: true}
     - {name: plot, value: $(var plot)}
@@ -51,6 +56,7 @@ launch:
     if: $(var recording)
     param:
     - {name: output, value: $(var record)}
+    - {name: overwrite, value: $(var overwrite)}
     - {name: task, value: lorenz}
     - {name: seed, value: $(var seed)}
     - {name: np, value: $(var np)}

@@ -21,6 +21,9 @@ launch:
 - arg: {name: rate, default: "0.0", description: "source rate in Hz (0: as fast as the graph takes it)"}
 - arg: {name: record, default: "", description: "MCAP file to record every topic to (empty: no recording)"}
 - arg: {name: source, default: "true", description: "run the signal source (false: replay signal and target into the graph)"}
+- arg: {name: overwrite, default: "false", description: "replace an existing record:= file (otherwise it is refused)"}
+- arg: {name: step_deadline, default: "0.0", description: "s a step may wait for the device (0: from the backend)"}
+- arg: {name: on_gap, default: fail, description: "a lost step fails the run, or is skipped and the result marked partial", choice: [{value: fail}, {value: skip}]}
 - let: {name: recording, value: "$(not-equals '$(var record)' '')"}
 - node:
     pkg: swrc
@@ -40,6 +43,8 @@ launch:
     namespace: $(var namespace)
     on_exit: shutdown
     param:
+    - {name: step_deadline, value: $(var step_deadline)}
+    - {name: on_gap, value: $(var on_gap)}
     - {name: task, value: narma10}
     - {name: solver, value: $(var solver)}
     - {name: rls_delta, value: $(var rls_delta)}
@@ -59,6 +64,7 @@ launch:
     if: $(var recording)
     param:
     - {name: output, value: $(var record)}
+    - {name: overwrite, value: $(var overwrite)}
     - {name: task, value: narma10}
     - {name: solver, value: $(var solver)}
     - {name: rls_delta, value: $(var rls_delta)}

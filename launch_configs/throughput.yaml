@@ -18,6 +18,9 @@ launch:
 - arg: {name: record, default: "", description: "MCAP file to record every topic to (empty: no recording)"}
 - arg: {name: compression, default: zstd, description: "recording chunk compression", choice: [{value: zstd}, {value: lz4}, {value: none}]}
 - arg: {name: chunk_size, default: "1048576", description: "recording: uncompressed bytes per chunk"}
+- arg: {name: overwrite, default: "false", description: "replace an existing record:= file (otherwise it is refused)"}
+- arg: {name: step_deadline, default: "0.0", description: "s a step may wait for the device (0: from the backend)"}
+- arg: {name: on_gap, default: fail, description: "a lost step fails the run, or is skipped and the result marked partial", choice: [{value: fail}, {value: skip}]}
 - let: {name: recording, value: "$(not-equals '$(var record)' '')"}
 - node:
     pkg: swrc
@@ -37,6 +40,8 @@ launch:
     namespace: $(var namespace)
     on_exit: shutdown
     param:
+    - {name: step_deadline, value: $(var step_deadline)}
+    - {name: on_gap, value: $(var on_gap)}
     - {name: task, value: narma10}
     - {name: mode, value: predict}
     - {name: solver, value: rls}
@@ -53,6 +58,7 @@ launch:
     if: $(var recording)
     param:
     - {name: output, value: $(var record)}
+    - {name: overwrite, value: $(var overwrite)}
     - {name: compression, value: $(var compression)}
     - {name: chunk_size, value: $(var chunk_size)}
 - node:

@@ -252,8 +252,21 @@ pub fn open_exclusive(path: &Path, overwrite: Overwrite) -> Result<File> {
             }
         }
     })?;
-    // SAFETY: flock on a descriptor this function owns; it only sets a lock.
-    let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+    // A thread of this process that forks holds a copy of every descriptor, locks
+    // included, until its child execs, so a lock that was just released can look taken for
+    // a moment: only one still held after ~200 ms belongs to another writer.
+    let mut attempts = 0;
+    let rc = loop {
+        // SAFETY: flock on a descriptor this function owns; it only sets a lock.
+        let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+        let busy =
+            rc != 0 && std::io::Error::last_os_error().raw_os_error() == Some(libc::EWOULDBLOCK);
+        if !busy || attempts == 20 {
+            break rc;
+        }
+        attempts += 1;
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
     if rc != 0 {
         let e = std::io::Error::last_os_error();
         return Err(if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
@@ -268,9 +281,7 @@ pub fn open_exclusive(path: &Path, overwrite: Overwrite) -> Result<File> {
             }
         });
     }
-    if overwrite == Overwrite::Yes
-        && file.metadata().is_ok_and(|m| m.is_file())
-    {
+    if overwrite == Overwrite::Yes && file.metadata().is_ok_and(|m| m.is_file()) {
         file.set_len(0).map_err(|e| io_err(path, e))?;
     }
     Ok(file)
@@ -394,7 +405,9 @@ impl McapRecorder {
             return Err(Error::invalid(
                 "message size",
                 format!("{} bytes (channel {channel})", data.len()),
-                &format!("at most {MAX_MESSAGE_BYTES} bytes, so that every chunk stays below the readers' cap of {MAX_CHUNK_BYTES} bytes"),
+                &format!(
+                    "at most {MAX_MESSAGE_BYTES} bytes, so that every chunk stays below the readers' cap of {MAX_CHUNK_BYTES} bytes"
+                ),
             ));
         }
         self.sequence = self.sequence.wrapping_add(1);
@@ -547,12 +560,17 @@ mod tests {
         let full = std::io::Error::from_raw_os_error(libc::ENOSPC);
         let e = write_failure(p, &full, Some(&full)).to_string();
         assert!(
-            e.contains("disk full") && e.contains("/nonexistent/dir/run.mcap") && e.contains("after 0 bytes"),
+            e.contains("disk full")
+                && e.contains("/nonexistent/dir/run.mcap")
+                && e.contains("after 0 bytes"),
             "{e}"
         );
         let other = std::io::Error::from_raw_os_error(libc::EIO);
         let e = write_failure(p, &other, Some(&other)).to_string();
-        assert!(!e.contains("disk full") && e.contains("write failed"), "{e}");
+        assert!(
+            !e.contains("disk full") && e.contains("write failed"),
+            "{e}"
+        );
     }
 
     #[test]
