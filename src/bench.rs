@@ -94,7 +94,9 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         };
         return crate::ros::record_bench::run_record(&opts, args.json).map(|_| ());
     }
-    let cfg: RunConfig = args.device.resolve_for(Some(crate::config::TaskKind::Narma10))?;
+    let cfg: RunConfig = args
+        .device
+        .resolve_for(Some(crate::config::TaskKind::Narma10))?;
     let runs = checked_runs(args.runs)?;
     let mut times = Vec::with_capacity(runs);
     let mut nrmse = 0.0;

@@ -226,11 +226,8 @@ impl RunConfig {
     pub fn parse_toml_file(
         path: &std::path::Path,
     ) -> Result<(Self, std::collections::BTreeSet<String>)> {
-        let text = crate::input_file::read_text(
-            path,
-            "config",
-            crate::input_file::MAX_TEXT_FILE_BYTES,
-        )?;
+        let text =
+            crate::input_file::read_text(path, "config", crate::input_file::MAX_TEXT_FILE_BYTES)?;
         // The parser's own message quotes the offending line: give its place instead.
         let config_error = |e: toml::de::Error| {
             let place = e.span().map_or_else(String::new, |s| {
@@ -238,14 +235,12 @@ impl RunConfig {
                 // A type error points at the value: name its key (a short bare key only).
                 let before = text.get(..s.start).unwrap_or("");
                 let head = &before[before.rfind('\n').map_or(0, |i| i + 1)..];
-                let key = head
-                    .rsplit_once('=')
-                    .map(|(k, _)| k.trim())
-                    .filter(|k| {
-                        !k.is_empty()
-                            && k.len() <= 60
-                            && k.chars().all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
-                    });
+                let key = head.rsplit_once('=').map(|(k, _)| k.trim()).filter(|k| {
+                    !k.is_empty()
+                        && k.len() <= 60
+                        && k.chars()
+                            .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
+                });
                 match key {
                     Some(k) => format!("line {line}, column {column} (key {k}): "),
                     None => format!("line {line}, column {column}: "),
@@ -614,9 +609,14 @@ mod tests {
     fn err(f: impl FnOnce(&mut RunConfig)) -> String {
         let mut c = RunConfig::default();
         f(&mut c);
-        let e = [TaskKind::Narma10, TaskKind::Mc, TaskKind::Ipc, TaskKind::Lorenz]
-            .into_iter()
-            .find_map(|t| c.validate_task(t).err());
+        let e = [
+            TaskKind::Narma10,
+            TaskKind::Mc,
+            TaskKind::Ipc,
+            TaskKind::Lorenz,
+        ]
+        .into_iter()
+        .find_map(|t| c.validate_task(t).err());
         e.expect("some task refuses the config").to_string()
     }
 
@@ -734,7 +734,10 @@ mod tests {
         let keys = ["mesh", "absorbing_alpha", "theta", "kernel"];
         assert_eq!(c.unused_keys(keys, None), vec!["mesh", "absorbing_alpha"]);
         let note = c.unused_note(&c.unused_keys(keys, None), None).unwrap();
-        assert!(note.contains("mesh, absorbing_alpha not used by the response backend"), "{note}");
+        assert!(
+            note.contains("mesh, absorbing_alpha not used by the response backend"),
+            "{note}"
+        );
         c.backend = "llg".into();
         c.mesh = PAPER_MESH;
         c.llg_integrator = "rk45".into();
@@ -755,7 +758,10 @@ mod tests {
         };
         c.validate_task(TaskKind::Narma10).unwrap();
         let e = c.validate_task(TaskKind::Mc).unwrap_err().to_string();
-        assert!(e.contains("mc_max_delay = 100") && e.contains("< train"), "{e}");
+        assert!(
+            e.contains("mc_max_delay = 100") && e.contains("< train"),
+            "{e}"
+        );
         let e = c.validate_task(TaskKind::Lorenz).unwrap_err().to_string();
         assert!(e.contains("lorenz_trajectories = 0"), "{e}");
         let unused = c.unused_keys(["mc_max_delay", "ipc_p", "theta"], Some(TaskKind::Mc));
@@ -772,7 +778,9 @@ mod tests {
         };
         // usize::MAX + usize::MAX + 1002 wraps to 1000.
         assert_eq!(
-            wrap.burn_in.wrapping_add(wrap.train).wrapping_add(wrap.test),
+            wrap.burn_in
+                .wrapping_add(wrap.train)
+                .wrapping_add(wrap.test),
             1000
         );
         let e = wrap.validate().unwrap_err().to_string();
@@ -788,7 +796,10 @@ mod tests {
             ..RunConfig::default()
         };
         let e = sum.schedule_steps().unwrap_err().to_string();
-        assert!(e.contains("burn_in + train + test = 6000000 + 4000000 + 10"), "{e}");
+        assert!(
+            e.contains("burn_in + train + test = 6000000 + 4000000 + 10"),
+            "{e}"
+        );
         assert_eq!(RunConfig::default().schedule_steps().unwrap(), 11_000);
     }
 
@@ -797,9 +808,13 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("swrc-config-echo-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let p = dir.join("passwd");
-        std::fs::write(&p, "theta = 1e-10
+        std::fs::write(
+            &p,
+            "theta = 1e-10
 root:x:0:0:root:/root:/bin/bash
-").unwrap();
+",
+        )
+        .unwrap();
         let e = RunConfig::from_toml_file(&p).unwrap_err().to_string();
         assert!(e.contains("line 2, column"), "{e}");
         assert!(!e.contains("/bin/bash"), "{e}");

@@ -129,7 +129,10 @@ mod tests {
         let big = d.join("big.toml");
         std::fs::write(&big, vec![b'#'; 101]).unwrap();
         let e = read_text(&big, "config", 100).unwrap_err().to_string();
-        assert!(e.contains("larger than 100 bytes") && !e.contains('#'), "{e}");
+        assert!(
+            e.contains("larger than 100 bytes") && !e.contains('#'),
+            "{e}"
+        );
         std::fs::write(&big, vec![b'#'; 100]).unwrap();
         assert_eq!(read_text(&big, "config", 100).unwrap().len(), 100);
         std::fs::write(&big, b"a = 1\nb = \"\xff\"\n").unwrap();

@@ -124,7 +124,10 @@ fn a_film_too_large_for_memory_is_refused_with_its_estimate() {
     );
     // The estimate (about 10 GB for 4000 x 4000 cells) and the limit in force (the 4 GiB
     // default, or less on a machine with under 5.4 GB of memory).
-    assert!(e.contains("GB for 4000 x 4000 cells") && e.contains("limit of"), "{e}");
+    assert!(
+        e.contains("GB for 4000 x 4000 cells") && e.contains("limit of"),
+        "{e}"
+    );
     // The limit is a setting: lowering it refuses the paper's film too.
     let d = dir("mesh");
     let cfg = d.join("small-limit.toml");
@@ -149,8 +152,19 @@ fn counts_from_the_command_line_are_bounded() {
     let values = values.join(",");
     refused(
         &[
-            "sweep", "--task", "mc", "--param", "theta", "--values", &values, "--param2",
-            "alpha", "--values2", &values, "--out", "/nonexistent-swrc",
+            "sweep",
+            "--task",
+            "mc",
+            "--param",
+            "theta",
+            "--values",
+            &values,
+            "--param2",
+            "alpha",
+            "--values2",
+            &values,
+            "--out",
+            "/nonexistent-swrc",
         ],
         &["values x values2 = 101 x 101", "at most 10000 grid points"],
     );
@@ -189,7 +203,11 @@ fn an_include_fan_out_is_refused_while_reading_the_file() {
 fn special_files_are_refused_as_config_include_and_params_file() {
     refused(
         &["run", "narma10", "--config", "/dev/zero"],
-        &["config /dev/zero", "character device", "expected a regular file"],
+        &[
+            "config /dev/zero",
+            "character device",
+            "expected a regular file",
+        ],
     );
     let d = dir("special");
     let fifo = d.join("config.fifo");
@@ -200,10 +218,7 @@ fn special_files_are_refused_as_config_include_and_params_file() {
         &["run", "narma10", "--config", s(&fifo)],
         &["config.fifo", "is a FIFO"],
     );
-    refused(
-        &["run", "narma10", "--config", s(&d)],
-        &["is a directory"],
-    );
+    refused(&["run", "narma10", "--config", s(&d)], &["is a directory"]);
     let big = d.join("big.toml");
     std::fs::write(&big, "#".repeat((1 << 20) + 1)).unwrap();
     refused(
@@ -232,14 +247,25 @@ fn special_files_are_refused_as_config_include_and_params_file() {
 #[test]
 fn errors_about_a_file_name_its_place_and_never_echo_it() {
     let d = dir("echo");
-    let passwd = "root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1:daemon:/usr/sbin:/usr/sbin/nologin\n";
+    let passwd =
+        "root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1:daemon:/usr/sbin:/usr/sbin/nologin\n";
     let fake = d.join("passwd");
     std::fs::write(&fake, passwd).unwrap();
     let include = d.join("include.yaml");
-    std::fs::write(&include, format!("launch:\n- include: {{file: {}}}\n", s(&fake))).unwrap();
-    let e = refused(&["launch", s(&include)], &["passwd", "line 1, column 1", "a string"]);
+    std::fs::write(
+        &include,
+        format!("launch:\n- include: {{file: {}}}\n", s(&fake)),
+    )
+    .unwrap();
+    let e = refused(
+        &["launch", s(&include)],
+        &["passwd", "line 1, column 1", "a string"],
+    );
     assert!(!e.contains("root:x") && !e.contains("nologin"), "{e}");
-    let e = refused(&["run", "narma10", "--config", s(&fake)], &["passwd", "line 1"]);
+    let e = refused(
+        &["run", "narma10", "--config", s(&fake)],
+        &["passwd", "line 1"],
+    );
     assert!(!e.contains("root:x") && !e.contains("nologin"), "{e}");
 }
 
@@ -261,7 +287,10 @@ fn a_schedule_whose_sum_wraps_is_refused() {
     std::fs::write(&cfg, "burn_in = 5000000\ntrain = 5000000\ntest = 1000\n").unwrap();
     refused(
         &["run", "narma10", "--config", s(&cfg)],
-        &["burn_in + train + test = 5000000 + 5000000 + 1000", "in all"],
+        &[
+            "burn_in + train + test = 5000000 + 5000000 + 1000",
+            "in all",
+        ],
     );
 }
 
@@ -281,7 +310,10 @@ fn nodes_refuse_a_wrapping_schedule_and_a_special_params_file_at_start_up() {
     for kind in ["device", "readout", "source"] {
         let mut args = vec!["node", kind, "--ros-args"];
         args.extend_from_slice(&wrap);
-        refused(&args, &["burn_in = 9223372036854775807", "at most 10000000"]);
+        refused(
+            &args,
+            &["burn_in = 9223372036854775807", "at most 10000000"],
+        );
     }
     refused(
         &["node", "device", "--ros-args", "--params-file", "/dev/zero"],

@@ -14,8 +14,8 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use swrc::recording::reader::{Recording, SummaryState, recover};
-use swrc::recording::writer::Overwrite;
 use swrc::recording::types::{AnyMessage, MessageType};
+use swrc::recording::writer::Overwrite;
 use swrc::recording::writer::{
     ChunkCompression, McapRecorder, OfferedQos, RecordOptions, WriteSummary,
 };
@@ -1450,9 +1450,15 @@ mod cli {
         let rec_path = d.join("recovered.mcap");
         let rec_s = rec_path.to_str().unwrap();
         let (code, out, err) = swrc(&["recover", cut_s, rec_s, "--json"]);
-        assert_eq!(code, 3, "a lossy recovery has its own exit status: {out}\n{err}");
+        assert_eq!(
+            code, 3,
+            "a lossy recovery has its own exit status: {out}\n{err}"
+        );
         assert!(out.contains(&format!("recovered {want} messages")), "{out}");
-        assert!(out.contains(&format!("..{cut} (")), "the lost range ends at the cut: {out}");
+        assert!(
+            out.contains(&format!("..{cut} (")),
+            "the lost range ends at the cut: {out}"
+        );
         let j = last_json(&out);
         assert_eq!(j["messages"], want);
         assert_eq!(j["lossless"], false);
@@ -1471,10 +1477,17 @@ mod cli {
         let (code, _, err) = swrc(&["info", junk.to_str().unwrap()]);
         assert_eq!(code, 1);
         assert_has(&err, &["error: ", "not an MCAP file"]);
-        let (code, _, err) = swrc(&["recover", junk.to_str().unwrap(), d.join("junk-out.mcap").to_str().unwrap()]);
+        let (code, _, err) = swrc(&[
+            "recover",
+            junk.to_str().unwrap(),
+            d.join("junk-out.mcap").to_str().unwrap(),
+        ]);
         assert_eq!(code, 1);
         assert!(err.contains("not an MCAP file"), "{err}");
-        assert!(!d.join("junk-out.mcap").exists(), "no output for an unreadable input");
+        assert!(
+            !d.join("junk-out.mcap").exists(),
+            "no output for an unreadable input"
+        );
         let (code, _, err) = swrc(&["info", d.join("none.mcap").to_str().unwrap()]);
         assert_eq!(code, 1);
         assert!(err.contains("none.mcap"), "{err}");
@@ -1633,7 +1646,11 @@ fn output_files_are_never_replaced() {
         .expect("an existing file is refused")
         .to_string();
     assert_has(&e, &["done.mcap", "does not exist yet", "--overwrite"]);
-    assert_eq!(fs::read(&w.path).unwrap(), done, "the refused file is untouched");
+    assert_eq!(
+        fs::read(&w.path).unwrap(),
+        done,
+        "the refused file is untouched"
+    );
 
     // Two writers on one file: the second is refused even with overwrite, and the first
     // writes a complete file.
@@ -1660,7 +1677,9 @@ fn output_files_are_never_replaced() {
                 .unwrap()
                 .to_string();
             assert!(e.contains("another process is writing"), "{e}");
-            let e = recover(&w.path, &p, Overwrite::Yes).unwrap_err().to_string();
+            let e = recover(&w.path, &p, Overwrite::Yes)
+                .unwrap_err()
+                .to_string();
             assert!(e.contains("another process is writing"), "{e}");
         }
     }
@@ -1681,16 +1700,25 @@ fn output_files_are_never_replaced() {
     let soft = d.join("soft.mcap");
     std::os::unix::fs::symlink(&w.path, &soft).unwrap();
     for out in [&w.path, &hard, &soft] {
-        let e = recover(&w.path, out, Overwrite::Yes).unwrap_err().to_string();
+        let e = recover(&w.path, out, Overwrite::Yes)
+            .unwrap_err()
+            .to_string();
         assert_has(&e, &["output", "same file", "done.mcap"]);
     }
-    let (code, _, err) = cli::swrc(&["recover", w.path.to_str().unwrap(), hard.to_str().unwrap(), "--overwrite"]);
+    let (code, _, err) = cli::swrc(&[
+        "recover",
+        w.path.to_str().unwrap(),
+        hard.to_str().unwrap(),
+        "--overwrite",
+    ]);
     assert_eq!(code, 1, "{err}");
     assert!(err.contains("same file"), "{err}");
     assert_eq!(fs::read(&w.path).unwrap(), done, "the input is untouched");
     let other = d.join("other.mcap");
     fs::write(&other, b"keep me").unwrap();
-    let e = recover(&w.path, &other, Overwrite::No).unwrap_err().to_string();
+    let e = recover(&w.path, &other, Overwrite::No)
+        .unwrap_err()
+        .to_string();
     assert_has(&e, &["other.mcap", "--overwrite"]);
     assert_eq!(fs::read(&other).unwrap(), b"keep me");
     let (code, _, err) = cli::swrc(&["recover", w.path.to_str().unwrap(), other.to_str().unwrap()]);

@@ -163,7 +163,14 @@ fn the_frame_builder_makes_a_real_zstd_frame() {
     bomb(&p, n, 1);
     let rec = swrc::recording::Recording::open_lenient(&p).unwrap();
     assert_eq!(rec.scan.chunks, 0);
-    assert!(rec.scan.error.unwrap().reason.to_lowercase().contains("crc"));
+    assert!(
+        rec.scan
+            .error
+            .unwrap()
+            .reason
+            .to_lowercase()
+            .contains("crc")
+    );
 }
 
 #[test]
@@ -199,7 +206,11 @@ fn a_decompression_bomb_is_refused_quickly_and_small() {
             "decompression bomb".into(),
         ];
         for w in &words {
-            assert!(text.contains(w), "swrc {}: '{w}' missing from: {text}", args[0]);
+            assert!(
+                text.contains(w),
+                "swrc {}: '{w}' missing from: {text}",
+                args[0]
+            );
         }
         assert!(wall < Duration::from_secs(5), "swrc {}: {wall:?}", args[0]);
         assert!(rss < 200_000_000, "swrc {}: peak RSS {rss} bytes", args[0]);
@@ -210,7 +221,11 @@ fn a_decompression_bomb_is_refused_quickly_and_small() {
 #[test]
 fn the_writer_refuses_chunks_the_readers_would_refuse() {
     let d = dir("chunk_size");
-    for (size, ok) in [(MAX_CHUNK_SIZE, true), (MAX_CHUNK_SIZE + 1, false), (1 << 30, false)] {
+    for (size, ok) in [
+        (MAX_CHUNK_SIZE, true),
+        (MAX_CHUNK_SIZE + 1, false),
+        (1 << 30, false),
+    ] {
         let opts = RecordOptions {
             chunk_size: size,
             ..Default::default()
@@ -218,10 +233,19 @@ fn the_writer_refuses_chunks_the_readers_would_refuse() {
         assert_eq!(opts.validate().is_ok(), ok, "{size}");
         if !ok {
             let e = opts.validate().unwrap_err().to_string();
-            assert!(e.contains("chunk_size") && e.contains(&MAX_CHUNK_BYTES.to_string()), "{e}");
+            assert!(
+                e.contains("chunk_size") && e.contains(&MAX_CHUNK_BYTES.to_string()),
+                "{e}"
+            );
             let (code, text, _, _) = measured(
                 &d,
-                &["record", "-o", d.join("x.mcap").to_str().unwrap(), "--chunk-size", &size.to_string()],
+                &[
+                    "record",
+                    "-o",
+                    d.join("x.mcap").to_str().unwrap(),
+                    "--chunk-size",
+                    &size.to_string(),
+                ],
             );
             assert_eq!(code, 1, "{text}");
             assert!(text.contains("chunk_size"), "{text}");

@@ -265,7 +265,10 @@ fn eval_refuses_a_recording_with_missing_steps_unless_told_to_skip() {
     let e = evaluate(&gappy, &a).unwrap();
     assert!(e.partial);
     assert_eq!(
-        (e.missing_steps["readout"].count, &e.missing_steps["readout"].listed),
+        (
+            e.missing_steps["readout"].count,
+            &e.missing_steps["readout"].listed
+        ),
         (1, &vec![r_gap])
     );
     assert_eq!(e.missing_steps["target"].listed, vec![t_gap]);

@@ -382,7 +382,10 @@ fn a_second_recorder_on_the_same_file_is_refused() {
             err.contains(file.to_str().unwrap()) && err.contains(words),
             "{args:?}: {err}"
         );
-        assert!(t0.elapsed() < Duration::from_secs(10), "{args:?}: refused late");
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "{args:?}: refused late"
+        );
     }
     // The first recorder goes on (more chunks reach the file); SIGINT closes it complete.
     wait_for_chunks(&file, 4, Duration::from_secs(60), &nodes);
@@ -391,7 +394,12 @@ fn a_second_recorder_on_the_same_file_is_refused() {
     unsafe {
         libc::kill(pid, libc::SIGINT);
     }
-    assert_eq!(nodes[2].wait_for(Duration::from_secs(15)), Some(0), "{}", logs(&nodes));
+    assert_eq!(
+        nodes[2].wait_for(Duration::from_secs(15)),
+        Some(0),
+        "{}",
+        logs(&nodes)
+    );
     drop(nodes);
     let info = last_json(
         &run_ok(

@@ -96,7 +96,12 @@ pub const MEMORY_FRACTION: f64 = 0.8;
 /// Physical memory of this machine in bytes, if the OS says.
 pub fn physical_memory() -> Option<u64> {
     // SAFETY: sysconf only reads system constants.
-    let (pages, size) = unsafe { (libc::sysconf(libc::_SC_PHYS_PAGES), libc::sysconf(libc::_SC_PAGESIZE)) };
+    let (pages, size) = unsafe {
+        (
+            libc::sysconf(libc::_SC_PHYS_PAGES),
+            libc::sysconf(libc::_SC_PAGESIZE),
+        )
+    };
     (pages > 0 && size > 0).then(|| (pages as u64).saturating_mul(size as u64))
 }
 

@@ -325,7 +325,9 @@ impl EvalReport {
                     Some(y) => {
                         return Err(Error::format(
                             "json",
-                            format!("key {k} is {y} in the report and {x} in the readout's figures"),
+                            format!(
+                                "key {k} is {y} in the report and {x} in the readout's figures"
+                            ),
                         ));
                     }
                     None => {
@@ -447,7 +449,8 @@ fn drop_incomplete_steps(s: &mut Streams, total: u64, task: EvalTask) {
     let complete = |k: u64, s: &Streams| {
         k >= x.end
             || (s.signal.contains_key(&k)
-                && x.target_from.is_none_or(|f| k < f || s.target.contains_key(&k))
+                && x.target_from
+                    .is_none_or(|f| k < f || s.target.contains_key(&k))
                 && (s.readout.contains_key(&k)
                     || (x.readout_by_current && !s.current.contains_key(&k))))
     };
@@ -503,7 +506,10 @@ fn schedule_steps(cfg: &RunConfig, task: EvalTask) -> Result<u64> {
     n.map(|n| n as u64).ok_or_else(|| {
         Error::invalid(
             "schedule",
-            format!("burn_in {} + train {} + test {}", cfg.burn_in, cfg.train, cfg.test),
+            format!(
+                "burn_in {} + train {} + test {}",
+                cfg.burn_in, cfg.train, cfg.test
+            ),
             "a total number of steps that fits in 64 bits",
         )
     })
@@ -870,7 +876,10 @@ mod tests {
 
     #[test]
     fn holes_are_counted_without_walking_the_range() {
-        let map: BTreeMap<u64, ()> = [0, 1, 5, 6, u64::MAX - 1].into_iter().map(|k| (k, ())).collect();
+        let map: BTreeMap<u64, ()> = [0, 1, 5, 6, u64::MAX - 1]
+            .into_iter()
+            .map(|k| (k, ()))
+            .collect();
         let m = holes(&map, 0, u64::MAX);
         // 2..5, 7..u64::MAX-1
         assert_eq!(m.count, 3 + (u64::MAX - 1 - 7));

@@ -1019,7 +1019,12 @@ pub fn recover(input: &Path, output: &Path, overwrite: Overwrite) -> Result<Reco
     }
     let rec = Recording::open_lenient(input)?;
     if rec.scan.messages == 0 && !rec.scan.damaged.is_empty() {
-        let d: Vec<String> = rec.scan.damaged.iter().map(DamagedRange::describe).collect();
+        let d: Vec<String> = rec
+            .scan
+            .damaged
+            .iter()
+            .map(DamagedRange::describe)
+            .collect();
         return Err(Error::format(
             &format!("recording {}", input.display()),
             format!(
@@ -1088,9 +1093,8 @@ pub fn recover(input: &Path, output: &Path, overwrite: Overwrite) -> Result<Reco
     let scan2 = scan(&rec.data, &mut cb)?;
     w.finish().map_err(werr)?;
     let mut sink = w.into_inner();
-    std::io::Write::flush(&mut sink).map_err(|e| {
-        crate::recording::writer::write_failure(output, &e, Some(&e))
-    })?;
+    std::io::Write::flush(&mut sink)
+        .map_err(|e| crate::recording::writer::write_failure(output, &e, Some(&e)))?;
     drop(sink);
     let damaged = scan2.damaged;
     let lost_messages = if damaged.iter().all(|d| d.messages.is_some()) {

@@ -650,7 +650,10 @@ mod tests {
             (2, 3.0, 0.010_641_925_085_117),
         ] {
             let got = scaled_expint(n, x) * (-x).exp();
-            assert!((got - en).abs() < 1e-9 * en, "E_{n}({x}) = {got}, want {en}");
+            assert!(
+                (got - en).abs() < 1e-9 * en,
+                "E_{n}({x}) = {got}, want {en}"
+            );
         }
         assert_eq!(scaled_expint(2, 0.0), 1.0);
         assert!(scaled_expint(1, 0.0).is_infinite());
@@ -666,7 +669,10 @@ mod tests {
             let bound = envelope_tail(a, big_t, n, d);
             // An upper bound, by less than the first term (plus the sum's own cut at 2e7).
             let cut = 1e-4 * sum;
-            assert!(bound >= sum - cut && bound <= sum + a + cut, "n {n} d {d}: {bound} vs {sum}");
+            assert!(
+                bound >= sum - cut && bound <= sum + a + cut,
+                "n {n} d {d}: {bound} vs {sum}"
+            );
         }
     }
 

@@ -1000,11 +1000,8 @@ fn node_key_matches(key: &str, fqn: &str) -> bool {
 /// compose a name. Nested parameter maps flatten to dotted names (`solver.dt`).
 pub fn read_params_file(path: &Path, node_fqn: &str) -> Result<Vec<(String, ParamValue)>> {
     let what = format!("params file {}", path.display());
-    let text = crate::input_file::read_text(
-        path,
-        "params file",
-        crate::input_file::MAX_TEXT_FILE_BYTES,
-    )?;
+    let text =
+        crate::input_file::read_text(path, "params file", crate::input_file::MAX_TEXT_FILE_BYTES)?;
     let root: Value = serde_yaml::from_str(&text)
         .map_err(|e| Error::format(&what, format!("not valid YAML: {e}")))?;
     let mut out = Vec::new();

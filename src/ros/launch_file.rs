@@ -27,7 +27,8 @@ use serde_yaml::{Mapping, Value};
 
 use super::args::{
     ParamValue, homogeneous, join_name, param_from_yaml, parse_value_text, read_params_file,
-    validate_namespace, validate_node_name, validate_param_name, validate_topic_name, yaml_kind, yaml_text,
+    validate_namespace, validate_node_name, validate_param_name, validate_topic_name, yaml_kind,
+    yaml_text,
 };
 use crate::{Error, Result};
 

@@ -72,7 +72,11 @@ impl NodeParams {
         };
         // A node with a `task` key checks that task's keys too (the source's lorenz series
         // is sized by lorenz_trajectories); other tasks (uniform) read none.
-        match own.get("task").and_then(|t| t.as_str()).map(TaskKind::parse) {
+        match own
+            .get("task")
+            .and_then(|t| t.as_str())
+            .map(TaskKind::parse)
+        {
             Some(Ok(task)) => config.validate_task(task)?,
             _ => config.validate()?,
         }
@@ -136,10 +140,7 @@ impl NodeParams {
 }
 
 /// Ranges of the nodes' own integer keys, all counts; keys not listed take 0 ..= 2^40.
-const OWN_INT_RANGES: &[(&str, i64, i64)] = &[
-    ("window", 0, 1 << 20),
-    ("chunk_size", 1, 1 << 30),
-];
+const OWN_INT_RANGES: &[(&str, i64, i64)] = &[("window", 0, 1 << 20), ("chunk_size", 1, 1 << 30)];
 const OWN_INT_DEFAULT_RANGE: (i64, i64) = (0, 1 << 40);
 
 /// Refuses an own integer key outside its range, naming the value as given (a negative
@@ -296,9 +297,12 @@ mod tests {
         NodeParams::parse(&short, &narma).unwrap();
         // A lorenz source checks the lorenz keys.
         let lorenz = [("task", ParamValue::Str("lorenz".into()))];
-        let e = NodeParams::parse(&[p("lorenz_trajectories", ParamValue::Int(1 << 30))], &lorenz)
-            .unwrap_err()
-            .to_string();
+        let e = NodeParams::parse(
+            &[p("lorenz_trajectories", ParamValue::Int(1 << 30))],
+            &lorenz,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("lorenz_trajectories"), "{e}");
     }
 

@@ -379,8 +379,7 @@ async fn serve(args: RosArgs) -> Result<()> {
     } else {
         Overwrite::No
     };
-    let mut recorder =
-        McapRecorder::create_with(std::path::Path::new(&output), &opts, overwrite)?;
+    let mut recorder = McapRecorder::create_with(std::path::Path::new(&output), &opts, overwrite)?;
     let mut node = RosNode::new("recorder", args, &params.declared)?;
     let fqns: Vec<String> = specs
         .iter()
