@@ -1122,16 +1122,12 @@ mod tests {
 
     /// Runs the core against an in-process device, messages in the order a graph delivers
     /// them (all signals and targets first, then each readout as it comes back).
-    fn drive_core(cfg: &RunConfig, task: Task, solver: &str) -> ReadoutCore {
-        let (mut device, _) = build_device(cfg).unwrap();
-        let mut core = ReadoutCore::new(cfg, task, solver, 1e-20, 64).unwrap();
-        let name = if task == Task::Narma10 {
-            "narma10"
-        } else {
-            "lorenz"
-        };
-        let series = task_series(cfg, name, 0).unwrap();
-        let mut queue: std::collections::VecDeque<Output> = Default::default();
+    /// Hands every input and target of `series` to `core`; returns what it sent out.
+    fn feed_series(
+        core: &mut ReadoutCore,
+        series: &[(Vec<f64>, Option<Vec<f64>>)],
+    ) -> std::collections::VecDeque<Output> {
+        let mut queue = std::collections::VecDeque::new();
         for (n, (u, y)) in series.iter().enumerate() {
             let sig = Signal {
                 step: n as u64,
@@ -1146,6 +1142,19 @@ mod tests {
             queue.extend(core.on_target(&tgt).unwrap());
             queue.extend(core.on_signal(&sig).unwrap());
         }
+        queue
+    }
+
+    fn drive_core(cfg: &RunConfig, task: Task, solver: &str) -> ReadoutCore {
+        let (mut device, _) = build_device(cfg).unwrap();
+        let mut core = ReadoutCore::new(cfg, task, solver, 1e-20, 64).unwrap();
+        let name = if task == Task::Narma10 {
+            "narma10"
+        } else {
+            "lorenz"
+        };
+        let series = task_series(cfg, name, 0).unwrap();
+        let mut queue = feed_series(&mut core, &series);
         let mut states = ContactStates::new(cfg.np);
         while let Some(o) = queue.pop_front() {
             if let Output::Current(c) = o {
@@ -1175,21 +1184,7 @@ mod tests {
         let mut core = ReadoutCore::new(cfg, Task::Narma10, "lstsq", 1e-20, 64).unwrap();
         core.set_on_gap(on_gap);
         let series = task_series(cfg, "narma10", 0).unwrap();
-        let mut queue: std::collections::VecDeque<Output> = Default::default();
-        for (n, (u, y)) in series.iter().enumerate() {
-            let sig = Signal {
-                step: n as u64,
-                values: u.clone(),
-                ..Default::default()
-            };
-            let tgt = Signal {
-                step: n as u64,
-                values: y.clone().unwrap(),
-                ..Default::default()
-            };
-            queue.extend(core.on_target(&tgt).unwrap());
-            queue.extend(core.on_signal(&sig).unwrap());
-        }
+        let mut queue = feed_series(&mut core, &series);
         let mut states = ContactStates::new(cfg.np);
         while let Some(o) = queue.pop_front() {
             let Output::Current(c) = o else { continue };
