@@ -422,3 +422,78 @@ fn sigkill_of_the_launcher_leaves_no_node_running() {
         read(&log)
     );
 }
+
+#[test]
+fn the_recorder_refuses_a_sample_too_large_to_record_and_records_the_next() {
+    if !dds_allowed("the_recorder_refuses_a_sample_too_large_to_record_and_records_the_next") {
+        return;
+    }
+    check_cyclonedds();
+    let dir = common::work_dir("ros_robustness", "recorder_oversize");
+    let d = domain(7);
+    let ns = format!("/rb_recsize_{}", std::process::id());
+    let out = dir.join("oversize.mcap");
+    let _ = fs::remove_file(&out);
+    let _device = start_node("device", &ns, None, d, &SMALL, &dir);
+    let mut recorder = start_node(
+        "recorder",
+        &ns,
+        None,
+        d,
+        &[("output", out.display().to_string())],
+        &dir,
+    );
+    // The recorder must have its subscriptions before the rogue writes (volatile QoS).
+    std::thread::sleep(Duration::from_secs(3));
+    // 4,300,000 values: 34.4 MB, over the 32 MiB a recording takes per message.
+    let (code, res) = rogue(
+        "oversize",
+        &[
+            "--domain".into(),
+            d.to_string(),
+            "--ns".into(),
+            ns.clone(),
+            "--contacts".into(),
+            "2".into(),
+            "--slots".into(),
+            "4".into(),
+            "--values".into(),
+            "4300000".into(),
+        ],
+        &dir,
+        Duration::from_secs(60),
+    );
+    assert_eq!(code, Some(0), "rogue: {res}\n{}", recorder.report());
+    // SAFETY: signalling a child this test started.
+    unsafe { libc::kill(recorder.child.id() as i32, libc::SIGINT) };
+    assert_eq!(
+        recorder.wait_for(Duration::from_secs(20)),
+        Some(0),
+        "{}",
+        recorder.report()
+    );
+    let log = fs::read_to_string(&recorder.log).unwrap();
+    let summary: serde_json::Value = log
+        .lines()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .unwrap_or_else(|| panic!("no closing JSON\n{}", recorder.report()));
+    let current = format!("{ns}/current");
+    assert_eq!(
+        summary["refused_oversize"][&current].as_u64(),
+        Some(1),
+        "{summary}"
+    );
+    assert_eq!(summary["topics"][&current].as_u64(), Some(1), "{summary}");
+    assert!(log.contains("samples over 33554432 bytes refused"), "{log}");
+    let rec = swrc::recording::Recording::open(&out).unwrap();
+    let mut steps = Vec::new();
+    rec.for_each(|m| {
+        if m.channel.topic == current {
+            steps.push(m.message_type.unwrap().decode(m.data)?.step());
+        }
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(steps, vec![Some(1)]);
+}

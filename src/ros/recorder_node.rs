@@ -12,7 +12,7 @@
 //! runs more than `window` steps ahead of what has been written, so nothing is lost and the
 //! writer's queue (its memory) stays bounded however long the run.
 
-use crate::recording::writer::{ChunkCompression, OfferedQos, Overwrite};
+use crate::recording::writer::{ChunkCompression, MAX_MESSAGE_BYTES, OfferedQos, Overwrite};
 use crate::recording::{McapRecorder, MessageType, RUN_METADATA, RecordOptions};
 use crate::ros::args::{ParamValue, RosArgs};
 use crate::ros::msgs::{
@@ -470,6 +470,7 @@ async fn serve(args: RosArgs) -> Result<()> {
     };
 
     let mut tasks = Vec::new();
+    let mut limits = Vec::new();
     for (i, s) in specs.iter().enumerate() {
         let qos = match OfferedQos::for_type(s.ty) {
             q if q == OfferedQos::stream() => stream_qos().history(History::KeepLast {
@@ -482,7 +483,17 @@ async fn serve(args: RosArgs) -> Result<()> {
         macro_rules! spawn {
             ($($t:ident),*) => {
                 match s.ty {
-                    $(MessageType::$t => spawn_topic::<$t>(node.subscription(&s.name, qos)?, i, tx),)*
+                    $(MessageType::$t => {
+                        // A sample the writer would refuse is refused by the DDS reader
+                        // before reassembly, and counted, instead of ending the recording.
+                        let (sub, limit) = node.capped_subscription::<$t>(
+                            &s.name,
+                            qos,
+                            MAX_MESSAGE_BYTES as usize,
+                        )?;
+                        limits.push((fqns[i].clone(), limit));
+                        spawn_topic::<$t>(sub, i, tx)
+                    })*
                 }
             };
         }
@@ -599,6 +610,20 @@ async fn serve(args: RosArgs) -> Result<()> {
         "closed {output}: {} messages, {} bytes, {} chunks",
         summary.messages, summary.file_bytes, summary.chunks
     ));
+    let oversize: BTreeMap<&str, u64> = limits
+        .iter()
+        .filter(|(_, l)| l.rejected() > 0)
+        .map(|(name, l)| (name.as_str(), l.rejected()))
+        .collect();
+    for (name, l) in &limits {
+        if l.rejected() > 0 {
+            node.log(&format!(
+                "{name}: {} samples over {MAX_MESSAGE_BYTES} bytes refused, not recorded (last announced {} bytes)",
+                l.rejected(),
+                l.last_size()
+            ));
+        }
+    }
     let topics: BTreeMap<&str, u64> = fqns
         .iter()
         .map(String::as_str)
@@ -613,6 +638,7 @@ async fn serve(args: RosArgs) -> Result<()> {
             "file_bytes": summary.file_bytes,
             "chunks": summary.chunks,
             "topics": topics,
+            "refused_oversize": oversize,
         })
     );
     // Let the final status reach its subscribers.
