@@ -96,9 +96,13 @@ fn a_second_device_with_another_alpha_fails_the_run_and_is_named() {
     params.push(("alpha", "0.05"));
     let mut intruder = start_node("device", &ns, Some("device_b"), d, &params, &dir);
     std::thread::sleep(Duration::from_millis(1500));
-    let out = launch_cmd(d, &small_launch_args(&ns))
-        .output()
-        .expect("swrc launch runs");
+    // Paced (850 steps at 500 Hz), so that the intruder has matched the readout's current
+    // writer before the run ends even on a loaded machine: a device that never hears the
+    // run cannot answer it.
+    let mut args = small_launch_args(&ns);
+    args.retain(|a| !a.starts_with("train:=") && !a.starts_with("test:="));
+    args.extend(["train:=600".into(), "test:=200".into(), "rate:=500".into()]);
+    let out = launch_cmd(d, &args).output().expect("swrc launch runs");
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
