@@ -1122,6 +1122,18 @@ mod tests {
 
     /// Runs the core against an in-process device, messages in the order a graph delivers
     /// them (all signals and targets first, then each readout as it comes back).
+    /// The device's answer to step `step`: m at every contact after it.
+    fn readout_of(step: u64, states: &ContactStates) -> ContactReadout {
+        ContactReadout {
+            step,
+            contacts: states.n_contacts as u32,
+            m_x: states.mx.clone(),
+            m_y: states.my.clone(),
+            m_z: states.mz.clone(),
+            ..Default::default()
+        }
+    }
+
     /// Hands every input and target of `series` to `core`; returns what it sent out.
     fn feed_series(
         core: &mut ReadoutCore,
@@ -1162,14 +1174,7 @@ mod tests {
                     device.reset();
                 }
                 device.process(&c.current_density, &mut states).unwrap();
-                let r = ContactReadout {
-                    step: c.step,
-                    contacts: cfg.np as u32,
-                    m_x: states.mx.clone(),
-                    m_y: states.my.clone(),
-                    m_z: states.mz.clone(),
-                    ..Default::default()
-                };
+                let r = readout_of(c.step, &states);
                 queue.extend(core.on_readout(&r).unwrap());
             }
         }
@@ -1195,14 +1200,7 @@ mod tests {
                 }
                 continue;
             }
-            let r = ContactReadout {
-                step: c.step,
-                contacts: cfg.np as u32,
-                m_x: states.mx.clone(),
-                m_y: states.my.clone(),
-                m_z: states.mz.clone(),
-                ..Default::default()
-            };
+            let r = readout_of(c.step, &states);
             queue.extend(core.on_readout(&r).unwrap());
         }
         core
