@@ -45,6 +45,24 @@ fn small_launch_args(ns: &str) -> Vec<String> {
 }
 
 /// Runs a rogue.py mode; returns (exit code, result JSON).
+/// `rogue.py oversize` arguments: one waveform of `values` values on `ns` (2 x 4 device).
+fn oversize_args(d: u32, ns: &str, values: u64) -> Vec<String> {
+    [
+        "--domain",
+        &d.to_string(),
+        "--ns",
+        ns,
+        "--contacts",
+        "2",
+        "--slots",
+        "4",
+        "--values",
+        &values.to_string(),
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
 fn rogue(
     mode: &str,
     args: &[String],
@@ -310,18 +328,7 @@ fn an_oversized_waveform_is_refused_counted_and_the_next_one_processed() {
     // 250,000 values: 2 MB, far over the cap from 2 x 4 values (64 KiB + 128 bytes).
     let (code, res) = rogue(
         "oversize",
-        &[
-            "--domain".into(),
-            d.to_string(),
-            "--ns".into(),
-            ns.clone(),
-            "--contacts".into(),
-            "2".into(),
-            "--slots".into(),
-            "4".into(),
-            "--values".into(),
-            "250000".into(),
-        ],
+        &oversize_args(d, &ns, 250000),
         &dir,
         Duration::from_secs(45),
     );
@@ -452,18 +459,7 @@ fn the_recorder_refuses_a_sample_too_large_to_record_and_records_the_next() {
     // 4,300,000 values: 34.4 MB, over the 32 MiB a recording takes per message.
     let (code, res) = rogue(
         "oversize",
-        &[
-            "--domain".into(),
-            d.to_string(),
-            "--ns".into(),
-            ns.clone(),
-            "--contacts".into(),
-            "2".into(),
-            "--slots".into(),
-            "4".into(),
-            "--values".into(),
-            "4300000".into(),
-        ],
+        &oversize_args(d, &ns, 4300000),
         &dir,
         Duration::from_secs(60),
     );
