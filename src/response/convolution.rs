@@ -10,23 +10,34 @@ use num_complex::Complex64 as C64;
 use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
 
-/// `channels` independent complex convolutions y_c = k_{kernel_of[c]} * x_c, one slot at a time.
+/// One routed convolution: output `output` += kernel `kernel` * input `input`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Route {
+    pub input: usize,
+    pub output: usize,
+    pub kernel: usize,
+}
+
+/// Complex convolutions y_o = sum over the routes into o of k_route * x_route.input, one
+/// slot at a time: each input's block spectrum is computed once and each output is
+/// transformed back once, however many routes share them.
 pub struct PartitionedConvolution {
     block: usize,
-    channels: usize,
+    inputs: usize,
+    outputs: usize,
     /// Number of FFT partitions (taps [B, L) split into blocks of B).
     parts: usize,
-    kernel_of: Vec<usize>,
+    routes: Vec<Route>,
     /// head[k][l], l < B: the direct taps of kernel k.
     head: Vec<Vec<C64>>,
     /// spectra[k][(p * 2B) + bin]: FFT_{2B} of taps [(p+1)B, (p+2)B) of kernel k.
     spectra: Vec<Vec<C64>>,
-    /// hist[c][0..2B]: previous block then the current one (time domain).
+    /// hist[i][0..2B]: previous block then the current one of input i (time domain).
     hist: Vec<Vec<C64>>,
-    /// fdl[c][(slot * 2B) + bin]: ring of the last `parts` input block spectra.
+    /// fdl[i][(slot * 2B) + bin]: ring of the last `parts` block spectra of input i.
     fdl: Vec<Vec<C64>>,
     fdl_head: usize,
-    /// FFT-path output for the current block and the overflow into the next.
+    /// FFT-path output of each output for the current block and the overflow into the next.
     cur: Vec<Vec<C64>>,
     next: Vec<Vec<C64>>,
     pos: usize,
@@ -38,9 +49,31 @@ pub struct PartitionedConvolution {
 }
 
 impl PartitionedConvolution {
-    /// Builds the convolution for `kernels` (each any length >= 1), with channel c using
-    /// kernel `kernel_of[c]`, and direct-head / partition size `block` (>= 1).
+    /// `kernel_of.len()` independent channels: channel c is y_c = k_{kernel_of[c]} * x_c.
+    /// Kernels may have any length >= 1; `block` (>= 1) is the direct-head / partition size.
     pub fn new(kernels: &[Vec<C64>], kernel_of: Vec<usize>, block: usize) -> Self {
+        let routes: Vec<Route> = kernel_of
+            .iter()
+            .enumerate()
+            .map(|(c, &kernel)| Route {
+                input: c,
+                output: c,
+                kernel,
+            })
+            .collect();
+        let n = routes.len();
+        Self::routed(kernels, routes, n, n, block)
+    }
+
+    /// Convolutions of `inputs` inputs into `outputs` outputs along `routes` (each route's
+    /// input, output and kernel index in range).
+    pub fn routed(
+        kernels: &[Vec<C64>],
+        routes: Vec<Route>,
+        inputs: usize,
+        outputs: usize,
+        block: usize,
+    ) -> Self {
         let block = block.max(1);
         let len = kernels.iter().map(Vec::len).max().unwrap_or(1).max(1);
         let parts = len.saturating_sub(block).div_ceil(block);
@@ -78,20 +111,20 @@ impl PartitionedConvolution {
                 s
             })
             .collect();
-        let channels = kernel_of.len();
-        let zeros = |len: usize| vec![vec![C64::new(0.0, 0.0); len]; channels];
+        let zeros = |count: usize, len: usize| vec![vec![C64::new(0.0, 0.0); len]; count];
         PartitionedConvolution {
             block,
-            channels,
+            inputs,
+            outputs,
             parts,
-            kernel_of,
+            routes,
             head,
             spectra,
-            hist: zeros(n),
-            fdl: zeros(parts.max(1) * n),
+            hist: zeros(inputs, n),
+            fdl: zeros(inputs, parts.max(1) * n),
             fdl_head: 0,
-            cur: zeros(block),
-            next: zeros(block),
+            cur: zeros(outputs, block),
+            next: zeros(outputs, block),
             pos: 0,
             fft,
             ifft,
@@ -101,9 +134,9 @@ impl PartitionedConvolution {
         }
     }
 
-    /// Number of channels.
+    /// Number of inputs (for [`PartitionedConvolution::new`]: of channels).
     pub fn channels(&self) -> usize {
-        self.channels
+        self.inputs
     }
 
     /// Clears the history (state as after construction).
@@ -121,22 +154,26 @@ impl PartitionedConvolution {
         self.fdl_head = 0;
     }
 
-    /// Feeds one slot: `x[c]` is the input of channel c, `y[c]` receives its output.
-    /// Both slices must have `channels()` entries (checked by the caller).
+    /// Feeds one slot: `x[i]` is input i, `y[o]` receives output o. The slices must have
+    /// `inputs` and `outputs` entries (checked by the caller).
     pub fn push(&mut self, x: &[C64], y: &mut [C64]) {
         let b = self.block;
         let at = b + self.pos;
-        for c in 0..self.channels {
-            let hist = &mut self.hist[c];
-            hist[at] = x[c];
-            let h = &self.head[self.kernel_of[c]];
+        for (hist, &v) in self.hist.iter_mut().zip(x) {
+            hist[at] = v;
+        }
+        for (o, cur) in y.iter_mut().zip(&self.cur) {
+            *o = cur[self.pos];
+        }
+        for r in &self.routes {
+            let h = &self.head[r.kernel];
             // hist[at - l] for l = 0..B-1 reaches back into the previous block.
-            let window = &hist[at + 1 - b..=at];
-            let mut s = self.cur[c][self.pos];
+            let window = &self.hist[r.input][at + 1 - b..=at];
+            let mut s = y[r.output];
             for (tap, v) in h.iter().zip(window.iter().rev()) {
                 s += tap * v;
             }
-            y[c] = s;
+            y[r.output] = s;
         }
         self.pos += 1;
         if self.pos == b {
@@ -149,40 +186,42 @@ impl PartitionedConvolution {
         let n = 2 * b;
         self.pos = 0;
         if self.parts == 0 {
-            for c in 0..self.channels {
-                self.hist[c].copy_within(b..n, 0);
+            for hist in &mut self.hist {
+                hist.copy_within(b..n, 0);
             }
             return;
         }
         self.fdl_head = (self.fdl_head + 1) % self.parts;
-        for c in 0..self.channels {
+        for i in 0..self.inputs {
             // Spectrum of the block just completed goes into the delay line.
-            self.buf[..b].copy_from_slice(&self.hist[c][b..n]);
+            self.buf[..b].copy_from_slice(&self.hist[i][b..n]);
             self.buf[b..].fill(C64::new(0.0, 0.0));
             self.fft
                 .process_with_scratch(&mut self.buf, &mut self.scratch);
             let slot = self.fdl_head * n;
-            self.fdl[c][slot..slot + n].copy_from_slice(&self.buf);
-            self.hist[c].copy_within(b..n, 0);
+            self.fdl[i][slot..slot + n].copy_from_slice(&self.buf);
+            self.hist[i].copy_within(b..n, 0);
         }
-        for c in 0..self.channels {
-            // Output block m = b + 1: sum_p K_p X_{m - p}, p = 1..parts.
+        for o in 0..self.outputs {
+            // Output block m = b + 1: sum over routes and p of K_p X_{m - p}, p = 1..parts.
             self.acc.fill(C64::new(0.0, 0.0));
-            let spec = &self.spectra[self.kernel_of[c]];
-            let fdl = &self.fdl[c];
-            for p in 0..self.parts {
-                let slot = (self.fdl_head + self.parts - p) % self.parts;
-                let k = &spec[p * n..(p + 1) * n];
-                let xs = &fdl[slot * n..(slot + 1) * n];
-                for ((a, kk), xx) in self.acc.iter_mut().zip(k).zip(xs) {
-                    *a += kk * xx;
+            for r in self.routes.iter().filter(|r| r.output == o) {
+                let spec = &self.spectra[r.kernel];
+                let fdl = &self.fdl[r.input];
+                for p in 0..self.parts {
+                    let slot = (self.fdl_head + self.parts - p) % self.parts;
+                    let k = &spec[p * n..(p + 1) * n];
+                    let xs = &fdl[slot * n..(slot + 1) * n];
+                    for ((a, kk), xx) in self.acc.iter_mut().zip(k).zip(xs) {
+                        *a += kk * xx;
+                    }
                 }
             }
             self.ifft
                 .process_with_scratch(&mut self.acc, &mut self.scratch);
             for m in 0..b {
-                self.cur[c][m] = self.next[c][m] + self.acc[m];
-                self.next[c][m] = self.acc[b + m];
+                self.cur[o][m] = self.next[o][m] + self.acc[m];
+                self.next[o][m] = self.acc[b + m];
             }
         }
     }
@@ -237,6 +276,44 @@ mod tests {
             }
             assert!(worst < 1e-12, "len {len} block {block}: worst {worst:e}");
         }
+    }
+
+    #[test]
+    fn routed_equals_the_direct_sum() {
+        let mut seed = 11;
+        let kernels: Vec<Vec<C64>> = (0..3)
+            .map(|k| {
+                (0..40 + 13 * k)
+                    .map(|_| C64::new(lcg(&mut seed), lcg(&mut seed)))
+                    .collect()
+            })
+            .collect();
+        let routes = vec![
+            Route { input: 0, output: 0, kernel: 0 },
+            Route { input: 1, output: 0, kernel: 1 },
+            Route { input: 1, output: 1, kernel: 2 },
+            Route { input: 0, output: 1, kernel: 0 },
+        ];
+        let mut conv = PartitionedConvolution::routed(&kernels, routes.clone(), 2, 2, 8);
+        let steps = 200;
+        let xs: Vec<[C64; 2]> = (0..steps)
+            .map(|_| [C64::new(lcg(&mut seed), 0.0), C64::new(lcg(&mut seed), lcg(&mut seed))])
+            .collect();
+        let mut y = [C64::new(0.0, 0.0); 2];
+        let mut worst = 0.0_f64;
+        for s in 0..steps {
+            conv.push(&xs[s], &mut y);
+            let mut direct = [C64::new(0.0, 0.0); 2];
+            for r in &routes {
+                for (l, tap) in kernels[r.kernel].iter().enumerate().take(s + 1) {
+                    direct[r.output] += tap * xs[s - l][r.input];
+                }
+            }
+            for o in 0..2 {
+                worst = worst.max((direct[o] - y[o]).norm());
+            }
+        }
+        assert!(worst < 1e-12, "worst {worst:e}");
     }
 
     #[test]
