@@ -20,6 +20,23 @@ pub const MAX_TEXT_FILE_BYTES: u64 = 1 << 20;
 /// line and column of the first bad byte). No error quotes the file's content.
 pub fn read_text(path: &Path, what: &str, cap: u64) -> Result<String> {
     let label = format!("{what} {}", path.display());
+    let bytes = read_bytes(path, what, cap)?;
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let (line, column) = line_column(e.as_bytes(), at);
+        Error::format(
+            &label,
+            format!("byte {at} (line {line}, column {column}) is not UTF-8: expected UTF-8 text"),
+        )
+    })
+}
+
+/// Reads the file `path` as bytes, with the checks of [`read_text`] but no UTF-8 check.
+///
+/// # Errors
+/// As [`read_text`], without the UTF-8 case.
+pub fn read_bytes(path: &Path, what: &str, cap: u64) -> Result<Vec<u8>> {
+    let label = format!("{what} {}", path.display());
     let io = |source| Error::Io {
         path: path.display().to_string(),
         source,
@@ -62,14 +79,7 @@ pub fn read_text(path: &Path, what: &str, cap: u64) -> Result<String> {
     if bytes.len() as u64 > cap {
         return Err(too_large(bytes.len() as u64));
     }
-    String::from_utf8(bytes).map_err(|e| {
-        let at = e.utf8_error().valid_up_to();
-        let (line, column) = line_column(e.as_bytes(), at);
-        Error::format(
-            &label,
-            format!("byte {at} (line {line}, column {column}) is not UTF-8: expected UTF-8 text"),
-        )
-    })
+    Ok(bytes)
 }
 
 /// 1-based line and column (in bytes) of byte offset `at` of `text`.

@@ -7,6 +7,7 @@ pub mod error;
 pub mod fuzz;
 pub mod geometry;
 pub mod input_file;
+pub mod kernel;
 pub mod linalg;
 pub mod micromag;
 pub mod physics;

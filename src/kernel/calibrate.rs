@@ -1,0 +1,657 @@
+//! `swrc calibrate`: measures an `llg` film's step responses, one source contact at a time
+//! (DESIGN §4, `kernel`).
+//!
+//! Each job builds the relaxed film, switches on a current step of `amplitude_jc * jc` at
+//! one contact and samples m at every contact each `sample_dt` (the device's slot). The
+//! step response per unit jc is S_ij(t) = (m_i(t) - m_i(0)) / amplitude_jc.
+//!
+//! - **Settling.** A source runs in windows of `window`; it stops when the L1 mass of its
+//!   kernel (sum of |S(t + dt) - S(t)| over contacts, x and y) in the last window falls below
+//!   `settle` of its largest window, or at `max_duration`. The tail beyond the end is cut
+//!   (S held constant); its mass is estimated by geometric extrapolation from the last two
+//!   windows and recorded (`tail_rel_l1`).
+//! - **Symmetry.** With the fixed layer along x, the film's only exact symmetry is the
+//!   180-degree rotation about its centre (the square mesh and an even ring map onto
+//!   themselves, p -> -p, i.e. J -> -J, and (m_x, m_y) -> -(m_x, m_y)); so S_{i+h, j+h} =
+//!   S_ij with h = Np / 2, and only sources 0 .. h-1 are driven. 90-degree rotations turn p
+//!   into e_y and mirrors flip m_z: neither holds. Source h is also driven over a short window
+//!   and compared with its image (`symmetry_check`).
+//! - **Linearity.** Source 0 is driven over a short window at other amplitudes (by default
+//!   0.5x, 2x and 1 jc, the largest current of the protocol) and compared per unit jc.
+//! - **Restartable.** Each finished job is written to `<out>.parts/<job>.npz`, tagged with the
+//!   film and calibration settings; a rerun with the same settings reuses it.
+
+use super::file::{
+    Calibration, FilmSpec, KernelFile, LinearityPoint, SymmetryCheck, integrator_fields,
+};
+use super::npz::{self, Array};
+use crate::device::{ContactStates, Device};
+use crate::micromag::device::{LlgDevice, LlgSpec};
+use crate::physics::reference_current_density;
+use crate::{Error, Result};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+/// Settings of a calibration.
+#[derive(Debug, Clone)]
+pub struct CalibrateOptions {
+    /// The film; `theta` is ignored (the sampling interval is `sample_dt`).
+    pub llg: LlgSpec,
+    /// Sampling interval, s.
+    pub sample_dt: f64,
+    /// Step current in units of jc.
+    pub amplitude_jc: f64,
+    /// Settling threshold, window and cap (module docs).
+    pub settle: f64,
+    pub window: f64,
+    pub max_duration: f64,
+    /// Window of the symmetry and linearity checks, s (0: no checks).
+    pub check_window: f64,
+    /// Amplitudes of the linearity check, in jc.
+    pub linearity_amplitudes: Vec<f64>,
+    /// Worker threads (one job each).
+    pub threads: usize,
+    /// Directory of the per-job results (restart), `None`: none kept.
+    pub parts_dir: Option<PathBuf>,
+    /// Progress on stderr.
+    pub progress: bool,
+}
+
+impl CalibrateOptions {
+    /// Defaults for the film `llg`: 25 ps sampling, 0.25 jc steps, settle 1e-3 over 2.5 ns
+    /// windows, at most 60 ns, 2.5 ns checks at 0.5x, 2x and 1 jc.
+    pub fn new(llg: LlgSpec) -> Self {
+        CalibrateOptions {
+            llg,
+            sample_dt: 25e-12,
+            amplitude_jc: 0.25,
+            settle: 1e-3,
+            window: 2.5e-9,
+            max_duration: 60e-9,
+            check_window: 2.5e-9,
+            linearity_amplitudes: vec![0.125, 0.5, 1.0],
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(2)),
+            parts_dir: None,
+            progress: true,
+        }
+    }
+
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        let mut llg = self.llg.clone();
+        llg.theta = self.sample_dt;
+        llg.validate()?;
+        let pos = |name: &str, v: f64, allowed: &str| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::invalid(name, v, allowed))
+            }
+        };
+        pos("sample_dt", self.sample_dt, "a finite interval > 0 s")?;
+        pos("amplitude", self.amplitude_jc, "a step current > 0 (units of jc)")?;
+        for &a in &self.linearity_amplitudes {
+            pos("linearity", a, "amplitudes > 0 (units of jc)")?;
+        }
+        if !(self.settle > 0.0 && self.settle < 1.0) {
+            return Err(Error::invalid("settle", self.settle, "0 < settle < 1"));
+        }
+        if !(self.window.is_finite() && self.window >= 2.0 * self.sample_dt) {
+            return Err(Error::invalid(
+                "window",
+                self.window,
+                "a window of at least 2 samples",
+            ));
+        }
+        if !(self.max_duration.is_finite()
+            && self.max_duration >= self.window
+            && self.max_duration <= 1e-6)
+        {
+            return Err(Error::invalid(
+                "max_duration",
+                self.max_duration,
+                "window <= max_duration <= 1e-6 s",
+            ));
+        }
+        if !(self.check_window.is_finite() && self.check_window >= 0.0) {
+            return Err(Error::invalid(
+                "check_window",
+                self.check_window,
+                "a window >= 0 s (0: no checks)",
+            ));
+        }
+        if self.threads == 0 || self.threads > 64 {
+            return Err(Error::invalid("threads", self.threads, "1 ..= 64"));
+        }
+        Ok(())
+    }
+}
+
+/// One unit of work: a step at `source` of `amplitude_jc`, for `duration` or until settled.
+#[derive(Debug, Clone)]
+struct Job {
+    name: String,
+    source: usize,
+    amplitude_jc: f64,
+    /// Settles early (the main sources) or runs the fixed window (checks).
+    settles: bool,
+    max_samples: usize,
+}
+
+/// A finished job: m0 `[3][Np]` and per-sample deltas `[3][Np][n]` per unit jc.
+#[derive(Debug, Clone)]
+struct JobResult {
+    m0: Vec<f64>,
+    samples: usize,
+    /// `delta[(c * np + i) * samples + k]`.
+    delta: Vec<f64>,
+    tail_rel_l1: f64,
+}
+
+/// The settings a job's result depends on, as the tag of its part file.
+fn part_tag(opts: &CalibrateOptions, job: &Job) -> String {
+    let (integ, max_err, dt) = integrator_fields(&opts.llg.integrator);
+    format!(
+        "{}|{integ}|{max_err:?}|{dt:?}|{:e}|{:e}|{:e}|{:e}|{:e}|{:e}|{}|{}|{}",
+        serde_json::to_string(&FilmSpec::of(&opts.llg)).unwrap_or_default(),
+        opts.llg.relax_time,
+        opts.llg.relax_alpha,
+        opts.sample_dt,
+        job.amplitude_jc,
+        opts.settle,
+        opts.window,
+        job.source,
+        job.settles,
+        job.max_samples,
+    )
+}
+
+fn load_part(path: &Path, tag: &str, np: usize) -> Option<JobResult> {
+    let bytes = std::fs::read(path).ok()?;
+    let members = npz::read(&bytes, "part").ok()?;
+    let mut got_tag = None;
+    let mut m0 = None;
+    let mut delta = None;
+    let mut tail = None;
+    for (name, a) in members {
+        match (name.as_str(), a) {
+            ("tag", Array::Str(s)) => got_tag = Some(s),
+            ("m0", Array::F64 { data, .. }) => m0 = Some(data),
+            ("delta", Array::F64 { data, shape }) => delta = Some((data, shape)),
+            ("tail", Array::F64 { data, .. }) => tail = data.first().copied(),
+            _ => {}
+        }
+    }
+    if got_tag.as_deref() != Some(tag) {
+        return None;
+    }
+    let (delta, shape) = delta?;
+    let m0 = m0?;
+    (shape.len() == 3 && shape[0] == 3 && shape[1] == np && m0.len() == 3 * np).then(|| {
+        JobResult {
+            m0,
+            samples: shape[2],
+            delta,
+            tail_rel_l1: tail.unwrap_or(f64::INFINITY),
+        }
+    })
+}
+
+fn save_part(path: &Path, tag: &str, np: usize, r: &JobResult) -> Result<()> {
+    let bytes = npz::write(&[
+        ("tag", &Array::Str(tag.into())),
+        (
+            "m0",
+            &Array::F64 {
+                shape: vec![3, np],
+                data: r.m0.clone(),
+            },
+        ),
+        (
+            "delta",
+            &Array::F64 {
+                shape: vec![3, np, r.samples],
+                data: r.delta.clone(),
+            },
+        ),
+        (
+            "tail",
+            &Array::F64 {
+                shape: vec![1],
+                data: vec![r.tail_rel_l1],
+            },
+        ),
+    ]);
+    let tmp = path.with_extension("tmp");
+    let io = |source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    std::fs::write(&tmp, bytes).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+/// Progress shared by the workers: simulated samples done out of the planned total.
+struct Progress {
+    done: AtomicU64,
+    total: AtomicU64,
+    bar: Option<indicatif::ProgressBar>,
+    started: Instant,
+    last_line: Mutex<f64>,
+    enabled: bool,
+}
+
+impl Progress {
+    fn new(total: u64, enabled: bool) -> Self {
+        let bar = (enabled && std::io::stderr().is_terminal()).then(|| {
+            let bar = indicatif::ProgressBar::new(total);
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "calibrate {elapsed_precise} [{bar:40}] {percent}% of the planned samples, \
+                 ETA {eta_precise} {msg}",
+            ) {
+                bar.set_style(style.progress_chars("=> "));
+            }
+            bar
+        });
+        Progress {
+            done: AtomicU64::new(0),
+            total: AtomicU64::new(total),
+            bar,
+            started: Instant::now(),
+            last_line: Mutex::new(0.0),
+            enabled,
+        }
+    }
+
+    fn add(&self, n: u64) {
+        let done = self.done.fetch_add(n, Ordering::Relaxed) + n;
+        let total = self.total.load(Ordering::Relaxed).max(1);
+        if let Some(bar) = &self.bar {
+            bar.set_position(done);
+            return;
+        }
+        if !self.enabled {
+            return;
+        }
+        // Without a terminal: one line every 5% of the plan.
+        let frac = done as f64 / total as f64;
+        let Ok(mut last) = self.last_line.lock() else {
+            return;
+        };
+        if frac - *last >= 0.05 {
+            *last = frac;
+            let el = self.started.elapsed().as_secs_f64();
+            let eta = if frac > 0.0 { el / frac - el } else { 0.0 };
+            eprintln!(
+                "calibrate: {:.0}% of the planned samples, {el:.0} s elapsed, ETA {eta:.0} s",
+                100.0 * frac
+            );
+        }
+    }
+
+    /// A job settled early: its unrun samples leave the plan.
+    fn shrink(&self, n: u64) {
+        let total = self.total.fetch_sub(n, Ordering::Relaxed).saturating_sub(n);
+        if let Some(bar) = &self.bar {
+            bar.set_length(total);
+        }
+    }
+
+    fn note(&self, line: &str) {
+        match &self.bar {
+            Some(bar) => bar.println(line),
+            None if self.enabled => eprintln!("{line}"),
+            None => {}
+        }
+    }
+}
+
+/// L1 mass of the kernel in samples `[a, b)` of a `[3][np][n]` delta array (x and y).
+fn window_mass(delta: &[f64], np: usize, n: usize, a: usize, b: usize) -> f64 {
+    let mut s = 0.0;
+    for c in 0..2 {
+        for i in 0..np {
+            let row = &delta[(c * np + i) * n..(c * np + i + 1) * n];
+            for k in a.max(1)..b.min(n) {
+                s += (row[k] - row[k - 1]).abs();
+            }
+            if a == 0 && n > 0 {
+                s += row[0].abs();
+            }
+        }
+    }
+    s
+}
+
+fn run_job(opts: &CalibrateOptions, job: &Job, progress: &Progress) -> Result<JobResult> {
+    let mut llg = opts.llg.clone();
+    llg.theta = opts.sample_dt;
+    llg.progress = false;
+    llg.slots_per_step = 1;
+    let np = llg.ring.n_contacts;
+    let mut dev = LlgDevice::new(llg)?;
+    let m = dev.magnetisation().clone();
+    let mut m0 = vec![0.0; 3 * np];
+    for (i, region) in dev.contacts().iter().enumerate() {
+        let v = region.average(&m);
+        for c in 0..3 {
+            m0[c * np + i] = v[c];
+        }
+    }
+    let jc = reference_current_density(opts.llg.ring.radius);
+    let window = ((opts.window / opts.sample_dt).round() as usize).max(2);
+    let chunk = window.min(job.max_samples);
+    let mut row = vec![0.0; np];
+    row[job.source] = job.amplitude_jc * jc;
+    let currents: Vec<f64> = row.iter().copied().cycle().take(chunk * np).collect();
+    let mut out = ContactStates::new(np);
+    let mut series: Vec<[Vec<f64>; 3]> = (0..np)
+        .map(|_| [Vec::new(), Vec::new(), Vec::new()])
+        .collect();
+    let mut masses: Vec<f64> = Vec::new();
+    let mut samples = 0;
+    let flat = |series: &[[Vec<f64>; 3]], n: usize| {
+        let mut d = vec![0.0; 3 * np * n];
+        for c in 0..3 {
+            for i in 0..np {
+                let src = &series[i][c];
+                d[(c * np + i) * n..(c * np + i + 1) * n].copy_from_slice(&src[..n]);
+            }
+        }
+        d
+    };
+    while samples < job.max_samples {
+        let n = chunk.min(job.max_samples - samples);
+        dev.process(&currents[..n * np], &mut out)?;
+        for s in 0..n {
+            for i in 0..np {
+                let k = s * np + i;
+                let v = [out.mx[k], out.my[k], out.mz[k]];
+                for c in 0..3 {
+                    series[i][c].push((v[c] - m0[c * np + i]) / job.amplitude_jc);
+                }
+            }
+        }
+        samples += n;
+        progress.add(n as u64);
+        if job.settles {
+            let d = flat(&series, samples);
+            masses.push(window_mass(&d, np, samples, samples - n, samples));
+            let peak = masses.iter().fold(0.0_f64, |a, &b| a.max(b));
+            if masses.len() >= 2 && *masses.last().unwrap_or(&0.0) < opts.settle * peak {
+                progress.shrink((job.max_samples - samples) as u64);
+                break;
+            }
+        }
+    }
+    let delta = flat(&series, samples);
+    let total: f64 = masses.iter().sum();
+    let tail_rel_l1 = match masses.as_slice() {
+        [.., a, b] if *a > 0.0 && b < a && total > 0.0 => {
+            let r = b / a;
+            b * r / (1.0 - r) / total
+        }
+        [.., _, _] => f64::INFINITY,
+        _ => 0.0,
+    };
+    Ok(JobResult {
+        m0,
+        samples,
+        delta,
+        tail_rel_l1,
+    })
+}
+
+/// RMS of `a - b` over RMS of `b`, components x and y, the first `n` samples of both.
+fn rel_rms(a: &JobResult, b: &JobResult, np: usize, n: usize) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for c in 0..2 {
+        for i in 0..np {
+            for k in 0..n {
+                let x = a.delta[(c * np + i) * a.samples + k];
+                let y = b.delta[(c * np + i) * b.samples + k];
+                num += (x - y) * (x - y);
+                den += y * y;
+            }
+        }
+    }
+    if den > 0.0 { (num / den).sqrt() } else { f64::NAN }
+}
+
+/// Runs the calibration and assembles the kernel file.
+///
+/// # Errors
+/// Invalid options, solver failures, part-file I/O.
+pub fn calibrate(opts: &CalibrateOptions) -> Result<KernelFile> {
+    opts.validate()?;
+    let started = Instant::now();
+    let np = opts.llg.ring.n_contacts;
+    let c2 = np.is_multiple_of(2) && np >= 2;
+    let h = if c2 { np / 2 } else { np };
+    let max_samples = (opts.max_duration / opts.sample_dt).round() as usize;
+    let check_samples = (opts.check_window / opts.sample_dt).round() as usize;
+    let mut jobs: Vec<Job> = (0..h)
+        .map(|j| Job {
+            name: format!("source{j}"),
+            source: j,
+            amplitude_jc: opts.amplitude_jc,
+            settles: true,
+            max_samples,
+        })
+        .collect();
+    if check_samples > 0 {
+        if c2 {
+            jobs.push(Job {
+                name: format!("check-source{h}"),
+                source: h,
+                amplitude_jc: opts.amplitude_jc,
+                settles: false,
+                max_samples: check_samples,
+            });
+        }
+        for &a in &opts.linearity_amplitudes {
+            jobs.push(Job {
+                name: format!("linearity-{a:e}jc"),
+                source: 0,
+                amplitude_jc: a,
+                settles: false,
+                max_samples: check_samples,
+            });
+        }
+    }
+    if let Some(dir) = &opts.parts_dir {
+        std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+            path: dir.display().to_string(),
+            source,
+        })?;
+    }
+    let results: Vec<Mutex<Option<JobResult>>> = jobs.iter().map(|_| Mutex::new(None)).collect();
+    let mut todo = Vec::new();
+    for (k, job) in jobs.iter().enumerate() {
+        let reused = opts.parts_dir.as_ref().and_then(|dir| {
+            load_part(&dir.join(format!("{}.npz", job.name)), &part_tag(opts, job), np)
+        });
+        match reused {
+            Some(r) => {
+                if opts.progress {
+                    eprintln!("calibrate: {} reused from the parts directory", job.name);
+                }
+                if let Ok(mut slot) = results[k].lock() {
+                    *slot = Some(r);
+                }
+            }
+            None => todo.push(k),
+        }
+    }
+    let planned: u64 = todo.iter().map(|&k| jobs[k].max_samples as u64).sum();
+    let progress = Progress::new(planned, opts.progress);
+    let next = AtomicU64::new(0);
+    let first_error: Mutex<Option<Error>> = Mutex::new(None);
+    std::thread::scope(|scope| {
+        for _ in 0..opts.threads.min(todo.len().max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let at = next.fetch_add(1, Ordering::Relaxed) as usize;
+                    let Some(&k) = todo.get(at) else { break };
+                    if first_error.lock().map(|e| e.is_some()).unwrap_or(true) {
+                        break;
+                    }
+                    let job = &jobs[k];
+                    let t0 = Instant::now();
+                    let outcome = run_job(opts, job, &progress).and_then(|r| {
+                        if let Some(dir) = &opts.parts_dir {
+                            let path = dir.join(format!("{}.npz", job.name));
+                            save_part(&path, &part_tag(opts, job), np, &r)?;
+                        }
+                        Ok(r)
+                    });
+                    match outcome {
+                        Ok(r) => {
+                            progress.note(&format!(
+                                "calibrate: {} done: {:.2} ns simulated in {:.0} s",
+                                job.name,
+                                r.samples as f64 * opts.sample_dt * 1e9,
+                                t0.elapsed().as_secs_f64()
+                            ));
+                            if let Ok(mut slot) = results[k].lock() {
+                                *slot = Some(r);
+                            }
+                        }
+                        Err(e) => {
+                            if let Ok(mut slot) = first_error.lock() {
+                                slot.get_or_insert(Error::numerical(
+                                    "calibrate",
+                                    format!("{}: {e}", job.name),
+                                ));
+                            }
+                        }
+                    }
+                }
+            });
+        }
+    });
+    if let Some(bar) = &progress.bar {
+        bar.finish_and_clear();
+    }
+    if let Ok(mut e) = first_error.lock()
+        && let Some(e) = e.take()
+    {
+        return Err(e);
+    }
+    let results: Vec<JobResult> = results
+        .into_iter()
+        .map(|m| m.into_inner().ok().flatten())
+        .collect::<Option<Vec<_>>>()
+        .ok_or_else(|| Error::numerical("calibrate", "a job left no result"))?;
+    assemble(opts, &jobs, &results, started.elapsed().as_secs_f64(), c2, h)
+}
+
+fn assemble(
+    opts: &CalibrateOptions,
+    jobs: &[Job],
+    results: &[JobResult],
+    wall_s: f64,
+    c2: bool,
+    h: usize,
+) -> Result<KernelFile> {
+    let np = opts.llg.ring.n_contacts;
+    let t = results[..h].iter().map(|r| r.samples).max().unwrap_or(1);
+    let mut step = vec![0.0; 3 * np * np * t];
+    // Contact k's image under the 180-degree rotation.
+    let image = |k: usize| (k + h) % np;
+    for (j, r) in results[..h].iter().enumerate() {
+        for c in 0..3 {
+            for i in 0..np {
+                let src = &r.delta[(c * np + i) * r.samples..(c * np + i + 1) * r.samples];
+                let last = *src.last().unwrap_or(&0.0);
+                for k in 0..t {
+                    let v = src.get(k).copied().unwrap_or(last);
+                    step[((c * np + i) * np + j) * t + k] = v;
+                    if c2 {
+                        // J -> -J and (m_x, m_y) -> -(m_x, m_y): S^{x,y} keeps its sign;
+                        // m_z is even in both.
+                        step[((c * np + image(i)) * np + image(j)) * t + k] = v;
+                    }
+                }
+            }
+        }
+    }
+    let m0 = results[0].m0.clone();
+    let mut symmetry_check = None;
+    let mut linearity = Vec::new();
+    for (job, r) in jobs.iter().zip(results).skip(h) {
+        let n = r.samples;
+        if job.name.starts_with("check-") {
+            // The mapped source h, built like a measured result for the comparison.
+            let mut mapped = JobResult {
+                m0: Vec::new(),
+                samples: n,
+                delta: vec![0.0; 3 * np * n],
+                tail_rel_l1: 0.0,
+            };
+            for c in 0..3 {
+                for i in 0..np {
+                    for k in 0..n.min(t) {
+                        mapped.delta[(c * np + i) * n + k] =
+                            step[((c * np + i) * np + job.source) * t + k];
+                    }
+                }
+            }
+            symmetry_check = Some(SymmetryCheck {
+                source: job.source,
+                mapped_from: image(job.source),
+                window_s: n as f64 * opts.sample_dt,
+                rel_rms: rel_rms(&mapped, r, np, n.min(t)),
+            });
+        } else {
+            linearity.push(LinearityPoint {
+                amplitude_jc: job.amplitude_jc,
+                source: 0,
+                window_s: n as f64 * opts.sample_dt,
+                rel_rms: rel_rms(r, &results[0], np, n.min(results[0].samples)),
+            });
+        }
+    }
+    let (integrator, max_err, dt) = integrator_fields(&opts.llg.integrator);
+    let calibration = Calibration {
+        integrator,
+        max_err,
+        dt,
+        relax_time: opts.llg.relax_time,
+        relax_alpha: opts.llg.relax_alpha,
+        sample_dt: opts.sample_dt,
+        n_samples: t,
+        amplitude_jc: opts.amplitude_jc,
+        jc: reference_current_density(opts.llg.ring.radius),
+        sources_measured: (0..h).collect(),
+        symmetry: if c2 { "c2".into() } else { "none".into() },
+        symmetry_check,
+        linearity,
+        settle: opts.settle,
+        window_s: opts.window,
+        max_duration_s: opts.max_duration,
+        duration_s: results[..h]
+            .iter()
+            .map(|r| r.samples as f64 * opts.sample_dt)
+            .collect(),
+        tail_rel_l1: results[..h]
+            .iter()
+            .map(|r| r.tail_rel_l1)
+            .fold(0.0, f64::max),
+        wall_s,
+        threads: opts.threads,
+        swrc_version: env!("CARGO_PKG_VERSION").into(),
+    };
+    Ok(KernelFile::new(
+        FilmSpec::of(&opts.llg),
+        calibration,
+        m0,
+        step,
+    ))
+}

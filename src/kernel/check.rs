@@ -1,0 +1,305 @@
+//! `swrc physics kernel-check`: the kernel backend against direct LLG on the same film and
+//! the same input (README, "Kernel vs direct LLG").
+//!
+//! A reduced film, calibrated (or given), is driven by the paper's masked NARMA10 input
+//! (seed 1) through both models: the relative RMS error of m_x over every contact and slot
+//! after the first 20 steps, at 1x, 0.5x and 2x the protocol's current; then MC and NARMA10
+//! NRMSE from a reduced schedule, same seeds, both models. The direct LLG runs share the
+//! worker threads.
+
+use super::calibrate::{CalibrateOptions, calibrate};
+use crate::config::RunConfig;
+use crate::device::{ContactStates, Device};
+use crate::micromag::LlgDevice;
+use crate::reservoir::mask::{Mask, MaskValues};
+use crate::tasks::experiment::{self, narma_series};
+use crate::{Error, Result};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// Settings of the check.
+#[derive(Debug, Clone, Serialize)]
+pub struct CheckSetup {
+    pub mesh: usize,
+    pub cell: f64,
+    pub alpha: f64,
+    /// RK45 tolerance of both the calibration and the direct run.
+    pub max_err: f64,
+    /// Input steps of the trace comparison; the first `skip` are not scored.
+    pub trace_steps: usize,
+    pub skip: usize,
+    /// Reduced schedule of MC and NARMA10.
+    pub burn_in: usize,
+    pub train: usize,
+    pub test: usize,
+    pub mc_max_delay: usize,
+    /// Readout features of both models.
+    pub readout: String,
+    pub seed: u64,
+    /// Calibration cap and window, s.
+    pub max_duration: f64,
+    pub window: f64,
+    pub threads: usize,
+}
+
+impl CheckSetup {
+    /// The full check: a 640 nm film of 32 x 32 cells of 20 nm (the geometry scaled as for
+    /// any reduced llg film), alpha 5e-4, 300 trace steps, schedule 50 / 1000 / 500 (the
+    /// 128 quadratic features need ~10 training rows each for test scores that do not
+    /// swing with round-off-sized differences).
+    pub fn full() -> Self {
+        CheckSetup {
+            mesh: 32,
+            cell: 20e-9,
+            alpha: 5e-4,
+            max_err: 1e-8,
+            trace_steps: 300,
+            skip: 20,
+            burn_in: 50,
+            train: 1000,
+            test: 500,
+            mc_max_delay: 100,
+            readout: "quadratic".into(),
+            seed: 1,
+            max_duration: 60e-9,
+            window: 2.5e-9,
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(2)),
+        }
+    }
+
+    /// The small version CI runs: 16 x 16 cells of 20 nm, alpha 5e-2, max_err 1e-7, 60
+    /// trace steps, linear readout (64 features), schedule 20 / 240 / 100.
+    pub fn quick() -> Self {
+        CheckSetup {
+            mesh: 16,
+            alpha: 5e-2,
+            max_err: 1e-7,
+            trace_steps: 60,
+            burn_in: 20,
+            train: 240,
+            test: 100,
+            mc_max_delay: 20,
+            readout: "linear".into(),
+            max_duration: 10e-9,
+            window: 1e-9,
+            ..Self::full()
+        }
+    }
+
+    /// The run config of the check's film for `backend`.
+    fn config(&self, backend: &str) -> RunConfig {
+        let mut c = RunConfig {
+            backend: backend.into(),
+            mesh: self.mesh,
+            cell: self.cell,
+            alpha: self.alpha,
+            llg_max_err: self.max_err,
+            burn_in: self.burn_in,
+            train: self.train,
+            test: self.test,
+            mc_max_delay: self.mc_max_delay,
+            readout: self.readout.clone(),
+            seed: self.seed,
+            ..RunConfig::default()
+        };
+        c.scale_llg_geometry(false, false);
+        c
+    }
+}
+
+/// The figures of the check.
+#[derive(Debug, Clone, Serialize)]
+pub struct KernelCheck {
+    pub setup: CheckSetup,
+    pub kernels: String,
+    pub kernels_hash: String,
+    pub r0: f64,
+    pub trace_rel_rms: f64,
+    pub trace_rel_rms_half: f64,
+    pub trace_rel_rms_double: f64,
+    pub mc_llg: f64,
+    pub mc_kernel: f64,
+    pub nrmse_llg: f64,
+    pub nrmse_kernel: f64,
+    /// |kernel - llg| / llg.
+    pub mc_rel_diff: f64,
+    pub nrmse_rel_diff: f64,
+    /// The bars: trace <= 5% at 1x, MC and NRMSE within 10%.
+    pub trace_pass: bool,
+    pub scores_pass: bool,
+    pub calibration_wall_s: f64,
+    pub llg_wall_s: f64,
+    pub kernel_wall_s: f64,
+}
+
+/// m_x of `device` driven by the masked input `u` at `scale` x the protocol's current.
+fn drive_mx(device: &mut dyn Device, cfg: &RunConfig, u: &[f64], scale: f64) -> Result<Vec<f64>> {
+    let mask = Mask::random(cfg.np, cfg.nv, MaskValues::ZeroOne, cfg.seed, 0)?;
+    let j = cfg.current_per_input() * scale;
+    let currents: Vec<f64> = u
+        .iter()
+        .flat_map(|&un| mask.values().iter().map(move |b| b * un * j))
+        .collect();
+    let mut out = ContactStates::new(cfg.np);
+    device.process(&currents, &mut out)?;
+    Ok(out.mx)
+}
+
+/// sqrt(sum (a - b)^2 / sum (b - b0)^2) over entries from `from`, b0 the rest state of
+/// each contact (`m0x`, repeating every Np entries).
+fn rel_rms(a: &[f64], b: &[f64], m0x: &[f64], from: usize) -> f64 {
+    let np = m0x.len();
+    let (mut num, mut den) = (0.0, 0.0);
+    for k in from..a.len().min(b.len()) {
+        num += (a[k] - b[k]).powi(2);
+        den += (b[k] - m0x[k % np]).powi(2);
+    }
+    (num / den).sqrt()
+}
+
+/// Runs the check; `kernels`: a calibration of the check's film to reuse (its film is
+/// verified), else one is measured and written to `write_kernels` (or a temporary file).
+///
+/// # Errors
+/// Solver, calibration or file errors.
+pub fn kernel_check(
+    setup: &CheckSetup,
+    kernels: Option<&Path>,
+    write_kernels: Option<&Path>,
+    progress: bool,
+) -> Result<KernelCheck> {
+    let llg_cfg = setup.config("llg");
+    let spec = llg_cfg.llg_spec()?;
+    let t0 = Instant::now();
+    let path: PathBuf = match kernels {
+        Some(p) => p.to_path_buf(),
+        None => {
+            let mut opts = CalibrateOptions::new(spec.clone());
+            opts.max_duration = setup.max_duration;
+            opts.window = setup.window;
+            opts.check_window = 0.0;
+            opts.threads = setup.threads;
+            opts.progress = progress;
+            let file = calibrate(&opts)?;
+            let p = write_kernels.map_or_else(
+                || std::env::temp_dir().join(format!("swrc-kernel-check-{}.npz", std::process::id())),
+                Path::to_path_buf,
+            );
+            file.save(&p)?;
+            p
+        }
+    };
+    let calibration_wall_s = t0.elapsed().as_secs_f64();
+    let mut kernel_cfg = setup.config("kernel");
+    kernel_cfg.kernels = Some(path.display().to_string());
+    let (_, file) = super::resolve(&kernel_cfg)?;
+    let m0x: Vec<f64> = file.m0[..file.np()].to_vec();
+    let (u, _, _) = narma_series(&llg_cfg)?;
+    let u_trace = &u[..setup.trace_steps.min(u.len())];
+    let skip = setup.skip * llg_cfg.nv * llg_cfg.np;
+
+    // The direct LLG runs: three traces and the two tasks, on the worker threads.
+    #[derive(Clone, Copy)]
+    enum Job {
+        Trace(usize),
+        Mc,
+        Narma,
+    }
+    let scales = [1.0, 0.5, 2.0];
+    let jobs = [Job::Mc, Job::Narma, Job::Trace(0), Job::Trace(1), Job::Trace(2)];
+    let traces: Vec<Mutex<Option<Vec<f64>>>> = scales.iter().map(|_| Mutex::new(None)).collect();
+    let mc: Mutex<Option<f64>> = Mutex::new(None);
+    let nrmse: Mutex<Option<f64>> = Mutex::new(None);
+    let error: Mutex<Option<Error>> = Mutex::new(None);
+    let next = Mutex::new(0usize);
+    let t1 = Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..setup.threads.max(1) {
+            s.spawn(|| {
+                loop {
+                    let k = {
+                        let Ok(mut n) = next.lock() else { return };
+                        *n += 1;
+                        *n - 1
+                    };
+                    let Some(&job) = jobs.get(k) else { return };
+                    let r: Result<()> = (|| {
+                        match job {
+                            Job::Trace(i) => {
+                                let mut dev = LlgDevice::new(spec.clone())?;
+                                let mx = drive_mx(&mut dev, &llg_cfg, u_trace, scales[i])?;
+                                if let Ok(mut t) = traces[i].lock() {
+                                    *t = Some(mx);
+                                }
+                            }
+                            Job::Mc => {
+                                let r = experiment::run_mc(&llg_cfg)?;
+                                if let Ok(mut m) = mc.lock() {
+                                    *m = Some(r.mc);
+                                }
+                            }
+                            Job::Narma => {
+                                let r = experiment::run_narma10(&llg_cfg)?;
+                                if let Ok(mut m) = nrmse.lock() {
+                                    *m = Some(r.nrmse);
+                                }
+                            }
+                        }
+                        Ok(())
+                    })();
+                    if let Err(e) = r
+                        && let Ok(mut slot) = error.lock()
+                    {
+                        slot.get_or_insert(e);
+                    }
+                }
+            });
+        }
+    });
+    if let Some(e) = error.into_inner().ok().flatten() {
+        return Err(e);
+    }
+    let llg_wall_s = t1.elapsed().as_secs_f64();
+    let missing = || Error::numerical("kernel-check", "a direct LLG run left no result");
+    let t2 = Instant::now();
+    let mut rel = [0.0; 3];
+    for (i, &scale) in scales.iter().enumerate() {
+        let (mut dev, _) = experiment::build_device(&kernel_cfg)?;
+        let mx = drive_mx(dev.as_mut(), &kernel_cfg, u_trace, scale)?;
+        let direct = traces[i]
+            .lock()
+            .ok()
+            .and_then(|t| t.clone())
+            .ok_or_else(missing)?;
+        rel[i] = rel_rms(&mx, &direct, &m0x, skip);
+    }
+    let mc_kernel = experiment::run_mc(&kernel_cfg)?.mc;
+    let nrmse_kernel = experiment::run_narma10(&kernel_cfg)?.nrmse;
+    let kernel_wall_s = t2.elapsed().as_secs_f64();
+    let mc_llg = mc.into_inner().ok().flatten().ok_or_else(missing)?;
+    let nrmse_llg = nrmse.into_inner().ok().flatten().ok_or_else(missing)?;
+    let mc_rel_diff = (mc_kernel - mc_llg).abs() / mc_llg.abs();
+    let nrmse_rel_diff = (nrmse_kernel - nrmse_llg).abs() / nrmse_llg.abs();
+    Ok(KernelCheck {
+        setup: setup.clone(),
+        kernels: path.display().to_string(),
+        kernels_hash: file.content_hash.clone(),
+        r0: llg_cfg.r0,
+        trace_rel_rms: rel[0],
+        trace_rel_rms_half: rel[1],
+        trace_rel_rms_double: rel[2],
+        mc_llg,
+        mc_kernel,
+        nrmse_llg,
+        nrmse_kernel,
+        mc_rel_diff,
+        nrmse_rel_diff,
+        trace_pass: rel[0] <= 0.05,
+        scores_pass: mc_rel_diff <= 0.1 && nrmse_rel_diff <= 0.1,
+        calibration_wall_s,
+        llg_wall_s,
+        kernel_wall_s,
+    })
+}

@@ -1,0 +1,296 @@
+//! numpy's `.npz` container, the subset a kernel file needs: a zip archive of stored
+//! (uncompressed) members, each a `.npy` array of little-endian float64 or a 0-d unicode
+//! string. `numpy.load(path)` reads what [`write`] writes; [`read`] reads what
+//! `numpy.savez` writes for those types (not `savez_compressed`, whose members are deflated).
+
+use crate::{Error, Result};
+
+/// One member of the archive.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Array {
+    /// float64, C order, with its shape.
+    F64 { shape: Vec<usize>, data: Vec<f64> },
+    /// A 0-d unicode string (numpy dtype `<U n`).
+    Str(String),
+}
+
+/// Serialises `members` (name without `.npy`, array) as an `.npz` archive.
+pub fn write(members: &[(&str, &Array)]) -> Vec<u8> {
+    let mut out = Vec::new();
+    let mut central = Vec::new();
+    for (name, array) in members {
+        let file_name = format!("{name}.npy");
+        let body = npy_bytes(array);
+        let crc = crc32fast::hash(&body);
+        let offset = out.len() as u32;
+        // Local file header: stored, no data descriptor, no extra field.
+        out.extend_from_slice(&0x0403_4b50u32.to_le_bytes());
+        push_common_header(&mut out, crc, body.len() as u32, file_name.len() as u16);
+        out.extend_from_slice(file_name.as_bytes());
+        out.extend_from_slice(&body);
+        central.extend_from_slice(&0x0201_4b50u32.to_le_bytes());
+        central.extend_from_slice(&20u16.to_le_bytes()); // version made by
+        push_common_header(&mut central, crc, body.len() as u32, file_name.len() as u16);
+        central.extend_from_slice(&0u16.to_le_bytes()); // comment length
+        central.extend_from_slice(&0u16.to_le_bytes()); // disk number
+        central.extend_from_slice(&0u16.to_le_bytes()); // internal attributes
+        central.extend_from_slice(&0u32.to_le_bytes()); // external attributes
+        central.extend_from_slice(&offset.to_le_bytes());
+        central.extend_from_slice(file_name.as_bytes());
+    }
+    let central_offset = out.len() as u32;
+    let central_len = central.len() as u32;
+    out.extend_from_slice(&central);
+    out.extend_from_slice(&0x0605_4b50u32.to_le_bytes());
+    out.extend_from_slice(&[0; 4]); // disk numbers
+    let n = members.len() as u16;
+    out.extend_from_slice(&n.to_le_bytes());
+    out.extend_from_slice(&n.to_le_bytes());
+    out.extend_from_slice(&central_len.to_le_bytes());
+    out.extend_from_slice(&central_offset.to_le_bytes());
+    out.extend_from_slice(&0u16.to_le_bytes());
+    out
+}
+
+/// The fields shared by the local and the central header, from "version needed" to the
+/// extra-field length.
+fn push_common_header(out: &mut Vec<u8>, crc: u32, size: u32, name_len: u16) {
+    out.extend_from_slice(&20u16.to_le_bytes()); // version needed
+    out.extend_from_slice(&0u16.to_le_bytes()); // flags
+    out.extend_from_slice(&0u16.to_le_bytes()); // method: stored
+    out.extend_from_slice(&0u16.to_le_bytes()); // time
+    out.extend_from_slice(&0x21u16.to_le_bytes()); // date: 1980-01-01
+    out.extend_from_slice(&crc.to_le_bytes());
+    out.extend_from_slice(&size.to_le_bytes());
+    out.extend_from_slice(&size.to_le_bytes());
+    out.extend_from_slice(&name_len.to_le_bytes());
+    out.extend_from_slice(&0u16.to_le_bytes()); // extra length
+}
+
+fn npy_bytes(array: &Array) -> Vec<u8> {
+    let (descr, shape, payload): (String, Vec<usize>, Vec<u8>) = match array {
+        Array::F64 { shape, data } => (
+            "<f8".into(),
+            shape.clone(),
+            data.iter().flat_map(|v| v.to_le_bytes()).collect(),
+        ),
+        Array::Str(s) => {
+            let chars: Vec<char> = s.chars().collect();
+            (
+                format!("<U{}", chars.len().max(1)),
+                Vec::new(),
+                if chars.is_empty() {
+                    vec![0; 4]
+                } else {
+                    chars.iter().flat_map(|c| (*c as u32).to_le_bytes()).collect()
+                },
+            )
+        }
+    };
+    let shape_text = match shape.len() {
+        0 => "()".to_string(),
+        1 => format!("({},)", shape[0]),
+        _ => format!(
+            "({})",
+            shape
+                .iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    };
+    let mut header =
+        format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape_text}, }}");
+    // Magic (6) + version (2) + length (2) + header + '\n', padded to 64 bytes.
+    let total = 10 + header.len() + 1;
+    header.push_str(&" ".repeat(total.next_multiple_of(64) - total));
+    header.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    out.extend_from_slice(&payload);
+    out
+}
+
+fn bad(what: &str, detail: impl std::fmt::Display) -> Error {
+    Error::format(what, detail)
+}
+
+fn u16_at(b: &[u8], at: usize) -> Option<usize> {
+    b.get(at..at + 2)
+        .map(|s| u16::from_le_bytes([s[0], s[1]]) as usize)
+}
+
+fn u32_at(b: &[u8], at: usize) -> Option<usize> {
+    b.get(at..at + 4)
+        .map(|s| u32::from_le_bytes([s[0], s[1], s[2], s[3]]) as usize)
+}
+
+/// Parses an `.npz` archive into (name without `.npy`, array) pairs, in archive order.
+/// `what` names the file in errors.
+///
+/// # Errors
+/// [`Error::Format`] for anything but a well-formed archive of stored `.npy` members of
+/// float64 or unicode dtype, or a member whose checksum does not match.
+pub fn read(bytes: &[u8], what: &str) -> Result<Vec<(String, Array)>> {
+    let eocd = (0..bytes.len().saturating_sub(21))
+        .rev()
+        .take(1 << 16)
+        .find(|&i| bytes[i..].starts_with(&0x0605_4b50u32.to_le_bytes()))
+        .ok_or_else(|| bad(what, "no zip end-of-directory record: not an .npz file"))?;
+    let count = u16_at(bytes, eocd + 10).unwrap_or(0);
+    let mut at = u32_at(bytes, eocd + 16).unwrap_or(usize::MAX);
+    let mut members = Vec::with_capacity(count.min(64));
+    for _ in 0..count {
+        let entry = bytes
+            .get(at..at + 46)
+            .filter(|e| e.starts_with(&0x0201_4b50u32.to_le_bytes()))
+            .ok_or_else(|| bad(what, "damaged zip central directory"))?;
+        let method = u16_at(entry, 10).unwrap_or(0);
+        let crc = u32_at(entry, 16).unwrap_or(0) as u32;
+        let size = u32_at(entry, 20).unwrap_or(0);
+        let name_len = u16_at(entry, 28).unwrap_or(0);
+        let extra_len = u16_at(entry, 30).unwrap_or(0);
+        let comment_len = u16_at(entry, 32).unwrap_or(0);
+        let local = u32_at(entry, 42).unwrap_or(0);
+        let name = bytes
+            .get(at + 46..at + 46 + name_len)
+            .and_then(|n| std::str::from_utf8(n).ok())
+            .ok_or_else(|| bad(what, "damaged zip member name"))?
+            .to_string();
+        at += 46 + name_len + extra_len + comment_len;
+        if method != 0 {
+            return Err(bad(
+                what,
+                format!(
+                    "member {name} is compressed (method {method}): expected stored members, \
+                     as numpy.savez writes (not savez_compressed)"
+                ),
+            ));
+        }
+        let header = bytes
+            .get(local..local + 30)
+            .filter(|h| h.starts_with(&0x0403_4b50u32.to_le_bytes()))
+            .ok_or_else(|| bad(what, format!("damaged local header of {name}")))?;
+        let start = local + 30 + u16_at(header, 26).unwrap_or(0) + u16_at(header, 28).unwrap_or(0);
+        let body = bytes
+            .get(start..start.saturating_add(size))
+            .ok_or_else(|| bad(what, format!("member {name} runs past the end of the file")))?;
+        if crc32fast::hash(body) != crc {
+            return Err(bad(what, format!("member {name} fails its CRC-32 check")));
+        }
+        let key = name.strip_suffix(".npy").unwrap_or(&name).to_string();
+        let array = parse_npy(body).map_err(|d| bad(what, format!("member {name}: {d}")))?;
+        members.push((key, array));
+    }
+    Ok(members)
+}
+
+fn parse_npy(b: &[u8]) -> std::result::Result<Array, String> {
+    if !b.starts_with(b"\x93NUMPY") {
+        return Err("not an .npy array".into());
+    }
+    let (header_len, start) = match b.get(6) {
+        Some(1) => (u16_at(b, 8).ok_or("truncated")?, 10),
+        Some(2 | 3) => (u32_at(b, 8).ok_or("truncated")?, 12),
+        _ => return Err("unknown .npy version".into()),
+    };
+    let header = b
+        .get(start..start + header_len)
+        .and_then(|h| std::str::from_utf8(h).ok())
+        .ok_or("truncated header")?;
+    let field = |key: &str| -> std::result::Result<&str, String> {
+        let at = header
+            .find(&format!("'{key}':"))
+            .ok_or(format!("header lacks {key}"))?;
+        Ok(header[at + key.len() + 3..].trim_start())
+    };
+    let descr = field("descr")?;
+    let descr = descr
+        .strip_prefix('\'')
+        .and_then(|d| d.split('\'').next())
+        .ok_or("bad descr")?;
+    if field("fortran_order")?.starts_with("True") {
+        return Err("Fortran order: expected C order".into());
+    }
+    let shape_text = field("shape")?;
+    let shape_text = shape_text
+        .strip_prefix('(')
+        .and_then(|s| s.split(')').next())
+        .ok_or("bad shape")?;
+    let shape = shape_text
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|s| s.parse::<usize>().map_err(|_| format!("bad shape entry {s:?}")))
+        .collect::<std::result::Result<Vec<_>, _>>()?;
+    let n = shape
+        .iter()
+        .try_fold(1usize, |a, &d| a.checked_mul(d))
+        .ok_or("shape overflows")?;
+    let payload = &b[start + header_len..];
+    if descr == "<f8" {
+        if payload.len() != n.checked_mul(8).ok_or("shape overflows")? {
+            return Err(format!(
+                "{} data bytes for shape {shape:?}: expected {}",
+                payload.len(),
+                n * 8
+            ));
+        }
+        let data = payload
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+            .collect();
+        Ok(Array::F64 { shape, data })
+    } else if let Some(width) = descr.strip_prefix("<U") {
+        let width: usize = width.parse().map_err(|_| "bad unicode width")?;
+        if !shape.is_empty() || payload.len() != width * 4 {
+            return Err("expected a 0-d unicode string".into());
+        }
+        let s: String = payload
+            .chunks_exact(4)
+            .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .take_while(|&c| c != 0)
+            .map(|c| char::from_u32(c).ok_or("bad code point"))
+            .collect::<std::result::Result<_, _>>()?;
+        Ok(Array::Str(s))
+    } else {
+        Err(format!("dtype {descr}: expected <f8 or <U"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip() {
+        let a = Array::F64 {
+            shape: vec![2, 3],
+            data: vec![1.0, -2.5, 3.0, f64::MIN_POSITIVE, 0.0, 1e300],
+        };
+        let s = Array::Str("{\"é\": 1}".into());
+        let e = Array::Str(String::new());
+        let bytes = write(&[("a", &a), ("spec", &s), ("empty", &e)]);
+        let back = read(&bytes, "test").unwrap();
+        assert_eq!(back[0], ("a".to_string(), a));
+        assert_eq!(back[1], ("spec".to_string(), s));
+        assert_eq!(back[2], ("empty".to_string(), e));
+    }
+
+    #[test]
+    fn headers_are_aligned_and_damage_is_caught() {
+        let a = Array::F64 {
+            shape: vec![4],
+            data: vec![1.0; 4],
+        };
+        let npy = npy_bytes(&a);
+        assert_eq!((npy.len() - 32) % 64, 0, "header padded to 64 bytes");
+        let mut bytes = write(&[("a", &a)]);
+        let at = bytes.len() / 2;
+        bytes[at] ^= 1;
+        let e = read(&bytes, "k.npz").unwrap_err().to_string();
+        assert!(e.contains("CRC-32") || e.contains("damaged"), "{e}");
+        assert!(read(b"not a zip", "k.npz").is_err());
+    }
+}
