@@ -8,7 +8,8 @@
 launch:
 - arg: {name: namespace, default: /spinwave_lorenz}
 - arg: {name: seed, default: "1"}
-- arg: {name: backend, default: response, choice: [{value: response}, {value: llg}]}
+- arg: {name: backend, default: response, choice: [{value: response}, {value: llg}, {value: kernel}]}
+- arg: {name: kernels, default: "", description: "kernel backend: kernel file (empty: the shipped calibration of the film)"}
 - arg: {name: np, default: "8"}
 - arg: {name: nv, default: "8"}
 - arg: {name: theta, default: "2.0e-10"}
@@ -27,6 +28,7 @@ launch:
     namespace: $(var namespace)
     param:
     - {name: backend, value: $(var backend)}
+    - {name: kernels, value: $(var kernels)}
     - {name: seed, value: $(var seed)}
     - {name: np, value: $(var np)}
     - {name: nv, value: $(var nv)}

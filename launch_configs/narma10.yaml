@@ -2,14 +2,15 @@
 # The readout trains on burn_in..burn_in+train, predicts the test block, prints the test
 # NRMSE as a JSON line and ends the launch. Same figures as `swrc run narma10` with the
 # same settings.
-#   swrc launch launch_configs/narma10.yaml [seed:=2] [solver:=rls] [backend:=llg] ...
+#   swrc launch launch_configs/narma10.yaml [seed:=2] [solver:=rls] [backend:=llg|kernel] ...
 # record:=run.mcap logs every topic to MCAP (the source waits for the recorder and stays
 # within its credit, so the file holds every step); source:=false leaves the signal and
 # target streams to `swrc replay`.
 launch:
 - arg: {name: namespace, default: /spinwave, description: "namespace of the three nodes"}
 - arg: {name: seed, default: "1", description: "seed of the masks and the input series"}
-- arg: {name: backend, default: response, description: "device model", choice: [{value: response}, {value: llg}]}
+- arg: {name: backend, default: response, description: "device model", choice: [{value: response}, {value: llg}, {value: kernel}]}
+- arg: {name: kernels, default: "", description: "kernel backend: kernel file (empty: the shipped calibration of the film)"}
 - arg: {name: np, default: "8", description: "contacts"}
 - arg: {name: nv, default: "8", description: "virtual nodes per step"}
 - arg: {name: theta, default: "2.0e-10", description: "slot duration, s"}
@@ -32,6 +33,7 @@ launch:
     namespace: $(var namespace)
     param:
     - {name: backend, value: $(var backend)}
+    - {name: kernels, value: $(var kernels)}
     - {name: seed, value: $(var seed)}
     - {name: np, value: $(var np)}
     - {name: nv, value: $(var nv)}

@@ -10,7 +10,8 @@ launch:
 - arg: {name: namespace, default: /spinwave_bench}
 - arg: {name: steps, default: "100000"}
 - arg: {name: rate, default: "0.0", description: "source rate in Hz (0: as fast as the graph takes it)"}
-- arg: {name: backend, default: response, choice: [{value: response}, {value: llg}]}
+- arg: {name: backend, default: response, choice: [{value: response}, {value: llg}, {value: kernel}]}
+- arg: {name: kernels, default: "", description: "kernel backend: kernel file (empty: the shipped calibration of the film)"}
 - arg: {name: np, default: "8"}
 - arg: {name: nv, default: "8"}
 - arg: {name: theta, default: "2.0e-10"}
@@ -29,6 +30,7 @@ launch:
     namespace: $(var namespace)
     param:
     - {name: backend, value: $(var backend)}
+    - {name: kernels, value: $(var kernels)}
     - {name: np, value: $(var np)}
     - {name: nv, value: $(var nv)}
     - {name: theta, value: $(var theta)}

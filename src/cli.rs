@@ -8,9 +8,12 @@ use std::path::PathBuf;
 /// Device and protocol flags (DESIGN §2, §3); unset flags keep the config's value.
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct DeviceArgs {
-    /// Device model.
+    /// Device model: response, llg or kernel.
     #[arg(long)]
     pub backend: Option<String>,
+    /// kernel: the kernel file (default: the shipped calibration of this film).
+    #[arg(long)]
+    pub kernels: Option<String>,
     /// Response function: dipole, exchange or gaussian.
     #[arg(long)]
     pub kernel: Option<String>,
@@ -81,6 +84,9 @@ impl DeviceArgs {
         if let Some(v) = &self.kernel {
             c.kernel = v.clone();
         }
+        if let Some(v) = &self.kernels {
+            c.kernels = Some(v.clone());
+        }
         if self.isolated {
             c.isolated = true;
         }
@@ -91,6 +97,10 @@ impl DeviceArgs {
         if self.speed.is_some() {
             c.speed = self.speed;
         }
+        c.apply_kernel_film_default(
+            self.mesh.is_some() || keys.contains("mesh"),
+            self.cell.is_some() || keys.contains("cell"),
+        );
         let r0_explicit = self.r0.is_some() || keys.contains("r0");
         if let Some(note) = c.scale_llg_geometry(r0_explicit, keys.contains("absorbing_width")) {
             eprintln!("{note}");
@@ -101,6 +111,7 @@ impl DeviceArgs {
             ("speed", self.speed.is_some()),
             ("width", self.width.is_some()),
             ("kernel", self.kernel.is_some()),
+            ("kernels", self.kernels.is_some()),
             ("mesh", self.mesh.is_some()),
             ("cell", self.cell.is_some()),
         ] {

@@ -15,8 +15,12 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunConfig {
-    /// Device model: `response` (the response-function theory) or `llg` (micromagnetics).
+    /// Device model: `response` (the response-function theory), `llg` (micromagnetics) or
+    /// `kernel` (the llg film's measured response, from a kernel file).
     pub backend: String,
+    /// kernel: the kernel file (`swrc calibrate -o FILE`); unset: the shipped calibration
+    /// of this film.
+    pub kernels: Option<String>,
     /// Response function: `dipole`, `exchange` or `gaussian`.
     pub kernel: String,
     /// G_ij = 0 for i != j (Fig. 4c).
@@ -85,6 +89,8 @@ pub struct RunConfig {
     pub llg_integrator: String,
     /// llg: RK4 step, s.
     pub llg_dt: f64,
+    /// llg: RK45 error tolerance (largest local error of m per step).
+    pub llg_max_err: f64,
     /// llg: relaxation time before the first input, s (at uniform damping 0.5).
     pub llg_relax: f64,
     /// llg: largest estimated memory of the film's solver, bytes (docs/LIMITS.md).
@@ -141,6 +147,14 @@ impl TaskKind {
 
 /// Keys only the response backend reads.
 pub const RESPONSE_KEYS: &[&str] = &["kernel", "isolated", "speed", "width", "kernel_cutoff"];
+/// Keys only the kernel backend reads.
+pub const KERNEL_KEYS: &[&str] = &["kernels"];
+/// The llg keys the kernel backend reads too: they name the film its file must match.
+pub const FILM_KEYS: &[&str] = &["mesh", "cell", "absorbing_width", "absorbing_alpha"];
+/// Cells per side and cell size of the kernel backend's default film: the shipped
+/// calibrations' (the paper's 1000 nm film on 10 nm cells; README, "Kernel files").
+pub const KERNEL_DEFAULT_MESH: usize = 100;
+pub const KERNEL_DEFAULT_CELL: f64 = 10e-9;
 /// Keys only the llg backend reads.
 pub const LLG_KEYS: &[&str] = &[
     "mesh",
@@ -149,6 +163,7 @@ pub const LLG_KEYS: &[&str] = &[
     "absorbing_alpha",
     "llg_integrator",
     "llg_dt",
+    "llg_max_err",
     "llg_relax",
     "llg_max_memory",
 ];
@@ -167,6 +182,7 @@ impl Default for RunConfig {
         let m = Material::default();
         RunConfig {
             backend: "response".into(),
+            kernels: None,
             kernel: "dipole".into(),
             isolated: false,
             np: 8,
@@ -201,6 +217,7 @@ impl Default for RunConfig {
             absorbing_alpha: AbsorbingEdges::default().alpha_max,
             llg_integrator: "rk45".into(),
             llg_dt: 0.5e-12,
+            llg_max_err: crate::micromag::solver::AdaptiveSettings::default().max_err,
             llg_relax: 1e-9,
             llg_max_memory: crate::micromag::device::DEFAULT_LLG_MAX_MEMORY,
         }
@@ -266,7 +283,9 @@ impl RunConfig {
         r0_explicit: bool,
         width_explicit: bool,
     ) -> Option<String> {
-        if self.backend != "llg" || !(self.cell.is_finite() && self.cell > 0.0) {
+        if (self.backend != "llg" && self.backend != "kernel")
+            || !(self.cell.is_finite() && self.cell > 0.0)
+        {
             return None;
         }
         let side = self.mesh as f64 * self.cell;
@@ -304,13 +323,26 @@ impl RunConfig {
         ))
     }
 
+    /// For the `kernel` backend with neither `mesh` nor `cell` set: the shipped
+    /// calibrations' film ([`KERNEL_DEFAULT_MESH`] x [`KERNEL_DEFAULT_CELL`], the same
+    /// 1000 nm side as the paper's 200 x 5 nm), so that the defaults find a kernel file.
+    pub fn apply_kernel_film_default(&mut self, mesh_explicit: bool, cell_explicit: bool) {
+        if self.backend == "kernel" && !mesh_explicit && !cell_explicit {
+            self.mesh = KERNEL_DEFAULT_MESH;
+            self.cell = KERNEL_DEFAULT_CELL;
+        }
+    }
+
     /// The llg integrator named by `llg_integrator`.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] for an unknown name.
     pub fn integrator(&self) -> Result<Integrator> {
         match self.llg_integrator.as_str() {
-            "rk45" => Ok(Integrator::rk45()),
+            "rk45" => Ok(Integrator::Rk45(crate::micromag::solver::AdaptiveSettings {
+                max_err: self.llg_max_err,
+                ..Default::default()
+            })),
             "rk4" => Ok(Integrator::Rk4 { dt: self.llg_dt }),
             other => Err(Error::invalid("llg_integrator", other, "rk45 or rk4")),
         }
@@ -322,6 +354,26 @@ impl RunConfig {
     /// Any invalid field ([`LlgSpec::validate`]).
     pub fn llg_spec(&self) -> Result<LlgSpec> {
         let spec = self.llg_spec_unchecked()?;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    /// The llg spec of the film a kernel file must match (theta, integrator and the
+    /// relaxation are not part of the film).
+    ///
+    /// # Errors
+    /// Any invalid film field.
+    pub fn film_llg_spec(&self) -> Result<LlgSpec> {
+        let ring = ContactRing::new(self.np, self.r0, self.contact_radius)?;
+        let mut spec = LlgSpec::new(ring, self.theta);
+        spec.material = self.material();
+        spec.mesh = self.mesh;
+        spec.cell = self.cell;
+        spec.absorbing = AbsorbingEdges {
+            width: self.absorbing_width,
+            alpha_max: self.absorbing_alpha,
+        };
+        spec.max_memory = u64::MAX;
         spec.validate()?;
         Ok(spec)
     }
@@ -453,14 +505,17 @@ impl RunConfig {
         keys: impl IntoIterator<Item = &'k str>,
         task: Option<TaskKind>,
     ) -> Vec<&'k str> {
-        let other_backend = if self.backend == "llg" {
-            RESPONSE_KEYS
-        } else {
-            LLG_KEYS
+        let unread = |k: &str| match self.backend.as_str() {
+            "llg" => RESPONSE_KEYS.contains(&k) || KERNEL_KEYS.contains(&k),
+            "kernel" => {
+                (RESPONSE_KEYS.contains(&k) && k != "isolated")
+                    || (LLG_KEYS.contains(&k) && !FILM_KEYS.contains(&k))
+            }
+            _ => LLG_KEYS.contains(&k) || KERNEL_KEYS.contains(&k),
         };
         keys.into_iter()
             .filter(|k| {
-                other_backend.contains(k)
+                unread(k)
                     || task.is_some_and(|t| TASK_KEYS.contains(k) && !t.keys().contains(k))
             })
             .collect()
@@ -488,8 +543,12 @@ impl RunConfig {
     /// # Errors
     /// [`Error::InvalidParameter`] for the first bad field.
     pub fn validate(&self) -> Result<()> {
-        if self.backend != "response" && self.backend != "llg" {
-            return Err(Error::invalid("backend", &self.backend, "response or llg"));
+        if !["response", "llg", "kernel"].contains(&self.backend.as_str()) {
+            return Err(Error::invalid(
+                "backend",
+                &self.backend,
+                "response, llg or kernel",
+            ));
         }
         let llg = self.backend == "llg";
         self.features()?;
@@ -518,6 +577,9 @@ impl RunConfig {
         }
         if llg {
             self.llg_spec()?;
+        } else if self.backend == "kernel" {
+            // The film (ring, material, mesh); the file is matched when the device is built.
+            self.film_llg_spec()?;
         } else {
             if let Some(v) = self.speed
                 && !(v.is_finite() && v > 0.0)

@@ -29,6 +29,9 @@ enum Command {
     Bench(swrc::bench::BenchArgs),
     /// Validation cases of the micromagnetic solver.
     Physics(PhysicsArgs),
+    /// Measure the llg film's step responses, one source contact at a time, into a kernel
+    /// file for `--backend kernel` (restartable: finished sources are kept in FILE.parts/).
+    Calibrate(CalibrateArgs),
     /// Run one ROS 2 node: device, readout or source. Takes the standard `--ros-args`
     /// (`-r __node:=`, `-r __ns:=`, `-r from:=to`, `-p name:=value`, `--params-file`).
     Node(NodeArgs),
@@ -48,6 +51,51 @@ enum Command {
     /// file was written, but damaged parts of the input were lost (listed); 1: error or
     /// nothing recoverable.
     Recover(RecoverArgs),
+}
+
+#[derive(Args)]
+struct CalibrateArgs {
+    /// The film: run flags as for `swrc run --backend llg` (--mesh, --cell, --alpha, --r0,
+    /// --np, --config ...).
+    #[command(flatten)]
+    device: swrc::cli::DeviceArgs,
+    /// The kernel file to write (.npz).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// RK45 tolerance of the calibration (its floor must sit far below the response).
+    #[arg(long, default_value_t = 1e-8)]
+    max_err: f64,
+    /// Sampling interval of the step responses, s (kernels exist for every multiple).
+    #[arg(long, default_value_t = 25e-12)]
+    sample_dt: f64,
+    /// Step current in units of jc.
+    #[arg(long, default_value_t = 0.25)]
+    amplitude: f64,
+    /// A source stops when its kernel's L1 mass in the last window falls below this share
+    /// of its largest window.
+    #[arg(long, default_value_t = 1e-3)]
+    settle: f64,
+    /// Settling window, s.
+    #[arg(long, default_value_t = 2.5e-9)]
+    window: f64,
+    /// Longest response measured, s.
+    #[arg(long, default_value_t = 60e-9)]
+    max_duration: f64,
+    /// Window of the symmetry and linearity checks, s (0: none).
+    #[arg(long, default_value_t = 2.5e-9)]
+    check_window: f64,
+    /// Step amplitudes of the linearity check, in jc.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.125, 0.5, 1.0])]
+    linearity: Vec<f64>,
+    /// Worker threads, one source each (default: up to 2).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Replace the output file if it exists.
+    #[arg(long)]
+    overwrite: bool,
+    /// Print the calibration record as one JSON object on the last line of stdout.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -114,12 +162,25 @@ enum PhysicsCase {
     Contacts,
     /// Forward-volume dispersion f(k) from a line excitation and a space-time transform.
     Dispersion,
+    /// The kernel backend against direct LLG on a reduced film (calibrated first): m_x
+    /// traces of the masked NARMA10 input at 1x, 0.5x and 2x current, MC and NARMA10
+    /// NRMSE from a reduced schedule. Tens of minutes; --quick: the small CI version.
+    KernelCheck,
 }
 
 #[derive(Args)]
 struct PhysicsArgs {
     #[arg(value_enum)]
     case: PhysicsCase,
+    /// kernel-check: the small version (16 x 16 film, alpha 5e-2, short series).
+    #[arg(long)]
+    quick: bool,
+    /// kernel-check: reuse this calibration of the check's film instead of measuring one.
+    #[arg(long)]
+    kernels: Option<PathBuf>,
+    /// kernel-check: keep the calibration it measures in this file.
+    #[arg(long)]
+    write_kernels: Option<PathBuf>,
     /// Print the figures as one JSON object on the last line of stdout.
     #[arg(long)]
     json: bool,
@@ -171,6 +232,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Sweep(args) => swrc::sweep::run_sweep(&args),
         Command::Bench(args) => swrc::bench::run_bench(&args),
         Command::Physics(args) => physics(args),
+        Command::Calibrate(args) => calibrate(args),
         Command::Node(args) => node(args),
         Command::Record(args) => swrc::ros::recorder_node::run_cli(&args),
         Command::Info(args) => info(&args),
@@ -247,6 +309,83 @@ fn info(args: &InfoArgs) -> Result<()> {
     rec.check()
 }
 
+fn calibrate(args: CalibrateArgs) -> Result<()> {
+    if args.output.exists() && !args.overwrite {
+        return Err(swrc::Error::invalid(
+            "output",
+            args.output.display(),
+            "a path that does not exist (or pass --overwrite)",
+        ));
+    }
+    let mut device = args.device.clone();
+    if device.backend.as_deref().is_some_and(|b| b != "llg") {
+        return Err(swrc::Error::invalid(
+            "backend",
+            device.backend.as_deref().unwrap_or(""),
+            "llg (a calibration measures the llg film)",
+        ));
+    }
+    device.backend = Some("llg".into());
+    let mut cfg = device.resolve()?;
+    cfg.llg_max_err = args.max_err;
+    let mut opts = swrc::kernel::calibrate::CalibrateOptions::new(cfg.llg_spec()?);
+    opts.sample_dt = args.sample_dt;
+    opts.amplitude_jc = args.amplitude;
+    opts.settle = args.settle;
+    opts.window = args.window;
+    opts.max_duration = args.max_duration;
+    opts.check_window = args.check_window;
+    opts.linearity_amplitudes = args.linearity.clone();
+    if let Some(t) = args.threads {
+        opts.threads = t;
+    }
+    let mut parts = args.output.clone().into_os_string();
+    parts.push(".parts");
+    let parts = PathBuf::from(parts);
+    opts.parts_dir = Some(parts.clone());
+    let f = swrc::kernel::calibrate::calibrate(&opts)?;
+    f.save(&args.output)?;
+    let _ = std::fs::remove_dir_all(&parts);
+    let c = &f.calibration;
+    println!(
+        "calibrated {} x {} film of {:e} m cells, alpha {:e}, Np {}: sources {:?} measured ({} symmetry), {} samples of {:e} s, durations {:?} ns, tail estimate {:.2e}; {:.0} s with {} threads; wrote {} ({})",
+        f.film.mesh,
+        f.film.mesh,
+        f.film.cell,
+        f.film.alpha,
+        f.film.np,
+        c.sources_measured,
+        c.symmetry,
+        c.n_samples,
+        c.sample_dt,
+        c.duration_s.iter().map(|d| (d * 1e10).round() / 10.0).collect::<Vec<_>>(),
+        c.tail_rel_l1,
+        c.wall_s,
+        c.threads,
+        args.output.display(),
+        f.content_hash
+    );
+    if let Some(s) = &c.symmetry_check {
+        println!(
+            "symmetry check: source {} measured vs mapped from source {} over {:.1} ns: relative RMS {:.2e}",
+            s.source,
+            s.mapped_from,
+            s.window_s * 1e9,
+            s.rel_rms
+        );
+    }
+    for l in &c.linearity {
+        println!(
+            "linearity: step of {} jc vs {} jc at source 0 over {:.1} ns, per unit jc: relative RMS {:.2e}",
+            l.amplitude_jc,
+            c.amplitude_jc,
+            l.window_s * 1e9,
+            l.rel_rms
+        );
+    }
+    print_json(args.json, c)
+}
+
 fn print_json<T: serde::Serialize>(json: bool, v: &T) -> Result<()> {
     if json {
         println!(
@@ -259,6 +398,49 @@ fn print_json<T: serde::Serialize>(json: bool, v: &T) -> Result<()> {
 
 fn physics(args: PhysicsArgs) -> Result<()> {
     match args.case {
+        PhysicsCase::KernelCheck => {
+            let setup = if args.quick {
+                swrc::kernel::check::CheckSetup::quick()
+            } else {
+                swrc::kernel::check::CheckSetup::full()
+            };
+            let c = swrc::kernel::check::kernel_check(
+                &setup,
+                args.kernels.as_deref(),
+                args.write_kernels.as_deref(),
+                true,
+            )?;
+            println!(
+                "kernel-check: {} x {} film of {:e} m cells (r0 {:.0} nm), alpha {:e}, RK45 max_err {:e}; kernels {} ({})",
+                setup.mesh, setup.mesh, setup.cell, c.r0 * 1e9, setup.alpha, setup.max_err, c.kernels, c.kernels_hash
+            );
+            println!(
+                "m_x trace, masked NARMA10 input, {} steps (first {} not scored), relative RMS kernel vs llg: {:.4} at 1x current (bar 0.05: {}), {:.4} at 0.5x, {:.4} at 2x",
+                setup.trace_steps,
+                setup.skip,
+                c.trace_rel_rms,
+                if c.trace_pass { "pass" } else { "FAIL" },
+                c.trace_rel_rms_half,
+                c.trace_rel_rms_double
+            );
+            println!(
+                "schedule {} / {} / {}: MC llg {:.3} kernel {:.3} ({:.1}% apart); NARMA10 NRMSE llg {:.4} kernel {:.4} ({:.1}% apart); bar 10%: {}; llg {:.0} s, kernel {:.1} s, calibration {:.0} s",
+                setup.burn_in,
+                setup.train,
+                setup.test,
+                c.mc_llg,
+                c.mc_kernel,
+                100.0 * c.mc_rel_diff,
+                c.nrmse_llg,
+                c.nrmse_kernel,
+                100.0 * c.nrmse_rel_diff,
+                if c.scores_pass { "pass" } else { "FAIL" },
+                c.llg_wall_s,
+                c.kernel_wall_s,
+                c.calibration_wall_s
+            );
+            print_json(args.json, &c)?;
+        }
         PhysicsCase::Sp4 => {
             let c = swrc::validation::sp4_check(100)?;
             println!(

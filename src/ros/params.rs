@@ -66,10 +66,19 @@ impl NodeParams {
             }
             obj.insert(k.clone(), to_json(v));
         }
-        let config: RunConfig = match serde_json::from_value(cfg_value.clone()) {
+        let mut config: RunConfig = match serde_json::from_value(cfg_value.clone()) {
             Ok(c) => c,
             Err(e) => return Err(type_error(given, &cfg_value, e)),
         };
+        let defaults = RunConfig::default();
+        let set = |key: &str| given.iter().any(|(k, _)| k == key);
+        config.apply_kernel_film_default(
+            set("mesh") || config.mesh != defaults.mesh,
+            set("cell") || config.cell != defaults.cell,
+        );
+        if config.kernels.as_deref() == Some("") {
+            config.kernels = None;
+        }
         // A node with a `task` key checks that task's keys too (the source's lorenz series
         // is sized by lorenz_trajectories); other tasks (uniform) read none.
         match own

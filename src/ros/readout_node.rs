@@ -456,6 +456,7 @@ fn write_plot(core: &ReadoutCore, cfg: &crate::config::RunConfig, path: &str) ->
                 history_slots: 0,
                 tail_rel_l1: 0.0,
                 capped: false,
+                kernels: None,
             },
         ),
         vpt_lyapunov: r.vpt_lyapunov.unwrap_or(f64::NAN),

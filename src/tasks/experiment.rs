@@ -5,6 +5,7 @@
 use crate::config::RunConfig;
 use crate::device::Device;
 use crate::linalg::LstsqBasis;
+use crate::kernel::device::{KernelDevice, KernelSpec};
 use crate::micromag::LlgDevice;
 use crate::reservoir::Reservoir;
 use crate::reservoir::mask::{Mask, MaskValues};
@@ -35,15 +36,28 @@ pub struct RunHeader {
     /// Kernel history kept, in slots, and the estimated relative L1 mass dropped.
     pub history_slots: usize,
     pub kernel_tail_rel_l1: f64,
-    /// The bound on `kernel_tail_rel_l1` that every run meets (a kernel that would drop
-    /// more is refused).
-    pub kernel_tail_bound: f64,
+    /// The bound on `kernel_tail_rel_l1` that every response run meets (a kernel that
+    /// would drop more is refused); null for the kernel backend, whose tail is the
+    /// calibration's measured cut, reported as it is.
+    pub kernel_tail_bound: Option<f64>,
     /// True when the history hit its cap before the cut-off (the tail estimate then matters).
     pub history_capped: bool,
+    /// kernel backend: the kernel file and its content hash (null for other backends).
+    pub kernels: Option<KernelsRef>,
+}
+
+/// The kernel file a run used.
+#[derive(Debug, Clone, Serialize)]
+pub struct KernelsRef {
+    pub file: String,
+    pub hash: String,
+    /// The calibration's film: cells per side and cell size (m).
+    pub mesh: usize,
+    pub cell: f64,
 }
 
 /// What a run reports about the device it built.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct DeviceInfo {
     /// Kernel history kept, in slots.
     pub history_slots: usize,
@@ -51,6 +65,8 @@ pub struct DeviceInfo {
     pub tail_rel_l1: f64,
     /// Whether the history hit its cap before the cut-off.
     pub capped: bool,
+    /// kernel backend: the file used.
+    pub kernels: Option<KernelsRef>,
 }
 
 /// Builds the configured device: the response-function model, or for `backend = "llg"`
@@ -66,6 +82,29 @@ pub fn build_device(cfg: &RunConfig) -> Result<(Box<dyn Device>, DeviceInfo)> {
             history_slots: 0,
             tail_rel_l1: 0.0,
             capped: false,
+            kernels: None,
+        };
+        return Ok((Box::new(dev), info));
+    }
+    if cfg.backend == "kernel" {
+        let (path, file) = crate::kernel::resolve(cfg)?;
+        let kernels = KernelsRef {
+            file: path.display().to_string(),
+            hash: file.content_hash.clone(),
+            mesh: file.film.mesh,
+            cell: file.film.cell,
+        };
+        let tail = file.calibration.tail_rel_l1;
+        let dev = KernelDevice::new(KernelSpec {
+            file,
+            theta: cfg.theta,
+            isolated: cfg.isolated,
+        })?;
+        let info = DeviceInfo {
+            history_slots: dev.history_slots(),
+            tail_rel_l1: tail,
+            capped: false,
+            kernels: Some(kernels),
         };
         return Ok((Box::new(dev), info));
     }
@@ -74,6 +113,7 @@ pub fn build_device(cfg: &RunConfig) -> Result<(Box<dyn Device>, DeviceInfo)> {
         history_slots: dev.history_slots(),
         tail_rel_l1: dev.tail_rel_l1(),
         capped: dev.history_capped(),
+        kernels: None,
     };
     if info.capped {
         eprintln!(
@@ -103,8 +143,10 @@ pub fn header_for(cfg: &RunConfig, task: &str, info: &DeviceInfo) -> RunHeader {
         seed: cfg.seed,
         history_slots: info.history_slots,
         kernel_tail_rel_l1: info.tail_rel_l1,
-        kernel_tail_bound: crate::response::kernels::MAX_TAIL_REL_L1,
+        kernel_tail_bound: (cfg.backend != "kernel")
+            .then_some(crate::response::kernels::MAX_TAIL_REL_L1),
         history_capped: info.capped,
+        kernels: info.kernels.clone(),
     }
 }
 
