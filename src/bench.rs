@@ -77,7 +77,14 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         return bench_llg(args);
     }
     if let BenchTarget::Pipeline = args.target {
-        return crate::ros::pipeline_bench::run(args.seconds.unwrap_or(60.0), args.json)
+        let mut extra = Vec::new();
+        if let Some(b) = &args.device.backend {
+            extra.push(("backend".to_string(), b.clone()));
+        }
+        if let Some(k) = &args.device.kernels {
+            extra.push(("kernels".to_string(), k.clone()));
+        }
+        return crate::ros::pipeline_bench::run(args.seconds.unwrap_or(60.0), args.json, &extra)
             .map(|_| ());
     }
     if let BenchTarget::Record = args.target {
@@ -98,37 +105,65 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         .device
         .resolve_for(Some(crate::config::TaskKind::Narma10))?;
     let runs = checked_runs(args.runs)?;
-    let mut times = Vec::with_capacity(runs);
-    let mut nrmse = 0.0;
-    for _ in 0..runs {
-        let t0 = std::time::Instant::now();
-        let r = crate::tasks::experiment::run_narma10(&cfg)?;
-        times.push(t0.elapsed().as_secs_f64());
-        nrmse = r.nrmse;
+    // The kernel backend is timed against the response backend in the same process, runs
+    // interleaved, so that the ratio is not skewed by load that comes and goes.
+    let mut configs = vec![cfg.clone()];
+    if cfg.backend == "kernel" {
+        configs.push(RunConfig {
+            backend: "response".into(),
+            ..cfg.clone()
+        });
     }
-    let mut sorted = times.clone();
-    sorted.sort_by(f64::total_cmp);
-    let median = sorted[runs / 2];
+    let mut times = vec![Vec::with_capacity(runs); configs.len()];
+    let mut nrmse = vec![0.0; configs.len()];
+    for _ in 0..runs {
+        for (k, c) in configs.iter().enumerate() {
+            let t0 = std::time::Instant::now();
+            let r = crate::tasks::experiment::run_narma10(c)?;
+            times[k].push(t0.elapsed().as_secs_f64());
+            nrmse[k] = r.nrmse;
+        }
+    }
+    let stats = |t: &[f64]| {
+        let mut sorted = t.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        (sorted[runs / 2], sorted[0], sorted[runs - 1])
+    };
     let peak_rss_mb = peak_rss_bytes().map(|b| b as f64 / 1e6);
     let steps = cfg.total_steps();
     println!("| benchmark | steps | median wall (s) | min (s) | max (s) | peak RSS (MB) | NRMSE |");
     println!("|---|---|---|---|---|---|---|");
-    println!(
-        "| narma10 protocol, {} kernel, Np {} Nv {} | {steps} | {median:.4} | {:.4} | {:.4} | {} | {nrmse:.4} |",
-        cfg.kernel,
-        cfg.np,
-        cfg.nv,
-        sorted[0],
-        sorted[runs - 1],
-        peak_rss_mb.map_or("n/a".into(), |m| format!("{m:.1}"))
-    );
+    for (k, c) in configs.iter().enumerate() {
+        let (median, min, max) = stats(&times[k]);
+        let model = match c.backend.as_str() {
+            "response" => format!("{} kernel", c.kernel),
+            other => format!("{other} backend"),
+        };
+        println!(
+            "| narma10 protocol, {model}, Np {} Nv {}, theta {:e} s | {steps} | {median:.4} | {min:.4} | {max:.4} | {} | {:.4} |",
+            c.np,
+            c.nv,
+            c.theta,
+            peak_rss_mb.map_or("n/a".into(), |m| format!("{m:.1}")),
+            nrmse[k]
+        );
+    }
+    let median = stats(&times[0]).0;
+    let baseline = (configs.len() > 1).then(|| stats(&times[1]).0);
+    if let Some(b) = baseline {
+        println!("kernel / response median wall: {:.2}x", median / b);
+    }
     if args.json {
         println!(
             "{}",
             serde_json::json!({
                 "bench": "narma10_protocol", "steps": steps, "runs": runs, "median_s": median,
-                "times_s": times, "peak_rss_mb": peak_rss_mb, "nrmse": nrmse,
-                "kernel": cfg.kernel, "np": cfg.np, "nv": cfg.nv, "threads": 1
+                "times_s": times[0], "peak_rss_mb": peak_rss_mb, "nrmse": nrmse[0],
+                "backend": cfg.backend, "kernel": cfg.kernel, "np": cfg.np, "nv": cfg.nv,
+                "threads": 1,
+                "response_median_s": baseline,
+                "response_times_s": times.get(1),
+                "ratio_to_response": baseline.map(|b| median / b),
             })
         );
     }

@@ -413,11 +413,12 @@ async fn monitor_profiled(
     Ok(())
 }
 
-/// The benchmark: a short calibration, then `seconds` unpaced and `seconds` at 1 kHz.
+/// The benchmark: a short calibration, then `seconds` unpaced and `seconds` at 1 kHz;
+/// `extra` launch arguments pick the device (`backend`, `kernels`).
 ///
 /// # Errors
 /// As [`run_once`].
-pub fn run(seconds: f64, json: bool) -> Result<Vec<PipelineRun>> {
+pub fn run(seconds: f64, json: bool, extra: &[(String, String)]) -> Result<Vec<PipelineRun>> {
     if !(seconds.is_finite() && seconds > 0.0) {
         return Err(Error::invalid(
             "--seconds",
@@ -426,12 +427,20 @@ pub fn run(seconds: f64, json: bool) -> Result<Vec<PipelineRun>> {
         ));
     }
     let ns = format!("/swrc_bench_{}", std::process::id());
-    let calib = run_once(&ns, 20_000, 0.0, "calibration")?;
+    let once = |steps: u64, rate: f64, mode: &str| {
+        run_graph(&ns, steps, rate, mode, extra, false).map(|r| r.0)
+    };
+    let calib = once(20_000, 0.0, "calibration")?;
     let unpaced_steps = ((seconds * calib.steps_per_s) as u64).max(2_000);
     let runs = vec![
-        run_once(&ns, unpaced_steps, 0.0, "unpaced")?,
-        run_once(&ns, (seconds * 1000.0) as u64, 1000.0, "1 kHz")?,
+        once(unpaced_steps, 0.0, "unpaced")?,
+        once((seconds * 1000.0) as u64, 1000.0, "1 kHz")?,
     ];
+    let backend = extra
+        .iter()
+        .find(|(k, _)| k == "backend")
+        .map_or("response", |(_, v)| v.as_str());
+    println!("device backend: {backend}");
     println!(
         "| mode | steps | wall s | steps/s | latency p50 ms | p99 ms | max ms | lost (gaps) | rejected | device RTF (median) | device max lag ms | max queue | peak RSS MB (3 processes) |"
     );
