@@ -94,55 +94,129 @@ pub fn line_plot(
     log_x: bool,
 ) -> Result<()> {
     check_png_path(path)?;
-    if series.is_empty() {
-        return Err(Error::invalid("series", 0, "at least one series"));
-    }
-    let mut runs_per_series = Vec::with_capacity(series.len());
-    for s in series {
-        runs_per_series.push(drawable_runs(s, log_x, false)?);
-    }
-    let all = || runs_per_series.iter().flatten().flatten();
-    let x_axis = Axis::fit(all().map(|p| p.0), log_x, 0.02);
-    let y_axis = Axis::fit(all().map(|p| p.1), false, 0.05);
+    let panel = Panel {
+        title: title.to_string(),
+        x_label: x_label.to_string(),
+        y_label: y_label.to_string(),
+        series: series.to_vec(),
+        log_x,
+    };
+    let runs = panel_runs(&panel)?;
     render(path, LINE_PLOT_SIZE, |root| {
         root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, TITLE_SIZE))
-            .margin(20)
-            .x_label_area_size(65)
-            .y_label_area_size(95)
-            .build_cartesian_2d(x_axis.clone(), y_axis.clone())?;
-        configure_mesh(&mut chart, x_label, y_label, true)?;
-        for (i, (s, runs)) in series.iter().zip(&runs_per_series).enumerate() {
-            let color = palette(i);
-            for run in runs {
-                chart.draw_series(LineSeries::new(run.iter().copied(), color.stroke_width(2)))?;
-            }
-            chart
-                .draw_series(
-                    runs.iter()
-                        .flatten()
-                        .map(|&p| Circle::new(p, 4, color.filled())),
-                )?
-                .label(s.label.as_str())
-                .legend(move |(x, y)| {
-                    EmptyElement::at((x, y))
-                        + PathElement::new(vec![(-12, 0), (12, 0)], color.stroke_width(2))
-                        + Circle::new((0, 0), 4, color.filled())
-                });
+        draw_panel(root, &panel, &runs, TITLE_SIZE)
+    })
+}
+
+/// One chart of [`panel_plot`]: its title, axis labels and series.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Panel {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub series: Vec<Series>,
+    pub log_x: bool,
+}
+
+/// Line charts side by side in `columns` columns under one title, each as [`line_plot`].
+///
+/// # Errors
+/// As [`line_plot`], for each panel; [`Error::InvalidParameter`] for no panels or 0
+/// columns.
+pub fn panel_plot(path: &Path, title: &str, panels: &[Panel], columns: usize) -> Result<()> {
+    check_png_path(path)?;
+    if panels.is_empty() || columns == 0 {
+        return Err(Error::invalid(
+            "panels",
+            panels.len(),
+            "at least one panel and one column",
+        ));
+    }
+    let runs = panels
+        .iter()
+        .map(panel_runs)
+        .collect::<Result<Vec<_>>>()?;
+    let rows = panels.len().div_ceil(columns);
+    let size = (700 * columns as u32, 500 * rows as u32 + 50);
+    render(path, size, |root| {
+        root.fill(&WHITE)?;
+        let body = root.titled(title, (FONT, TITLE_SIZE))?;
+        let areas = body.split_evenly((rows, columns));
+        for ((area, panel), r) in areas.iter().zip(panels).zip(&runs) {
+            draw_panel(area, panel, r, DESC_SIZE + 2)?;
         }
-        let corner = emptiest_corner(&x_axis, &y_axis, all().copied());
-        chart
-            .configure_series_labels()
-            .position(corner)
-            .margin(12)
-            .legend_area_size(30)
-            .label_font((FONT, LEGEND_SIZE))
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK.mix(0.6))
-            .draw()?;
         Ok(())
     })
+}
+
+type Runs = Vec<Vec<Vec<(f64, f64)>>>;
+
+fn panel_runs(panel: &Panel) -> Result<Runs> {
+    if panel.series.is_empty() {
+        return Err(Error::invalid("series", 0, "at least one series"));
+    }
+    panel
+        .series
+        .iter()
+        .map(|s| drawable_runs(s, panel.log_x, false))
+        .collect()
+}
+
+/// Series with more points than this are drawn as lines without markers.
+const MARKER_MAX_POINTS: usize = 60;
+
+fn draw_panel(
+    root: &DrawingArea<BitMapBackend<'_>, Shift>,
+    panel: &Panel,
+    runs_per_series: &Runs,
+    title_size: u32,
+) -> DrawResult {
+    let all = || runs_per_series.iter().flatten().flatten();
+    let x_axis = Axis::fit(all().map(|p| p.0), panel.log_x, 0.02);
+    let y_axis = Axis::fit(all().map(|p| p.1), false, 0.05);
+    let mut chart = ChartBuilder::on(root)
+        .caption(&panel.title, (FONT, title_size))
+        .margin(20)
+        .x_label_area_size(65)
+        .y_label_area_size(95)
+        .build_cartesian_2d(x_axis.clone(), y_axis.clone())?;
+    configure_mesh(&mut chart, &panel.x_label, &panel.y_label, true)?;
+    for (i, (s, runs)) in panel.series.iter().zip(runs_per_series).enumerate() {
+        let color = palette(i);
+        let markers = s.x.len() <= MARKER_MAX_POINTS;
+        let mut drawn = None;
+        for run in runs {
+            drawn = Some(
+                chart.draw_series(LineSeries::new(run.iter().copied(), color.stroke_width(2)))?,
+            );
+        }
+        if markers {
+            drawn = Some(chart.draw_series(
+                runs.iter()
+                    .flatten()
+                    .map(|&p| Circle::new(p, 4, color.filled())),
+            )?);
+        }
+        if let Some(d) = drawn {
+            d.label(s.label.as_str()).legend(move |(x, y)| {
+                let dot = if markers { 4 } else { 0 };
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![(-12, 0), (12, 0)], color.stroke_width(2))
+                    + Circle::new((0, 0), dot, color.filled())
+            });
+        }
+    }
+    let corner = emptiest_corner(&x_axis, &y_axis, all().copied());
+    chart
+        .configure_series_labels()
+        .position(corner)
+        .margin(12)
+        .legend_area_size(30)
+        .label_font((FONT, LEGEND_SIZE))
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK.mix(0.6))
+        .draw()?;
+    Ok(())
 }
 
 /// A colour-coded grid `z[iy][ix]` over (`x_values[ix]`, `y_values[iy]`), with a
