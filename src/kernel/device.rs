@@ -20,6 +20,27 @@ use crate::{Error, Result};
 use num_complex::Complex64 as C64;
 use std::sync::Arc;
 
+/// Direct-head length and partition size of the convolution.
+const BLOCK: usize = 32;
+
+/// sum a[i] b[i] with four partial sums (independent chains the CPU can overlap).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    for (x, y) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let tail: f64 = a
+        .chunks_exact(4)
+        .remainder()
+        .iter()
+        .zip(b.chunks_exact(4).remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
 /// Builds a kernel device.
 #[derive(Debug, Clone)]
 pub struct KernelSpec {
@@ -37,7 +58,19 @@ pub struct KernelDevice {
     /// Whether modes are the C2 sum / difference combinations (else the contacts).
     c2: bool,
     n_routes: usize,
+    /// Taps from [`BLOCK`] on: partitioned FFT convolution.
     conv: PartitionedConvolution,
+    /// The first [`BLOCK`] taps, direct, in real arithmetic (the inputs are real):
+    /// head_re/head_im[r * BLOCK + m] = K_r[BLOCK - 1 - m], route r into `head_out[r]`
+    /// from `head_in[r]`.
+    head_re: Vec<f64>,
+    head_im: Vec<f64>,
+    head_in: Vec<usize>,
+    head_out: Vec<usize>,
+    /// Per input mode, the last BLOCK inputs twice over (`hist[i][at]` and
+    /// `hist[i][at + BLOCK]`), so the window ending at the newest is one slice.
+    hist: Vec<Vec<f64>>,
+    at: usize,
     inv_jc: f64,
     history_slots: usize,
     slots: u64,
@@ -131,13 +164,29 @@ impl KernelDevice {
             }
         }
         let n_routes = routes.len();
-        let conv = PartitionedConvolution::routed(&kernels, routes, np, np, 32);
+        let mut head_re = vec![0.0; n_routes * BLOCK];
+        let mut head_im = vec![0.0; n_routes * BLOCK];
+        for (r, k) in kernels.iter().enumerate() {
+            for (l, tap) in k.iter().take(BLOCK).enumerate() {
+                head_re[r * BLOCK + BLOCK - 1 - l] = tap.re;
+                head_im[r * BLOCK + BLOCK - 1 - l] = tap.im;
+            }
+        }
+        let head_in = routes.iter().map(|r| r.input).collect();
+        let head_out = routes.iter().map(|r| r.output).collect();
+        let conv = PartitionedConvolution::routed(&kernels, routes, np, np, BLOCK, false);
         Ok(KernelDevice {
             inv_jc: 1.0 / f.calibration.jc,
             np,
             c2,
             n_routes,
             conv,
+            head_re,
+            head_im,
+            head_in,
+            head_out,
+            hist: vec![vec![0.0; 2 * BLOCK]; np],
+            at: 0,
             history_slots: len,
             slots: 0,
             modes_in: vec![C64::new(0.0, 0.0); np],
@@ -196,6 +245,18 @@ impl Device for KernelDevice {
                 }
             }
             self.conv.push(&self.modes_in, &mut self.modes_out);
+            let at = self.at;
+            for (h, m) in self.hist.iter_mut().zip(&self.modes_in) {
+                h[at] = m.re;
+                h[at + BLOCK] = m.re;
+            }
+            for r in 0..self.n_routes {
+                let window = &self.hist[self.head_in[r]][at + 1..=at + BLOCK];
+                let re = dot(&self.head_re[r * BLOCK..(r + 1) * BLOCK], window);
+                let im = dot(&self.head_im[r * BLOCK..(r + 1) * BLOCK], window);
+                self.modes_out[self.head_out[r]] += C64::new(re, im);
+            }
+            self.at = (at + 1) % BLOCK;
             let mut write = |i: usize, m: C64| {
                 let k = s * np + i;
                 let (mx, my) = (m0[i] + m.re, m0[np + i] + m.im);
@@ -221,6 +282,10 @@ impl Device for KernelDevice {
 
     fn reset(&mut self) {
         self.conv.reset();
+        for h in &mut self.hist {
+            h.fill(0.0);
+        }
+        self.at = 0;
         self.slots = 0;
     }
 

@@ -62,17 +62,20 @@ impl PartitionedConvolution {
             })
             .collect();
         let n = routes.len();
-        Self::routed(kernels, routes, n, n, block)
+        Self::routed(kernels, routes, n, n, block, true)
     }
 
     /// Convolutions of `inputs` inputs into `outputs` outputs along `routes` (each route's
-    /// input, output and kernel index in range).
+    /// input, output and kernel index in range). Without `direct_head` the first `block`
+    /// taps of every kernel are left out: the caller adds them (e.g. with real arithmetic
+    /// for real inputs).
     pub fn routed(
         kernels: &[Vec<C64>],
         routes: Vec<Route>,
         inputs: usize,
         outputs: usize,
         block: usize,
+        direct_head: bool,
     ) -> Self {
         let block = block.max(1);
         let len = kernels.iter().map(Vec::len).max().unwrap_or(1).max(1);
@@ -88,6 +91,9 @@ impl PartitionedConvolution {
         let head = kernels
             .iter()
             .map(|k| {
+                if !direct_head {
+                    return Vec::new();
+                }
                 let mut h = k[..k.len().min(block)].to_vec();
                 h.resize(block, C64::new(0.0, 0.0));
                 h
@@ -294,7 +300,7 @@ mod tests {
             Route { input: 1, output: 1, kernel: 2 },
             Route { input: 0, output: 1, kernel: 0 },
         ];
-        let mut conv = PartitionedConvolution::routed(&kernels, routes.clone(), 2, 2, 8);
+        let mut conv = PartitionedConvolution::routed(&kernels, routes.clone(), 2, 2, 8, true);
         let steps = 200;
         let xs: Vec<[C64; 2]> = (0..steps)
             .map(|_| [C64::new(lcg(&mut seed), 0.0), C64::new(lcg(&mut seed), lcg(&mut seed))])
