@@ -3,9 +3,10 @@
 //!
 //! A reduced film, calibrated (or given), is driven by the paper's masked NARMA10 input
 //! (seed 1) through both models: the relative RMS error of m_x over every contact and slot
-//! after the first 20 steps, at 1x, 0.5x and 2x the protocol's current; then MC and NARMA10
-//! NRMSE from a reduced schedule, same seeds, both models. The direct LLG runs share the
-//! worker threads.
+//! after the first 20 steps, at 1x, 0.5x and 2x the protocol's current; then NARMA10 NRMSE
+//! and MC from a reduced schedule, same seeds, both models, both from one drive of the
+//! NARMA10 input ([`experiment::narma10_and_mc`]). The direct LLG runs share the worker
+//! threads.
 
 use super::calibrate::{CalibrateOptions, calibrate};
 use crate::config::RunConfig;
@@ -46,7 +47,7 @@ pub struct CheckSetup {
 
 impl CheckSetup {
     /// The full check: a 640 nm film of 32 x 32 cells of 20 nm (the geometry scaled as for
-    /// any reduced llg film), alpha 5e-4, 300 trace steps, schedule 50 / 1000 / 500 (the
+    /// any reduced llg film), alpha 5e-4, 300 trace steps, schedule 100 / 1000 / 500 (the
     /// 128 quadratic features need ~10 training rows each for test scores that do not
     /// swing with round-off-sized differences).
     pub fn full() -> Self {
@@ -57,7 +58,7 @@ impl CheckSetup {
             max_err: 1e-8,
             trace_steps: 300,
             skip: 20,
-            burn_in: 50,
+            burn_in: 100,
             train: 1000,
             test: 500,
             mc_max_delay: 100,
@@ -171,6 +172,8 @@ pub fn kernel_check(
     progress: bool,
 ) -> Result<KernelCheck> {
     let llg_cfg = setup.config("llg");
+    // Every setting is checked before the first costly run.
+    llg_cfg.validate_task(crate::config::TaskKind::Mc)?;
     let spec = llg_cfg.llg_spec()?;
     let t0 = Instant::now();
     let path: PathBuf = match kernels {
@@ -204,14 +207,12 @@ pub fn kernel_check(
     #[derive(Clone, Copy)]
     enum Job {
         Trace(usize),
-        Mc,
-        Narma,
+        Scores,
     }
     let scales = [1.0, 0.5, 2.0];
-    let jobs = [Job::Mc, Job::Narma, Job::Trace(0), Job::Trace(1), Job::Trace(2)];
+    let jobs = [Job::Scores, Job::Trace(0), Job::Trace(1), Job::Trace(2)];
     let traces: Vec<Mutex<Option<Vec<f64>>>> = scales.iter().map(|_| Mutex::new(None)).collect();
-    let mc: Mutex<Option<f64>> = Mutex::new(None);
-    let nrmse: Mutex<Option<f64>> = Mutex::new(None);
+    let scores: Mutex<Option<(f64, f64)>> = Mutex::new(None);
     let error: Mutex<Option<Error>> = Mutex::new(None);
     let next = Mutex::new(0usize);
     let t1 = Instant::now();
@@ -234,16 +235,10 @@ pub fn kernel_check(
                                     *t = Some(mx);
                                 }
                             }
-                            Job::Mc => {
-                                let r = experiment::run_mc(&llg_cfg)?;
-                                if let Ok(mut m) = mc.lock() {
-                                    *m = Some(r.mc);
-                                }
-                            }
-                            Job::Narma => {
-                                let r = experiment::run_narma10(&llg_cfg)?;
-                                if let Ok(mut m) = nrmse.lock() {
-                                    *m = Some(r.nrmse);
+                            Job::Scores => {
+                                let r = experiment::narma10_and_mc(&llg_cfg)?;
+                                if let Ok(mut m) = scores.lock() {
+                                    *m = Some(r);
                                 }
                             }
                         }
@@ -275,11 +270,9 @@ pub fn kernel_check(
             .ok_or_else(missing)?;
         rel[i] = rel_rms(&mx, &direct, &m0x, skip);
     }
-    let mc_kernel = experiment::run_mc(&kernel_cfg)?.mc;
-    let nrmse_kernel = experiment::run_narma10(&kernel_cfg)?.nrmse;
+    let (nrmse_kernel, mc_kernel) = experiment::narma10_and_mc(&kernel_cfg)?;
     let kernel_wall_s = t2.elapsed().as_secs_f64();
-    let mc_llg = mc.into_inner().ok().flatten().ok_or_else(missing)?;
-    let nrmse_llg = nrmse.into_inner().ok().flatten().ok_or_else(missing)?;
+    let (nrmse_llg, mc_llg) = scores.into_inner().ok().flatten().ok_or_else(missing)?;
     let mc_rel_diff = (mc_kernel - mc_llg).abs() / mc_llg.abs();
     let nrmse_rel_diff = (nrmse_kernel - nrmse_llg).abs() / nrmse_llg.abs();
     Ok(KernelCheck {

@@ -357,6 +357,42 @@ pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
     })
 }
 
+/// NARMA10 NRMSE (std-normalised, test block) and MC from one drive of the NARMA10 input
+/// through the step-by-step path. The input is i.i.d. Uniform(0, 0.5) whatever its redraw,
+/// so its delays are MC targets as well; where every device run is costly (direct LLG)
+/// both figures then come from the same features.
+///
+/// # Errors
+/// Invalid config (including `burn_in < mc_max_delay`), device or fit failures.
+pub fn narma10_and_mc(cfg: &RunConfig) -> Result<(f64, f64)> {
+    cfg.validate_task(crate::config::TaskKind::Mc)?;
+    let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
+    if b < cfg.mc_max_delay {
+        return Err(Error::invalid(
+            "burn_in",
+            b,
+            &format!("at least mc_max_delay = {}", cfg.mc_max_delay),
+        ));
+    }
+    let (u, y, _) = narma_series(cfg)?;
+    let x = drive(cfg, &u, true, true)?;
+    let basis = LstsqBasis::new(&x.train, cfg.rcond)?;
+    let readout = basis.solve(&DMatrix::from_column_slice(tr, 1, &y[b + 1..b + tr + 1]))?;
+    let pred: Vec<f64> = readout.predict(&x.test)?.column(0).iter().copied().collect();
+    let nrmse = metrics::nrmse(&pred, &y[b + tr + 1..b + tr + te + 1])?;
+    let mc = capacity::memory_capacity(
+        &u,
+        StepBlock::new(&x.train, b),
+        StepBlock::new(&x.test, b + tr),
+        &MemoryCapacityOptions {
+            k_max: cfg.mc_max_delay,
+            rcond: cfg.rcond,
+            ..Default::default()
+        },
+    )?;
+    Ok((nrmse, mc.mc))
+}
+
 /// Memory capacity of the reservoir driven by the input `u` (burn_in + train + test
 /// steps), through the device's step-by-step path: the features a device node streams.
 ///
