@@ -33,7 +33,7 @@ launch:
     namespace: $(var namespace)
     param:
     - {name: backend, value: $(var backend)}
-    - {name: kernels, value: $(var kernels)}
+    - {name: kernels, value: "'$(var kernels)'"}
     - {name: seed, value: $(var seed)}
     - {name: np, value: $(var np)}
     - {name: nv, value: $(var nv)}

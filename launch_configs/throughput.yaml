@@ -30,7 +30,7 @@ launch:
     namespace: $(var namespace)
     param:
     - {name: backend, value: $(var backend)}
-    - {name: kernels, value: $(var kernels)}
+    - {name: kernels, value: "'$(var kernels)'"}
     - {name: np, value: $(var np)}
     - {name: nv, value: $(var nv)}
     - {name: theta, value: $(var theta)}

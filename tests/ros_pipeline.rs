@@ -65,6 +65,30 @@ fn narma10_launch_prints_the_offline_nrmse() {
     assert_eq!(live["rejected"].as_u64(), Some(0));
 }
 
+/// The device node on the kernel backend (the shipped calibration of the default film)
+/// streams the same NRMSE as the offline run.
+#[test]
+fn narma10_launch_on_the_kernel_backend_prints_the_offline_nrmse() {
+    let mut cfg = RunConfig {
+        backend: "kernel".into(),
+        ..small_narma()
+    };
+    cfg.apply_kernel_film_default(false, false);
+    let offline = run_narma10(&cfg).unwrap();
+    assert!(offline.header.kernels.is_some());
+    let ns = format!("/t_kernel_{}", std::process::id());
+    let mut args = narma_args(&cfg, &ns, "lstsq");
+    args.push("backend:=kernel".into());
+    let live = launch("narma10.yaml", 44, &args);
+    let nrmse = live["nrmse"].as_f64().unwrap();
+    assert!(
+        (nrmse - offline.nrmse).abs() < 1e-9,
+        "launch {nrmse} offline {}",
+        offline.nrmse
+    );
+    assert_eq!(live["gaps"].as_u64(), Some(0));
+}
+
 #[test]
 fn narma10_launch_with_rls_is_within_one_percent() {
     let cfg = small_narma();
