@@ -364,21 +364,14 @@ impl RunConfig {
     /// # Errors
     /// Any invalid film field.
     pub fn film_llg_spec(&self) -> Result<LlgSpec> {
-        let ring = ContactRing::new(self.np, self.r0, self.contact_radius)?;
-        let mut spec = LlgSpec::new(ring, self.theta);
-        spec.material = self.material();
-        spec.mesh = self.mesh;
-        spec.cell = self.cell;
-        spec.absorbing = AbsorbingEdges {
-            width: self.absorbing_width,
-            alpha_max: self.absorbing_alpha,
-        };
+        let mut spec = self.film_base()?;
         spec.max_memory = u64::MAX;
         spec.validate()?;
         Ok(spec)
     }
 
-    fn llg_spec_unchecked(&self) -> Result<LlgSpec> {
+    /// Ring, material, mesh and absorbing edges; the rest at [`LlgSpec::new`]'s defaults.
+    fn film_base(&self) -> Result<LlgSpec> {
         let ring = ContactRing::new(self.np, self.r0, self.contact_radius)?;
         let mut spec = LlgSpec::new(ring, self.theta);
         spec.material = self.material();
@@ -388,6 +381,11 @@ impl RunConfig {
             width: self.absorbing_width,
             alpha_max: self.absorbing_alpha,
         };
+        Ok(spec)
+    }
+
+    fn llg_spec_unchecked(&self) -> Result<LlgSpec> {
+        let mut spec = self.film_base()?;
         spec.integrator = self.integrator()?;
         spec.relax_time = self.llg_relax;
         spec.slots_per_step = self.nv.max(1);

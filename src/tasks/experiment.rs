@@ -366,48 +366,31 @@ pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
 /// Invalid config (including `burn_in < mc_max_delay`), device or fit failures.
 pub fn narma10_and_mc(cfg: &RunConfig) -> Result<(f64, f64)> {
     cfg.validate_task(crate::config::TaskKind::Mc)?;
+    check_mc_burn_in(cfg)?;
     let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
-    if b < cfg.mc_max_delay {
-        return Err(Error::invalid(
-            "burn_in",
-            b,
-            &format!("at least mc_max_delay = {}", cfg.mc_max_delay),
-        ));
-    }
     let (u, y, _) = narma_series(cfg)?;
     let x = drive(cfg, &u, true, true)?;
     let basis = LstsqBasis::new(&x.train, cfg.rcond)?;
     let readout = basis.solve(&DMatrix::from_column_slice(tr, 1, &y[b + 1..b + tr + 1]))?;
     let pred: Vec<f64> = readout.predict(&x.test)?.column(0).iter().copied().collect();
     let nrmse = metrics::nrmse(&pred, &y[b + tr + 1..b + tr + te + 1])?;
-    let mc = capacity::memory_capacity(
-        &u,
-        StepBlock::new(&x.train, b),
-        StepBlock::new(&x.test, b + tr),
-        &MemoryCapacityOptions {
-            k_max: cfg.mc_max_delay,
-            rcond: cfg.rcond,
-            ..Default::default()
-        },
-    )?;
-    Ok((nrmse, mc.mc))
+    Ok((nrmse, capacity_of_blocks(cfg, &u, &x)?.mc))
 }
 
-/// Memory capacity of the reservoir driven by the input `u` (burn_in + train + test
-/// steps), through the device's step-by-step path: the features a device node streams.
-///
-/// # Errors
-/// Invalid config, a short input or a failed fit.
-pub fn memory_capacity_for_input(cfg: &RunConfig, u: &[f64]) -> Result<capacity::MemoryCapacity> {
-    let (b, tr) = (cfg.burn_in, cfg.train);
-    if b < cfg.mc_max_delay {
+/// MC needs `mc_max_delay` steps of history before the first training row.
+fn check_mc_burn_in(cfg: &RunConfig) -> Result<()> {
+    if cfg.burn_in < cfg.mc_max_delay {
         return Err(Error::invalid(
             "burn_in",
-            b,
+            cfg.burn_in,
             &format!("at least mc_max_delay = {}", cfg.mc_max_delay),
         ));
     }
-    let x = drive(cfg, u, true, true)?;
+    Ok(())
+}
+
+fn capacity_of_blocks(cfg: &RunConfig, u: &[f64], x: &Blocks) -> Result<capacity::MemoryCapacity> {
+    let (b, tr) = (cfg.burn_in, cfg.train);
     capacity::memory_capacity(
         u,
         StepBlock::new(&x.train, b),
@@ -418,6 +401,17 @@ pub fn memory_capacity_for_input(cfg: &RunConfig, u: &[f64]) -> Result<capacity:
             ..Default::default()
         },
     )
+}
+
+/// Memory capacity of the reservoir driven by the input `u` (burn_in + train + test
+/// steps), through the device's step-by-step path: the features a device node streams.
+///
+/// # Errors
+/// Invalid config, a short input or a failed fit.
+pub fn memory_capacity_for_input(cfg: &RunConfig, u: &[f64]) -> Result<capacity::MemoryCapacity> {
+    check_mc_burn_in(cfg)?;
+    let x = drive(cfg, u, true, true)?;
+    capacity_of_blocks(cfg, u, &x)
 }
 
 /// IPC figures (degree 2 unless named otherwise).
