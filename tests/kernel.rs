@@ -181,8 +181,8 @@ fn files_round_trip_and_damage_or_another_film_is_refused() {
     other.mesh = 32;
     let d = f.film.differences(&other);
     assert_eq!(d.len(), 2, "{d:?}");
-    assert!(d[0].starts_with("alpha: file 5e-2, run 5e-3"), "{d:?}");
-    assert!(d[1].starts_with("mesh"), "{d:?}");
+    assert_eq!(d[0], "mesh: file 16, run 32", "{d:?}");
+    assert!(d[1].starts_with("alpha: file 5e-2, run 5e-3"), "{d:?}");
     std::fs::remove_dir_all(&dir).ok();
 }
 

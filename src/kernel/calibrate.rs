@@ -84,9 +84,6 @@ impl CalibrateOptions {
     /// # Errors
     /// [`Error::InvalidParameter`] naming the first bad one.
     pub fn validate(&self) -> Result<()> {
-        let mut llg = self.llg.clone();
-        llg.theta = self.sample_dt;
-        llg.validate()?;
         let pos = |name: &str, v: f64, allowed: &str| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
@@ -94,7 +91,16 @@ impl CalibrateOptions {
                 Err(Error::invalid(name, v, allowed))
             }
         };
-        pos("sample_dt", self.sample_dt, "a finite interval > 0 s")?;
+        if !(self.sample_dt.is_finite() && (1e-12..=1e-9).contains(&self.sample_dt)) {
+            return Err(Error::invalid(
+                "sample_dt",
+                self.sample_dt,
+                "1e-12 s <= sample_dt <= 1e-9 s",
+            ));
+        }
+        let mut llg = self.llg.clone();
+        llg.theta = self.sample_dt;
+        llg.validate()?;
         pos("amplitude", self.amplitude_jc, "a step current > 0 (units of jc)")?;
         for &a in &self.linearity_amplitudes {
             pos("linearity", a, "amplitudes > 0 (units of jc)")?;

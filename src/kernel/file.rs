@@ -69,25 +69,29 @@ impl FilmSpec {
     /// Fields that differ from `run` (relative tolerance 1e-9), as `key: file X, run Y`.
     pub fn differences(&self, run: &FilmSpec) -> Vec<String> {
         let mut out = Vec::new();
-        let mut f = |key: &str, a: f64, b: f64| {
+        for (key, a, b) in [("mesh", self.mesh, run.mesh), ("np", self.np, run.np)] {
+            if a != b {
+                out.push(format!("{key}: file {a}, run {b}"));
+            }
+        }
+        for (key, a, b) in [
+            ("ms", self.ms, run.ms),
+            ("aex", self.aex, run.aex),
+            ("alpha", self.alpha, run.alpha),
+            ("mu0_h0", self.mu0_h0, run.mu0_h0),
+            ("gamma", self.gamma, run.gamma),
+            ("thickness", self.thickness, run.thickness),
+            ("polarization", self.polarization, run.polarization),
+            ("cell", self.cell, run.cell),
+            ("absorbing_width", self.absorbing_width, run.absorbing_width),
+            ("absorbing_alpha", self.absorbing_alpha, run.absorbing_alpha),
+            ("r0", self.r0, run.r0),
+            ("contact_radius", self.contact_radius, run.contact_radius),
+        ] {
             if (a - b).abs() > 1e-9 * a.abs().max(b.abs()) {
                 out.push(format!("{key}: file {a:e}, run {b:e}"));
             }
-        };
-        f("ms", self.ms, run.ms);
-        f("aex", self.aex, run.aex);
-        f("alpha", self.alpha, run.alpha);
-        f("mu0_h0", self.mu0_h0, run.mu0_h0);
-        f("gamma", self.gamma, run.gamma);
-        f("thickness", self.thickness, run.thickness);
-        f("polarization", self.polarization, run.polarization);
-        f("mesh", self.mesh as f64, run.mesh as f64);
-        f("cell", self.cell, run.cell);
-        f("absorbing_width", self.absorbing_width, run.absorbing_width);
-        f("absorbing_alpha", self.absorbing_alpha, run.absorbing_alpha);
-        f("np", self.np as f64, run.np as f64);
-        f("r0", self.r0, run.r0);
-        f("contact_radius", self.contact_radius, run.contact_radius);
+        }
         out
     }
 }
