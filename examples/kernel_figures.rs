@@ -23,7 +23,12 @@ use swrc::tasks::experiment::{run_ipc, run_mc};
 
 fn main() -> swrc::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    match args.iter().map(String::as_str).collect::<Vec<_>>().as_slice() {
+    match args
+        .iter()
+        .map(String::as_str)
+        .collect::<Vec<_>>()
+        .as_slice()
+    {
         ["kernels", file, out] => kernels(file.as_ref(), out.as_ref()),
         ["isolation", out] => isolation(out.as_ref()),
         ["compare", a, b] => compare(a.as_ref(), b.as_ref()),
@@ -51,31 +56,36 @@ fn kernels(file: &std::path::Path, out: &std::path::Path) -> swrc::Result<()> {
     let t: Vec<f64> = (0..slots).map(|l| (l as f64 + 1.0) * theta * 1e9).collect();
     let scale = j0 / f.calibration.jc;
     let np = f.np();
-    let panels: Vec<Panel> = [(0, "G_ii (same contact)"), (1, "G_ij, nearest contact"), (2, "G_ij, next-nearest"), (np / 2, "G_ij, opposite contact")]
-        .iter()
-        .map(|&(d, title)| {
-            let llg: Vec<f64> = (0..slots)
-                .map(|l| {
-                    (f.step_at_time_index(0, d, 0, (l + 1) * p) - f.step_at_time_index(0, d, 0, l * p))
-                        * scale
-                })
-                .collect();
-            let taps = &analytic.taps[class_of[d]];
-            let model: Vec<f64> = (0..slots)
-                .map(|l| taps.get(l).map_or(0.0, |c| c.re))
-                .collect();
-            Panel {
-                title: format!("{title}, {:.0} nm", ring.distance_by_offset(d) * 1e9),
-                x_label: "t (ns)".into(),
-                y_label: "m_x per unit sigma per 50 ps".into(),
-                series: vec![
-                    Series::new("llg film (calibration)", t.clone(), llg),
-                    Series::new("analytic dipole kernel", t.clone(), model),
-                ],
-                log_x: false,
-            }
-        })
-        .collect();
+    let panels: Vec<Panel> = [
+        (0, "G_ii (same contact)"),
+        (1, "G_ij, nearest contact"),
+        (2, "G_ij, next-nearest"),
+        (np / 2, "G_ij, opposite contact"),
+    ]
+    .iter()
+    .map(|&(d, title)| {
+        let llg: Vec<f64> = (0..slots)
+            .map(|l| {
+                (f.step_at_time_index(0, d, 0, (l + 1) * p) - f.step_at_time_index(0, d, 0, l * p))
+                    * scale
+            })
+            .collect();
+        let taps = &analytic.taps[class_of[d]];
+        let model: Vec<f64> = (0..slots)
+            .map(|l| taps.get(l).map_or(0.0, |c| c.re))
+            .collect();
+        Panel {
+            title: format!("{title}, {:.0} nm", ring.distance_by_offset(d) * 1e9),
+            x_label: "t (ns)".into(),
+            y_label: "m_x per unit sigma per 50 ps".into(),
+            series: vec![
+                Series::new("llg film (calibration)", t.clone(), llg),
+                Series::new("analytic dipole kernel", t.clone(), model),
+            ],
+            log_x: false,
+        }
+    })
+    .collect();
     panel_plot(
         out,
         &format!(
@@ -130,7 +140,10 @@ fn compare(a: &std::path::Path, b: &std::path::Path) -> swrc::Result<()> {
         den_all += den;
         println!("  source {j}: relative RMS {:.4}", (num / den).sqrt());
     }
-    println!("  all sources: relative RMS {:.4}", (num_all / den_all).sqrt());
+    println!(
+        "  all sources: relative RMS {:.4}",
+        (num_all / den_all).sqrt()
+    );
     Ok(())
 }
 
@@ -173,18 +186,30 @@ fn isolation(out: &std::path::Path) -> swrc::Result<()> {
                 })
                 .collect();
             let x: Vec<f64> = thetas.iter().map(|t| t * 1e9).collect();
-            let label = if isolated { "isolated (G_ij = 0)" } else { "connected" };
+            let label = if isolated {
+                "isolated (G_ij = 0)"
+            } else {
+                "connected"
+            };
             series.push(Series::new(label, x, y));
         }
         panels.push(Panel {
-            title: format!("{}, kernel backend, alpha 5e-4", if task == "mc" { "MC" } else { "IPC2" }),
+            title: format!(
+                "{}, kernel backend, alpha 5e-4",
+                if task == "mc" { "MC" } else { "IPC2" }
+            ),
             x_label: "theta (ns)".into(),
             y_label: if task == "mc" { "MC" } else { "IPC2" }.into(),
             series,
             log_x: true,
         });
     }
-    panel_plot(out, "Connected vs isolated contacts (Fig. 4a), means over seeds 1-5", &panels, 2)?;
+    panel_plot(
+        out,
+        "Connected vs isolated contacts (Fig. 4a), means over seeds 1-5",
+        &panels,
+        2,
+    )?;
     println!("| task | contacts | theta | mean over seeds 1-5 |\n|---|---|---|---|");
     for r in rows {
         println!("{r}");

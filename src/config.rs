@@ -339,10 +339,12 @@ impl RunConfig {
     /// [`Error::InvalidParameter`] for an unknown name.
     pub fn integrator(&self) -> Result<Integrator> {
         match self.llg_integrator.as_str() {
-            "rk45" => Ok(Integrator::Rk45(crate::micromag::solver::AdaptiveSettings {
-                max_err: self.llg_max_err,
-                ..Default::default()
-            })),
+            "rk45" => Ok(Integrator::Rk45(
+                crate::micromag::solver::AdaptiveSettings {
+                    max_err: self.llg_max_err,
+                    ..Default::default()
+                },
+            )),
             "rk4" => Ok(Integrator::Rk4 { dt: self.llg_dt }),
             other => Err(Error::invalid("llg_integrator", other, "rk45 or rk4")),
         }
@@ -513,8 +515,7 @@ impl RunConfig {
         };
         keys.into_iter()
             .filter(|k| {
-                unread(k)
-                    || task.is_some_and(|t| TASK_KEYS.contains(k) && !t.keys().contains(k))
+                unread(k) || task.is_some_and(|t| TASK_KEYS.contains(k) && !t.keys().contains(k))
             })
             .collect()
     }

@@ -358,7 +358,10 @@ fn calibrate(args: CalibrateArgs) -> Result<()> {
         c.symmetry,
         c.n_samples,
         c.sample_dt,
-        c.duration_s.iter().map(|d| (d * 1e10).round() / 10.0).collect::<Vec<_>>(),
+        c.duration_s
+            .iter()
+            .map(|d| (d * 1e10).round() / 10.0)
+            .collect::<Vec<_>>(),
         c.tail_rel_l1,
         c.wall_s,
         c.threads,
@@ -412,7 +415,14 @@ fn physics(args: PhysicsArgs) -> Result<()> {
             )?;
             println!(
                 "kernel-check: {} x {} film of {:e} m cells (r0 {:.0} nm), alpha {:e}, RK45 max_err {:e}; kernels {} ({})",
-                setup.mesh, setup.mesh, setup.cell, c.r0 * 1e9, setup.alpha, setup.max_err, c.kernels, c.kernels_hash
+                setup.mesh,
+                setup.mesh,
+                setup.cell,
+                c.r0 * 1e9,
+                setup.alpha,
+                setup.max_err,
+                c.kernels,
+                c.kernels_hash
             );
             println!(
                 "m_x trace, masked NARMA10 input, {} steps (first {} not scored), relative RMS kernel vs llg: {:.4} at 1x current (bar 0.05: {}), {:.4} at 0.5x, {:.4} at 2x",

@@ -132,10 +132,7 @@ pub fn panel_plot(path: &Path, title: &str, panels: &[Panel], columns: usize) ->
             "at least one panel and one column",
         ));
     }
-    let runs = panels
-        .iter()
-        .map(panel_runs)
-        .collect::<Result<Vec<_>>>()?;
+    let runs = panels.iter().map(panel_runs).collect::<Result<Vec<_>>>()?;
     let rows = panels.len().div_ceil(columns);
     let size = (700 * columns as u32, 500 * rows as u32 + 50);
     render(path, size, |root| {
@@ -191,11 +188,13 @@ fn draw_panel(
             );
         }
         if markers {
-            drawn = Some(chart.draw_series(
-                runs.iter()
-                    .flatten()
-                    .map(|&p| Circle::new(p, 4, color.filled())),
-            )?);
+            drawn = Some(
+                chart.draw_series(
+                    runs.iter()
+                        .flatten()
+                        .map(|&p| Circle::new(p, 4, color.filled())),
+                )?,
+            );
         }
         if let Some(d) = drawn {
             d.label(s.label.as_str()).legend(move |(x, y)| {

@@ -57,7 +57,9 @@ fn synthetic(np: usize, t: usize, c2: bool, seed: u64) -> KernelFile {
             }
         }
     }
-    let m0: Vec<f64> = (0..3 * np).map(|k| if k >= 2 * np { 1.0 } else { 1e-5 * k as f64 }).collect();
+    let m0: Vec<f64> = (0..3 * np)
+        .map(|k| if k >= 2 * np { 1.0 } else { 1e-5 * k as f64 })
+        .collect();
     let calibration = Calibration {
         integrator: "rk45".into(),
         max_err: Some(1e-8),
@@ -102,16 +104,25 @@ fn device_equals_the_direct_sum_of_its_kernels() {
         .unwrap();
         assert_eq!(
             dev.n_convolutions(),
-            if isolated { np } else if c2 { np * np / 2 } else { np * np }
+            if isolated {
+                np
+            } else if c2 {
+                np * np / 2
+            } else {
+                np * np
+            }
         );
         let slots = 260;
         let mut seed = 9;
-        let currents: Vec<f64> = (0..slots * np).map(|_| (lcg(&mut seed) + 0.5) * 3e11).collect();
+        let currents: Vec<f64> = (0..slots * np)
+            .map(|_| (lcg(&mut seed) + 0.5) * 3e11)
+            .collect();
         let mut got = ContactStates::new(np);
         let mut out = ContactStates::new(np);
         let mut at = 0;
         for seg in [1usize, 33, 7, 100, 119] {
-            dev.process(&currents[at * np..(at + seg) * np], &mut out).unwrap();
+            dev.process(&currents[at * np..(at + seg) * np], &mut out)
+                .unwrap();
             got.mx.extend_from_slice(&out.mx);
             got.my.extend_from_slice(&out.my);
             got.mz.extend_from_slice(&out.mz);
@@ -135,12 +146,17 @@ fn device_equals_the_direct_sum_of_its_kernels() {
                     }
                 }
                 let k = n * np + i;
-                worst = worst.max((got.mx[k] - m[0]).abs()).max((got.my[k] - m[1]).abs());
+                worst = worst
+                    .max((got.mx[k] - m[0]).abs())
+                    .max((got.my[k] - m[1]).abs());
                 let mz = 1.0 - 0.5 * (got.mx[k].powi(2) + got.my[k].powi(2));
                 assert_eq!(got.mz[k], mz);
             }
         }
-        assert!(worst < 1e-12, "c2 {c2} isolated {isolated}: worst {worst:e}");
+        assert!(
+            worst < 1e-12,
+            "c2 {c2} isolated {isolated}: worst {worst:e}"
+        );
         dev.reset();
         assert_eq!(dev.simulated_time(), 0.0);
     }
@@ -173,7 +189,9 @@ fn files_round_trip_and_damage_or_another_film_is_refused() {
     let at = bytes.len() - 200;
     bytes[at] ^= 0x10;
     std::fs::write(dir.join("bad.npz"), &bytes).unwrap();
-    let e = KernelFile::load(&dir.join("bad.npz")).unwrap_err().to_string();
+    let e = KernelFile::load(&dir.join("bad.npz"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("CRC-32") || e.contains("content hash"), "{e}");
     // Another film: each difference is named.
     let mut other = f.film.clone();
@@ -215,7 +233,14 @@ fn a_small_film_calibrates_and_runs() {
     let mut args = vec!["calibrate"];
     args.extend(film);
     args.extend([
-        "-o", o, "--max-duration", "2e-9", "--window", "0.5e-9", "--check-window", "0.5e-9",
+        "-o",
+        o,
+        "--max-duration",
+        "2e-9",
+        "--window",
+        "0.5e-9",
+        "--check-window",
+        "0.5e-9",
         "--json",
     ]);
     let (ok, stdout, stderr) = swrc(&args);
@@ -235,7 +260,11 @@ fn a_small_film_calibrates_and_runs() {
     let (ok, _, stderr) = swrc(&args);
     assert!(!ok && stderr.contains("--overwrite"), "{stderr}");
 
-    if Command::new("python3").args(["-c", "import numpy"]).status().is_ok_and(|s| s.success()) {
+    if Command::new("python3")
+        .args(["-c", "import numpy"])
+        .status()
+        .is_ok_and(|s| s.success())
+    {
         let py = format!(
             "import numpy as np, json, hashlib\n\
              z = np.load('{o}')\n\
@@ -257,7 +286,15 @@ fn a_small_film_calibrates_and_runs() {
         eprintln!("numpy not installed: the numpy reading of the kernel file was not checked");
     }
 
-    let mut run = vec!["run", "narma10", "--backend", "kernel", "--kernels", o, "--json"];
+    let mut run = vec![
+        "run",
+        "narma10",
+        "--backend",
+        "kernel",
+        "--kernels",
+        o,
+        "--json",
+    ];
     run.extend(film);
     let (ok, stdout, stderr) = swrc(&run);
     assert!(ok, "{stdout}\n{stderr}");

@@ -101,7 +101,11 @@ impl CalibrateOptions {
         let mut llg = self.llg.clone();
         llg.theta = self.sample_dt;
         llg.validate()?;
-        pos("amplitude", self.amplitude_jc, "a step current > 0 (units of jc)")?;
+        pos(
+            "amplitude",
+            self.amplitude_jc,
+            "a step current > 0 (units of jc)",
+        )?;
         for &a in &self.linearity_amplitudes {
             pos("linearity", a, "amplitudes > 0 (units of jc)")?;
         }
@@ -199,13 +203,11 @@ fn load_part(path: &Path, tag: &str, np: usize) -> Option<JobResult> {
     }
     let (delta, shape) = delta?;
     let m0 = m0?;
-    (shape.len() == 3 && shape[0] == 3 && shape[1] == np && m0.len() == 3 * np).then(|| {
-        JobResult {
-            m0,
-            samples: shape[2],
-            delta,
-            tail_rel_l1: tail.unwrap_or(f64::INFINITY),
-        }
+    (shape.len() == 3 && shape[0] == 3 && shape[1] == np && m0.len() == 3 * np).then(|| JobResult {
+        m0,
+        samples: shape[2],
+        delta,
+        tail_rel_l1: tail.unwrap_or(f64::INFINITY),
     })
 }
 
@@ -427,7 +429,11 @@ fn rel_rms(a: &JobResult, b: &JobResult, np: usize, n: usize) -> f64 {
             }
         }
     }
-    if den > 0.0 { (num / den).sqrt() } else { f64::NAN }
+    if den > 0.0 {
+        (num / den).sqrt()
+    } else {
+        f64::NAN
+    }
 }
 
 /// Runs the calibration and assembles the kernel file.
@@ -481,7 +487,11 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<KernelFile> {
     let mut todo = Vec::new();
     for (k, job) in jobs.iter().enumerate() {
         let reused = opts.parts_dir.as_ref().and_then(|dir| {
-            load_part(&dir.join(format!("{}.npz", job.name)), &part_tag(opts, job), np)
+            load_part(
+                &dir.join(format!("{}.npz", job.name)),
+                &part_tag(opts, job),
+                np,
+            )
         });
         match reused {
             Some(r) => {
@@ -555,7 +565,14 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<KernelFile> {
         .map(|m| m.into_inner().ok().flatten())
         .collect::<Option<Vec<_>>>()
         .ok_or_else(|| Error::numerical("calibrate", "a job left no result"))?;
-    assemble(opts, &jobs, &results, started.elapsed().as_secs_f64(), c2, h)
+    assemble(
+        opts,
+        &jobs,
+        &results,
+        started.elapsed().as_secs_f64(),
+        c2,
+        h,
+    )
 }
 
 fn assemble(

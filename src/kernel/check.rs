@@ -187,7 +187,10 @@ pub fn kernel_check(
             opts.progress = progress;
             let file = calibrate(&opts)?;
             let p = write_kernels.map_or_else(
-                || std::env::temp_dir().join(format!("swrc-kernel-check-{}.npz", std::process::id())),
+                || {
+                    std::env::temp_dir()
+                        .join(format!("swrc-kernel-check-{}.npz", std::process::id()))
+                },
                 Path::to_path_buf,
             );
             file.save(&p)?;

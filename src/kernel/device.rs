@@ -94,9 +94,7 @@ impl KernelDevice {
             return Err(Error::invalid(
                 "theta",
                 spec.theta,
-                &format!(
-                    "a whole multiple of the kernel file's sampling interval ({dt:e} s)"
-                ),
+                &format!("a whole multiple of the kernel file's sampling interval ({dt:e} s)"),
             ));
         }
         let p = p as usize;

@@ -12,8 +12,8 @@
 //!   bytes of `m0` then `step` (`hashlib.sha256(z["m0"].tobytes() + z["step"].tobytes())`).
 
 use super::npz::{self, Array};
-use crate::micromag::device::LlgSpec;
 use crate::micromag::Integrator;
+use crate::micromag::device::LlgSpec;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};

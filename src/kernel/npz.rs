@@ -82,7 +82,10 @@ fn npy_bytes(array: &Array) -> Vec<u8> {
                 if chars.is_empty() {
                     vec![0; 4]
                 } else {
-                    chars.iter().flat_map(|c| (*c as u32).to_le_bytes()).collect()
+                    chars
+                        .iter()
+                        .flat_map(|c| (*c as u32).to_le_bytes())
+                        .collect()
                 },
             )
         }
@@ -222,7 +225,10 @@ fn parse_npy(b: &[u8]) -> std::result::Result<Array, String> {
         .split(',')
         .map(str::trim)
         .filter(|s| !s.is_empty())
-        .map(|s| s.parse::<usize>().map_err(|_| format!("bad shape entry {s:?}")))
+        .map(|s| {
+            s.parse::<usize>()
+                .map_err(|_| format!("bad shape entry {s:?}"))
+        })
         .collect::<std::result::Result<Vec<_>, _>>()?;
     let n = shape
         .iter()

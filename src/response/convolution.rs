@@ -295,15 +295,36 @@ mod tests {
             })
             .collect();
         let routes = vec![
-            Route { input: 0, output: 0, kernel: 0 },
-            Route { input: 1, output: 0, kernel: 1 },
-            Route { input: 1, output: 1, kernel: 2 },
-            Route { input: 0, output: 1, kernel: 0 },
+            Route {
+                input: 0,
+                output: 0,
+                kernel: 0,
+            },
+            Route {
+                input: 1,
+                output: 0,
+                kernel: 1,
+            },
+            Route {
+                input: 1,
+                output: 1,
+                kernel: 2,
+            },
+            Route {
+                input: 0,
+                output: 1,
+                kernel: 0,
+            },
         ];
         let mut conv = PartitionedConvolution::routed(&kernels, routes.clone(), 2, 2, 8, true);
         let steps = 200;
         let xs: Vec<[C64; 2]> = (0..steps)
-            .map(|_| [C64::new(lcg(&mut seed), 0.0), C64::new(lcg(&mut seed), lcg(&mut seed))])
+            .map(|_| {
+                [
+                    C64::new(lcg(&mut seed), 0.0),
+                    C64::new(lcg(&mut seed), lcg(&mut seed)),
+                ]
+            })
             .collect();
         let mut y = [C64::new(0.0, 0.0); 2];
         let mut worst = 0.0_f64;

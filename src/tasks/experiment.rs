@@ -4,8 +4,8 @@
 
 use crate::config::RunConfig;
 use crate::device::Device;
-use crate::linalg::LstsqBasis;
 use crate::kernel::device::{KernelDevice, KernelSpec};
+use crate::linalg::LstsqBasis;
 use crate::micromag::LlgDevice;
 use crate::reservoir::Reservoir;
 use crate::reservoir::mask::{Mask, MaskValues};
@@ -372,7 +372,12 @@ pub fn narma10_and_mc(cfg: &RunConfig) -> Result<(f64, f64)> {
     let x = drive(cfg, &u, true, true)?;
     let basis = LstsqBasis::new(&x.train, cfg.rcond)?;
     let readout = basis.solve(&DMatrix::from_column_slice(tr, 1, &y[b + 1..b + tr + 1]))?;
-    let pred: Vec<f64> = readout.predict(&x.test)?.column(0).iter().copied().collect();
+    let pred: Vec<f64> = readout
+        .predict(&x.test)?
+        .column(0)
+        .iter()
+        .copied()
+        .collect();
     let nrmse = metrics::nrmse(&pred, &y[b + tr + 1..b + tr + te + 1])?;
     Ok((nrmse, capacity_of_blocks(cfg, &u, &x)?.mc))
 }
