@@ -71,6 +71,11 @@ struct CalibrateArgs {
     /// Step current in units of jc.
     #[arg(long, default_value_t = 0.25)]
     amplitude: f64,
+    /// Operating point: settle the film under this constant current at every contact
+    /// (units of jc) and linearise about that state. The NARMA10 / MC / IPC protocol's mean
+    /// current is 0.25 jc. A bias breaks the C2 symmetry: all Np sources are driven.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    bias: f64,
     /// A source stops when its kernel's L1 mass in the last window falls below this share
     /// of its largest window.
     #[arg(long, default_value_t = 1e-3)]
@@ -181,6 +186,15 @@ struct PhysicsArgs {
     /// kernel-check: keep the calibration it measures in this file.
     #[arg(long)]
     write_kernels: Option<PathBuf>,
+    /// kernel-check: calibrate about this operating point (units of jc; see `swrc
+    /// calibrate --bias`).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    bias: f64,
+    /// kernel-check: keep the direct LLG results in this .npz file and reuse them when
+    /// every setting they depend on matches (another calibration of the same film is then
+    /// checked in seconds).
+    #[arg(long)]
+    llg_cache: Option<PathBuf>,
     /// Print the figures as one JSON object on the last line of stdout.
     #[arg(long)]
     json: bool,
@@ -331,6 +345,7 @@ fn calibrate(args: CalibrateArgs) -> Result<()> {
     let mut opts = swrc::kernel::calibrate::CalibrateOptions::new(cfg.llg_spec()?);
     opts.sample_dt = args.sample_dt;
     opts.amplitude_jc = args.amplitude;
+    opts.bias_jc = args.bias;
     opts.settle = args.settle;
     opts.window = args.window;
     opts.max_duration = args.max_duration;
@@ -348,12 +363,13 @@ fn calibrate(args: CalibrateArgs) -> Result<()> {
     let _ = std::fs::remove_dir_all(&parts);
     let c = &f.calibration;
     println!(
-        "calibrated {} x {} film of {:e} m cells, alpha {:e}, Np {}: sources {:?} measured ({} symmetry), {} samples of {:e} s, durations {:?} ns, tail estimate {:.2e}; {:.0} s with {} threads; wrote {} ({})",
+        "calibrated {} x {} film of {:e} m cells, alpha {:e}, Np {}, operating point {} jc: sources {:?} measured ({} symmetry), {} samples of {:e} s, durations {:?} ns, tail estimate {:.2e}; {:.0} s with {} threads; wrote {} ({})",
         f.film.mesh,
         f.film.mesh,
         f.film.cell,
         f.film.alpha,
         f.film.np,
+        c.bias_jc,
         c.sources_measured,
         c.symmetry,
         c.n_samples,
@@ -409,12 +425,16 @@ fn physics(args: PhysicsArgs) -> Result<()> {
             };
             let c = swrc::kernel::check::kernel_check(
                 &setup,
-                args.kernels.as_deref(),
-                args.write_kernels.as_deref(),
-                true,
+                &swrc::kernel::check::CheckOptions {
+                    kernels: args.kernels.clone(),
+                    bias_jc: args.bias,
+                    write_kernels: args.write_kernels.clone(),
+                    llg_cache: args.llg_cache.clone(),
+                    progress: true,
+                },
             )?;
             println!(
-                "kernel-check: {} x {} film of {:e} m cells (r0 {:.0} nm), alpha {:e}, RK45 max_err {:e}; kernels {} ({})",
+                "kernel-check: {} x {} film of {:e} m cells (r0 {:.0} nm), alpha {:e}, RK45 max_err {:e}; kernels {} ({}), operating point {} jc; direct LLG {}",
                 setup.mesh,
                 setup.mesh,
                 setup.cell,
@@ -422,7 +442,13 @@ fn physics(args: PhysicsArgs) -> Result<()> {
                 setup.alpha,
                 setup.max_err,
                 c.kernels,
-                c.kernels_hash
+                c.kernels_hash,
+                c.bias_jc,
+                if c.llg_cached {
+                    "read from the cache"
+                } else {
+                    "run now"
+                }
             );
             println!(
                 "m_x trace, masked NARMA10 input, {} steps (first {} not scored), relative RMS kernel vs llg: {:.4} at 1x current (bar 0.05: {}), {:.4} at 0.5x, {:.4} at 2x",

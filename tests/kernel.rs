@@ -34,8 +34,9 @@ fn film(np: usize) -> FilmSpec {
     }
 }
 
-/// A file of random step responses (decaying), with the 180-degree symmetry when `c2`.
-fn synthetic(np: usize, t: usize, c2: bool, seed: u64) -> KernelFile {
+/// A file of random step responses (decaying), with the 180-degree symmetry when `c2`,
+/// linearised about `bias` jc.
+fn synthetic(np: usize, t: usize, c2: bool, bias: f64, seed: u64) -> KernelFile {
     let mut seed = seed;
     let mut step = vec![0.0; 3 * np * np * t];
     let h = np / 2;
@@ -69,6 +70,7 @@ fn synthetic(np: usize, t: usize, c2: bool, seed: u64) -> KernelFile {
         sample_dt: 25e-12,
         n_samples: t,
         amplitude_jc: 0.25,
+        bias_jc: bias,
         jc: 1.59e11,
         sources_measured: (0..np).collect(),
         symmetry: if c2 { "c2".into() } else { "none".into() },
@@ -86,15 +88,21 @@ fn synthetic(np: usize, t: usize, c2: bool, seed: u64) -> KernelFile {
     KernelFile::new(film(np), calibration, m0, step)
 }
 
-/// The device equals m0 + sum_j sum_l K_ij[l] J_j[n - l] / jc with K from the step
-/// responses, for the C2 block path, the general path and `isolated`, fed in uneven
-/// segments; theta = 2 samples.
+/// The device equals m0 + sum_j sum_l K_ij[l] sigma_j[n - l], sigma = J / jc - bias (and
+/// -bias before the first slot, over the kernel's length), with K from the step responses,
+/// for the C2 block path, the general path, `isolated` and an operating point, fed in
+/// uneven segments; theta = 2 samples.
 #[test]
 fn device_equals_the_direct_sum_of_its_kernels() {
-    for (c2, isolated) in [(true, false), (false, false), (true, true)] {
+    for (c2, isolated, bias) in [
+        (true, false, 0.0),
+        (false, false, 0.0),
+        (true, true, 0.0),
+        (false, false, 0.3),
+    ] {
         let np = 6;
         let t = 150;
-        let file = Arc::new(synthetic(np, t, c2, 5));
+        let file = Arc::new(synthetic(np, t, c2, bias, 5));
         let p = 2;
         let mut dev = KernelDevice::new(KernelSpec {
             file: file.clone(),
@@ -137,8 +145,12 @@ fn device_equals_the_direct_sum_of_its_kernels() {
                     if isolated && i != j {
                         continue;
                     }
-                    for l in 0..=n {
-                        let sigma = currents[(n - l) * np + j] / file.calibration.jc;
+                    for l in 0..t.div_ceil(p) {
+                        let sigma = if l <= n {
+                            currents[(n - l) * np + j] / file.calibration.jc - bias
+                        } else {
+                            -bias
+                        };
                         for c in 0..2 {
                             let k = s_at(c, i, j, (l + 1) * p) - s_at(c, i, j, l * p);
                             m[c] += k * sigma;
@@ -155,16 +167,111 @@ fn device_equals_the_direct_sum_of_its_kernels() {
         }
         assert!(
             worst < 1e-12,
-            "c2 {c2} isolated {isolated}: worst {worst:e}"
+            "c2 {c2} isolated {isolated} bias {bias}: worst {worst:e}"
         );
+        // reset restores the start, the bias's history included.
         dev.reset();
         assert_eq!(dev.simulated_time(), 0.0);
+        dev.process(&currents[..np], &mut out).unwrap();
+        assert_eq!(out.mx[..], got.mx[..np]);
     }
+}
+
+/// A calibration about the protocol's mean current: the film settled under 0.25 jc at every
+/// contact (m0 that state, tilted from the relaxed film), every source driven (the bias
+/// breaks the C2 symmetry), and the device, with no current, starts where the relaxed film
+/// is: m_op - 0.25 sum_j S_ij(end) within 1% of the tilt.
+#[test]
+fn a_biased_calibration_linearises_about_the_operating_point() {
+    let dir = std::env::temp_dir().join(format!("swrc-kernel-bias-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let film = ["--mesh", "16", "--cell", "20e-9", "--alpha", "5e-2"];
+    let short = [
+        "--max-duration",
+        "5e-9",
+        "--window",
+        "0.5e-9",
+        "--check-window",
+        "0",
+    ];
+    let mut files = Vec::new();
+    for bias in ["0", "0.25"] {
+        let out = dir.join(format!("film16-bias{bias}.npz"));
+        let mut args = vec!["calibrate", "--bias", bias, "-o", out.to_str().unwrap()];
+        args.extend(film);
+        args.extend(short);
+        args.push("--json");
+        let (ok, stdout, stderr) = swrc(&args);
+        assert!(ok, "{stdout}\n{stderr}");
+        let c = last_json(&stdout);
+        assert_eq!(c["bias_jc"].as_f64(), Some(bias.parse().unwrap()));
+        files.push(Arc::new(KernelFile::load(&out).unwrap()));
+    }
+    let (rest, op) = (&files[0], &files[1]);
+    assert_eq!(rest.calibration.symmetry, "c2");
+    assert_eq!(op.calibration.symmetry, "none");
+    assert_eq!(op.calibration.sources_measured, (0..8).collect::<Vec<_>>());
+    let np = 8;
+    let t = op.n_samples();
+    let tilt = (0..2 * np)
+        .map(|k| (op.m0[k] - rest.m0[k]).abs())
+        .fold(0.0, f64::max);
+    assert!(tilt > 1e-3, "the bias tilts the contacts: {tilt:e}");
+    let mut dev = KernelDevice::new(KernelSpec {
+        file: op.clone(),
+        theta: 25e-12,
+        isolated: false,
+    })
+    .unwrap();
+    let mut out = ContactStates::new(np);
+    dev.process(&vec![0.0; np], &mut out).unwrap();
+    let mut worst = 0.0_f64;
+    for i in 0..np {
+        // No current in the first slot: sigma = -0.25 over the whole kernel.
+        let sum = |c: usize| -> f64 {
+            (0..np)
+                .map(|j| op.step_at_time_index(c, i, j, t) - op.step_at_time_index(c, i, j, 0))
+                .sum()
+        };
+        let (ex, ey) = (op.m0[i] - 0.25 * sum(0), op.m0[np + i] - 0.25 * sum(1));
+        assert!((out.mx[i] - ex).abs() < 1e-12 && (out.my[i] - ey).abs() < 1e-12);
+        worst = worst
+            .max((out.mx[i] - rest.m0[i]).abs())
+            .max((out.my[i] - rest.m0[np + i]).abs());
+    }
+    assert!(
+        worst < 1e-2 * tilt,
+        "start {worst:e} off the relaxed film, tilt {tilt:e}"
+    );
+    // The symmetry check needs the C2 symmetry: a biased calibration skips it.
+    let out = dir.join("bias-check.npz");
+    let mut args = vec!["calibrate", "--bias", "-0.25", "-o", out.to_str().unwrap()];
+    args.extend(film);
+    args.extend([
+        "--max-duration",
+        "0.5e-9",
+        "--window",
+        "0.25e-9",
+        "--check-window",
+        "0.25e-9",
+    ]);
+    args.extend(["--linearity", "0.5", "--json"]);
+    let (ok, stdout, stderr) = swrc(&args);
+    assert!(ok, "{stdout}\n{stderr}");
+    let c = last_json(&stdout);
+    assert!(c["symmetry_check"].is_null(), "{c}");
+    assert_eq!(c["linearity"].as_array().unwrap().len(), 1);
+    let (ok, _, stderr) = swrc(&["calibrate", "--bias", "3", "-o", "x.npz"]);
+    assert!(
+        !ok && stderr.contains("bias") && stderr.contains("-2 <= bias <= 2"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn theta_must_be_a_multiple_of_the_sampling_interval() {
-    let file = Arc::new(synthetic(4, 20, true, 1));
+    let file = Arc::new(synthetic(4, 20, true, 0.0, 1));
     let e = KernelDevice::new(KernelSpec {
         file,
         theta: 60e-12,
@@ -180,7 +287,7 @@ fn theta_must_be_a_multiple_of_the_sampling_interval() {
 fn files_round_trip_and_damage_or_another_film_is_refused() {
     let dir = std::env::temp_dir().join(format!("swrc-kernel-files-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let f = synthetic(4, 30, true, 2);
+    let f = synthetic(4, 30, true, 0.0, 2);
     let path = dir.join("k.npz");
     f.save(&path).unwrap();
     assert_eq!(KernelFile::load(&path).unwrap(), f);

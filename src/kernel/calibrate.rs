@@ -44,6 +44,10 @@ pub struct CalibrateOptions {
     pub sample_dt: f64,
     /// Step current in units of jc.
     pub amplitude_jc: f64,
+    /// Operating point: a constant current at every contact, in units of jc, under which
+    /// the film is settled before the step (0: the relaxed film). A bias breaks the C2
+    /// symmetry (it maps +bias to -bias), so every source is driven.
+    pub bias_jc: f64,
     /// Settling threshold, window and cap (module docs).
     pub settle: f64,
     pub window: f64,
@@ -68,6 +72,7 @@ impl CalibrateOptions {
             llg,
             sample_dt: 25e-12,
             amplitude_jc: 0.25,
+            bias_jc: 0.0,
             settle: 1e-3,
             window: 2.5e-9,
             max_duration: 60e-9,
@@ -106,6 +111,13 @@ impl CalibrateOptions {
             self.amplitude_jc,
             "a step current > 0 (units of jc)",
         )?;
+        if !(self.bias_jc.is_finite() && self.bias_jc.abs() <= 2.0) {
+            return Err(Error::invalid(
+                "bias",
+                self.bias_jc,
+                "a constant current per contact, -2 <= bias <= 2 (units of jc)",
+            ));
+        }
         for &a in &self.linearity_amplitudes {
             pos("linearity", a, "amplitudes > 0 (units of jc)")?;
         }
@@ -168,7 +180,7 @@ struct JobResult {
 fn part_tag(opts: &CalibrateOptions, job: &Job) -> String {
     let (integ, max_err, dt) = integrator_fields(&opts.llg.integrator);
     format!(
-        "{}|{integ}|{max_err:?}|{dt:?}|{:e}|{:e}|{:e}|{:e}|{:e}|{:e}|{}|{}|{}",
+        "{}|{integ}|{max_err:?}|{dt:?}|{:e}|{:e}|{:e}|{:e}|{:e}|{:e}|{}|{}|{}|{:e}",
         serde_json::to_string(&FilmSpec::of(&opts.llg)).unwrap_or_default(),
         opts.llg.relax_time,
         opts.llg.relax_alpha,
@@ -179,6 +191,7 @@ fn part_tag(opts: &CalibrateOptions, job: &Job) -> String {
         job.source,
         job.settles,
         job.max_samples,
+        opts.bias_jc,
     )
 }
 
@@ -344,6 +357,11 @@ fn run_job(opts: &CalibrateOptions, job: &Job, progress: &Progress) -> Result<Jo
     llg.slots_per_step = 1;
     let np = llg.ring.n_contacts;
     let mut dev = LlgDevice::new(llg)?;
+    let jc = reference_current_density(opts.llg.ring.radius);
+    let bias = opts.bias_jc * jc;
+    if opts.bias_jc != 0.0 {
+        dev.settle_under(&vec![bias; np])?;
+    }
     let m = dev.magnetisation().clone();
     let mut m0 = vec![0.0; 3 * np];
     for (i, region) in dev.contacts().iter().enumerate() {
@@ -352,11 +370,10 @@ fn run_job(opts: &CalibrateOptions, job: &Job, progress: &Progress) -> Result<Jo
             m0[c * np + i] = v[c];
         }
     }
-    let jc = reference_current_density(opts.llg.ring.radius);
     let window = ((opts.window / opts.sample_dt).round() as usize).max(2);
     let chunk = window.min(job.max_samples);
-    let mut row = vec![0.0; np];
-    row[job.source] = job.amplitude_jc * jc;
+    let mut row = vec![bias; np];
+    row[job.source] += job.amplitude_jc * jc;
     let currents: Vec<f64> = row.iter().copied().cycle().take(chunk * np).collect();
     let mut out = ContactStates::new(np);
     let mut series: Vec<[Vec<f64>; 3]> = (0..np)
@@ -444,7 +461,7 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<KernelFile> {
     opts.validate()?;
     let started = Instant::now();
     let np = opts.llg.ring.n_contacts;
-    let c2 = np.is_multiple_of(2) && np >= 2;
+    let c2 = np.is_multiple_of(2) && np >= 2 && opts.bias_jc == 0.0;
     let h = if c2 { np / 2 } else { np };
     let max_samples = (opts.max_duration / opts.sample_dt).round() as usize;
     let check_samples = (opts.check_window / opts.sample_dt).round() as usize;
@@ -651,6 +668,7 @@ fn assemble(
         sample_dt: opts.sample_dt,
         n_samples: t,
         amplitude_jc: opts.amplitude_jc,
+        bias_jc: opts.bias_jc,
         jc: reference_current_density(opts.llg.ring.radius),
         sources_measured: (0..h).collect(),
         symmetry: if c2 { "c2".into() } else { "none".into() },

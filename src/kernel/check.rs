@@ -6,9 +6,13 @@
 //! after the first 20 steps, at 1x, 0.5x and 2x the protocol's current; then NARMA10 NRMSE
 //! and MC from a reduced schedule, same seeds, both models, both from one drive of the
 //! NARMA10 input ([`experiment::narma10_and_mc`]). The direct LLG runs share the worker
-//! threads.
+//! threads; their results can be kept in an `.npz` file (`llg_cache`) tagged with every
+//! setting they depend on, so other calibrations of the same film (another operating
+//! point, sampling or amplitude) are compared without rerunning them.
 
 use super::calibrate::{CalibrateOptions, calibrate};
+use super::file::FilmSpec;
+use super::npz::{self, Array};
 use crate::config::RunConfig;
 use crate::device::{ContactStates, Device};
 use crate::micromag::LlgDevice;
@@ -110,12 +114,33 @@ impl CheckSetup {
     }
 }
 
+/// Where the check's kernels and direct runs come from.
+#[derive(Debug, Clone, Default)]
+pub struct CheckOptions {
+    /// A calibration of the check's film to reuse (its film is verified), else one is
+    /// measured ...
+    pub kernels: Option<PathBuf>,
+    /// ... at this operating point (units of jc, [`CalibrateOptions::bias_jc`]) ...
+    pub bias_jc: f64,
+    /// ... and kept here (else in a temporary file).
+    pub write_kernels: Option<PathBuf>,
+    /// Direct LLG results: read from this file when its tag matches, else computed and
+    /// written to it.
+    pub llg_cache: Option<PathBuf>,
+    /// Progress lines on stderr.
+    pub progress: bool,
+}
+
 /// The figures of the check.
 #[derive(Debug, Clone, Serialize)]
 pub struct KernelCheck {
     pub setup: CheckSetup,
     pub kernels: String,
     pub kernels_hash: String,
+    /// The kernels' operating point, units of jc.
+    pub bias_jc: f64,
+    /// Whether the direct LLG results were read from `llg_cache`.
+    pub llg_cached: bool,
     pub r0: f64,
     pub trace_rel_rms: f64,
     pub trace_rel_rms_half: f64,
@@ -160,60 +185,105 @@ fn rel_rms(a: &[f64], b: &[f64], m0x: &[f64], from: usize) -> f64 {
     (num / den).sqrt()
 }
 
-/// Runs the check; `kernels`: a calibration of the check's film to reuse (its film is
-/// verified), else one is measured and written to `write_kernels` (or a temporary file).
-///
-/// # Errors
-/// Solver, calibration or file errors.
-pub fn kernel_check(
-    setup: &CheckSetup,
-    kernels: Option<&Path>,
-    write_kernels: Option<&Path>,
-    progress: bool,
-) -> Result<KernelCheck> {
-    let llg_cfg = setup.config("llg");
-    // Every setting is checked before the first costly run.
-    llg_cfg.validate_task(crate::config::TaskKind::Mc)?;
-    let spec = llg_cfg.llg_spec()?;
-    let t0 = Instant::now();
-    let path: PathBuf = match kernels {
-        Some(p) => p.to_path_buf(),
-        None => {
-            let mut opts = CalibrateOptions::new(spec.clone());
-            opts.max_duration = setup.max_duration;
-            opts.window = setup.window;
-            opts.check_window = 0.0;
-            opts.threads = setup.threads;
-            opts.progress = progress;
-            let file = calibrate(&opts)?;
-            let p = write_kernels.map_or_else(
-                || {
-                    std::env::temp_dir()
-                        .join(format!("swrc-kernel-check-{}.npz", std::process::id()))
-                },
-                Path::to_path_buf,
-            );
-            file.save(&p)?;
-            p
-        }
-    };
-    let calibration_wall_s = t0.elapsed().as_secs_f64();
-    let mut kernel_cfg = setup.config("kernel");
-    kernel_cfg.kernels = Some(path.display().to_string());
-    let (_, file) = super::resolve(&kernel_cfg)?;
-    let m0x: Vec<f64> = file.m0[..file.np()].to_vec();
-    let (u, _, _) = narma_series(&llg_cfg)?;
-    let u_trace = &u[..setup.trace_steps.min(u.len())];
-    let skip = setup.skip * llg_cfg.nv * llg_cfg.np;
+/// The direct LLG results of the check: m_x traces at each scale, NARMA10 NRMSE and MC.
+#[derive(Debug, Clone)]
+struct DirectRuns {
+    traces: Vec<Vec<f64>>,
+    nrmse: f64,
+    mc: f64,
+    wall_s: f64,
+}
 
-    // The direct LLG runs: three traces and the two tasks, on the worker threads.
+/// Everything the direct runs depend on, as the cache file's tag.
+fn cache_tag(setup: &CheckSetup, spec: &crate::micromag::device::LlgSpec) -> String {
+    let (integ, max_err, dt) = super::file::integrator_fields(&spec.integrator);
+    format!(
+        "swrc-kernel-check-llg/1|{}|{integ}|{max_err:?}|{dt:?}|{:e}|{:e}|{:e}|{}|{}|{}|{}|{}|{}|{}|{}",
+        serde_json::to_string(&FilmSpec::of(spec)).unwrap_or_default(),
+        spec.theta,
+        spec.relax_time,
+        spec.relax_alpha,
+        spec.slots_per_step,
+        setup.trace_steps,
+        setup.burn_in,
+        setup.train,
+        setup.test,
+        setup.mc_max_delay,
+        setup.readout,
+        setup.seed,
+    )
+}
+
+/// The cached runs in `path` if its tag is `tag` and it holds `n_traces` traces of `len`.
+fn load_cache(path: &Path, tag: &str, n_traces: usize, len: usize) -> Option<DirectRuns> {
+    let bytes = std::fs::read(path).ok()?;
+    let members = npz::read(&bytes, "llg_cache").ok()?;
+    let mut got_tag = None;
+    let mut traces = None;
+    let mut figures = None;
+    for (name, a) in members {
+        match (name.as_str(), a) {
+            ("tag", Array::Str(s)) => got_tag = Some(s),
+            ("traces", Array::F64 { data, shape }) => traces = Some((data, shape)),
+            ("figures", Array::F64 { data, .. }) => figures = Some(data),
+            _ => {}
+        }
+    }
+    let (data, shape) = traces?;
+    let f = figures?;
+    (got_tag.as_deref() == Some(tag) && shape == [n_traces, len] && f.len() == 3).then(|| {
+        DirectRuns {
+            traces: data.chunks(len).map(<[f64]>::to_vec).collect(),
+            nrmse: f[0],
+            mc: f[1],
+            wall_s: f[2],
+        }
+    })
+}
+
+fn save_cache(path: &Path, tag: &str, runs: &DirectRuns) -> Result<()> {
+    let len = runs.traces.first().map_or(0, Vec::len);
+    let bytes = npz::write(&[
+        ("tag", &Array::Str(tag.into())),
+        (
+            "traces",
+            &Array::F64 {
+                shape: vec![runs.traces.len(), len],
+                data: runs.traces.concat(),
+            },
+        ),
+        (
+            "figures",
+            &Array::F64 {
+                shape: vec![3],
+                data: vec![runs.nrmse, runs.mc, runs.wall_s],
+            },
+        ),
+    ]);
+    let tmp = path.with_extension("tmp");
+    let io = |source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    std::fs::write(&tmp, bytes).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+/// The direct LLG runs: three traces and the two tasks, on the worker threads.
+fn direct_runs(
+    setup: &CheckSetup,
+    spec: &crate::micromag::device::LlgSpec,
+    llg_cfg: &RunConfig,
+    u_trace: &[f64],
+    scales: &[f64],
+) -> Result<DirectRuns> {
     #[derive(Clone, Copy)]
     enum Job {
         Trace(usize),
         Scores,
     }
-    let scales = [1.0, 0.5, 2.0];
-    let jobs = [Job::Scores, Job::Trace(0), Job::Trace(1), Job::Trace(2)];
+    let mut jobs = vec![Job::Scores];
+    jobs.extend((0..scales.len()).map(Job::Trace));
     let traces: Vec<Mutex<Option<Vec<f64>>>> = scales.iter().map(|_| Mutex::new(None)).collect();
     let scores: Mutex<Option<(f64, f64)>> = Mutex::new(None);
     let error: Mutex<Option<Error>> = Mutex::new(None);
@@ -233,13 +303,13 @@ pub fn kernel_check(
                         match job {
                             Job::Trace(i) => {
                                 let mut dev = LlgDevice::new(spec.clone())?;
-                                let mx = drive_mx(&mut dev, &llg_cfg, u_trace, scales[i])?;
+                                let mx = drive_mx(&mut dev, llg_cfg, u_trace, scales[i])?;
                                 if let Ok(mut t) = traces[i].lock() {
                                     *t = Some(mx);
                                 }
                             }
                             Job::Scores => {
-                                let r = experiment::narma10_and_mc(&llg_cfg)?;
+                                let r = experiment::narma10_and_mc(llg_cfg)?;
                                 if let Ok(mut m) = scores.lock() {
                                     *m = Some(r);
                                 }
@@ -259,29 +329,108 @@ pub fn kernel_check(
     if let Some(e) = error.into_inner().ok().flatten() {
         return Err(e);
     }
-    let llg_wall_s = t1.elapsed().as_secs_f64();
     let missing = || Error::numerical("kernel-check", "a direct LLG run left no result");
+    let traces = traces
+        .into_iter()
+        .map(|t| t.into_inner().ok().flatten())
+        .collect::<Option<Vec<_>>>()
+        .ok_or_else(missing)?;
+    let (nrmse, mc) = scores.into_inner().ok().flatten().ok_or_else(missing)?;
+    Ok(DirectRuns {
+        traces,
+        nrmse,
+        mc,
+        wall_s: t1.elapsed().as_secs_f64(),
+    })
+}
+
+/// Runs the check (module docs, [`CheckOptions`]).
+///
+/// # Errors
+/// Solver, calibration or file errors.
+pub fn kernel_check(setup: &CheckSetup, o: &CheckOptions) -> Result<KernelCheck> {
+    let llg_cfg = setup.config("llg");
+    // Every setting is checked before the first costly run.
+    llg_cfg.validate_task(crate::config::TaskKind::Mc)?;
+    let spec = llg_cfg.llg_spec()?;
+    let t0 = Instant::now();
+    let path: PathBuf = match &o.kernels {
+        Some(p) => p.clone(),
+        None => {
+            let mut opts = CalibrateOptions::new(spec.clone());
+            opts.max_duration = setup.max_duration;
+            opts.window = setup.window;
+            opts.check_window = 0.0;
+            opts.bias_jc = o.bias_jc;
+            opts.threads = setup.threads;
+            opts.progress = o.progress;
+            let file = calibrate(&opts)?;
+            let p = o.write_kernels.as_ref().map_or_else(
+                || {
+                    std::env::temp_dir()
+                        .join(format!("swrc-kernel-check-{}.npz", std::process::id()))
+                },
+                PathBuf::clone,
+            );
+            file.save(&p)?;
+            p
+        }
+    };
+    let calibration_wall_s = t0.elapsed().as_secs_f64();
+    let mut kernel_cfg = setup.config("kernel");
+    kernel_cfg.kernels = Some(path.display().to_string());
+    let (_, file) = super::resolve(&kernel_cfg)?;
+    // The relaxed film's m_x: the rest the errors are measured against, whatever the
+    // kernels' operating point.
+    let rest = LlgDevice::new(spec.clone())?;
+    let m0x: Vec<f64> = rest
+        .contacts()
+        .iter()
+        .map(|c| c.average(rest.magnetisation())[0])
+        .collect();
+    let (u, _, _) = narma_series(&llg_cfg)?;
+    let u_trace = &u[..setup.trace_steps.min(u.len())];
+    let skip = setup.skip * llg_cfg.nv * llg_cfg.np;
+
+    let scales = [1.0, 0.5, 2.0];
+    let tag = cache_tag(setup, &spec);
+    let cached = o.llg_cache.as_deref().and_then(|p| {
+        load_cache(
+            p,
+            &tag,
+            scales.len(),
+            u_trace.len() * llg_cfg.nv * llg_cfg.np,
+        )
+    });
+    let llg_cached = cached.is_some();
+    let direct = match cached {
+        Some(d) => d,
+        None => {
+            let d = direct_runs(setup, &spec, &llg_cfg, u_trace, &scales)?;
+            if let Some(p) = &o.llg_cache {
+                save_cache(p, &tag, &d)?;
+            }
+            d
+        }
+    };
     let t2 = Instant::now();
     let mut rel = [0.0; 3];
     for (i, &scale) in scales.iter().enumerate() {
         let (mut dev, _) = experiment::build_device(&kernel_cfg)?;
         let mx = drive_mx(dev.as_mut(), &kernel_cfg, u_trace, scale)?;
-        let direct = traces[i]
-            .lock()
-            .ok()
-            .and_then(|t| t.clone())
-            .ok_or_else(missing)?;
-        rel[i] = rel_rms(&mx, &direct, &m0x, skip);
+        rel[i] = rel_rms(&mx, &direct.traces[i], &m0x, skip);
     }
     let (nrmse_kernel, mc_kernel) = experiment::narma10_and_mc(&kernel_cfg)?;
     let kernel_wall_s = t2.elapsed().as_secs_f64();
-    let (nrmse_llg, mc_llg) = scores.into_inner().ok().flatten().ok_or_else(missing)?;
+    let (nrmse_llg, mc_llg, llg_wall_s) = (direct.nrmse, direct.mc, direct.wall_s);
     let mc_rel_diff = (mc_kernel - mc_llg).abs() / mc_llg.abs();
     let nrmse_rel_diff = (nrmse_kernel - nrmse_llg).abs() / nrmse_llg.abs();
     Ok(KernelCheck {
         setup: setup.clone(),
         kernels: path.display().to_string(),
         kernels_hash: file.content_hash.clone(),
+        bias_jc: file.calibration.bias_jc,
+        llg_cached,
         r0: llg_cfg.r0,
         trace_rel_rms: rel[0],
         trace_rel_rms_half: rel[1],

@@ -6,6 +6,11 @@
 //! m_i = m0_i + sum_j sum_l K_ij[l] sigma_j[n - l] with sigma_j = J_j / jc (m_x + i m_y as
 //! one complex kernel), m_z = 1 - (m_x^2 + m_y^2) / 2 as in the response model.
 //!
+//! A file linearised about an operating point (`calibration.bias_jc = b`: the film settled
+//! under b jc at every contact, `m0` that state) is driven by sigma_j = J_j / jc - b. So that
+//! the device starts, like the film, at rest with no current, its history is filled with
+//! sigma = -b at construction and reset (the bias switched on at t = 0).
+//!
 //! The square film is not circulant over the contacts, so the coupling is a general
 //! Np x Np matrix of kernels. What symmetry holds is used: when K_{i+h, j+h} = K_ij
 //! (h = Np / 2, the 180-degree rotation; calibrations record it), the sum and difference
@@ -72,6 +77,10 @@ pub struct KernelDevice {
     hist: Vec<Vec<f64>>,
     at: usize,
     inv_jc: f64,
+    /// The file's operating point, units of jc.
+    bias: f64,
+    /// sigma of the current slot, per contact.
+    sigma: Vec<f64>,
     history_slots: usize,
     slots: u64,
     modes_in: Vec<C64>,
@@ -173,8 +182,11 @@ impl KernelDevice {
         let head_in = routes.iter().map(|r| r.input).collect();
         let head_out = routes.iter().map(|r| r.output).collect();
         let conv = PartitionedConvolution::routed(&kernels, routes, np, np, BLOCK, false);
-        Ok(KernelDevice {
+        let bias = f.calibration.bias_jc;
+        let mut dev = KernelDevice {
             inv_jc: 1.0 / f.calibration.jc,
+            bias,
+            sigma: vec![0.0; np],
             np,
             c2,
             n_routes,
@@ -190,7 +202,49 @@ impl KernelDevice {
             modes_in: vec![C64::new(0.0, 0.0); np],
             modes_out: vec![C64::new(0.0, 0.0); np],
             spec,
-        })
+        };
+        dev.prefill();
+        Ok(dev)
+    }
+
+    /// The bias's history: sigma = -bias over the whole kernel length (module docs).
+    fn prefill(&mut self) {
+        if self.bias == 0.0 {
+            return;
+        }
+        self.sigma.fill(-self.bias);
+        for _ in 0..self.history_slots {
+            self.advance();
+        }
+    }
+
+    /// One slot of `self.sigma` through the engine: `modes_out` gets the response modes.
+    fn advance(&mut self) {
+        let h = self.np / 2;
+        if self.c2 {
+            for a in 0..h {
+                let (u, v) = (self.sigma[a], self.sigma[a + h]);
+                self.modes_in[a] = C64::new(u + v, 0.0);
+                self.modes_in[h + a] = C64::new(u - v, 0.0);
+            }
+        } else {
+            for (m, &s) in self.modes_in.iter_mut().zip(&self.sigma) {
+                *m = C64::new(s, 0.0);
+            }
+        }
+        self.conv.push(&self.modes_in, &mut self.modes_out);
+        let at = self.at;
+        for (h, m) in self.hist.iter_mut().zip(&self.modes_in) {
+            h[at] = m.re;
+            h[at + BLOCK] = m.re;
+        }
+        for r in 0..self.n_routes {
+            let window = &self.hist[self.head_in[r]][at + 1..=at + BLOCK];
+            let re = dot(&self.head_re[r * BLOCK..(r + 1) * BLOCK], window);
+            let im = dot(&self.head_im[r * BLOCK..(r + 1) * BLOCK], window);
+            self.modes_out[self.head_out[r]] += C64::new(re, im);
+        }
+        self.at = (at + 1) % BLOCK;
     }
 
     /// History length L in slots (the calibration's duration over theta).
@@ -228,33 +282,14 @@ impl Device for KernelDevice {
         let h = np / 2;
         out.n_contacts = np;
         out.resize(n_slots);
-        let m0 = &self.spec.file.m0;
+        let file = Arc::clone(&self.spec.file);
+        let m0 = &file.m0;
         for s in 0..n_slots {
             let row = &currents[s * np..(s + 1) * np];
-            if self.c2 {
-                for a in 0..h {
-                    let (u, v) = (row[a] * self.inv_jc, row[a + h] * self.inv_jc);
-                    self.modes_in[a] = C64::new(u + v, 0.0);
-                    self.modes_in[h + a] = C64::new(u - v, 0.0);
-                }
-            } else {
-                for (m, &j) in self.modes_in.iter_mut().zip(row) {
-                    *m = C64::new(j * self.inv_jc, 0.0);
-                }
+            for (sigma, &j) in self.sigma.iter_mut().zip(row) {
+                *sigma = j * self.inv_jc - self.bias;
             }
-            self.conv.push(&self.modes_in, &mut self.modes_out);
-            let at = self.at;
-            for (h, m) in self.hist.iter_mut().zip(&self.modes_in) {
-                h[at] = m.re;
-                h[at + BLOCK] = m.re;
-            }
-            for r in 0..self.n_routes {
-                let window = &self.hist[self.head_in[r]][at + 1..=at + BLOCK];
-                let re = dot(&self.head_re[r * BLOCK..(r + 1) * BLOCK], window);
-                let im = dot(&self.head_im[r * BLOCK..(r + 1) * BLOCK], window);
-                self.modes_out[self.head_out[r]] += C64::new(re, im);
-            }
-            self.at = (at + 1) % BLOCK;
+            self.advance();
             let mut write = |i: usize, m: C64| {
                 let k = s * np + i;
                 let (mx, my) = (m0[i] + m.re, m0[np + i] + m.im);
@@ -285,6 +320,7 @@ impl Device for KernelDevice {
         }
         self.at = 0;
         self.slots = 0;
+        self.prefill();
     }
 
     fn simulated_time(&self) -> f64 {

@@ -134,6 +134,11 @@ pub struct Calibration {
     pub n_samples: usize,
     /// Step current in units of jc, and jc (A/m^2).
     pub amplitude_jc: f64,
+    /// Operating point: the constant current per contact (units of jc) the film was
+    /// settled under before the step; `m0` is that state. 0 (and absent in older files):
+    /// the relaxed film.
+    #[serde(default)]
+    pub bias_jc: f64,
     pub jc: f64,
     /// Sources driven; the others follow from `symmetry`.
     pub sources_measured: Vec<usize>,

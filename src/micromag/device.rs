@@ -392,6 +392,11 @@ fn rename_edges(e: Error) -> Error {
     }
 }
 
+/// Largest per-cell change of m over a chunk at which `settle_under` stops.
+const SETTLED: f64 = 1e-9;
+/// Most chunks `settle_under` runs.
+const SETTLE_CHUNKS: usize = 40;
+
 impl LlgDevice {
     /// Builds the film, relaxes it (module docs) and returns the device at t = 0.
     ///
@@ -430,6 +435,82 @@ impl LlgDevice {
             evaluations: 0,
             relax_wall_s: t0.elapsed().as_secs_f64(),
         })
+    }
+
+    /// Moves the film to its steady state under the constant contact currents `row`
+    /// (A/m^2, one per contact) and makes that the state at t = 0 and after `reset`; the
+    /// currents stay on. Like the relaxation at construction it runs at the uniform damping
+    /// `relax_alpha`, in chunks of `relax_time` until no cell moves by more than 1e-9 (or 10
+    /// x the RK45 tolerance) over a chunk: the spin torque is in mumax3's Gilbert-consistent form, so the fixed points
+    /// of the dynamics do not depend on alpha.
+    ///
+    /// # Errors
+    /// A row of the wrong length or with a non-finite entry; solver errors.
+    pub fn settle_under(&mut self, row: &[f64]) -> Result<()> {
+        let np = self.spec.ring.n_contacts;
+        if row.len() != np {
+            return Err(Error::invalid(
+                "currents",
+                row.len(),
+                &format!("one current per contact ({np})"),
+            ));
+        }
+        if let Some((i, v)) = row.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "current".into(),
+                index: format!("contact {i}"),
+                value: *v,
+            });
+        }
+        self.set_currents(row)?;
+        let alpha = self.solver.llg().params().alpha().to_vec();
+        self.solver
+            .llg_mut()
+            .params_mut()
+            .set_uniform_alpha(self.spec.relax_alpha)?;
+        let settled = self.settle_chunks();
+        self.solver.llg_mut().params_mut().set_alpha(&alpha)?;
+        settled?;
+        self.solver.set_time(0.0);
+        self.relaxed = self.solver.m().clone();
+        self.slots_done = 0;
+        Ok(())
+    }
+
+    /// Advances in chunks of `relax_time` (at least 1 ps) until no cell's m moves by more
+    /// than [`SETTLED`] (or 10 x the RK45 tolerance) over a chunk; at most
+    /// [`SETTLE_CHUNKS`] chunks.
+    fn settle_chunks(&mut self) -> Result<()> {
+        let chunk = self.spec.relax_time.max(1e-12);
+        // RK45 holds the local error near max_err, so m jitters at about that level even at
+        // a fixed point.
+        let settled = match self.spec.integrator {
+            Integrator::Rk45(s) => SETTLED.max(10.0 * s.max_err),
+            Integrator::Rk4 { .. } => SETTLED,
+        };
+        for _ in 0..SETTLE_CHUNKS {
+            let before = self.solver.m().clone();
+            self.solver.advance(chunk)?;
+            let m = self.solver.m();
+            let moved = (0..m.x.len())
+                .map(|i| {
+                    (m.x[i] - before.x[i])
+                        .hypot(m.y[i] - before.y[i])
+                        .hypot(m.z[i] - before.z[i])
+                })
+                .fold(0.0, f64::max);
+            if moved < settled {
+                return Ok(());
+            }
+        }
+        Err(Error::numerical(
+            "settle_under",
+            format!(
+                "no steady state within {SETTLE_CHUNKS} x {chunk:e} s at relax_alpha {}: the \
+                 film keeps moving under this current (an auto-oscillation?)",
+                self.spec.relax_alpha
+            ),
+        ))
     }
 
     /// The spec the device was built from.
@@ -682,6 +763,45 @@ mod tests {
         spec.absorbing.width = 40e-9;
         spec.relax_time = 0.2e-9;
         LlgDevice::new(spec).unwrap()
+    }
+
+    /// The state `settle_under` leaves is a fixed point of the physical dynamics: driven on
+    /// at the same currents and the film's own alpha, m barely moves, while the bias itself
+    /// tilted the contact far more.
+    #[test]
+    fn settle_under_finds_the_steady_state_of_a_constant_current() {
+        let ring = ContactRing::new(2, 80e-9, 20e-9).unwrap();
+        let mut spec = LlgSpec::new(ring, 10e-12);
+        spec.mesh = 32;
+        spec.cell = 10e-9;
+        spec.absorbing.width = 40e-9;
+        spec.relax_time = 0.2e-9;
+        spec.integrator = Integrator::Rk45(crate::micromag::solver::AdaptiveSettings {
+            max_err: 1e-8,
+            ..Default::default()
+        });
+        let mut dev = LlgDevice::new(spec).unwrap();
+        let jc = reference_current_density(20e-9);
+        let rest = dev.contacts()[0].average(dev.magnetisation());
+        let row = [0.25 * jc, 0.0];
+        dev.settle_under(&row).unwrap();
+        assert_eq!(dev.simulated_time(), 0.0);
+        let op = dev.contacts()[0].average(dev.magnetisation());
+        let tilt = (op[0] - rest[0]).hypot(op[1] - rest[1]);
+        let currents: Vec<f64> = row.iter().copied().cycle().take(2 * 200).collect();
+        let mut out = ContactStates::new(2);
+        dev.process(&currents, &mut out).unwrap();
+        let drift = (0..out.n_slots())
+            .map(|s| (out.mx[2 * s] - op[0]).hypot(out.my[2 * s] - op[1]))
+            .fold(0.0, f64::max);
+        assert!(tilt > 1e-3, "tilt {tilt}");
+        assert!(drift < 1e-3 * tilt, "drift {drift} vs tilt {tilt}");
+        // reset returns to the settled state.
+        dev.reset();
+        let again = dev.contacts()[0].average(dev.magnetisation());
+        assert_eq!(again, op);
+        let e = dev.settle_under(&[1.0]).unwrap_err().to_string();
+        assert!(e.contains("currents"), "{e}");
     }
 
     #[test]
