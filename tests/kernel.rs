@@ -428,9 +428,36 @@ fn c_hash(path: &std::path::Path) -> String {
 /// film and input.
 #[test]
 fn kernel_check_quick_follows_direct_llg() {
-    let (ok, stdout, stderr) = swrc(&["physics", "kernel-check", "--quick", "--json"]);
+    let dir = std::env::temp_dir().join(format!("swrc-kernel-check-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cache = dir.join("llg.npz");
+    let cache = cache.to_str().unwrap();
+    let args = ["physics", "kernel-check", "--quick", "--llg-cache", cache, "--json"];
+    let (ok, stdout, stderr) = swrc(&args);
     assert!(ok, "{stdout}\n{stderr}");
     let c = last_json(&stdout);
+    assert_eq!(c["llg_cached"], false);
+    // Again: the direct runs come from the cache, every figure the same.
+    let (ok, stdout, stderr) = swrc(&args);
+    assert!(ok, "{stdout}\n{stderr}");
+    let again = last_json(&stdout);
+    assert_eq!(again["llg_cached"], true);
+    for key in ["trace_rel_rms", "mc_llg", "mc_kernel", "nrmse_llg", "nrmse_kernel"] {
+        assert_eq!(again[key], c[key], "{key}");
+    }
+    // A file that is not a cache is refused before any run, and left alone.
+    let other = dir.join("other.npz");
+    std::fs::write(&other, b"not a cache").unwrap();
+    let (ok, _, stderr) = swrc(&[
+        "physics",
+        "kernel-check",
+        "--quick",
+        "--llg-cache",
+        other.to_str().unwrap(),
+    ]);
+    assert!(!ok && stderr.contains("llg_cache"), "{stderr}");
+    assert_eq!(std::fs::read(&other).unwrap(), b"not a cache");
+    std::fs::remove_dir_all(&dir).ok();
     for key in [
         "trace_rel_rms",
         "trace_rel_rms_half",

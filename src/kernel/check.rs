@@ -198,7 +198,7 @@ struct DirectRuns {
 fn cache_tag(setup: &CheckSetup, spec: &crate::micromag::device::LlgSpec) -> String {
     let (integ, max_err, dt) = super::file::integrator_fields(&spec.integrator);
     format!(
-        "swrc-kernel-check-llg/1|{}|{integ}|{max_err:?}|{dt:?}|{:e}|{:e}|{:e}|{}|{}|{}|{}|{}|{}|{}|{}",
+        "{CACHE_FORMAT}|{}|{integ}|{max_err:?}|{dt:?}|{:e}|{:e}|{:e}|{}|{}|{}|{}|{}|{}|{}|{}",
         serde_json::to_string(&FilmSpec::of(spec)).unwrap_or_default(),
         spec.theta,
         spec.relax_time,
@@ -213,6 +213,9 @@ fn cache_tag(setup: &CheckSetup, spec: &crate::micromag::device::LlgSpec) -> Str
         setup.seed,
     )
 }
+
+/// Format tag that starts every cache file's tag.
+const CACHE_FORMAT: &str = "swrc-kernel-check-llg/1";
 
 /// The cached runs in `path` if its tag is `tag` and it holds `n_traces` traces of `len`.
 fn load_cache(path: &Path, tag: &str, n_traces: usize, len: usize) -> Option<DirectRuns> {
@@ -239,6 +242,40 @@ fn load_cache(path: &Path, tag: &str, n_traces: usize, len: usize) -> Option<Dir
             wall_s: f[2],
         }
     })
+}
+
+/// Refuses, before any costly run, a cache path that is not a cache file (it would be
+/// overwritten) or cannot be written.
+fn check_cache_path(path: &Path) -> Result<()> {
+    let not_cache = || {
+        Error::invalid(
+            "llg_cache",
+            path.display(),
+            "a kernel-check cache file (.npz written by --llg-cache) or a new path; this file \
+             is something else and would be overwritten",
+        )
+    };
+    if path.exists() {
+        let bytes = std::fs::read(path).map_err(|source| Error::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let members = npz::read(&bytes, "llg_cache").map_err(|_| not_cache())?;
+        let ours = members.iter().any(|(name, a)| {
+            name == "tag" && matches!(a, Array::Str(t) if t.starts_with(CACHE_FORMAT))
+        });
+        if !ours {
+            return Err(not_cache());
+        }
+    }
+    // Writable where the results will go.
+    let probe = path.with_extension("tmp");
+    std::fs::write(&probe, b"").map_err(|source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    std::fs::remove_file(&probe).ok();
+    Ok(())
 }
 
 fn save_cache(path: &Path, tag: &str, runs: &DirectRuns) -> Result<()> {
@@ -353,6 +390,9 @@ pub fn kernel_check(setup: &CheckSetup, o: &CheckOptions) -> Result<KernelCheck>
     // Every setting is checked before the first costly run.
     llg_cfg.validate_task(crate::config::TaskKind::Mc)?;
     let spec = llg_cfg.llg_spec()?;
+    if let Some(p) = &o.llg_cache {
+        check_cache_path(p)?;
+    }
     let t0 = Instant::now();
     let path: PathBuf = match &o.kernels {
         Some(p) => p.clone(),
@@ -403,6 +443,14 @@ pub fn kernel_check(setup: &CheckSetup, o: &CheckOptions) -> Result<KernelCheck>
         )
     });
     let llg_cached = cached.is_some();
+    if let Some(p) = o.llg_cache.as_deref().filter(|p| !llg_cached && p.exists())
+        && o.progress
+    {
+        eprintln!(
+            "kernel-check: {} holds direct runs of other settings; they are rerun and replace it",
+            p.display()
+        );
+    }
     let direct = match cached {
         Some(d) => d,
         None => {
