@@ -432,7 +432,14 @@ fn kernel_check_quick_follows_direct_llg() {
     std::fs::create_dir_all(&dir).unwrap();
     let cache = dir.join("llg.npz");
     let cache = cache.to_str().unwrap();
-    let args = ["physics", "kernel-check", "--quick", "--llg-cache", cache, "--json"];
+    let args = [
+        "physics",
+        "kernel-check",
+        "--quick",
+        "--llg-cache",
+        cache,
+        "--json",
+    ];
     let (ok, stdout, stderr) = swrc(&args);
     assert!(ok, "{stdout}\n{stderr}");
     let c = last_json(&stdout);
@@ -442,7 +449,13 @@ fn kernel_check_quick_follows_direct_llg() {
     assert!(ok, "{stdout}\n{stderr}");
     let again = last_json(&stdout);
     assert_eq!(again["llg_cached"], true);
-    for key in ["trace_rel_rms", "mc_llg", "mc_kernel", "nrmse_llg", "nrmse_kernel"] {
+    for key in [
+        "trace_rel_rms",
+        "mc_llg",
+        "mc_kernel",
+        "nrmse_llg",
+        "nrmse_kernel",
+    ] {
         assert_eq!(again[key], c[key], "{key}");
     }
     // A file that is not a cache is refused before any run, and left alone.

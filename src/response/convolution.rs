@@ -30,12 +30,15 @@ pub struct PartitionedConvolution {
     routes: Vec<Route>,
     /// head[k][l], l < B: the direct taps of kernel k.
     head: Vec<Vec<C64>>,
-    /// spectra[k][(p * 2B) + bin]: FFT_{2B} of taps [(p+1)B, (p+2)B) of kernel k.
-    spectra: Vec<Vec<C64>>,
+    /// spectra_re/_im[k][(p * 2B) + bin]: FFT_{2B} of taps [(p+1)B, (p+2)B) of kernel k,
+    /// real and imaginary parts apart so that the multiply-accumulate vectorises.
+    spectra_re: Vec<Vec<f64>>,
+    spectra_im: Vec<Vec<f64>>,
     /// hist[i][0..2B]: previous block then the current one of input i (time domain).
     hist: Vec<Vec<C64>>,
-    /// fdl[i][(slot * 2B) + bin]: ring of the last `parts` block spectra of input i.
-    fdl: Vec<Vec<C64>>,
+    /// fdl_re/_im[i][(slot * 2B) + bin]: ring of the last `parts` block spectra of input i.
+    fdl_re: Vec<Vec<f64>>,
+    fdl_im: Vec<Vec<f64>>,
     fdl_head: usize,
     /// FFT-path output of each output for the current block and the overflow into the next.
     cur: Vec<Vec<C64>>,
@@ -45,6 +48,8 @@ pub struct PartitionedConvolution {
     ifft: Arc<dyn Fft<f64>>,
     buf: Vec<C64>,
     acc: Vec<C64>,
+    acc_re: Vec<f64>,
+    acc_im: Vec<f64>,
     scratch: Vec<C64>,
 }
 
@@ -99,7 +104,7 @@ impl PartitionedConvolution {
                 h
             })
             .collect();
-        let spectra = kernels
+        let spectra: Vec<Vec<C64>> = kernels
             .iter()
             .map(|k| {
                 let mut s = vec![C64::new(0.0, 0.0); parts * n];
@@ -118,6 +123,7 @@ impl PartitionedConvolution {
             })
             .collect();
         let zeros = |count: usize, len: usize| vec![vec![C64::new(0.0, 0.0); len]; count];
+        let real_zeros = |count: usize, len: usize| vec![vec![0.0; len]; count];
         PartitionedConvolution {
             block,
             inputs,
@@ -125,9 +131,17 @@ impl PartitionedConvolution {
             parts,
             routes,
             head,
-            spectra,
+            spectra_re: spectra
+                .iter()
+                .map(|s| s.iter().map(|c| c.re).collect())
+                .collect(),
+            spectra_im: spectra
+                .iter()
+                .map(|s| s.iter().map(|c| c.im).collect())
+                .collect(),
             hist: zeros(inputs, n),
-            fdl: zeros(inputs, parts.max(1) * n),
+            fdl_re: real_zeros(inputs, parts.max(1) * n),
+            fdl_im: real_zeros(inputs, parts.max(1) * n),
             fdl_head: 0,
             cur: zeros(outputs, block),
             next: zeros(outputs, block),
@@ -136,6 +150,8 @@ impl PartitionedConvolution {
             ifft,
             buf: vec![C64::new(0.0, 0.0); n],
             acc: vec![C64::new(0.0, 0.0); n],
+            acc_re: vec![0.0; n],
+            acc_im: vec![0.0; n],
             scratch,
         }
     }
@@ -150,11 +166,13 @@ impl PartitionedConvolution {
         for v in self
             .hist
             .iter_mut()
-            .chain(&mut self.fdl)
             .chain(&mut self.cur)
             .chain(&mut self.next)
         {
             v.fill(C64::new(0.0, 0.0));
+        }
+        for v in self.fdl_re.iter_mut().chain(&mut self.fdl_im) {
+            v.fill(0.0);
         }
         self.pos = 0;
         self.fdl_head = 0;
@@ -205,23 +223,40 @@ impl PartitionedConvolution {
             self.fft
                 .process_with_scratch(&mut self.buf, &mut self.scratch);
             let slot = self.fdl_head * n;
-            self.fdl[i][slot..slot + n].copy_from_slice(&self.buf);
+            for (m, v) in self.buf.iter().enumerate() {
+                self.fdl_re[i][slot + m] = v.re;
+                self.fdl_im[i][slot + m] = v.im;
+            }
             self.hist[i].copy_within(b..n, 0);
         }
         for o in 0..self.outputs {
             // Output block m = b + 1: sum over routes and p of K_p X_{m - p}, p = 1..parts.
-            self.acc.fill(C64::new(0.0, 0.0));
+            self.acc_re.fill(0.0);
+            self.acc_im.fill(0.0);
             for r in self.routes.iter().filter(|r| r.output == o) {
-                let spec = &self.spectra[r.kernel];
-                let fdl = &self.fdl[r.input];
+                let (spec_re, spec_im) = (&self.spectra_re[r.kernel], &self.spectra_im[r.kernel]);
+                let (fdl_re, fdl_im) = (&self.fdl_re[r.input], &self.fdl_im[r.input]);
                 for p in 0..self.parts {
                     let slot = (self.fdl_head + self.parts - p) % self.parts;
-                    let k = &spec[p * n..(p + 1) * n];
-                    let xs = &fdl[slot * n..(slot + 1) * n];
-                    for ((a, kk), xx) in self.acc.iter_mut().zip(k).zip(xs) {
-                        *a += kk * xx;
+                    let (kr, ki) = (&spec_re[p * n..(p + 1) * n], &spec_im[p * n..(p + 1) * n]);
+                    let xr = &fdl_re[slot * n..(slot + 1) * n];
+                    let xi = &fdl_im[slot * n..(slot + 1) * n];
+                    // The complex product and sum in num-complex's order, so the results
+                    // do not depend on the layout.
+                    let acc = self.acc_re.iter_mut().zip(self.acc_im.iter_mut());
+                    let terms = kr.iter().zip(ki).zip(xr.iter().zip(xi));
+                    for ((ar, ai), ((&a, &b), (&c, &d))) in acc.zip(terms) {
+                        *ar += a * c - b * d;
+                        *ai += a * d + b * c;
                     }
                 }
+            }
+            for (a, (&re, &im)) in self
+                .acc
+                .iter_mut()
+                .zip(self.acc_re.iter().zip(&self.acc_im))
+            {
+                *a = C64::new(re, im);
             }
             self.ifft
                 .process_with_scratch(&mut self.acc, &mut self.scratch);
