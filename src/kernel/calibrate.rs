@@ -249,13 +249,7 @@ fn save_part(path: &Path, tag: &str, np: usize, r: &JobResult) -> Result<()> {
             },
         ),
     ]);
-    let tmp = path.with_extension("tmp");
-    let io = |source| Error::Io {
-        path: path.display().to_string(),
-        source,
-    };
-    std::fs::write(&tmp, bytes).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    npz::write_file(path, &bytes)
 }
 
 /// Progress shared by the workers: simulated samples done out of the planned total.

@@ -269,7 +269,8 @@ fn check_cache_path(path: &Path) -> Result<()> {
         }
     }
     // Writable where the results will go.
-    let probe = path.with_extension("tmp");
+    let mut probe = path.as_os_str().to_owned();
+    probe.push(".probe");
     std::fs::write(&probe, b"").map_err(|source| Error::Io {
         path: path.display().to_string(),
         source,
@@ -297,13 +298,7 @@ fn save_cache(path: &Path, tag: &str, runs: &DirectRuns) -> Result<()> {
             },
         ),
     ]);
-    let tmp = path.with_extension("tmp");
-    let io = |source| Error::Io {
-        path: path.display().to_string(),
-        source,
-    };
-    std::fs::write(&tmp, bytes).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    npz::write_file(path, &bytes)
 }
 
 /// The direct LLG runs: three traces and the two tasks, on the worker threads.

@@ -269,13 +269,7 @@ impl KernelFile {
     /// # Errors
     /// [`Error::Io`].
     pub fn save(&self, path: &Path) -> Result<()> {
-        let io = |source| Error::Io {
-            path: path.display().to_string(),
-            source,
-        };
-        let tmp = path.with_extension("npz.tmp");
-        std::fs::write(&tmp, self.to_npz()).map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)
+        npz::write_file(path, &self.to_npz())
     }
 
     /// Reads and checks a kernel file: format, shapes, finiteness and the content hash.

@@ -14,6 +14,22 @@ pub enum Array {
     Str(String),
 }
 
+/// Writes `bytes` to `path` through a temporary file beside it and a rename, so a reader
+/// (or a killed writer) never leaves a half-written archive at `path`.
+///
+/// # Errors
+/// [`Error::Io`] naming `path`.
+pub fn write_file(path: &std::path::Path, bytes: &[u8]) -> Result<()> {
+    let io = |source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    std::fs::write(&tmp, bytes).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
 /// Serialises `members` (name without `.npy`, array) as an `.npz` archive.
 pub fn write(members: &[(&str, &Array)]) -> Vec<u8> {
     let mut out = Vec::new();
