@@ -356,10 +356,8 @@ fn run_job(opts: &CalibrateOptions, job: &Job, progress: &Progress) -> Result<Jo
     if opts.bias_jc != 0.0 {
         dev.settle_under(&vec![bias; np])?;
     }
-    let m = dev.magnetisation().clone();
     let mut m0 = vec![0.0; 3 * np];
-    for (i, region) in dev.contacts().iter().enumerate() {
-        let v = region.average(&m);
+    for (i, v) in dev.contact_means().iter().enumerate() {
         for c in 0..3 {
             m0[c * np + i] = v[c];
         }

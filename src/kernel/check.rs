@@ -417,11 +417,10 @@ pub fn kernel_check(setup: &CheckSetup, o: &CheckOptions) -> Result<KernelCheck>
     let (_, file) = super::resolve(&kernel_cfg)?;
     // The relaxed film's m_x: the rest the errors are measured against, whatever the
     // kernels' operating point.
-    let rest = LlgDevice::new(spec.clone())?;
-    let m0x: Vec<f64> = rest
-        .contacts()
+    let m0x: Vec<f64> = LlgDevice::new(spec.clone())?
+        .contact_means()
         .iter()
-        .map(|c| c.average(rest.magnetisation())[0])
+        .map(|m| m[0])
         .collect();
     let (u, _, _) = narma_series(&llg_cfg)?;
     let u_trace = &u[..setup.trace_steps.min(u.len())];

@@ -441,8 +441,8 @@ impl LlgDevice {
     /// (A/m^2, one per contact) and makes that the state at t = 0 and after `reset`; the
     /// currents stay on. Like the relaxation at construction it runs at the uniform damping
     /// `relax_alpha`, in chunks of `relax_time` until no cell moves by more than 1e-9 (or 10
-    /// x the RK45 tolerance) over a chunk: the spin torque is in mumax3's Gilbert-consistent form, so the fixed points
-    /// of the dynamics do not depend on alpha.
+    /// x the RK45 tolerance) over a chunk: the spin torque is in mumax3's Gilbert-consistent
+    /// form, so the fixed points of the dynamics do not depend on alpha.
     ///
     /// # Errors
     /// A row of the wrong length or with a non-finite entry; solver errors.
@@ -455,13 +455,7 @@ impl LlgDevice {
                 &format!("one current per contact ({np})"),
             ));
         }
-        if let Some((i, v)) = row.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(Error::NonFinite {
-                what: "current".into(),
-                index: format!("contact {i}"),
-                value: *v,
-            });
-        }
+        validate_segment(row, np)?;
         self.set_currents(row)?;
         let alpha = self.solver.llg().params().alpha().to_vec();
         self.solver
@@ -511,6 +505,12 @@ impl LlgDevice {
                 self.spec.relax_alpha
             ),
         ))
+    }
+
+    /// m averaged over each contact now, in contact order.
+    pub fn contact_means(&self) -> Vec<[f64; 3]> {
+        let m = self.solver.m();
+        self.contacts.iter().map(|c| c.average(m)).collect()
     }
 
     /// The spec the device was built from.
@@ -782,11 +782,11 @@ mod tests {
         });
         let mut dev = LlgDevice::new(spec).unwrap();
         let jc = reference_current_density(20e-9);
-        let rest = dev.contacts()[0].average(dev.magnetisation());
+        let rest = dev.contact_means()[0];
         let row = [0.25 * jc, 0.0];
         dev.settle_under(&row).unwrap();
         assert_eq!(dev.simulated_time(), 0.0);
-        let op = dev.contacts()[0].average(dev.magnetisation());
+        let op = dev.contact_means()[0];
         let tilt = (op[0] - rest[0]).hypot(op[1] - rest[1]);
         let currents: Vec<f64> = row.iter().copied().cycle().take(2 * 200).collect();
         let mut out = ContactStates::new(2);
@@ -798,7 +798,7 @@ mod tests {
         assert!(drift < 1e-3 * tilt, "drift {drift} vs tilt {tilt}");
         // reset returns to the settled state.
         dev.reset();
-        let again = dev.contacts()[0].average(dev.magnetisation());
+        let again = dev.contact_means()[0];
         assert_eq!(again, op);
         let e = dev.settle_under(&[1.0]).unwrap_err().to_string();
         assert!(e.contains("currents"), "{e}");

@@ -251,9 +251,7 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
         info,
     } = drive(cfg, &u, true, true)?;
     let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
-    let basis = LstsqBasis::new(&xtr, cfg.rcond)?;
-    let ytr = DMatrix::from_column_slice(tr, 1, &y[b + 1..b + tr + 1]);
-    let readout = basis.solve(&ytr)?;
+    let (basis, readout) = fit_narma10(cfg, &y, &xtr)?;
     let fit: Vec<f64> = readout.predict(&xtr)?.column(0).iter().copied().collect();
     let train_nrmse = metrics::nrmse(&fit, &y[b + 1..b + tr + 1])?;
     let pred = readout.predict(&xte)?;
@@ -272,6 +270,18 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
         test_target: truth.to_vec(),
         test_prediction: pred,
     })
+}
+
+/// The least-squares readout of the NARMA10 target Y_{n+1} from the training features.
+fn fit_narma10(
+    cfg: &RunConfig,
+    y: &[f64],
+    xtr: &DMatrix<f64>,
+) -> Result<(LstsqBasis, crate::linalg::LinearReadout)> {
+    let (b, tr) = (cfg.burn_in, cfg.train);
+    let basis = LstsqBasis::new(xtr, cfg.rcond)?;
+    let readout = basis.solve(&DMatrix::from_column_slice(tr, 1, &y[b + 1..b + tr + 1]))?;
+    Ok((basis, readout))
 }
 
 /// Input, NARMA10 target and the number of redraws; inputs whose recursion diverges are
@@ -370,8 +380,7 @@ pub fn narma10_and_mc(cfg: &RunConfig) -> Result<(f64, f64)> {
     let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
     let (u, y, _) = narma_series(cfg)?;
     let x = drive(cfg, &u, true, true)?;
-    let basis = LstsqBasis::new(&x.train, cfg.rcond)?;
-    let readout = basis.solve(&DMatrix::from_column_slice(tr, 1, &y[b + 1..b + tr + 1]))?;
+    let (_, readout) = fit_narma10(cfg, &y, &x.train)?;
     let pred: Vec<f64> = readout
         .predict(&x.test)?
         .column(0)
