@@ -42,10 +42,10 @@
 //! reference the FFT path is checked against (mumax3's `conv_selftest`); they agree
 //! to about 1e-15 relative.
 
-use super::field::{EnergyKind, FieldTerm};
 use super::mesh::{Mesh, VectorField};
 use super::newell::{DemagTensor, SymTensor};
 use super::parallel::{Threads, split1, split3};
+use super::term::{EnergyKind, FieldTerm};
 use crate::{Error, Result};
 use num_complex::Complex64;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
@@ -755,7 +755,7 @@ impl FftOnlyReference {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::micromag::field::dot_sum;
+    use crate::micromag::term::dot_sum;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 

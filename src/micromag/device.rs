@@ -45,8 +45,8 @@ use super::torque::{Llg, SpinTorqueSpec};
 use crate::device::{ContactStates, Device, validate_segment};
 use crate::geometry::ContactRing;
 use crate::physics::Material;
+use crate::sys::physical_memory;
 use crate::{Error, Result};
-use std::io::IsTerminal;
 use std::time::Instant;
 
 /// Cells per side of the paper's film (1000 nm of 5 nm cells).
@@ -77,7 +77,7 @@ pub struct LlgSpec {
     pub relax_alpha: f64,
     /// Slots per input step (Nv), for the progress bar and the cost report only.
     pub slots_per_step: usize,
-    /// Show a progress bar (only drawn when stdout and stderr are terminals).
+    /// Report progress to the installed observer ([`crate::progress`]).
     pub progress: bool,
     /// Threads of the field and torque evaluation (default 1); the results do not
     /// depend on it.
@@ -92,18 +92,6 @@ pub struct LlgSpec {
 pub const DEFAULT_LLG_MAX_MEMORY: u64 = 4 << 30;
 /// Share of physical memory that no llg device may exceed, whatever `llg_max_memory` says.
 pub const MEMORY_FRACTION: f64 = 0.8;
-
-/// Physical memory of this machine in bytes, if the OS says.
-pub fn physical_memory() -> Option<u64> {
-    // SAFETY: sysconf only reads system constants.
-    let (pages, size) = unsafe {
-        (
-            libc::sysconf(libc::_SC_PHYS_PAGES),
-            libc::sysconf(libc::_SC_PAGESIZE),
-        )
-    };
-    (pages > 0 && size > 0).then(|| (pages as u64).saturating_mul(size as u64))
-}
 
 impl LlgSpec {
     /// The paper's film (200 x 200 x 1 cells of 5 nm, 100 nm absorbing edges to alpha
@@ -615,22 +603,13 @@ impl LlgDevice {
         Ok(())
     }
 
-    fn progress_bar(&self, n_slots: usize) -> indicatif::ProgressBar {
+    /// A progress task of `n_slots / slots_per_step` input steps, when asked for.
+    fn progress_task(&self, n_slots: usize) -> crate::progress::Handle {
         let steps = (n_slots / self.spec.slots_per_step) as u64;
-        if !self.spec.progress
-            || steps < 2
-            || !std::io::stdout().is_terminal()
-            || !std::io::stderr().is_terminal()
-        {
-            return indicatif::ProgressBar::hidden();
+        if !self.spec.progress || steps < 2 {
+            return crate::progress::Handle::hidden();
         }
-        let bar = indicatif::ProgressBar::new(steps);
-        if let Ok(style) = indicatif::ProgressStyle::with_template(
-            "llg {elapsed_precise} [{bar:40}] {pos}/{len} input steps, ETA {eta_precise}",
-        ) {
-            bar.set_style(style.progress_chars("=> "));
-        }
-        bar
+        crate::progress::start(crate::progress::TaskSpec::new("llg", "input steps", steps))
     }
 }
 
@@ -684,7 +663,7 @@ impl Device for LlgDevice {
         let n_slots = validate_segment(currents, np)?;
         out.n_contacts = np;
         out.resize(n_slots);
-        let bar = self.progress_bar(n_slots);
+        let bar = self.progress_task(n_slots);
         let t0 = Instant::now();
         let e0 = self.solver.counts().evaluations;
         let result = (|| {
@@ -723,7 +702,7 @@ impl Device for LlgDevice {
             }
             Ok(())
         })();
-        bar.finish_and_clear();
+        drop(bar);
         self.wall_s += t0.elapsed().as_secs_f64();
         self.evaluations += self.solver.counts().evaluations - e0;
         result

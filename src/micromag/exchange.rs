@@ -11,9 +11,9 @@
 //! `H_x = -(2 Aex / (mu0 Ms)) (2/dx sin(k dx / 2))^2 m_x`: the discrete k^2 of the
 //! dispersion check (DESIGN §2).
 
-use super::field::{EnergyKind, FieldTerm};
 use super::mesh::{Mesh, VectorField};
 use super::parallel::{Threads, split3};
+use super::term::{EnergyKind, FieldTerm};
 use crate::physics::MU0;
 use crate::{Error, Result};
 

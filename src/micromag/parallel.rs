@@ -1,18 +1,14 @@
-//! Threads for the step loop: a small persistent pool that runs one parallel section
-//! (the demag FFT stages, the exchange and torque loops) on borrowed data.
+//! Threads for the step loop: a rayon pool of a fixed size that runs one parallel
+//! section (the demag FFT stages, the exchange and torque loops) on borrowed data.
 //!
-//! A section splits its buffers into disjoint parts (`split_at_mut`), hands one part to
-//! each thread and returns when all are done. Workers are spawned once, when the thread
-//! count is set, and wait on a condition variable between sections, so a section costs
-//! a wake-up of a few microseconds and allocates nothing (`std::thread::scope` would
-//! spawn threads per section: tens of microseconds each, with allocations, against a
-//! field evaluation of ~1.5 ms). Every element is computed by the same operations in
-//! the same order whatever the split, so results do not depend on the thread count.
+//! A section splits its buffers into disjoint parts (`split_at_mut`) and hands one part
+//! to each thread; the split is static, so every element is computed by the same
+//! operations in the same order whatever the thread count, and results do not depend on
+//! it. The pool is built once, when the thread count is set, so a section costs a
+//! wake-up of a few microseconds.
 
 use crate::{Error, Result};
-use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::{Arc, Condvar, Mutex, MutexGuard};
-use std::thread::JoinHandle;
+use std::sync::Arc;
 
 /// The largest thread count of [`Threads::new`].
 pub const MAX_THREADS: usize = 32;
@@ -21,7 +17,7 @@ pub const MAX_THREADS: usize = 32;
 /// pool threads; the calling thread does the first part). Cloning shares the workers.
 #[derive(Clone, Default)]
 pub struct Threads {
-    pool: Option<Arc<Pool>>,
+    pool: Option<Arc<rayon::ThreadPool>>,
 }
 
 impl std::fmt::Debug for Threads {
@@ -43,7 +39,7 @@ impl Threads {
         Threads { pool: None }
     }
 
-    /// `n` threads: spawns `n - 1` workers.
+    /// `n` threads: a pool of `n` workers.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] naming `threads` unless `1 <= n <=`
@@ -59,40 +55,44 @@ impl Threads {
         if n == 1 {
             return Ok(Self::single());
         }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .thread_name(|index| format!("swrc-llg-{index}"))
+            .build()
+            .map_err(|e| Error::numerical("solver threads", e))?;
         Ok(Threads {
-            pool: Some(Arc::new(Pool::new(n)?)),
+            pool: Some(Arc::new(pool)),
         })
     }
 
     /// The number of threads (1 without workers).
     pub fn count(&self) -> usize {
-        self.pool.as_ref().map_or(1, |p| p.workers.len() + 1)
+        self.pool.as_ref().map_or(1, |p| p.current_num_threads())
     }
 
-    /// Runs `job` on every part, each part on its own thread (the first on the caller),
-    /// and returns when all are done. With one thread the parts run in order on the
-    /// caller.
+    /// Runs `job` on every part, each part on its own thread, and returns when all are
+    /// done. With one thread the parts run in order on the caller.
     ///
     /// # Panics
     /// When there are more parts than threads, and (after all parts finished) when a
-    /// job panicked. Must not be called from inside a job of the same pool.
+    /// job panicked.
     pub fn for_each<P: Send>(&self, parts: impl IntoIterator<Item = P>, job: impl Fn(P) + Sync) {
         let Some(pool) = &self.pool else {
             parts.into_iter().for_each(job);
             return;
         };
-        let mut slots: [Mutex<Option<P>>; MAX_THREADS] = std::array::from_fn(|_| Mutex::new(None));
+        let mut slots: [Option<P>; MAX_THREADS] = std::array::from_fn(|_| None);
         for (k, p) in parts.into_iter().enumerate() {
             assert!(
                 k < self.count(),
                 "parallel section: more parts than threads"
             );
-            *slots[k].get_mut().unwrap_or_else(|e| e.into_inner()) = Some(p);
+            slots[k] = Some(p);
         }
-        pool.run(&|t| {
-            let part = lock(&slots[t]).take();
-            if let Some(p) = part {
-                job(p);
+        let job = &job;
+        pool.scope(|s| {
+            for p in slots.iter_mut().filter_map(Option::take) {
+                s.spawn(move |_| job(p));
             }
         });
     }
@@ -160,147 +160,10 @@ pub fn max_over(
     })
 }
 
-fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-/// A job of one section, its lifetime erased (see [`Pool::run`]).
-struct JobPtr(*const (dyn Fn(usize) + Sync + 'static));
-
-// SAFETY: the pointee is `Sync`, and `Pool::run` keeps it alive while workers use it.
-unsafe impl Send for JobPtr {}
-
-struct State {
-    job: Option<JobPtr>,
-    /// Incremented per section; each worker runs each generation once.
-    generation: u64,
-    /// Workers still running the current section.
-    pending: usize,
-    panicked: bool,
-    quit: bool,
-}
-
-struct Shared {
-    state: Mutex<State>,
-    start: Condvar,
-    done: Condvar,
-}
-
-struct Pool {
-    shared: Arc<Shared>,
-    workers: Vec<JoinHandle<()>>,
-    /// One section at a time (clones of a [`Threads`] may be used from several threads).
-    gate: Mutex<()>,
-}
-
-impl Pool {
-    fn new(n: usize) -> Result<Self> {
-        let shared = Arc::new(Shared {
-            state: Mutex::new(State {
-                job: None,
-                generation: 0,
-                pending: 0,
-                panicked: false,
-                quit: false,
-            }),
-            start: Condvar::new(),
-            done: Condvar::new(),
-        });
-        let mut pool = Pool {
-            shared: shared.clone(),
-            workers: Vec::with_capacity(n - 1),
-            gate: Mutex::new(()),
-        };
-        for index in 1..n {
-            let sh = shared.clone();
-            let handle = std::thread::Builder::new()
-                .name(format!("swrc-llg-{index}"))
-                .spawn(move || worker(&sh, index))
-                .map_err(|e| Error::numerical("solver threads", e))?;
-            pool.workers.push(handle);
-        }
-        Ok(pool)
-    }
-
-    /// Runs `job(t)` for t = 0 (on the caller) and t = 1 .. n (on the workers); returns
-    /// when every worker has finished.
-    fn run(&self, job: &(dyn Fn(usize) + Sync)) {
-        let _gate = lock(&self.gate);
-        // SAFETY: only the lifetime is erased. The pointer is published to the workers
-        // below and withdrawn by `Finish::drop`, which first waits until no worker runs
-        // the job; it runs before `run` returns or unwinds, so `job` outlives every use.
-        let ptr = unsafe {
-            std::mem::transmute::<
-                *const (dyn Fn(usize) + Sync + '_),
-                *const (dyn Fn(usize) + Sync + 'static),
-            >(job)
-        };
-        {
-            let mut s = lock(&self.shared.state);
-            s.job = Some(JobPtr(ptr));
-            s.generation += 1;
-            s.pending = self.workers.len();
-            s.panicked = false;
-        }
-        self.shared.start.notify_all();
-        struct Finish<'a>(&'a Shared);
-        impl Drop for Finish<'_> {
-            fn drop(&mut self) {
-                let mut s = lock(&self.0.state);
-                while s.pending > 0 {
-                    s = self.0.done.wait(s).unwrap_or_else(|e| e.into_inner());
-                }
-                s.job = None;
-            }
-        }
-        let finish = Finish(&self.shared);
-        job(0);
-        drop(finish);
-        if lock(&self.shared.state).panicked {
-            panic!("a solver worker thread panicked");
-        }
-    }
-}
-
-fn worker(sh: &Shared, index: usize) {
-    let mut seen = 0;
-    loop {
-        let job = {
-            let mut s = lock(&sh.state);
-            while s.generation == seen && !s.quit {
-                s = sh.start.wait(s).unwrap_or_else(|e| e.into_inner());
-            }
-            if s.quit {
-                return;
-            }
-            seen = s.generation;
-            s.job.as_ref().map(|j| j.0)
-        };
-        // SAFETY: `Pool::run` keeps the job alive until `pending` drops to zero below.
-        let ok =
-            job.is_none_or(|p| catch_unwind(AssertUnwindSafe(|| unsafe { (*p)(index) })).is_ok());
-        let mut s = lock(&sh.state);
-        s.panicked |= !ok;
-        s.pending -= 1;
-        if s.pending == 0 {
-            sh.done.notify_all();
-        }
-    }
-}
-
-impl Drop for Pool {
-    fn drop(&mut self) {
-        lock(&self.shared.state).quit = true;
-        self.shared.start.notify_all();
-        for w in self.workers.drain(..) {
-            let _ = w.join();
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::panic::{AssertUnwindSafe, catch_unwind};
 
     #[test]
     fn parts_cover_the_range_and_run_on_every_thread() {

@@ -6,7 +6,7 @@
 //! solver renormalises |m| after each step.
 
 use super::mesh::VectorField;
-use super::solver::{Stepper, lincomb_on};
+use super::stepper::{Stepper, lincomb_on};
 use super::torque::Llg;
 
 /// RK4 with its scratch stages (allocated once, at construction).

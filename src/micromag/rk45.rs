@@ -14,7 +14,7 @@
 //! [`Stepper::reset`] then.
 
 use super::mesh::VectorField;
-use super::solver::{Stepper, lincomb_on, max_vec_norm_lincomb_on};
+use super::stepper::{Stepper, lincomb_on, max_vec_norm_lincomb_on};
 use super::torque::Llg;
 
 // Butcher tableau of Dormand & Prince (1980), RK5(4)7FM.

@@ -4,8 +4,8 @@
 //! Its field does not depend on m, so its energy is `E = -mu0 Ms sum_i m_i . H0 dV`
 //! ([`EnergyKind::External`]).
 
-use super::field::{EnergyKind, FieldTerm};
 use super::mesh::{Mesh, VectorField};
+use super::term::{EnergyKind, FieldTerm};
 use crate::physics::MU0;
 use crate::{Error, Result};
 
@@ -97,7 +97,7 @@ impl FieldTerm for Zeeman {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::micromag::field::dot_sum;
+    use crate::micromag::term::dot_sum;
 
     #[test]
     fn field_and_energy_of_a_uniform_applied_field() {
