@@ -29,7 +29,6 @@ use crate::device::{ContactStates, Device};
 use crate::micromag::device::{LlgDevice, LlgSpec};
 use crate::physics::reference_current_density;
 use crate::{Error, Result};
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -60,7 +59,7 @@ pub struct CalibrateOptions {
     pub threads: usize,
     /// Directory of the per-job results (restart), `None`: none kept.
     pub parts_dir: Option<PathBuf>,
-    /// Progress on stderr.
+    /// Report progress to the installed observer ([`crate::progress`]).
     pub progress: bool,
 }
 
@@ -252,78 +251,40 @@ fn save_part(path: &Path, tag: &str, np: usize, r: &JobResult) -> Result<()> {
     npz::write_file(path, &bytes)
 }
 
-/// Progress shared by the workers: simulated samples done out of the planned total.
+/// Progress shared by the workers: simulated samples done out of the planned total,
+/// reported to the application's observer ([`crate::progress`]).
 struct Progress {
-    done: AtomicU64,
     total: AtomicU64,
-    bar: Option<indicatif::ProgressBar>,
-    started: Instant,
-    last_line: Mutex<f64>,
-    enabled: bool,
+    handle: crate::progress::Handle,
 }
 
 impl Progress {
     fn new(total: u64, enabled: bool) -> Self {
-        let bar = (enabled && std::io::stderr().is_terminal()).then(|| {
-            let bar = indicatif::ProgressBar::new(total);
-            if let Ok(style) = indicatif::ProgressStyle::with_template(
-                "calibrate {elapsed_precise} [{bar:40}] {percent}% of the planned samples, \
-                 ETA {eta_precise} {msg}",
-            ) {
-                bar.set_style(style.progress_chars("=> "));
-            }
-            bar
-        });
+        let handle = if enabled {
+            let mut spec = crate::progress::TaskSpec::new("calibrate", "planned samples", total);
+            spec.as_percent = true;
+            crate::progress::start(spec)
+        } else {
+            crate::progress::Handle::hidden()
+        };
         Progress {
-            done: AtomicU64::new(0),
             total: AtomicU64::new(total),
-            bar,
-            started: Instant::now(),
-            last_line: Mutex::new(0.0),
-            enabled,
+            handle,
         }
     }
 
     fn add(&self, n: u64) {
-        let done = self.done.fetch_add(n, Ordering::Relaxed) + n;
-        let total = self.total.load(Ordering::Relaxed).max(1);
-        if let Some(bar) = &self.bar {
-            bar.set_position(done);
-            return;
-        }
-        if !self.enabled {
-            return;
-        }
-        // Without a terminal: one line every 5% of the plan.
-        let frac = done as f64 / total as f64;
-        let Ok(mut last) = self.last_line.lock() else {
-            return;
-        };
-        if frac - *last >= 0.05 {
-            *last = frac;
-            let el = self.started.elapsed().as_secs_f64();
-            let eta = if frac > 0.0 { el / frac - el } else { 0.0 };
-            eprintln!(
-                "calibrate: {:.0}% of the planned samples, {el:.0} s elapsed, ETA {eta:.0} s",
-                100.0 * frac
-            );
-        }
+        self.handle.inc(n);
     }
 
     /// A job settled early: its unrun samples leave the plan.
     fn shrink(&self, n: u64) {
         let total = self.total.fetch_sub(n, Ordering::Relaxed).saturating_sub(n);
-        if let Some(bar) = &self.bar {
-            bar.set_length(total);
-        }
+        self.handle.set_total(total);
     }
 
     fn note(&self, line: &str) {
-        match &self.bar {
-            Some(bar) => bar.println(line),
-            None if self.enabled => eprintln!("{line}"),
-            None => {}
-        }
+        self.handle.note(line);
     }
 }
 
@@ -494,6 +455,7 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<KernelFile> {
     }
     let results: Vec<Mutex<Option<JobResult>>> = jobs.iter().map(|_| Mutex::new(None)).collect();
     let mut todo = Vec::new();
+    let mut reused_lines = Vec::new();
     for (k, job) in jobs.iter().enumerate() {
         let reused = opts.parts_dir.as_ref().and_then(|dir| {
             load_part(
@@ -504,9 +466,10 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<KernelFile> {
         });
         match reused {
             Some(r) => {
-                if opts.progress {
-                    eprintln!("calibrate: {} reused from the parts directory", job.name);
-                }
+                reused_lines.push(format!(
+                    "calibrate: {} reused from the parts directory",
+                    job.name
+                ));
                 if let Ok(mut slot) = results[k].lock() {
                     *slot = Some(r);
                 }
@@ -516,6 +479,9 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<KernelFile> {
     }
     let planned: u64 = todo.iter().map(|&k| jobs[k].max_samples as u64).sum();
     let progress = Progress::new(planned, opts.progress);
+    for line in &reused_lines {
+        progress.note(line);
+    }
     let next = AtomicU64::new(0);
     let first_error: Mutex<Option<Error>> = Mutex::new(None);
     std::thread::scope(|scope| {
@@ -561,9 +527,7 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<KernelFile> {
             });
         }
     });
-    if let Some(bar) = &progress.bar {
-        bar.finish_and_clear();
-    }
+    drop(progress);
     if let Ok(mut e) = first_error.lock()
         && let Some(e) = e.take()
     {

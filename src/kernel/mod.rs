@@ -3,12 +3,10 @@
 //! streamed through the response backend's convolution engine ([`device`]).
 
 pub mod calibrate;
-pub mod check;
 pub mod device;
 pub mod file;
 pub mod npz;
 
-use crate::config::RunConfig;
 use crate::{Error, Result};
 use file::{FilmSpec, KernelFile};
 use std::path::{Path, PathBuf};
@@ -26,27 +24,18 @@ pub fn shipped_dirs() -> Vec<PathBuf> {
     dirs
 }
 
-/// The film a run asks for.
-///
-/// # Errors
-/// Invalid film fields.
-pub fn run_film(cfg: &RunConfig) -> Result<FilmSpec> {
-    Ok(FilmSpec::of(&cfg.film_llg_spec()?))
-}
-
-/// The kernel file of a `kernel` run: `cfg.kernels`, checked against the run's film, or
-/// the shipped calibration whose film matches.
+/// The kernel file of a `kernel` run on `film`: `kernels` (a path), checked against the
+/// film, or the shipped calibration whose film matches.
 ///
 /// # Errors
 /// [`Error::InvalidParameter`] naming `kernels` when the file's film differs (listing
 /// each difference) or no shipped file matches (naming the nearest and how it differs);
 /// file errors.
-pub fn resolve(cfg: &RunConfig) -> Result<(PathBuf, Arc<KernelFile>)> {
-    let film = run_film(cfg)?;
-    if let Some(path) = cfg.kernels.as_deref().filter(|p| !p.is_empty()) {
+pub fn resolve(film: &FilmSpec, kernels: Option<&str>) -> Result<(PathBuf, Arc<KernelFile>)> {
+    if let Some(path) = kernels.filter(|p| !p.is_empty()) {
         let path = PathBuf::from(path);
         let file = KernelFile::load(&path)?;
-        let diff = file.film.differences(&film);
+        let diff = file.film.differences(film);
         if !diff.is_empty() {
             return Err(Error::invalid(
                 "kernels",
@@ -76,7 +65,7 @@ pub fn resolve(cfg: &RunConfig) -> Result<(PathBuf, Arc<KernelFile>)> {
                 continue;
             };
             seen += 1;
-            let diff = file.film.differences(&film);
+            let diff = file.film.differences(film);
             if diff.is_empty() {
                 return Ok((path, Arc::new(file)));
             }

@@ -87,7 +87,8 @@ pub fn build_device(cfg: &RunConfig) -> Result<(Box<dyn Device>, DeviceInfo)> {
         return Ok((Box::new(dev), info));
     }
     if cfg.backend == "kernel" {
-        let (path, file) = crate::kernel::resolve(cfg)?;
+        let film = crate::kernel::file::FilmSpec::of(&cfg.film_llg_spec()?);
+        let (path, file) = crate::kernel::resolve(&film, cfg.kernels.as_deref())?;
         let kernels = KernelsRef {
             file: path.display().to_string(),
             hash: file.content_hash.clone(),

@@ -10,11 +10,11 @@
 //! setting they depend on, so other calibrations of the same film (another operating
 //! point, sampling or amplitude) are compared without rerunning them.
 
-use super::calibrate::{CalibrateOptions, calibrate};
-use super::file::FilmSpec;
-use super::npz::{self, Array};
 use crate::config::RunConfig;
 use crate::device::{ContactStates, Device};
+use crate::kernel::calibrate::{CalibrateOptions, calibrate};
+use crate::kernel::file::FilmSpec;
+use crate::kernel::npz::{self, Array};
 use crate::micromag::LlgDevice;
 use crate::reservoir::mask::{Mask, MaskValues};
 use crate::tasks::experiment::{self, narma_series};
@@ -196,7 +196,7 @@ struct DirectRuns {
 
 /// Everything the direct runs depend on, as the cache file's tag.
 fn cache_tag(setup: &CheckSetup, spec: &crate::micromag::device::LlgSpec) -> String {
-    let (integ, max_err, dt) = super::file::integrator_fields(&spec.integrator);
+    let (integ, max_err, dt) = crate::kernel::file::integrator_fields(&spec.integrator);
     format!(
         "{CACHE_FORMAT}|{}|{integ}|{max_err:?}|{dt:?}|{:e}|{:e}|{:e}|{}|{}|{}|{}|{}|{}|{}|{}",
         serde_json::to_string(&FilmSpec::of(spec)).unwrap_or_default(),
@@ -414,7 +414,8 @@ pub fn kernel_check(setup: &CheckSetup, o: &CheckOptions) -> Result<KernelCheck>
     let calibration_wall_s = t0.elapsed().as_secs_f64();
     let mut kernel_cfg = setup.config("kernel");
     kernel_cfg.kernels = Some(path.display().to_string());
-    let (_, file) = super::resolve(&kernel_cfg)?;
+    let film = FilmSpec::of(&kernel_cfg.film_llg_spec()?);
+    let (_, file) = crate::kernel::resolve(&film, kernel_cfg.kernels.as_deref())?;
     // The relaxed film's m_x: the rest the errors are measured against, whatever the
     // kernels' operating point.
     let m0x: Vec<f64> = LlgDevice::new(spec.clone())?
