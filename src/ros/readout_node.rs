@@ -4,13 +4,14 @@
 
 use crate::Result;
 use crate::ros::args::{ParamValue, RosArgs};
-use crate::ros::msgs::{
-    ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, Signal,
-};
-use crate::ros::node::{FLOW_WINDOW, RosNode, shutdown_signal, status_qos, stream_qos};
+use crate::ros::node::{RosNode, shutdown_signal, status_qos, stream_qos};
 use crate::ros::pairing::{Partner, Verdict, gid_text, participant_of};
 use crate::ros::params::NodeParams;
 use crate::ros::readout_core::{Mode, OnGap, Output, ReadoutCore, Task};
+use crate::wire::FLOW_WINDOW;
+use crate::wire::msgs::{
+    ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, Signal,
+};
 use futures::StreamExt;
 use std::time::{Duration, Instant};
 
@@ -62,7 +63,7 @@ pub fn run(args: RosArgs) -> Result<()> {
     rt.block_on(serve(args))
 }
 
-fn forward<M: crate::ros::msgs::SpinwaveMessage>(
+fn forward<M: crate::wire::msgs::SpinwaveMessage>(
     sub: ros2_client::Subscription<M>,
     tx: tokio::sync::mpsc::UnboundedSender<Event>,
     wrap: fn(M, ros2_client::Gid) -> Event,
@@ -469,7 +470,7 @@ fn write_plot(core: &ReadoutCore, cfg: &crate::config::RunConfig, path: &str) ->
         wall_s: 0.0,
         trajectories: r.trajectories,
     };
-    crate::tasks::lorenz::plot_attractor(&report, std::path::Path::new(path))
+    crate::plot::lorenz_attractor(&report, std::path::Path::new(path))
 }
 
 async fn publish_status(publisher: &ros2_client::Publisher<ReadoutStatus>, core: &ReadoutCore) {

@@ -259,33 +259,3 @@ pub fn lorenz_readout(
     }
     Ok((LinearReadout { weights, intercept }, rank))
 }
-
-/// Writes the A1-A3 plane of the truth and the free run of the median-VPT trajectory.
-///
-/// # Errors
-/// [`Error::Plot`] when the file cannot be written.
-pub fn plot_attractor(report: &LorenzReport, path: &std::path::Path) -> Result<()> {
-    // The trajectory whose VPT is the median one represents the run.
-    let mut order: Vec<usize> = (0..report.trajectories.len()).collect();
-    order.sort_by(|&a, &b| {
-        report.trajectories[a]
-            .vpt_lyapunov
-            .total_cmp(&report.trajectories[b].vpt_lyapunov)
-    });
-    let Some(t) = order.get(order.len() / 2).map(|&i| &report.trajectories[i]) else {
-        return Err(Error::invalid("lorenz_trajectories", 0, "at least 1"));
-    };
-    let truth: Vec<(f64, f64)> = t.truth.iter().map(|a| (a[0], a[2])).collect();
-    let free: Vec<(f64, f64)> = t.free_run.iter().map(|a| (a[0], a[2])).collect();
-    crate::plot::attractor_plot(
-        path,
-        &format!(
-            "Lorenz-63, t in (0, 75]: truth | closed-loop reservoir (VPT {:.2} Lyapunov times)",
-            t.vpt_lyapunov
-        ),
-        &truth,
-        &free,
-        "A1",
-        "A3",
-    )
-}

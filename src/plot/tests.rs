@@ -1,0 +1,344 @@
+use super::axis::{format_tick, linear_ticks};
+use super::*;
+use std::path::PathBuf;
+
+/// A fresh temporary directory, removed when dropped.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("swrc-plot-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("create temp dir");
+        TempDir(dir)
+    }
+    fn file(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Checks the PNG signature and IHDR size, returns the file length.
+fn check_png(path: &Path, (w, h): (u32, u32)) -> usize {
+    let bytes = std::fs::read(path).expect("read PNG back");
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "PNG signature");
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let be = |i: usize| u32::from_be_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
+    assert_eq!((be(16), be(20)), (w, h), "IHDR width, height");
+    bytes.len()
+}
+
+/// Size of an all-white PNG of the same dimensions, the "blank" baseline.
+fn blank_size(dir: &TempDir, size: (u32, u32)) -> usize {
+    let p = dir.file("blank.png");
+    render(&p, size, |root| {
+        root.fill(&WHITE)?;
+        Ok(())
+    })
+    .expect("blank render");
+    check_png(&p, size)
+}
+
+/// When SWRC_PLOT_KEEP names a directory, a copy of each test figure goes
+/// there for inspection.
+fn keep(path: &Path) {
+    if let Some(dir) = std::env::var_os("SWRC_PLOT_KEEP")
+        && let Some(name) = path.file_name()
+    {
+        let _ = std::fs::copy(path, Path::new(&dir).join(name));
+    }
+}
+
+fn mc_like(n: usize, scale: f64) -> Vec<f64> {
+    (0..n)
+        .map(|k| 1.0 / (1.0 + ((k as f64 - scale) / 4.0).exp()))
+        .collect()
+}
+
+#[test]
+fn line_plot_writes_png() {
+    let dir = TempDir::new("line");
+    let p = dir.file("line.png");
+    let k: Vec<f64> = (1..=60).map(|k| k as f64).collect();
+    let mut noisy = mc_like(60, 30.0);
+    noisy[10] = f64::NAN; // skipped, line breaks there
+    let series = [
+        Series::new("micromagnetics", k.clone(), noisy),
+        Series::new("response function", k.clone(), mc_like(60, 22.0)),
+        Series::new("isolated (G_ij = 0)", k, mc_like(60, 12.0)),
+    ];
+    line_plot(
+        &p,
+        "Memory function MC_k",
+        "delay k",
+        "MC_k",
+        &series,
+        false,
+    )
+    .unwrap();
+    let len = check_png(&p, LINE_PLOT_SIZE);
+    assert!(len > 3 * blank_size(&dir, LINE_PLOT_SIZE), "{len} bytes");
+    keep(&p);
+
+    let p_log = dir.file("line_log.png");
+    let theta: Vec<f64> = (0..15).map(|i| 0.01 * 1.5f64.powi(i)).collect();
+    let mc: Vec<f64> = theta.iter().map(|t| 60.0 * (-t).exp()).collect();
+    let s = Series::new("MC", theta, mc);
+    line_plot(&p_log, "MC vs theta", "theta (ns)", "MC", &[s], true).unwrap();
+    check_png(&p_log, LINE_PLOT_SIZE);
+    keep(&p_log);
+}
+
+#[test]
+fn heat_map_writes_png() {
+    let dir = TempDir::new("heat");
+    let p = dir.file("heat.png");
+    // Non-uniform, log-spaced grid with a ridge.
+    let x = vec![0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0];
+    let y = vec![5e-7, 1e-6, 2e-6, 5e-6, 1e-5, 2e-5];
+    let z: Vec<Vec<f64>> = y
+        .iter()
+        .map(|&l| {
+            x.iter()
+                .map(|&t| 60.0 * (-((l / 1e-6f64).log10() - (t / 0.1f64).log10()).powi(2)).exp())
+                .collect()
+        })
+        .collect();
+    let mut z = z;
+    z[0][7] = f64::NAN;
+    let ridge = Series::new("L = v tau0", vec![0.05, 1.0], vec![5e-7, 1e-5]);
+    heat_map(
+        &p,
+        "MC over (theta, L)",
+        "theta (ns)",
+        "contact distance L (m)",
+        &x,
+        &y,
+        &z,
+        true,
+        true,
+        Some(&ridge),
+    )
+    .unwrap();
+    let len = check_png(&p, HEAT_MAP_SIZE);
+    assert!(len > 3 * blank_size(&dir, HEAT_MAP_SIZE), "{len} bytes");
+    keep(&p);
+
+    // A larger linear grid: no cell text, nice ticks.
+    let p2 = dir.file("heat_big.png");
+    let xs: Vec<f64> = (0..30).map(|i| i as f64 * 0.1).collect();
+    let ys: Vec<f64> = (0..20).map(|i| i as f64).collect();
+    let z2: Vec<Vec<f64>> = ys
+        .iter()
+        .map(|&b| {
+            xs.iter()
+                .map(|&a| (a * 2.0).sin() * (b * 0.3).cos())
+                .collect()
+        })
+        .collect();
+    heat_map(
+        &p2,
+        "linear grid",
+        "a",
+        "b",
+        &xs,
+        &ys,
+        &z2,
+        false,
+        false,
+        None,
+    )
+    .unwrap();
+    check_png(&p2, HEAT_MAP_SIZE);
+    keep(&p2);
+}
+
+#[test]
+fn attractor_plot_writes_png() {
+    use crate::tasks::lorenz_system::{DT, LorenzParams, integrate};
+    let dir = TempDir::new("attractor");
+    let p = dir.file("attractor.png");
+    let params = LorenzParams::default();
+    let truth: Vec<(f64, f64)> = integrate(&params, [1.0, 1.0, 20.0], DT, 3000)
+        .iter()
+        .skip(400)
+        .map(|v| (v[0], v[2]))
+        .collect();
+    let free: Vec<(f64, f64)> = integrate(&params, [1.0, 1.0, 20.001], DT, 3000)
+        .iter()
+        .skip(400)
+        .map(|v| (0.9 * v[0], v[2]))
+        .collect();
+    attractor_plot(
+        &p,
+        "Lorenz attractor, A1-A3 plane",
+        &truth,
+        &free,
+        "A1",
+        "A3",
+    )
+    .unwrap();
+    let len = check_png(&p, ATTRACTOR_PLOT_SIZE);
+    assert!(
+        len > 3 * blank_size(&dir, ATTRACTOR_PLOT_SIZE),
+        "{len} bytes"
+    );
+    keep(&p);
+
+    // A diverging free run is clipped, not an error.
+    let mut diverged = free.clone();
+    diverged.push((1e6, -1e6));
+    diverged.push((f64::INFINITY, 0.0));
+    let p2 = dir.file("attractor_diverged.png");
+    attractor_plot(&p2, "diverged", &truth, &diverged, "A1", "A3").unwrap();
+    check_png(&p2, ATTRACTOR_PLOT_SIZE);
+}
+
+#[test]
+fn bad_inputs_are_errors_not_panics() {
+    let dir = TempDir::new("bad");
+    let p = dir.file("x.png");
+    let ok = Series::new("a", vec![1.0, 2.0], vec![1.0, 2.0]);
+    let short = Series::new("b", vec![1.0, 2.0], vec![1.0]);
+    let empty = Series::new("c", vec![], vec![]);
+    let nan = Series::new("d", vec![f64::NAN], vec![1.0]);
+    let neg = Series::new("e", vec![-1.0, 0.0], vec![1.0, 2.0]);
+    let plot = |s: &[Series], log| line_plot(&p, "t", "x", "y", s, log);
+    assert!(matches!(
+        plot(&[], false),
+        Err(Error::InvalidParameter { .. })
+    ));
+    assert!(matches!(
+        plot(&[ok.clone(), short], false),
+        Err(Error::Shape { .. })
+    ));
+    assert!(matches!(plot(&[empty], false), Err(Error::Shape { .. })));
+    assert!(matches!(
+        plot(&[nan], false),
+        Err(Error::InvalidParameter { .. })
+    ));
+    assert!(matches!(
+        plot(std::slice::from_ref(&neg), true),
+        Err(Error::InvalidParameter { .. })
+    ));
+    assert!(plot(&[neg], false).is_ok());
+    assert!(matches!(
+        line_plot(
+            &dir.file("x.jpg"),
+            "t",
+            "x",
+            "y",
+            std::slice::from_ref(&ok),
+            false
+        ),
+        Err(Error::InvalidParameter { .. })
+    ));
+    // Unwritable path: the image encoder's error surfaces as Error::Plot.
+    let missing = dir.file("no/such/dir/x.png");
+    match line_plot(&missing, "t", "x", "y", std::slice::from_ref(&ok), false) {
+        Err(Error::Plot { path, detail }) => {
+            assert!(path.contains("no/such/dir"));
+            assert!(!detail.is_empty());
+        }
+        other => panic!("expected Error::Plot, got {other:?}"),
+    }
+    assert!(!missing.exists());
+
+    let x = [1.0, 2.0];
+    let y = [1.0, 2.0, 3.0];
+    let z = vec![vec![0.0; 2]; 3];
+    let hm = |x: &[f64], y: &[f64], z: &[Vec<f64>], lx| {
+        heat_map(&p, "t", "x", "y", x, y, z, lx, false, None)
+    };
+    assert!(hm(&x, &y, &z, false).is_ok());
+    assert!(matches!(
+        hm(&x, &y, &z[..2], false),
+        Err(Error::Shape { .. })
+    ));
+    let ragged = vec![vec![0.0; 2], vec![0.0; 1], vec![0.0; 2]];
+    assert!(matches!(
+        hm(&x, &y, &ragged, false),
+        Err(Error::Shape { .. })
+    ));
+    assert!(matches!(
+        hm(&[2.0, 1.0], &y, &z, false),
+        Err(Error::InvalidParameter { .. })
+    ));
+    assert!(matches!(
+        hm(&[0.0, 1.0], &y, &z, true),
+        Err(Error::InvalidParameter { .. })
+    ));
+    assert!(matches!(
+        hm(&[], &y, &[vec![], vec![], vec![]], false),
+        Err(Error::Shape { .. })
+    ));
+    let all_nan = vec![vec![f64::NAN; 2]; 3];
+    assert!(matches!(
+        hm(&x, &y, &all_nan, false),
+        Err(Error::InvalidParameter { .. })
+    ));
+    // Single cell, constant value: fine.
+    assert!(
+        heat_map(
+            &p,
+            "t",
+            "x",
+            "y",
+            &[3.0],
+            &[1e-6],
+            &[vec![7.0]],
+            true,
+            true,
+            None
+        )
+        .is_ok()
+    );
+
+    assert!(matches!(
+        attractor_plot(&p, "t", &[], &[(0.0, 0.0)], "x", "y"),
+        Err(Error::Shape { .. })
+    ));
+    assert!(matches!(
+        attractor_plot(&p, "t", &[(0.0, 0.0)], &[(f64::NAN, 0.0)], "x", "y"),
+        Err(Error::InvalidParameter { .. })
+    ));
+}
+
+#[test]
+fn ticks_and_labels() {
+    assert_eq!(
+        linear_ticks(0.0, 1.0, 5),
+        vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]
+    );
+    assert_eq!(format_tick(0.6000000000000001), "0.6");
+    assert_eq!(format_tick(3.0000000000000004e-11), "3e-11");
+    assert_eq!(format_tick(100.0), "100");
+    assert_eq!(format_tick(0.0), "0");
+    assert_eq!(format_sig(0.123456, 3), "0.123");
+    assert_eq!(format_sig(59.87, 3), "59.9");
+    assert_eq!(format_sig(1.5e-6, 3), "1.50e-6");
+    // Decade ticks over many decades, 1-2-5 within one.
+    let a = Axis::new(1e-3, 1e2, true);
+    assert_eq!(a.ticks(10).len(), 6);
+    let b = Axis::new(0.15, 0.9, true);
+    let t = b.ticks(10);
+    let want = [0.2, 0.3, 0.4, 0.5, 0.6, 0.8];
+    assert_eq!(t.len(), want.len());
+    assert!(
+        t.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12),
+        "{t:?}"
+    );
+    assert_eq!(b.ticks(3), vec![0.25, 0.5, 0.75]);
+    // Cell edges: geometric midpoints on a log axis.
+    let e = cell_edges(&[1.0, 100.0], true);
+    assert!((e[1] - 10.0).abs() < 1e-12 && (e[0] - 0.1).abs() < 1e-12);
+    assert_eq!(
+        cell_edges(&[0.0, 1.0, 3.0], false),
+        vec![-0.5, 0.5, 2.0, 4.0]
+    );
+}
