@@ -14,7 +14,7 @@ use crate::recording::types::MessageType;
 use crate::recording::writer::Overwrite;
 use crate::ros::args::{read_params_file, split_ros_args_for};
 use crate::ros::launch_file::load_launch_file;
-use crate::ros::msgs::{
+use crate::wire::msgs::{
     ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, RecorderStatus, Signal,
     Time, to_cdr,
 };

@@ -1,4 +1,4 @@
-//! The `spinwave_msgs` interface package against its Rust mirrors (`swrc::ros::msgs`).
+//! The `spinwave_msgs` interface package against its Rust mirrors (`swrc::wire::msgs`).
 //!
 //! 1. `msg_files_parse_and_match_the_rust_mirrors`: rosidl's parser and catkin_pkg accept
 //!    msgs/ (tests/interop/validate_msgs.py), and each mirror serialises exactly the .msg's
@@ -16,7 +16,7 @@ use std::process::{Command, Stdio};
 
 use serde::Serialize;
 use serde::ser::{self, Impossible};
-use swrc::ros::msgs::{
+use swrc::wire::msgs::{
     ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, RecorderStatus, Signal,
     SpinwaveMessage, Time, ros2msg_schema, to_cdr,
 };
@@ -414,7 +414,7 @@ fn msg_files_parse_and_match_the_rust_mirrors() {
     );
     let v: serde_json::Value = serde_json::from_str(&out)
         .unwrap_or_else(|e| panic!("validate_msgs.py output is not JSON: {e}\n{out}"));
-    assert_eq!(v["package"], swrc::ros::msgs::PACKAGE, "package.xml name");
+    assert_eq!(v["package"], swrc::wire::msgs::PACKAGE, "package.xml name");
     let msgs = v["messages"].as_object().expect("messages object");
 
     let mirrors = mirror_fields();
@@ -457,7 +457,7 @@ fn msg_files_parse_and_match_the_rust_mirrors() {
 
 /// One message for the reference encoder: its schema name, schema text and value.
 fn case<M: SpinwaveMessage + Serialize>(m: &M) -> (String, serde_json::Value, Vec<u8>) {
-    let name = format!("{}/msg/{}", swrc::ros::msgs::PACKAGE, M::NAME);
+    let name = format!("{}/msg/{}", swrc::wire::msgs::PACKAGE, M::NAME);
     let item = serde_json::json!({
         "name": name,
         "schema": ros2msg_schema::<M>(),

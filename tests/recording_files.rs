@@ -19,7 +19,7 @@ use swrc::recording::writer::Overwrite;
 use swrc::recording::writer::{
     ChunkCompression, McapRecorder, OfferedQos, RecordOptions, WriteSummary,
 };
-use swrc::ros::msgs::{ContactReadout, Header, ReadoutStatus, Signal, Time, to_cdr};
+use swrc::wire::msgs::{ContactReadout, Header, ReadoutStatus, Signal, Time, to_cdr};
 
 /// 2023-11-14T22:13:20Z in ns: recorded times are ns since the Unix epoch.
 const T0: u64 = 1_700_000_000_000_000_000;

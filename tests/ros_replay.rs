@@ -20,8 +20,8 @@ use swrc::config::RunConfig;
 use swrc::recording::writer::OfferedQos;
 use swrc::recording::{McapRecorder, MessageType, RecordOptions, Recording};
 use swrc::ros::args::DiscoveryRange;
-use swrc::ros::msgs::{Header, Signal, Time, to_cdr};
 use swrc::ros::node::{NetworkSettings, new_context, stream_qos};
+use swrc::wire::msgs::{Header, Signal, Time, to_cdr};
 
 /// The DDS tests of this file run one at a time: the pacing figures need the CPU, and
 /// the graphs need it too on a 2-core machine.

@@ -13,9 +13,9 @@ use crate::config::RunConfig;
 use crate::device::ContactStates;
 use crate::recording::types::{AnyMessage, MessageType};
 use crate::recording::{RUN_METADATA, Recording};
-use crate::ros::msgs::{ContactReadout, CurrentWaveform, ReadoutStatus, Signal};
 use crate::ros::readout_core::{Output, ReadoutCore, ReadoutReport, Task};
 use crate::tasks::capacity::{self, MemoryCapacityOptions, StepBlock};
+use crate::wire::msgs::{ContactReadout, CurrentWaveform, ReadoutStatus, Signal};
 use crate::{Error, Result};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -652,7 +652,7 @@ fn replay_core(
         task,
         &setup.solver,
         setup.rls_delta,
-        crate::ros::node::FLOW_WINDOW,
+        crate::wire::FLOW_WINDOW,
     )?;
     let mut agree = Agreement::default();
     let check = |outs: Vec<Output>, agree: &mut Agreement| -> Result<()> {

@@ -1,7 +1,7 @@
 //! The message types a recording may hold: their MCAP schema names and texts, and typed
 //! decoding of recorded payloads.
 
-use crate::ros::msgs::{
+use crate::wire::msgs::{
     ContactReadout, CurrentWaveform, DeviceStatus, PACKAGE, ReadoutStatus, RecorderStatus, Signal,
     SpinwaveMessage, from_cdr, ros2msg_schema,
 };

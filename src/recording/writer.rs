@@ -103,7 +103,7 @@ impl OfferedQos {
     /// The data topics' profile (reliable, volatile, deep keep-last).
     pub fn stream() -> Self {
         OfferedQos {
-            depth: crate::ros::node::STREAM_DEPTH,
+            depth: crate::wire::STREAM_DEPTH,
             reliable: true,
             transient_local: false,
         }
@@ -531,7 +531,7 @@ mod tests {
         assert_eq!(p["reliability"], 1);
         assert_eq!(p["durability"], 2);
         assert_eq!(p["liveliness"], 1);
-        assert_eq!(p["depth"], crate::ros::node::STREAM_DEPTH as u64);
+        assert_eq!(p["depth"], crate::wire::STREAM_DEPTH as u64);
         assert_eq!(p["deadline"]["nsec"], 854775807);
         let v: serde_yaml::Value = serde_yaml::from_str(
             &OfferedQos {

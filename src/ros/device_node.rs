@@ -9,10 +9,11 @@
 use crate::Result;
 use crate::device::ContactStates;
 use crate::ros::args::{ParamValue, RosArgs};
-use crate::ros::msgs::{ContactReadout, CurrentWaveform, DeviceStatus, Header};
-use crate::ros::node::{FLOW_WINDOW, RosNode, now_ns, shutdown_signal, status_qos, stream_qos};
+use crate::ros::node::{RosNode, now_ns, shutdown_signal, status_qos, stream_qos};
 use crate::ros::params::NodeParams;
 use crate::tasks::experiment::build_device;
+use crate::wire::FLOW_WINDOW;
+use crate::wire::msgs::{ContactReadout, CurrentWaveform, DeviceStatus, Header};
 use futures::StreamExt;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};

@@ -3,22 +3,14 @@
 //! helpers, parameters and shutdown on SIGINT / SIGTERM.
 
 use crate::ros::args::{DiscoveryRange, ParamValue, RosArgs, discovery_range_from, domain_id_from};
-use crate::ros::msgs::{PACKAGE, SpinwaveMessage};
+use crate::wire::STREAM_DEPTH;
+use crate::wire::msgs::{PACKAGE, SpinwaveMessage};
 use crate::{Error, Result};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile};
 use std::net::{IpAddr, Ipv4Addr};
 use std::time::Duration;
-
-/// Keep-last depth of the data topics. Producers never run more than
-/// [`FLOW_WINDOW`] messages ahead of their consumer, so a reliable writer with this
-/// history never overwrites an unacknowledged sample (FINDINGS risk 5).
-pub const STREAM_DEPTH: usize = 1024;
-
-/// Largest number of messages a producer keeps in flight before it waits for the
-/// consumer's progress (credit-based flow control).
-pub const FLOW_WINDOW: u64 = 512;
 
 /// QoS of the data topics: reliable, volatile, deep keep-last.
 pub fn stream_qos() -> QosProfile {

@@ -15,12 +15,13 @@
 use crate::recording::writer::{ChunkCompression, MAX_MESSAGE_BYTES, OfferedQos, Overwrite};
 use crate::recording::{McapRecorder, MessageType, RUN_METADATA, RecordOptions};
 use crate::ros::args::{ParamValue, RosArgs};
-use crate::ros::msgs::{
+use crate::ros::node::{RosNode, now_ns, shutdown_signal, status_qos, stream_qos};
+use crate::ros::params::NodeParams;
+use crate::wire::FLOW_WINDOW;
+use crate::wire::msgs::{
     ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, RecorderStatus, Signal,
     SpinwaveMessage, to_cdr,
 };
-use crate::ros::node::{FLOW_WINDOW, RosNode, now_ns, shutdown_signal, status_qos, stream_qos};
-use crate::ros::params::NodeParams;
 use crate::{Error, Result};
 use futures::StreamExt;
 use ros2_client::qos::History;

@@ -18,11 +18,12 @@
 
 use crate::recording::{AnyMessage, MessageType, Recording};
 use crate::ros::args::{RosArgs, validate_topic_name};
-use crate::ros::msgs::{
+use crate::ros::node::{RosNode, runtime, shutdown_signal, status_qos, stream_qos};
+use crate::ros::pairing::{Credit, Verdict, gid_text};
+use crate::wire::FLOW_WINDOW;
+use crate::wire::msgs::{
     ContactReadout, CurrentWaveform, DeviceStatus, ReadoutStatus, RecorderStatus, Signal,
 };
-use crate::ros::node::{FLOW_WINDOW, RosNode, runtime, shutdown_signal, status_qos, stream_qos};
-use crate::ros::pairing::{Credit, Verdict, gid_text};
 use crate::{Error, Result};
 use futures::StreamExt;
 use ros2_client::qos::WhenFull;
@@ -893,7 +894,7 @@ mod tests {
     use super::*;
     use crate::recording::writer::OfferedQos;
     use crate::recording::{McapRecorder, RecordOptions};
-    use crate::ros::msgs::{Header, Time, to_cdr};
+    use crate::wire::msgs::{Header, Time, to_cdr};
 
     fn signal(step: u64) -> Signal {
         Signal {

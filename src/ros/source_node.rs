@@ -9,13 +9,14 @@
 
 use crate::config::RunConfig;
 use crate::ros::args::{ParamValue, RosArgs};
-use crate::ros::msgs::{Header, ReadoutStatus, RecorderStatus, Signal};
-use crate::ros::node::{RosNode, STREAM_DEPTH, shutdown_signal, status_qos, stream_qos};
+use crate::ros::node::{RosNode, shutdown_signal, status_qos, stream_qos};
 use crate::ros::pairing::{Credit, Verdict, gid_text};
 use crate::ros::params::NodeParams;
 use crate::tasks::experiment::{narma_series, uniform_series};
 use crate::tasks::lorenz::{DT, EPISODE_STEPS};
 use crate::tasks::lorenz_system::{LorenzParams, integrate, random_initial_condition};
+use crate::wire::STREAM_DEPTH;
+use crate::wire::msgs::{Header, ReadoutStatus, RecorderStatus, Signal};
 use crate::{Error, Result};
 use futures::StreamExt;
 use std::sync::Arc;
@@ -28,10 +29,7 @@ pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
         ("task", ParamValue::Str("narma10".into())),
         ("rate", ParamValue::Double(0.0)),
         // Steps published before the readout's first credit arrives (0: no flow control).
-        (
-            "window",
-            ParamValue::Int(crate::ros::node::FLOW_WINDOW as i64),
-        ),
+        ("window", ParamValue::Int(crate::wire::FLOW_WINDOW as i64)),
         ("steps", ParamValue::Int(0)),
         ("exit_when_done", ParamValue::Bool(false)),
         // Wait for a recorder on `recorder_status` and stay within its credit too, so a
