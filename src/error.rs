@@ -44,6 +44,9 @@ pub enum Error {
     /// A launch file, recording or message stream that cannot be used as given.
     #[error("{what}: {detail}")]
     Format { what: String, detail: String },
+    /// A value that cannot be written or read as JSON.
+    #[error("JSON: {0}")]
+    Json(#[from] serde_json::Error),
     /// Plot rendering failed.
     #[error("plot {path}: {detail}")]
     Plot { path: String, detail: String },

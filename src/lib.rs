@@ -1,9 +1,8 @@
 //! swrc: a streaming spin-wave reservoir emulator.
-pub mod bench;
-pub mod cli;
 pub mod config;
 pub mod device;
 pub mod error;
+#[cfg(feature = "ros")]
 pub mod fuzz;
 pub mod geometry;
 pub mod input_file;
@@ -11,13 +10,17 @@ pub mod kernel;
 pub mod linalg;
 pub mod micromag;
 pub mod physics;
+#[cfg(feature = "plot")]
 pub mod plot;
+pub mod progress;
 pub mod recording;
 pub mod reservoir;
 pub mod response;
+#[cfg(feature = "ros")]
 pub mod ros;
-pub mod sweep;
+pub mod sys;
 pub mod tasks;
 pub mod validation;
+pub mod wire;
 
 pub use error::{Error, Result};

@@ -5,14 +5,14 @@
 //! For two parameters the ridge of each task's figure (the best first-parameter value for
 //! every value of the second) is fitted in log-log and drawn on the heat map.
 
-use crate::config::{RunConfig, TaskKind};
-use crate::plot::{Series, heat_map, line_plot};
-use crate::tasks::experiment::{run_ipc, run_mc, run_narma10};
-use crate::{Error, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use swrc::config::{RunConfig, TaskKind};
+use swrc::plot::{Series, heat_map, line_plot};
+use swrc::tasks::experiment::{run_ipc, run_mc, run_narma10};
+use swrc::{Error, Result};
 
 /// Flags of `swrc sweep`.
 #[derive(clap::Args, Debug, Clone)]
@@ -389,7 +389,7 @@ fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
         files.push(png.display().to_string());
     }
     let json_path = args.out.join("sweep.json");
-    let text = serde_json::to_string_pretty(&summary).map_err(|e| Error::numerical("json", e))?;
+    let text = serde_json::to_string_pretty(&summary)?;
     std::fs::write(&json_path, text).map_err(io(&json_path))?;
     println!(
         "wrote {}, {} and {}",

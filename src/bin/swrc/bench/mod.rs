@@ -1,8 +1,12 @@
 //! `swrc bench`: wall time of the full NARMA10 protocol (kernel set-up, 11,000 input steps
 //! through the device, training and scoring), median of repeated runs, and peak memory.
 
-use crate::Result;
-use crate::config::RunConfig;
+mod pipeline;
+mod record;
+
+use swrc::Result;
+use swrc::config::RunConfig;
+use swrc::sys::{load_average, peak_rss_bytes};
 
 /// What to time.
 #[derive(clap::ValueEnum, Debug, Clone, Copy, Default)]
@@ -84,12 +88,11 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         if let Some(k) = &args.device.kernels {
             extra.push(("kernels".to_string(), k.clone()));
         }
-        return crate::ros::pipeline_bench::run(args.seconds.unwrap_or(60.0), args.json, &extra)
-            .map(|_| ());
+        return pipeline::run(args.seconds.unwrap_or(60.0), args.json, &extra).map(|_| ());
     }
     if let BenchTarget::Record = args.target {
-        let d = crate::ros::record_bench::RecordBenchOptions::default();
-        let opts = crate::ros::record_bench::RecordBenchOptions {
+        let d = record::RecordBenchOptions::default();
+        let opts = record::RecordBenchOptions {
             seconds: args.seconds.unwrap_or(d.seconds),
             steps: args.steps,
             pairs: args.pairs,
@@ -99,11 +102,11 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
             compression: args.compression.clone(),
             chunk_size: args.chunk_size,
         };
-        return crate::ros::record_bench::run_record(&opts, args.json).map(|_| ());
+        return record::run_record(&opts, args.json).map(|_| ());
     }
     let cfg: RunConfig = args
         .device
-        .resolve_for(Some(crate::config::TaskKind::Narma10))?;
+        .resolve_for(Some(swrc::config::TaskKind::Narma10))?;
     let runs = checked_runs(args.runs)?;
     // The kernel backend is timed against the response backend in the same process, runs
     // interleaved, so that the ratio is not skewed by load that comes and goes.
@@ -119,7 +122,7 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
     for _ in 0..runs {
         for (k, c) in configs.iter().enumerate() {
             let t0 = std::time::Instant::now();
-            let r = crate::tasks::experiment::run_narma10(c)?;
+            let r = swrc::tasks::experiment::run_narma10(c)?;
             times[k].push(t0.elapsed().as_secs_f64());
             nrmse[k] = r.nrmse;
         }
@@ -176,10 +179,10 @@ pub const MAX_RUNS: usize = 1000;
 /// `runs` (0 counts as 1), at most [`MAX_RUNS`].
 ///
 /// # Errors
-/// [`crate::Error::InvalidParameter`] naming `--runs`.
+/// [`swrc::Error::InvalidParameter`] naming `--runs`.
 pub fn checked_runs(runs: usize) -> Result<usize> {
     if runs > MAX_RUNS {
-        return Err(crate::Error::invalid(
+        return Err(swrc::Error::invalid(
             "--runs",
             runs,
             &format!("1 <= runs <= {MAX_RUNS}"),
@@ -193,7 +196,7 @@ fn check_counts(args: &BenchArgs) -> Result<()> {
     checked_runs(args.runs)?;
     let too_many = |flag: &str, v: u64, max: u64| -> Result<()> {
         if v > max {
-            return Err(crate::Error::invalid(flag, v, &format!("at most {max}")));
+            return Err(swrc::Error::invalid(flag, v, &format!("at most {max}")));
         }
         Ok(())
     };
@@ -208,7 +211,7 @@ fn check_counts(args: &BenchArgs) -> Result<()> {
     if let Some(s) = args.seconds
         && !(s.is_finite() && s > 0.0 && s <= 3600.0)
     {
-        return Err(crate::Error::invalid(
+        return Err(swrc::Error::invalid(
             "--seconds",
             s,
             "a number of seconds with 0 < seconds <= 3600",
@@ -220,24 +223,18 @@ fn check_counts(args: &BenchArgs) -> Result<()> {
 /// Thread counts of `swrc bench llg`.
 pub const LLG_THREADS: [usize; 2] = [1, 2];
 
-/// The 1-minute load average (Linux `/proc/loadavg`), if available.
-pub fn load_average() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/loadavg").ok()?;
-    s.split_whitespace().next()?.parse().ok()
-}
-
 /// `swrc bench llg`: every figure on each of [`LLG_THREADS`], one table row per thread
 /// count. The JSON keeps the 1-thread figures under their plain keys, repeats the others
 /// with a `_<n>t` suffix, and lists everything in `by_threads`.
 fn bench_llg(args: &BenchArgs) -> Result<()> {
     let runs = checked_runs(args.runs)? * 4;
     let load_start = load_average();
-    let demag = crate::validation::demag_timing(200, runs, &LLG_THREADS)?;
-    let steps = crate::validation::step_timing(runs, 3, &LLG_THREADS)?;
+    let demag = swrc::validation::demag_timing(200, runs, &LLG_THREADS)?;
+    let steps = swrc::validation::step_timing(runs, 3, &LLG_THREADS)?;
     let mut rows = Vec::new();
     for (t, s) in demag.into_iter().zip(steps) {
-        let mut v = serde_json::to_value(&t).map_err(|e| crate::Error::numerical("json", e))?;
-        let w = serde_json::to_value(&s).map_err(|e| crate::Error::numerical("json", e))?;
+        let mut v = serde_json::to_value(&t)?;
+        let w = serde_json::to_value(&s)?;
         if let (Some(a), Some(b)) = (v.as_object_mut(), w.as_object()) {
             a.extend(b.iter().map(|(k, x)| (k.clone(), x.clone())));
         }
@@ -308,12 +305,4 @@ fn bench_llg(args: &BenchArgs) -> Result<()> {
         println!("{out}");
     }
     Ok(())
-}
-
-/// Peak resident set size of this process (Linux `VmHWM`), if available.
-pub fn peak_rss_bytes() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
 }

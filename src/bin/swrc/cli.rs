@@ -1,9 +1,9 @@
 //! Command-line flags shared by `swrc run` and `swrc sweep`: each overrides the config file
 //! (or the defaults), and the result is validated as a whole.
 
-use crate::Result;
-use crate::config::{RunConfig, TaskKind};
 use std::path::PathBuf;
+use swrc::Result;
+use swrc::config::{RunConfig, TaskKind};
 
 /// Device and protocol flags (DESIGN §2, §3); unset flags keep the config's value.
 #[derive(clap::Args, Debug, Clone, Default)]

@@ -4,14 +4,14 @@
 //! what `device_status` shows while it runs (real-time factor, lag, queue depth), and the
 //! launcher records each process's peak memory.
 
-use crate::ros::launch_file::load_launch_file;
-use crate::ros::launcher::run_plan;
-use crate::ros::msgs::{DeviceStatus, ReadoutStatus, RecorderStatus};
-use crate::ros::node::{RosNode, status_qos};
-use crate::{Error, Result};
 use futures::StreamExt;
 use serde::Serialize;
 use std::sync::{Arc, Mutex};
+use swrc::ros::launch_file::load_launch_file;
+use swrc::ros::launcher::run_plan;
+use swrc::ros::node::{RosNode, status_qos};
+use swrc::wire::msgs::{DeviceStatus, ReadoutStatus, RecorderStatus};
+use swrc::{Error, Result};
 
 /// One run of the graph.
 #[derive(Debug, Clone, Serialize)]
@@ -226,9 +226,9 @@ pub fn run_graph(
     let monitor = {
         let (seen, stop, ns) = (seen.clone(), stop.clone(), namespace.to_string());
         std::thread::spawn(move || -> Result<()> {
-            let rt = crate::ros::node::runtime()?;
+            let rt = swrc::ros::node::runtime()?;
             rt.block_on(async move {
-                let args = crate::ros::args::RosArgs {
+                let args = swrc::ros::args::RosArgs {
                     namespace: Some(ns),
                     ..Default::default()
                 };

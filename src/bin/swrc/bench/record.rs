@@ -3,10 +3,10 @@
 //! the graph sent, with the CPU each process used while it streamed; the MCAP writer alone;
 //! and the recorder's peak memory for a recording 10 times as long as another.
 
-use crate::ros::msgs::{DeviceStatus, ReadoutStatus};
-use crate::ros::pipeline_bench::{RunProfile, run_graph, run_once};
-use crate::{Error, Result};
+use super::pipeline::{RunProfile, run_graph, run_once};
 use serde::Serialize;
+use swrc::wire::msgs::{DeviceStatus, ReadoutStatus};
+use swrc::{Error, Result};
 
 /// Sizes of `swrc bench record`.
 #[derive(Debug, Clone)]
@@ -144,7 +144,7 @@ fn median(v: &[f64]) -> f64 {
 /// Opens a graph run's recording and compares its counts with what the graph sent.
 fn check_recording(path: &std::path::Path, steps: u64, predictions: u64) -> RecordingCheck {
     let file_bytes = std::fs::metadata(path).map_or(0, |m| m.len());
-    let rec = match crate::recording::Recording::open(path) {
+    let rec = match swrc::recording::Recording::open(path) {
         Ok(r) => r,
         Err(e) => {
             return RecordingCheck {
@@ -243,17 +243,17 @@ struct Payloads {
 const STATUS_EVERY: u64 = 1000;
 
 fn graph_payloads(pool: usize) -> Result<Payloads> {
-    use crate::ros::msgs::{ContactReadout, CurrentWaveform, Header, Signal, Time, to_cdr};
     use rand::{RngExt, SeedableRng};
-    let cfg = crate::config::RunConfig::default();
+    use swrc::wire::msgs::{ContactReadout, CurrentWaveform, Header, Signal, Time, to_cdr};
+    let cfg = swrc::config::RunConfig::default();
     let (np, nv) = (cfg.np, cfg.nv);
-    let (mut device, _) = crate::tasks::experiment::build_device(&cfg)?;
+    let (mut device, _) = swrc::tasks::experiment::build_device(&cfg)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let mask: Vec<f64> = (0..np * nv)
         .map(|_| if rng.random::<bool>() { 1.0 } else { -1.0 })
         .collect();
-    let mut states = crate::device::ContactStates::new(np);
-    let t0 = crate::ros::node::now_ns();
+    let mut states = swrc::device::ContactStates::new(np);
+    let t0 = swrc::ros::node::now_ns();
     let stamp = |n: usize, frame: &str| Header {
         stamp: Time::from_nanos(t0 + n as u64 * 40_000),
         frame_id: frame.to_string(),
@@ -334,13 +334,13 @@ fn graph_payloads(pool: usize) -> Result<Payloads> {
 /// it takes them; wall time from create to the finished, synced file.
 fn write_once(
     dir: &std::path::Path,
-    compression: crate::recording::writer::ChunkCompression,
+    compression: swrc::recording::writer::ChunkCompression,
     chunk_size: u64,
     steps: u64,
     p: &Payloads,
-) -> Result<(f64, crate::recording::writer::WriteSummary)> {
-    use crate::recording::writer::OfferedQos;
-    use crate::recording::{McapRecorder, RecordOptions};
+) -> Result<(f64, swrc::recording::writer::WriteSummary)> {
+    use swrc::recording::writer::OfferedQos;
+    use swrc::recording::{McapRecorder, RecordOptions};
     let path = dir.join(format!("write_{compression:?}.mcap"));
     // Each run writes afresh (the writer never replaces an existing file).
     let _ = std::fs::remove_file(&path);
@@ -351,13 +351,13 @@ fn write_once(
     let t = std::time::Instant::now();
     let mut w = McapRecorder::create(&path, &opts)?;
     let mut ch = std::collections::BTreeMap::new();
-    for (name, ty) in crate::ros::recorder_node::GRAPH_TOPICS {
+    for (name, ty) in swrc::ros::recorder_node::GRAPH_TOPICS {
         let id = w.channel(&format!("/bench/{name}"), ty, OfferedQos::for_type(ty))?;
         ch.insert(name, id);
     }
     let data = [ch["signal"], ch["current"], ch["readout"], ch["prediction"]];
     let (dev, ro) = (ch["device_status"], ch["readout_status"]);
-    let t0 = crate::ros::node::now_ns();
+    let t0 = swrc::ros::node::now_ns();
     for n in 0..steps {
         let msgs = &p.steps[n as usize % p.steps.len()];
         let log = t0 + n * 40_000;
@@ -377,7 +377,7 @@ fn write_once(
 
 /// The write-rate part: `runs` runs of each compression, interleaved.
 fn write_rates(dir: &std::path::Path, opts: &RecordBenchOptions) -> Result<Vec<WriteRate>> {
-    use crate::recording::writer::ChunkCompression;
+    use swrc::recording::writer::ChunkCompression;
     let p = graph_payloads(4096)?;
     let kinds = [
         ("zstd", ChunkCompression::Zstd),
@@ -437,8 +437,8 @@ pub fn run_record(opts: &RecordBenchOptions, json: bool) -> Result<RecordBench> 
             "a positive number of seconds",
         ));
     }
-    crate::recording::writer::ChunkCompression::parse(&opts.compression)?;
-    crate::recording::RecordOptions {
+    swrc::recording::writer::ChunkCompression::parse(&opts.compression)?;
+    swrc::recording::RecordOptions {
         chunk_size: opts.chunk_size,
         ..Default::default()
     }
@@ -451,7 +451,7 @@ pub fn run_record(opts: &RecordBenchOptions, json: bool) -> Result<RecordBench> 
         ));
     }
     let started = std::time::Instant::now();
-    let load_start = crate::bench::load_average();
+    let load_start = swrc::sys::load_average();
     let dir = std::env::temp_dir().join(format!("swrc_bench_record_{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(|e| Error::Io {
         path: dir.display().to_string(),
@@ -540,7 +540,7 @@ fn record_bench_in(
         recorder_rss_growth: rs.zip(rl).map(|(a, b)| (b - a) / a),
         cpus: std::thread::available_parallelism().map_or(0, |n| n.get()),
         load_avg_1min_start: load_start,
-        load_avg_1min_end: crate::bench::load_average(),
+        load_avg_1min_end: swrc::sys::load_average(),
         total_s: started.elapsed().as_secs_f64(),
         runs,
     })
@@ -709,9 +709,9 @@ fn print_record(b: &RecordBench) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::recording::writer::{ChunkCompression, OfferedQos};
-    use crate::recording::{McapRecorder, MessageType, RecordOptions};
-    use crate::ros::recorder_node::GRAPH_TOPICS;
+    use swrc::recording::writer::{ChunkCompression, OfferedQos};
+    use swrc::recording::{McapRecorder, MessageType, RecordOptions};
+    use swrc::ros::recorder_node::GRAPH_TOPICS;
 
     #[test]
     fn medians() {

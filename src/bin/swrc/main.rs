@@ -1,5 +1,10 @@
 //! The `swrc` command line: run the paper's tasks, sweep parameters, benchmark.
 
+mod bench;
+mod cli;
+mod progress_bar;
+mod sweep;
+
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -22,11 +27,11 @@ enum Command {
     /// Run one benchmark task with the paper's protocol.
     Run(RunArgs),
     /// Sweep one or two parameters over tasks; writes CSV, JSON and PNG.
-    Sweep(swrc::sweep::SweepArgs),
+    Sweep(sweep::SweepArgs),
     /// Time the full NARMA10 protocol (median of repeated runs); `bench llg` times the
     /// micromagnetic field evaluation, `bench pipeline` the ROS 2 graph, `bench record`
     /// the graph with and without the recorder.
-    Bench(swrc::bench::BenchArgs),
+    Bench(bench::BenchArgs),
     /// Validation cases of the micromagnetic solver.
     Physics(PhysicsArgs),
     /// Measure the llg film's step responses, one source contact at a time, into a kernel
@@ -58,7 +63,7 @@ struct CalibrateArgs {
     /// The film: run flags as for `swrc run --backend llg` (--mesh, --cell, --alpha, --r0,
     /// --np, --config ...).
     #[command(flatten)]
-    device: swrc::cli::DeviceArgs,
+    device: cli::DeviceArgs,
     /// The kernel file to write (.npz).
     #[arg(short, long)]
     output: PathBuf,
@@ -214,7 +219,7 @@ struct RunArgs {
     #[arg(value_enum)]
     task: Task,
     #[command(flatten)]
-    device: swrc::cli::DeviceArgs,
+    device: cli::DeviceArgs,
     /// Print the figures as one JSON object on the last line of stdout.
     #[arg(long)]
     json: bool,
@@ -231,6 +236,7 @@ fn main() -> ExitCode {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
+    progress_bar::install();
     match dispatch(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -243,8 +249,8 @@ fn main() -> ExitCode {
 fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run(args) => run(args),
-        Command::Sweep(args) => swrc::sweep::run_sweep(&args),
-        Command::Bench(args) => swrc::bench::run_bench(&args),
+        Command::Sweep(args) => sweep::run_sweep(&args),
+        Command::Bench(args) => bench::run_bench(&args),
         Command::Physics(args) => physics(args),
         Command::Calibrate(args) => calibrate(args),
         Command::Node(args) => node(args),
@@ -407,10 +413,7 @@ fn calibrate(args: CalibrateArgs) -> Result<()> {
 
 fn print_json<T: serde::Serialize>(json: bool, v: &T) -> Result<()> {
     if json {
-        println!(
-            "{}",
-            serde_json::to_string(v).map_err(|e| swrc::Error::numerical("json", e))?
-        );
+        println!("{}", serde_json::to_string(v)?);
     }
     Ok(())
 }
@@ -419,13 +422,13 @@ fn physics(args: PhysicsArgs) -> Result<()> {
     match args.case {
         PhysicsCase::KernelCheck => {
             let setup = if args.quick {
-                swrc::kernel::check::CheckSetup::quick()
+                swrc::validation::kernel_check::CheckSetup::quick()
             } else {
-                swrc::kernel::check::CheckSetup::full()
+                swrc::validation::kernel_check::CheckSetup::full()
             };
-            let c = swrc::kernel::check::kernel_check(
+            let c = swrc::validation::kernel_check::kernel_check(
                 &setup,
-                &swrc::kernel::check::CheckOptions {
+                &swrc::validation::kernel_check::CheckOptions {
                     kernels: args.kernels.clone(),
                     bias_jc: args.bias,
                     write_kernels: args.write_kernels.clone(),
@@ -512,7 +515,10 @@ fn physics(args: PhysicsArgs) -> Result<()> {
                     .iter()
                     .map(|r| format!("{:e} {:e} {:e}\n", r[0], r[1], r[2]))
                     .collect();
-                std::fs::write(&path, text).map_err(|e| swrc::Error::numerical("trace", e))?;
+                std::fs::write(&path, text).map_err(|source| swrc::Error::Io {
+                    path: path.clone(),
+                    source,
+                })?;
             }
             print_json(args.json, &c)?;
         }
@@ -570,10 +576,7 @@ fn physics(args: PhysicsArgs) -> Result<()> {
                 n = c.film_cells
             );
             if args.json {
-                println!(
-                    "{}",
-                    serde_json::to_string(&c).map_err(|e| swrc::Error::numerical("json", e))?
-                );
+                println!("{}", serde_json::to_string(&c)?);
             }
         }
     }
@@ -604,8 +607,16 @@ fn run(args: RunArgs) -> Result<()> {
                     "test step",
                     "Y",
                     &[
-                        swrc::plot::Series::new("target", steps.clone(), r.test_target[..n].to_vec()),
-                        swrc::plot::Series::new("reservoir", steps, r.test_prediction[..n].to_vec()),
+                        swrc::plot::Series::new(
+                            "target",
+                            steps.clone(),
+                            r.test_target[..n].to_vec(),
+                        ),
+                        swrc::plot::Series::new(
+                            "reservoir",
+                            steps,
+                            r.test_prediction[..n].to_vec(),
+                        ),
                     ],
                     false,
                 )?;
@@ -643,19 +654,39 @@ fn run(args: RunArgs) -> Result<()> {
             let r = swrc::tasks::experiment::run_ipc(&cfg)?;
             println!(
                 "ipc: IPC2 {:.3} (delays < {}, capacities < {:.4} set to 0, p = {:e}), raw {:.3}, delays < 20: {:.3}; IPC1 {:.3}; rank {} of {} features (cut-off {:e}); {:.3} s",
-                r.ipc, r.ipc_delays, r.ipc_threshold, r.ipc_p, r.ipc_raw, r.ipc_delays_lt20, r.ipc1, r.rank, r.n_features, r.rcond, r.wall_s
+                r.ipc,
+                r.ipc_delays,
+                r.ipc_threshold,
+                r.ipc_p,
+                r.ipc_raw,
+                r.ipc_delays_lt20,
+                r.ipc1,
+                r.rank,
+                r.n_features,
+                r.rcond,
+                r.wall_s
             );
             if let Some(p) = &args.plot {
                 let k2: Vec<f64> = (0..r.ipc2_by_delay.len()).map(|k| k as f64).collect();
-                let k1: Vec<f64> = (0..r.ipc1_curve.len().min(r.ipc2_by_delay.len())).map(|k| k as f64).collect();
+                let k1: Vec<f64> = (0..r.ipc1_curve.len().min(r.ipc2_by_delay.len()))
+                    .map(|k| k as f64)
+                    .collect();
                 swrc::plot::line_plot(
                     p,
                     &format!("Capacities by delay: IPC1 {:.1}, IPC2 {:.1}", r.ipc1, r.ipc),
                     "delay (degree 2: larger delay k2)",
                     "capacity",
                     &[
-                        swrc::plot::Series::new("degree 1", k1.clone(), r.ipc1_curve[..k1.len()].to_vec()),
-                        swrc::plot::Series::new("degree 2, summed over k1 <= k2", k2, r.ipc2_by_delay.clone()),
+                        swrc::plot::Series::new(
+                            "degree 1",
+                            k1.clone(),
+                            r.ipc1_curve[..k1.len()].to_vec(),
+                        ),
+                        swrc::plot::Series::new(
+                            "degree 2, summed over k1 <= k2",
+                            k2,
+                            r.ipc2_by_delay.clone(),
+                        ),
                     ],
                     false,
                 )?;
@@ -669,20 +700,23 @@ fn run(args: RunArgs) -> Result<()> {
                 "lorenz: median VPT {:.3} Lyapunov times over {} trajectories ({}), threshold {}; rank {} of {} features; {:.3} s",
                 r.vpt_lyapunov,
                 r.vpt_each.len(),
-                r.vpt_each.iter().map(|v| format!("{v:.2}")).collect::<Vec<_>>().join(", "),
+                r.vpt_each
+                    .iter()
+                    .map(|v| format!("{v:.2}"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
                 r.threshold,
                 r.rank,
                 r.n_features,
                 r.wall_s
             );
             if let Some(p) = &args.plot {
-                swrc::tasks::lorenz::plot_attractor(&r, p)?;
+                swrc::plot::lorenz_attractor(&r, p)?;
                 println!("wrote {}", p.display());
             }
             serde_json::to_value(&r)
         }
-    }
-    .map_err(|e| swrc::Error::numerical("json", e))?;
+    }?;
     if args.json {
         println!("{json}");
     }

@@ -1,0 +1,115 @@
+//! The command line's renderer of library progress ([`swrc::progress`]): an indicatif bar
+//! on a terminal; without one, an `llg` task stays silent and a `calibrate` task prints a
+//! line every 5% of its plan and its notes.
+
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::sync::Mutex;
+use std::time::Instant;
+use swrc::progress::{Observer, Task, TaskSpec};
+
+/// Installs the renderer for this process.
+pub fn install() {
+    swrc::progress::set_observer(Some(std::sync::Arc::new(Renderer)));
+}
+
+struct Renderer;
+
+impl Observer for Renderer {
+    fn start(&self, spec: &TaskSpec) -> Box<dyn Task> {
+        // An llg bar would mix with a result piped from stdout: it needs both terminals.
+        let terminal = std::io::stderr().is_terminal()
+            && (spec.label != "llg" || std::io::stdout().is_terminal());
+        let bar = terminal.then(|| {
+            let bar = ProgressBar::new(spec.total);
+            let template = if spec.as_percent {
+                format!(
+                    "{} {{elapsed_precise}} [{{bar:40}}] {{percent}}% of the {}, ETA {{eta_precise}} {{msg}}",
+                    spec.label, spec.unit
+                )
+            } else {
+                format!(
+                    "{} {{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} {}, ETA {{eta_precise}}",
+                    spec.label, spec.unit
+                )
+            };
+            if let Ok(style) = ProgressStyle::with_template(&template) {
+                bar.set_style(style.progress_chars("=> "));
+            }
+            bar
+        });
+        Box::new(Line {
+            spec: spec.clone(),
+            bar,
+            total: Mutex::new(spec.total),
+            started: Instant::now(),
+            last: Mutex::new(0.0),
+        })
+    }
+}
+
+struct Line {
+    spec: TaskSpec,
+    bar: Option<ProgressBar>,
+    total: Mutex<u64>,
+    started: Instant,
+    last: Mutex<f64>,
+}
+
+impl Line {
+    /// Without a terminal only the calibration reports (its runs take hours).
+    fn prints_lines(&self) -> bool {
+        self.spec.label == "calibrate"
+    }
+}
+
+impl Task for Line {
+    fn set_position(&self, done: u64) {
+        if let Some(bar) = &self.bar {
+            bar.set_position(done);
+            return;
+        }
+        if !self.prints_lines() {
+            return;
+        }
+        let total = self.total.lock().map_or(1, |t| (*t).max(1));
+        let frac = done as f64 / total as f64;
+        let Ok(mut last) = self.last.lock() else {
+            return;
+        };
+        if frac - *last >= 0.05 {
+            *last = frac;
+            let el = self.started.elapsed().as_secs_f64();
+            let eta = if frac > 0.0 { el / frac - el } else { 0.0 };
+            eprintln!(
+                "{}: {:.0}% of the {}, {el:.0} s elapsed, ETA {eta:.0} s",
+                self.spec.label,
+                100.0 * frac,
+                self.spec.unit
+            );
+        }
+    }
+
+    fn set_total(&self, total: u64) {
+        if let Ok(mut t) = self.total.lock() {
+            *t = total;
+        }
+        if let Some(bar) = &self.bar {
+            bar.set_length(total);
+        }
+    }
+
+    fn note(&self, line: &str) {
+        match &self.bar {
+            Some(bar) => bar.println(line),
+            None if self.prints_lines() => eprintln!("{line}"),
+            None => {}
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
