@@ -9,11 +9,11 @@
 //! execution outlasts the hang limit. Same seed, same inputs.
 
 use crate::config::RunConfig;
+use crate::launch::ros_args::{read_params_file, split_ros_args_for};
+use crate::launch::schema::load_launch_file;
 use crate::recording::reader::{Recording, recover};
 use crate::recording::types::MessageType;
 use crate::recording::writer::Overwrite;
-use crate::ros::args::{read_params_file, split_ros_args_for};
-use crate::ros::launch_file::load_launch_file;
 use crate::ros::msgs::{
     ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, RecorderStatus, Signal,
     Time, to_cdr,

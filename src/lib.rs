@@ -8,6 +8,7 @@ pub mod fuzz;
 pub mod geometry;
 pub mod input_file;
 pub mod kernel;
+pub mod launch;
 pub mod linalg;
 pub mod micromag;
 pub mod physics;

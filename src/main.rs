@@ -268,7 +268,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Launch(args) => {
-            let code = swrc::ros::launcher::launch(&args.file, &args.overrides)?.code;
+            let code = swrc::launch::run::launch(&args.file, &args.overrides)?.code;
             if code != 0 {
                 std::process::exit(code);
             }
@@ -278,7 +278,7 @@ fn dispatch(cli: Cli) -> Result<()> {
 }
 
 fn node(args: NodeArgs) -> Result<()> {
-    let (rest, mut ros) = swrc::ros::args::split_ros_args(&args.ros_args)?;
+    let (rest, mut ros) = swrc::launch::ros_args::split_ros_args(&args.ros_args)?;
     // `--rate HZ` (source) is shorthand for `-p rate:=HZ`, given before --ros-args.
     let mut rest = rest.into_iter();
     while let Some(a) = rest.next() {
@@ -304,8 +304,13 @@ fn node(args: NodeArgs) -> Result<()> {
                 "a rate in Hz (0: as fast as the graph takes it)",
             )
         })?;
-        ros.params
-            .insert(0, ("rate".into(), swrc::ros::args::ParamValue::Double(hz)));
+        ros.params.insert(
+            0,
+            (
+                "rate".into(),
+                swrc::launch::ros_args::ParamValue::Double(hz),
+            ),
+        );
     }
     match args.kind {
         NodeKind::Device => swrc::ros::device_node::run(ros),

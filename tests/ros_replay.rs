@@ -17,9 +17,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 use swrc::config::RunConfig;
+use swrc::launch::ros_args::DiscoveryRange;
 use swrc::recording::writer::OfferedQos;
 use swrc::recording::{McapRecorder, MessageType, RecordOptions, Recording};
-use swrc::ros::args::DiscoveryRange;
 use swrc::ros::msgs::{Header, Signal, Time, to_cdr};
 use swrc::ros::node::{NetworkSettings, new_context, stream_qos};
 

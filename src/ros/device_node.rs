@@ -8,7 +8,7 @@
 
 use crate::Result;
 use crate::device::ContactStates;
-use crate::ros::args::{ParamValue, RosArgs};
+use crate::launch::ros_args::{ParamValue, RosArgs};
 use crate::ros::msgs::{ContactReadout, CurrentWaveform, DeviceStatus, Header};
 use crate::ros::node::{FLOW_WINDOW, RosNode, now_ns, shutdown_signal, status_qos, stream_qos};
 use crate::ros::params::NodeParams;

@@ -1,10 +1,7 @@
-//! ROS 2 face of the emulator (DESIGN §6): message mirrors of `msgs/`, the `--ros-args`
-//! parser, the DDS context (loopback by default), the device, readout and source nodes and
-//! the YAML launcher.
-pub mod args;
+//! ROS 2 face of the emulator (DESIGN §6): message mirrors of `msgs/`, the DDS context
+//! (loopback by default), the device, readout and source nodes; the `--ros-args` parser and
+//! the YAML launcher are in `crate::launch`.
 pub mod device_node;
-pub mod launch_file;
-pub mod launcher;
 pub mod msgs;
 pub mod node;
 pub mod pairing;

@@ -2,7 +2,9 @@
 //! user opts in), the ROS 2 node with its `--ros-args` applied, QoS profiles, typed topic
 //! helpers, parameters and shutdown on SIGINT / SIGTERM.
 
-use crate::ros::args::{DiscoveryRange, ParamValue, RosArgs, discovery_range_from, domain_id_from};
+use crate::launch::ros_args::{
+    DiscoveryRange, ParamValue, RosArgs, discovery_range_from, domain_id_from,
+};
 use crate::ros::msgs::{PACKAGE, SpinwaveMessage};
 use crate::{Error, Result};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;

@@ -3,7 +3,7 @@
 //! node adds a few keys of its own. Unknown names are errors that list what is allowed.
 
 use crate::config::{RunConfig, TaskKind};
-use crate::ros::args::ParamValue;
+use crate::launch::ros_args::ParamValue;
 use crate::{Error, Result};
 use std::collections::BTreeMap;
 

@@ -4,8 +4,8 @@
 //! what `device_status` shows while it runs (real-time factor, lag, queue depth), and the
 //! launcher records each process's peak memory.
 
-use crate::ros::launch_file::load_launch_file;
-use crate::ros::launcher::run_plan;
+use crate::launch::run::run_plan;
+use crate::launch::schema::load_launch_file;
 use crate::ros::msgs::{DeviceStatus, ReadoutStatus, RecorderStatus};
 use crate::ros::node::{RosNode, status_qos};
 use crate::{Error, Result};
@@ -228,7 +228,7 @@ pub fn run_graph(
         std::thread::spawn(move || -> Result<()> {
             let rt = crate::ros::node::runtime()?;
             rt.block_on(async move {
-                let args = crate::ros::args::RosArgs {
+                let args = crate::launch::ros_args::RosArgs {
                     namespace: Some(ns),
                     ..Default::default()
                 };

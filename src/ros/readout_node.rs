@@ -3,7 +3,7 @@
 //! it to DDS, applies `mode` changes made while running, and reports when the schedule ends.
 
 use crate::Result;
-use crate::ros::args::{ParamValue, RosArgs};
+use crate::launch::ros_args::{ParamValue, RosArgs};
 use crate::ros::msgs::{
     ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, Signal,
 };

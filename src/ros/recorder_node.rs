@@ -12,9 +12,9 @@
 //! runs more than `window` steps ahead of what has been written, so nothing is lost and the
 //! writer's queue (its memory) stays bounded however long the run.
 
+use crate::launch::ros_args::{ParamValue, RosArgs};
 use crate::recording::writer::{ChunkCompression, MAX_MESSAGE_BYTES, OfferedQos, Overwrite};
 use crate::recording::{McapRecorder, MessageType, RUN_METADATA, RecordOptions};
-use crate::ros::args::{ParamValue, RosArgs};
 use crate::ros::msgs::{
     ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, RecorderStatus, Signal,
     SpinwaveMessage, to_cdr,
@@ -92,7 +92,7 @@ pub struct RecordArgs {
 /// # Errors
 /// Bad flags or parameters, a file that cannot be written, middleware failure.
 pub fn run_cli(args: &RecordArgs) -> Result<()> {
-    let (rest, mut ros) = crate::ros::args::split_ros_args(&args.ros_args)?;
+    let (rest, mut ros) = crate::launch::ros_args::split_ros_args(&args.ros_args)?;
     if let Some(a) = rest.first() {
         return Err(Error::invalid(
             "record argument",

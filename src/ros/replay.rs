@@ -16,8 +16,8 @@
 //! `accept_until` (FLOW_WINDOW steps before the first status arrives). Other topics, and
 //! every topic without such a readout, rely on the reliable writers' back-pressure.
 
+use crate::launch::ros_args::{RosArgs, validate_topic_name};
 use crate::recording::{AnyMessage, MessageType, Recording};
-use crate::ros::args::{RosArgs, validate_topic_name};
 use crate::ros::msgs::{
     ContactReadout, CurrentWaveform, DeviceStatus, ReadoutStatus, RecorderStatus, Signal,
 };

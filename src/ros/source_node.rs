@@ -8,7 +8,7 @@
 //! overwrites an unacknowledged sample and the readout never buffers more than it needs.
 
 use crate::config::RunConfig;
-use crate::ros::args::{ParamValue, RosArgs};
+use crate::launch::ros_args::{ParamValue, RosArgs};
 use crate::ros::msgs::{Header, ReadoutStatus, RecorderStatus, Signal};
 use crate::ros::node::{RosNode, STREAM_DEPTH, shutdown_signal, status_qos, stream_qos};
 use crate::ros::pairing::{Credit, Verdict, gid_text};

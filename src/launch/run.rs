@@ -1,3 +1,4 @@
+// ros2 launch runs its processes from Python; no crate supervises a launch plan the way it does.
 //! `swrc launch FILE [name:=value ...]`: runs a ROS 2 YAML launch file without a ROS 2
 //! install. Each node becomes a child process `swrc node <kind> <argv>` with the argv
 //! `ros2 launch` would pass (FINDINGS §5.2); output lines are prefixed with the node's
@@ -5,12 +6,26 @@
 //! SIGINT (then SIGKILL after a grace period) and its last stdout line, the result, is
 //! printed last.
 
-use crate::ros::launch_file::{LaunchPlan, NodeLaunch, load_launch_file, parse_override};
+use crate::launch::schema::{LaunchPlan, NodeLaunch, load_launch_file};
 use crate::{Error, Result};
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+
+/// Splits a command line launch argument `name:=value`.
+pub fn parse_override(s: &str) -> Result<(String, String)> {
+    match s.split_once(":=") {
+        Some((name, value)) if !name.is_empty() && !name.contains(char::is_whitespace) => {
+            Ok((name.to_string(), value.to_string()))
+        }
+        _ => Err(Error::invalid(
+            "launch argument",
+            format!("'{s}'"),
+            "NAME:=VALUE with a non-empty NAME without spaces",
+        )),
+    }
+}
 
 /// Executables of package `swrc` and the `swrc node` kind each runs.
 pub const EXECUTABLES: [(&str, &str); 4] = [
@@ -333,6 +348,22 @@ fn stop_all(running: &mut [Running]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn parse_override_forms() {
+        assert_eq!(
+            parse_override("a:=b:=c").unwrap(),
+            ("a".to_string(), "b:=c".to_string())
+        );
+        assert_eq!(
+            parse_override("a:=").unwrap(),
+            ("a".to_string(), String::new())
+        );
+        for bad in ["a=b", ":=b", "a b:=c", "plain"] {
+            let e = parse_override(bad).unwrap_err().to_string();
+            assert!(e.contains(bad) && e.contains("NAME:=VALUE"), "{e}");
+        }
+    }
 
     #[test]
     fn a_node_killed_by_a_signal_is_reported_as_such() {

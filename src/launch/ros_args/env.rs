@@ -1,0 +1,156 @@
+// The ROS 2 environment variables are interpreted by rcl/rmw in C; no crate reads them.
+//! The ROS environment variables: the DDS domain and how far discovery reaches.
+
+use crate::{Error, Result};
+
+/// The DDS domain from the value of `ROS_DOMAIN_ID`: unset or empty is 0, otherwise an integer
+/// 0..=232 (the range in which every RMW maps the domain to valid UDP ports).
+pub fn domain_id_from(value: Option<&str>) -> Result<u16> {
+    let Some(v) = value.map(str::trim).filter(|v| !v.is_empty()) else {
+        return Ok(0);
+    };
+    match v.parse::<u16>() {
+        Ok(d) if d <= 232 => Ok(d),
+        _ => Err(Error::invalid(
+            "ROS_DOMAIN_ID",
+            format!("'{v}'"),
+            "an integer 0..=232 (unset or empty means 0)",
+        )),
+    }
+}
+
+/// [`domain_id_from`] applied to this process's `ROS_DOMAIN_ID`.
+pub fn domain_id_from_env() -> Result<u16> {
+    domain_id_from(env_var("ROS_DOMAIN_ID").as_deref())
+}
+
+/// How far DDS discovery reaches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DiscoveryRange {
+    /// Loopback only: the product's default, so nothing leaves the machine unless asked.
+    #[default]
+    Localhost,
+    /// The local subnet (normal DDS multicast discovery).
+    Subnet,
+    /// No discovery with other processes.
+    Off,
+}
+
+/// The discovery range from the values of `ROS_AUTOMATIC_DISCOVERY_RANGE` and
+/// `ROS_LOCALHOST_ONLY`.
+///
+/// Unset, empty, `LOCALHOST` and `SYSTEM_DEFAULT` give [`DiscoveryRange::Localhost`] (unlike
+/// ROS 2, whose system default is the subnet: this product binds to loopback unless the user
+/// opts in), `SUBNET` gives `Subnet`, `OFF` gives `Off` (case-insensitive).
+/// `ROS_LOCALHOST_ONLY=1` forces `Localhost`; it may otherwise be unset, empty or `0`.
+pub fn discovery_range_from(
+    automatic_discovery_range: Option<&str>,
+    localhost_only: Option<&str>,
+) -> Result<DiscoveryRange> {
+    let range = match automatic_discovery_range
+        .map(str::trim)
+        .filter(|v| !v.is_empty())
+    {
+        None => DiscoveryRange::Localhost,
+        Some(v) => match v.to_ascii_uppercase().as_str() {
+            "LOCALHOST" | "SYSTEM_DEFAULT" => DiscoveryRange::Localhost,
+            "SUBNET" => DiscoveryRange::Subnet,
+            "OFF" => DiscoveryRange::Off,
+            _ => {
+                return Err(Error::invalid(
+                    "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                    format!("'{v}'"),
+                    "SUBNET, LOCALHOST, OFF or SYSTEM_DEFAULT (unset means LOCALHOST)",
+                ));
+            }
+        },
+    };
+    match localhost_only.map(str::trim).filter(|v| !v.is_empty()) {
+        None | Some("0") => Ok(range),
+        Some("1") => Ok(DiscoveryRange::Localhost),
+        Some(v) => Err(Error::invalid(
+            "ROS_LOCALHOST_ONLY",
+            format!("'{v}'"),
+            "1 (force localhost), 0 or unset",
+        )),
+    }
+}
+
+/// [`discovery_range_from`] applied to this process's environment.
+pub fn discovery_range_from_env() -> Result<DiscoveryRange> {
+    discovery_range_from(
+        env_var("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref(),
+        env_var("ROS_LOCALHOST_ONLY").as_deref(),
+    )
+}
+
+/// An environment variable; a value that is not UTF-8 is passed on lossily so that the
+/// parser rejects it with the variable's name.
+fn env_var(name: &str) -> Option<String> {
+    std::env::var_os(name).map(|v| v.to_string_lossy().into_owned())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err_text<T: std::fmt::Debug>(r: Result<T>) -> String {
+        r.unwrap_err().to_string()
+    }
+
+    #[test]
+    fn domain_id_parsing() {
+        assert_eq!(domain_id_from(None).unwrap(), 0);
+        assert_eq!(domain_id_from(Some("")).unwrap(), 0);
+        assert_eq!(domain_id_from(Some(" 7 ")).unwrap(), 7);
+        assert_eq!(domain_id_from(Some("232")).unwrap(), 232);
+        for bad in ["233", "-1", "abc", "1.5", "70000"] {
+            let e = err_text(domain_id_from(Some(bad)));
+            assert!(
+                e.contains("ROS_DOMAIN_ID") && e.contains(bad) && e.contains("0..=232"),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn discovery_range_parsing() {
+        use DiscoveryRange::*;
+        assert_eq!(discovery_range_from(None, None).unwrap(), Localhost);
+        assert_eq!(discovery_range_from(Some(""), Some("")).unwrap(), Localhost);
+        assert_eq!(discovery_range_from(Some("SUBNET"), None).unwrap(), Subnet);
+        assert_eq!(
+            discovery_range_from(Some("subnet"), Some("0")).unwrap(),
+            Subnet
+        );
+        assert_eq!(
+            discovery_range_from(Some("LOCALHOST"), None).unwrap(),
+            Localhost
+        );
+        assert_eq!(discovery_range_from(Some("OFF"), None).unwrap(), Off);
+        assert_eq!(
+            discovery_range_from(Some("SYSTEM_DEFAULT"), None).unwrap(),
+            Localhost
+        );
+        assert_eq!(
+            discovery_range_from(Some("SUBNET"), Some("1")).unwrap(),
+            Localhost
+        );
+        assert_eq!(
+            discovery_range_from(Some("OFF"), Some("1")).unwrap(),
+            Localhost
+        );
+        assert_eq!(DiscoveryRange::default(), Localhost);
+        let e = err_text(discovery_range_from(Some("WAN"), None));
+        assert!(
+            e.contains("ROS_AUTOMATIC_DISCOVERY_RANGE")
+                && e.contains("WAN")
+                && e.contains("SUBNET")
+        );
+        let e = err_text(discovery_range_from(None, Some("true")));
+        assert!(
+            e.contains("ROS_LOCALHOST_ONLY") && e.contains("true"),
+            "{e}"
+        );
+    }
+}

@@ -1,0 +1,196 @@
+// The ROS 2 name rules (rcl/rmw validation and expansion) have no Rust implementation.
+//! ROS 2 names: topic, node, namespace and parameter name validation and expansion.
+
+use crate::{Error, Result};
+
+const NAME_RULE: &str = "a ROS 2 name: tokens of letters, digits and '_' separated by '/', no \
+                         token starting with a digit, no '__', no trailing '/', '~' only as a \
+                         leading '~/'";
+
+/// Validates a ROS 2 topic name, relative (`current`), absolute (`/spinwave/current`) or
+/// private (`~/state`). Substitutions such as `{node}` are not supported.
+pub fn validate_topic_name(name: &str) -> Result<()> {
+    let bad = |reason: &str| {
+        Err(Error::invalid(
+            "topic name",
+            format!("'{name}'"),
+            &format!("{NAME_RULE} ({reason})"),
+        ))
+    };
+    if name.is_empty() {
+        return bad("it is empty");
+    }
+    let body = if name == "~" {
+        return Ok(());
+    } else if let Some(rest) = name.strip_prefix("~/") {
+        rest
+    } else if name.starts_with('~') {
+        return bad("'~' must be followed by '/'");
+    } else {
+        name.strip_prefix('/').unwrap_or(name)
+    };
+    if let Some((_, c)) = name.chars().enumerate().find(|&(i, c)| {
+        !(c.is_ascii_alphanumeric() || c == '_' || c == '/' || (c == '~' && i == 0))
+    }) {
+        return bad(&format!("character '{c}' is not allowed"));
+    }
+    if name.contains("__") {
+        return bad("it contains '__'");
+    }
+    if body.is_empty() || name.ends_with('/') {
+        return bad("it ends with '/'");
+    }
+    for token in body.split('/') {
+        if token.is_empty() {
+            return bad("it contains '//'");
+        }
+        if token.starts_with(|c: char| c.is_ascii_digit()) {
+            return bad(&format!("token '{token}' starts with a digit"));
+        }
+    }
+    Ok(())
+}
+
+/// Validates a node name: letters, digits and '_', not starting with a digit (rmw rules).
+pub fn validate_node_name(name: &str) -> Result<()> {
+    let ok = !name.is_empty()
+        && name.len() <= 255
+        && !name.starts_with(|c: char| c.is_ascii_digit())
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            "node name",
+            format!("'{name}'"),
+            "1 to 255 letters, digits and '_', not starting with a digit",
+        ))
+    }
+}
+
+/// Validates an absolute namespace and returns it normalised (`/spinwave/` -> `/spinwave`;
+/// the root stays `/`).
+pub fn validate_namespace(ns: &str) -> Result<String> {
+    if !ns.starts_with('/') {
+        return Err(Error::invalid(
+            "namespace",
+            format!("'{ns}'"),
+            "an absolute namespace starting with '/', e.g. /spinwave",
+        ));
+    }
+    let trimmed = ns.trim_end_matches('/');
+    if trimmed.is_empty() {
+        return Ok("/".to_string());
+    }
+    validate_topic_name(trimmed).map_err(|_| {
+        Error::invalid(
+            "namespace",
+            format!("'{ns}'"),
+            &format!("an absolute namespace, {NAME_RULE}"),
+        )
+    })?;
+    Ok(trimmed.to_string())
+}
+
+/// Validates a parameter name (letters, digits, '_', '.' and '/').
+pub(crate) fn validate_param_name(name: &str) -> std::result::Result<(), String> {
+    if name.is_empty() {
+        return Err("a parameter name must not be empty".to_string());
+    }
+    if let Some(c) = name
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '/')))
+    {
+        return Err(format!(
+            "parameter name '{name}' contains '{c}' (allowed: letters, digits, '_', '.', '/')"
+        ));
+    }
+    Ok(())
+}
+
+/// `ns` joined with a relative `name`.
+pub(crate) fn join_name(ns: &str, name: &str) -> String {
+    if ns.ends_with('/') {
+        format!("{ns}{name}")
+    } else {
+        format!("{ns}/{name}")
+    }
+}
+
+/// Expands a topic name to a fully qualified one (rcl_expand_topic_name without `{}`).
+pub(super) fn expand_topic(topic: &str, ns: &str, node: &str) -> String {
+    if topic == "~" {
+        join_name(ns, node)
+    } else if let Some(rest) = topic.strip_prefix("~/") {
+        join_name(&join_name(ns, node), rest)
+    } else if topic.starts_with('/') {
+        topic.to_string()
+    } else {
+        join_name(ns, topic)
+    }
+}
+
+/// Splits a `node:rule` prefix off a rule.
+pub(super) fn node_prefix(rule: &str) -> (Option<&str>, &str) {
+    match rule.split_once(':') {
+        Some((node, rest)) => (Some(node), rest),
+        None => (None, rule),
+    }
+}
+
+/// A namespace given by the node's code: "" means the root, a relative one is made absolute.
+pub(super) fn default_namespace(default_ns: &str) -> Result<String> {
+    if default_ns.is_empty() {
+        Ok("/".to_string())
+    } else if default_ns.starts_with('/') {
+        validate_namespace(default_ns)
+    } else {
+        validate_namespace(&format!("/{default_ns}"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err_text<T: std::fmt::Debug>(r: Result<T>) -> String {
+        r.unwrap_err().to_string()
+    }
+
+    #[test]
+    fn validates_topic_names() {
+        for ok in [
+            "a",
+            "/a/b",
+            "~/a",
+            "~",
+            "_hidden",
+            "a1/b_2",
+            "/spinwave/readout/m_x",
+        ] {
+            validate_topic_name(ok).unwrap();
+        }
+        for (bad, why) in [
+            ("", "empty"),
+            ("1abc", "digit"),
+            ("a/2b", "digit"),
+            ("a__b", "'__'"),
+            ("a//b", "'//'"),
+            ("a/", "ends with"),
+            ("/", "ends with"),
+            ("a~", "'~'"),
+            ("~x", "'~'"),
+            ("a b", "' '"),
+            ("a-b", "'-'"),
+            ("{node}/x", "'{'"),
+        ] {
+            let e = err_text(validate_topic_name(bad));
+            assert!(e.contains(&format!("'{bad}'")), "{e}");
+            assert!(e.contains(why), "{bad}: {e}");
+        }
+        validate_node_name("device_1").unwrap();
+        assert!(err_text(validate_node_name("a/b")).contains("'a/b'"));
+        assert_eq!(validate_namespace("/a/b/").unwrap(), "/a/b");
+        assert!(err_text(validate_namespace("/a//b")).contains("'/a//b'"));
+    }
+}

@@ -1,0 +1,419 @@
+//! The `node` entity and the values entities carry: parameters (typed as launch_ros types
+//! them), topic and environment names, and shell words.
+
+use serde_yaml::{Mapping, Value};
+
+use super::{
+    FROM_TO_KEYS, FileCtx, Loader, NAME_VALUE_KEYS, NodeLaunch, PARAM_KEYS, PARAM_TYPES, Scope,
+    compose_namespace, ferr, list_of_maps, scalar_text,
+};
+use crate::launch::ros_args::{
+    ParamValue, homogeneous, join_name, param_from_yaml, parse_value_text, read_params_file,
+    validate_node_name, validate_param_name, validate_topic_name, yaml_text,
+};
+use crate::{Error, Result};
+
+impl Loader<'_> {
+    pub(super) fn node(
+        &mut self,
+        f: &FileCtx,
+        s: &Scope,
+        loc: &str,
+        body: &Mapping,
+    ) -> Result<NodeLaunch> {
+        let exec = self.req_str(f, s, loc, body, "exec")?;
+        if exec.trim().is_empty() {
+            return Err(ferr(
+                f,
+                loc,
+                "key 'exec' = '': expected an executable name or path",
+            ));
+        }
+        let pkg = self.opt_str(f, s, loc, body, "pkg")?;
+        let name = self.opt_str(f, s, loc, body, "name")?;
+        if let Some(n) = &name {
+            validate_node_name(n).map_err(|e| ferr(f, loc, format!("key 'name': {e}")))?;
+        }
+        let own_ns = self
+            .opt_str(f, s, loc, body, "namespace")?
+            .filter(|n| !n.is_empty());
+        let namespace = match (own_ns, &s.ns) {
+            (Some(n), pushed) => Some(compose_namespace(f, loc, pushed.as_deref(), &n)?),
+            (None, pushed) => pushed.clone(),
+        };
+        let args = self.shell_words(f, s, loc, body, "args")?;
+        let ros_args = self.shell_words(f, s, loc, body, "ros_args")?;
+
+        let mut params = s.params.clone();
+        if let Some(list) = body.get("param") {
+            let fqn = name
+                .as_ref()
+                .map(|n| join_name(namespace.as_deref().unwrap_or("/"), n));
+            self.node_params(f, s, loc, list, "", fqn.as_deref(), &mut params)?;
+        }
+        let mut remaps = s.remaps.clone();
+        if let Some(list) = body.get("remap") {
+            for (iloc, m) in list_of_maps(f, loc, "remap", list, FROM_TO_KEYS)? {
+                let from = self.topic(f, s, &iloc, m, "from")?;
+                let to = self.topic(f, s, &iloc, m, "to")?;
+                remaps.push((from, to));
+            }
+        }
+        let mut env = s.env.clone();
+        if let Some(list) = body.get("env") {
+            for (iloc, m) in list_of_maps(f, loc, "env", list, NAME_VALUE_KEYS)? {
+                let n = self.env_name(f, s, &iloc, m)?;
+                let v = self.req_str(f, s, &iloc, m, "value")?;
+                env.push((n, v));
+            }
+        }
+        let output = self.opt_str(f, s, loc, body, "output")?;
+        let cwd = self.opt_str(f, s, loc, body, "cwd")?;
+        let on_exit_shutdown = match self.opt_str(f, s, loc, body, "on_exit")? {
+            None => false,
+            Some(v) if v == "shutdown" => true,
+            Some(v) => {
+                return Err(Error::invalid(
+                    &format!("{}: {loc}.on_exit", f.label),
+                    format!("'{v}'"),
+                    "shutdown",
+                ));
+            }
+        };
+        Ok(NodeLaunch {
+            pkg,
+            exec,
+            name,
+            namespace,
+            args,
+            ros_args,
+            params,
+            remaps,
+            env,
+            output,
+            cwd,
+            on_exit_shutdown,
+        })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn node_params(
+        &mut self,
+        f: &FileCtx,
+        s: &Scope,
+        loc: &str,
+        list: &Value,
+        prefix: &str,
+        fqn: Option<&str>,
+        out: &mut Vec<(String, ParamValue)>,
+    ) -> Result<()> {
+        for (iloc, m) in list_of_maps(f, loc, "param", list, PARAM_KEYS)? {
+            let has = |k: &str| m.contains_key(k);
+            if has("from") {
+                if let Some(other) = ["name", "value", "type", "param"].iter().find(|k| has(k)) {
+                    return Err(ferr(
+                        f,
+                        &iloc,
+                        format!(
+                            "key 'from' cannot be combined with '{other}' (allowed: from alone)"
+                        ),
+                    ));
+                }
+                let file = self.req_str(f, s, &iloc, m, "from")?;
+                if !prefix.is_empty() {
+                    return Err(ferr(
+                        f,
+                        &iloc,
+                        format!("param from: '{file}' is not allowed inside a nested param list"),
+                    ));
+                }
+                let Some(fqn) = fqn else {
+                    return Err(ferr(
+                        f,
+                        &iloc,
+                        format!(
+                            "param from: '{file}' needs the node's 'name:' to pick the file's \
+                             entries for this node"
+                        ),
+                    ));
+                };
+                let path = f.dir.join(&file);
+                out.extend(read_params_file(&path, fqn)?);
+                continue;
+            }
+            let local = self.param_name(f, s, &iloc, m)?;
+            let full = format!("{prefix}{local}");
+            match (m.get("value"), m.get("param")) {
+                (Some(v), None) => {
+                    let ty = self.opt_str(f, s, &iloc, m, "type")?;
+                    let value = self.param_value(f, s, &iloc, &full, v, ty.as_deref())?;
+                    out.push((full, value));
+                }
+                (None, Some(nested)) if !has("type") => {
+                    self.node_params(f, s, &iloc, nested, &format!("{full}."), fqn, out)?;
+                }
+                _ => {
+                    return Err(ferr(
+                        f,
+                        &iloc,
+                        format!(
+                            "param '{full}' needs exactly one of 'value' (with optional 'type') \
+                             or 'param' (a nested list)"
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// A parameter value from launch YAML: native YAML scalars keep their type, strings are
+    /// substituted and then re-read as YAML (so "5" is an integer), as launch_ros does.
+    pub(super) fn param_value(
+        &mut self,
+        f: &FileCtx,
+        s: &Scope,
+        loc: &str,
+        name: &str,
+        v: &Value,
+        ty: Option<&str>,
+    ) -> Result<ParamValue> {
+        let ty = ty.unwrap_or("yaml");
+        let bad = |detail: String| {
+            ferr(
+                f,
+                loc,
+                format!("parameter '{name}' = {}: {detail}", yaml_text(v)),
+            )
+        };
+        if !PARAM_TYPES.contains(&ty) {
+            return Err(bad(format!(
+                "unknown type '{ty}' (allowed: {})",
+                PARAM_TYPES.join(", ")
+            )));
+        }
+        match v {
+            Value::Sequence(items) => {
+                let elem = match ty {
+                    "yaml" => "yaml",
+                    "list_of_str" => "str",
+                    "list_of_bool" => "bool",
+                    "list_of_int" => "int",
+                    "list_of_float" => "float",
+                    other => {
+                        return Err(bad(format!(
+                            "type '{other}' does not fit a list (allowed: yaml, list_of_str, \
+                             list_of_bool, list_of_int, list_of_float)"
+                        )));
+                    }
+                };
+                let mut values = Vec::new();
+                for item in items {
+                    if matches!(item, Value::Sequence(_) | Value::Mapping(_)) {
+                        return Err(bad(
+                            "nested lists or maps are not parameter values (lists must be flat)"
+                                .to_string(),
+                        ));
+                    }
+                    let value = self
+                        .param_scalar(f, s, loc, item, elem)
+                        .map_err(|e| match e {
+                            ScalarError::Fatal(e) => e,
+                            ScalarError::Bad(d) => bad(d),
+                        })?;
+                    if value.type_name().ends_with("_array") {
+                        return Err(bad(
+                            "nested lists are not parameter values (lists must be flat)"
+                                .to_string(),
+                        ));
+                    }
+                    values.push(value);
+                }
+                homogeneous(values).map_err(bad)
+            }
+            Value::Mapping(_) => Err(bad(
+                "a map is not a parameter value (use {name: N, param: [...]} for nested names)"
+                    .to_string(),
+            )),
+            _ if ty.starts_with("list_of_") => Err(bad(format!("type '{ty}' needs a list value"))),
+            _ => self.param_scalar(f, s, loc, v, ty).map_err(|e| match e {
+                ScalarError::Fatal(e) => e,
+                ScalarError::Bad(d) => bad(d),
+            }),
+        }
+    }
+
+    fn param_scalar(
+        &mut self,
+        f: &FileCtx,
+        s: &Scope,
+        loc: &str,
+        v: &Value,
+        ty: &str,
+    ) -> std::result::Result<ParamValue, ScalarError> {
+        let base = match v {
+            Value::String(t) => {
+                let t = self.subst(f, s, loc, t).map_err(ScalarError::Fatal)?;
+                if ty == "str" {
+                    return Ok(ParamValue::Str(t));
+                }
+                parse_value_text(&t).map_err(ScalarError::Bad)?
+            }
+            Value::Bool(_) | Value::Number(_) if ty == "str" => {
+                return Ok(ParamValue::Str(scalar_text(v).unwrap_or_default()));
+            }
+            other => param_from_yaml(other).map_err(ScalarError::Bad)?,
+        };
+        let want = |t: &str| ScalarError::Bad(format!("type '{ty}' does not fit a {t}"));
+        match (ty, base) {
+            ("yaml" | "str", b) => Ok(b),
+            ("bool", b @ ParamValue::Bool(_)) | ("int", b @ ParamValue::Int(_)) => Ok(b),
+            ("float", ParamValue::Int(i)) => Ok(ParamValue::Double(i as f64)),
+            ("float", b @ ParamValue::Double(_)) => Ok(b),
+            (_, b) => Err(want(b.type_name())),
+        }
+    }
+
+    pub(super) fn param_name(
+        &mut self,
+        f: &FileCtx,
+        s: &Scope,
+        loc: &str,
+        m: &Mapping,
+    ) -> Result<String> {
+        let name = self.req_str(f, s, loc, m, "name")?;
+        validate_param_name(&name).map_err(|d| ferr(f, loc, format!("key 'name': {d}")))?;
+        Ok(name)
+    }
+
+    pub(super) fn env_name(
+        &mut self,
+        f: &FileCtx,
+        s: &Scope,
+        loc: &str,
+        m: &Mapping,
+    ) -> Result<String> {
+        let name = self.req_str(f, s, loc, m, "name")?;
+        if name.is_empty() || name.contains(['=', '\0']) {
+            return Err(Error::invalid(
+                &format!("{}: {loc}.name", f.label),
+                format!("'{name}'"),
+                "a non-empty environment variable name without '='",
+            ));
+        }
+        Ok(name)
+    }
+
+    pub(super) fn topic(
+        &mut self,
+        f: &FileCtx,
+        s: &Scope,
+        loc: &str,
+        m: &Mapping,
+        key: &str,
+    ) -> Result<String> {
+        let t = self.req_str(f, s, loc, m, key)?;
+        validate_topic_name(&t).map_err(|e| ferr(f, loc, format!("key '{key}': {e}")))?;
+        Ok(t)
+    }
+
+    fn shell_words(
+        &mut self,
+        f: &FileCtx,
+        s: &Scope,
+        loc: &str,
+        body: &Mapping,
+        key: &str,
+    ) -> Result<Vec<String>> {
+        match body.get(key) {
+            None | Some(Value::Null) => Ok(Vec::new()),
+            Some(Value::Sequence(items)) => {
+                let mut out = Vec::new();
+                for item in items {
+                    out.push(self.str_of(f, s, loc, key, item)?);
+                }
+                Ok(out)
+            }
+            Some(v) => {
+                let text = self.str_of(f, s, loc, key, v)?;
+                shell_split(&text).map_err(|d| {
+                    ferr(
+                        f,
+                        loc,
+                        format!("key '{key}' = '{text}': {d} (allowed: shell words)"),
+                    )
+                })
+            }
+        }
+    }
+}
+
+/// Why a scalar parameter failed: a substitution error (already complete) or a value problem
+/// to be wrapped with the parameter's name.
+enum ScalarError {
+    Fatal(Error),
+    Bad(String),
+}
+
+/// POSIX shell word splitting (what `shlex.split` does for launch): whitespace separates,
+/// single quotes are literal, double quotes honour `\"`, `\\`, `\$` and `` \` ``.
+pub(super) fn shell_split(text: &str) -> std::result::Result<Vec<String>, String> {
+    let mut words = Vec::new();
+    let mut word = String::new();
+    let mut in_word = false;
+    let mut chars = text.chars();
+    while let Some(c) = chars.next() {
+        match c {
+            c if c.is_whitespace() => {
+                if in_word {
+                    words.push(std::mem::take(&mut word));
+                    in_word = false;
+                }
+            }
+            '\'' => {
+                in_word = true;
+                loop {
+                    match chars.next() {
+                        Some('\'') => break,
+                        Some(c) => word.push(c),
+                        None => return Err("unclosed ' quote".to_string()),
+                    }
+                }
+            }
+            '"' => {
+                in_word = true;
+                loop {
+                    match chars.next() {
+                        Some('"') => break,
+                        Some('\\') => match chars.next() {
+                            Some(e @ ('"' | '\\' | '$' | '`')) => word.push(e),
+                            Some('\n') => {}
+                            Some(e) => {
+                                word.push('\\');
+                                word.push(e);
+                            }
+                            None => return Err("unclosed \" quote".to_string()),
+                        },
+                        Some(c) => word.push(c),
+                        None => return Err("unclosed \" quote".to_string()),
+                    }
+                }
+            }
+            '\\' => {
+                in_word = true;
+                match chars.next() {
+                    Some(e) => word.push(e),
+                    None => return Err("trailing backslash".to_string()),
+                }
+            }
+            c => {
+                in_word = true;
+                word.push(c);
+            }
+        }
+    }
+    if in_word {
+        words.push(word);
+    }
+    Ok(words)
+}
