@@ -355,65 +355,41 @@ enum ScalarError {
     Bad(String),
 }
 
-/// POSIX shell word splitting (what `shlex.split` does for launch): whitespace separates,
-/// single quotes are literal, double quotes honour `\"`, `\\`, `\$` and `` \` ``.
+/// Shell words as ros2 launch splits them (Python's `shlex.split`: POSIX rules, no comments):
+/// spaces, tabs and newlines separate, single quotes are literal, double quotes honour `\"`,
+/// `\\`, `\$` and `` \` ``, a backslash outside quotes escapes the next character (a
+/// backslash-newline is removed, as in a shell).
+///
+/// The shlex crate reads a word-initial `#` as the start of a comment, which `shlex.split`
+/// does not; so `#` travels as the byte 0xFF, which UTF-8 text never holds, and comes back
+/// in each word.
 pub(super) fn shell_split(text: &str) -> std::result::Result<Vec<String>, String> {
-    let mut words = Vec::new();
-    let mut word = String::new();
-    let mut in_word = false;
-    let mut chars = text.chars();
-    while let Some(c) = chars.next() {
-        match c {
-            c if c.is_whitespace() => {
-                if in_word {
-                    words.push(std::mem::take(&mut word));
-                    in_word = false;
-                }
-            }
-            '\'' => {
-                in_word = true;
-                loop {
-                    match chars.next() {
-                        Some('\'') => break,
-                        Some(c) => word.push(c),
-                        None => return Err("unclosed ' quote".to_string()),
-                    }
-                }
-            }
-            '"' => {
-                in_word = true;
-                loop {
-                    match chars.next() {
-                        Some('"') => break,
-                        Some('\\') => match chars.next() {
-                            Some(e @ ('"' | '\\' | '$' | '`')) => word.push(e),
-                            Some('\n') => {}
-                            Some(e) => {
-                                word.push('\\');
-                                word.push(e);
-                            }
-                            None => return Err("unclosed \" quote".to_string()),
-                        },
-                        Some(c) => word.push(c),
-                        None => return Err("unclosed \" quote".to_string()),
-                    }
-                }
-            }
-            '\\' => {
-                in_word = true;
-                match chars.next() {
-                    Some(e) => word.push(e),
-                    None => return Err("trailing backslash".to_string()),
-                }
-            }
-            c => {
-                in_word = true;
-                word.push(c);
-            }
-        }
+    const HASH: u8 = 0xFF;
+    let swap = |from: u8, to: u8| move |b: u8| if b == from { to } else { b };
+    let bytes: Vec<u8> = text.bytes().map(swap(b'#', HASH)).collect();
+    let Some(words) = shlex::bytes::split(&bytes) else {
+        return Err(unbalanced(&bytes));
+    };
+    // shlex removes only ASCII bytes, so each word is still UTF-8: the conversion is lossless.
+    Ok(words
+        .into_iter()
+        .map(|w| {
+            let w: Vec<u8> = w.into_iter().map(swap(HASH, b'#')).collect();
+            String::from_utf8_lossy(&w).into_owned()
+        })
+        .collect())
+}
+
+/// Why shlex rejected `bytes`, which it does not say: the text ends after a backslash or inside
+/// a quote, and which one is told by what completes it.
+fn unbalanced(bytes: &[u8]) -> String {
+    let completed_by = |tail: &[u8]| shlex::bytes::split(&[bytes, tail].concat()).is_some();
+    if completed_by(b"x") {
+        "trailing backslash"
+    } else if completed_by(b"'") {
+        "unclosed ' quote"
+    } else {
+        "unclosed \" quote"
     }
-    if in_word {
-        words.push(word);
-    }
-    Ok(words)
+    .to_string()
 }

@@ -751,6 +751,28 @@ fn shell_splitting() {
 }
 
 #[test]
+fn shell_words_keep_hashes_and_name_what_is_left_open() {
+    // `shlex.split` in ros2 launch has no comments: a word may start with '#'.
+    assert_eq!(
+        shell_split("--tag #1 'a#b' x#y #").unwrap(),
+        strings(&["--tag", "#1", "a#b", "x#y", "#"])
+    );
+    assert_eq!(shell_split("\"é ü\" 'ß'").unwrap(), strings(&["é ü", "ß"]));
+    for (text, why) in [
+        ("a \\", "trailing backslash"),
+        ("a 'b", "unclosed ' quote"),
+        ("'b\\", "unclosed ' quote"),
+        ("'b\"", "unclosed ' quote"),
+        ("a \"b", "unclosed \" quote"),
+        ("\"b\\", "unclosed \" quote"),
+        ("\"b'", "unclosed \" quote"),
+        ("#'", "unclosed ' quote"),
+    ] {
+        assert_eq!(shell_split(text), Err(why.to_string()), "{text}");
+    }
+}
+
+#[test]
 fn schema_errors_name_what_is_wrong() {
     assert_err("nodes: []\n", &["launch:", "nodes"]);
     assert_err("launch: []\nextra: 1\n", &["launch:", "extra"]);
