@@ -1,4 +1,4 @@
-// `$(eval)` is Python's eval in ros2 launch; only its safe subset is wanted, which no crate parses as such.
+// ros2 launch's `$(eval)` is Python's eval; only a safe subset is wanted, and no crate is that.
 //! `$(eval)`: literals, comparisons and boolean operators only.
 
 /// Bounds the recursion of the substitution and `$(eval)` parsers on hostile input.

@@ -1,4 +1,4 @@
-// No crate reads ROS 2 params files (node-key wildcards, `ros__parameters`); serde_yaml parses the YAML.
+// No crate reads ROS 2 params files (node keys with wildcards, `ros__parameters`).
 //! ROS 2 params files (`--params-file`, launch `param: [{from: …}]`).
 
 use std::path::Path;

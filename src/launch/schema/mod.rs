@@ -1,4 +1,4 @@
-// ROS 2 launch (launch, launch_ros) exists only in Python: no Rust crate evaluates its launch files.
+// ROS 2 launch (launch, launch_ros) is Python only: no Rust crate evaluates its launch files.
 //! The ROS 2 YAML launch schema (FINDINGS §5.1), evaluated without ROS 2 into a list of
 //! processes with the argv that `ros2 launch` would give them (FINDINGS §5.2).
 //!

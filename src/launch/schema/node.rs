@@ -1,3 +1,4 @@
+// launch_ros's node entity and parameter typing exist only in Python; no Rust crate has them.
 //! The `node` entity and the values entities carry: parameters (typed as launch_ros types
 //! them), topic and environment names, and shell words.
 
