@@ -93,10 +93,7 @@ fn env_var(name: &str) -> Option<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn err_text<T: std::fmt::Debug>(r: Result<T>) -> String {
-        r.unwrap_err().to_string()
-    }
+    use crate::launch::ros_args::testing::err_text;
 
     #[test]
     fn domain_id_parsing() {

@@ -15,6 +15,8 @@
 mod env;
 mod names;
 mod params_file;
+#[cfg(test)]
+mod testing;
 mod value;
 
 use std::path::PathBuf;
@@ -319,26 +321,10 @@ impl RosArgs {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::launch::ros_args::testing::{err_text, temp_file};
 
     fn argv(items: &[&str]) -> Vec<String> {
         items.iter().map(|s| s.to_string()).collect()
-    }
-
-    /// A unique temporary file holding `text`.
-    fn temp_file(tag: &str, text: &str) -> PathBuf {
-        use std::sync::atomic::{AtomicUsize, Ordering};
-        static N: AtomicUsize = AtomicUsize::new(0);
-        let path = std::env::temp_dir().join(format!(
-            "swrc-args-test-{}-{}-{tag}.yaml",
-            std::process::id(),
-            N.fetch_add(1, Ordering::Relaxed)
-        ));
-        std::fs::write(&path, text).unwrap();
-        path
-    }
-
-    fn err_text<T: std::fmt::Debug>(r: Result<T>) -> String {
-        r.unwrap_err().to_string()
     }
 
     #[test]

@@ -152,10 +152,7 @@ pub(super) fn default_namespace(default_ns: &str) -> Result<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn err_text<T: std::fmt::Debug>(r: Result<T>) -> String {
-        r.unwrap_err().to_string()
-    }
+    use crate::launch::ros_args::testing::err_text;
 
     #[test]
     fn validates_topic_names() {

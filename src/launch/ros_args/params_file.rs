@@ -151,24 +151,7 @@ fn flatten(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::path::PathBuf;
-
-    /// A unique temporary file holding `text`.
-    fn temp_file(tag: &str, text: &str) -> PathBuf {
-        use std::sync::atomic::{AtomicUsize, Ordering};
-        static N: AtomicUsize = AtomicUsize::new(0);
-        let path = std::env::temp_dir().join(format!(
-            "swrc-args-test-{}-{}-{tag}.yaml",
-            std::process::id(),
-            N.fetch_add(1, Ordering::Relaxed)
-        ));
-        std::fs::write(&path, text).unwrap();
-        path
-    }
-
-    fn err_text<T: std::fmt::Debug>(r: Result<T>) -> String {
-        r.unwrap_err().to_string()
-    }
+    use crate::launch::ros_args::testing::{err_text, temp_file};
 
     #[test]
     fn params_file_entries_match_by_fqn_name_and_wildcards() {

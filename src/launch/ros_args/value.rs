@@ -529,10 +529,7 @@ fn yaml_text_full(v: &Value) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn err_text<T: std::fmt::Debug>(r: Result<T>) -> String {
-        r.unwrap_err().to_string()
-    }
+    use crate::launch::ros_args::testing::err_text;
 
     #[test]
     fn yaml_scalars_are_typed_like_rcl() {
