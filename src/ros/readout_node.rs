@@ -3,7 +3,7 @@
 //! it to DDS, applies `mode` changes made while running, and reports when the schedule ends.
 
 use crate::Result;
-use crate::ros::args::{ParamValue, RosArgs};
+use crate::launch::ros_args::{ParamValue, RosArgs};
 use crate::ros::node::{RosNode, shutdown_signal, status_qos, stream_qos};
 use crate::ros::pairing::{Partner, Verdict, gid_text, participant_of};
 use crate::ros::params::NodeParams;

@@ -7,8 +7,8 @@
 use futures::StreamExt;
 use serde::Serialize;
 use std::sync::{Arc, Mutex};
-use swrc::ros::launch_file::load_launch_file;
-use swrc::ros::launcher::run_plan;
+use swrc::launch::run::run_plan;
+use swrc::launch::schema::load_launch_file;
 use swrc::ros::node::{RosNode, status_qos};
 use swrc::wire::msgs::{DeviceStatus, ReadoutStatus, RecorderStatus};
 use swrc::{Error, Result};
@@ -228,7 +228,7 @@ pub fn run_graph(
         std::thread::spawn(move || -> Result<()> {
             let rt = swrc::ros::node::runtime()?;
             rt.block_on(async move {
-                let args = swrc::ros::args::RosArgs {
+                let args = swrc::launch::ros_args::RosArgs {
                     namespace: Some(ns),
                     ..Default::default()
                 };
