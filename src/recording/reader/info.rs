@@ -1,0 +1,134 @@
+//! `swrc info`'s figures of an opened recording, and how they are printed.
+
+use super::source::Bytes;
+use super::{Recording, SummaryState};
+use std::collections::BTreeMap;
+
+impl Recording {
+    /// The figures `swrc info` prints.
+    pub fn info(&self) -> RecordingInfo {
+        let topics = self
+            .scan
+            .channels
+            .values()
+            .map(|c| {
+                let schema = self.scan.schemas.get(&c.schema_id);
+                TopicInfo {
+                    topic: c.topic.clone(),
+                    message_type: schema.map_or_else(String::new, |s| s.name.clone()),
+                    messages: c.messages,
+                    schema_ok: self.channel_type(c).is_ok(),
+                }
+            })
+            .collect();
+        let stats = match &self.summary {
+            SummaryState::Present(s) => s.stats.clone(),
+            _ => None,
+        };
+        RecordingInfo {
+            path: self.path.display().to_string(),
+            bytes: self.file.size(),
+            profile: self.scan.profile.clone(),
+            library: self.scan.library.clone(),
+            messages: self.scan.messages,
+            chunks: self.scan.chunks,
+            compression: self.scan.compression.clone(),
+            start_ns: self.scan.start_ns,
+            end_ns: self.scan.end_ns,
+            duration_s: match (self.scan.start_ns, self.scan.end_ns) {
+                (Some(a), Some(b)) => (b - a) as f64 * 1e-9,
+                _ => 0.0,
+            },
+            summary: match &self.summary {
+                SummaryState::Present(_) => "present".into(),
+                SummaryState::Missing(w) => format!("missing: {w}"),
+                SummaryState::Corrupt(w) => format!("corrupt: {w}"),
+            },
+            statistics_messages: stats.as_ref().map(|s| s.message_count),
+            metadata: self.scan.metadata.iter().map(|(n, _)| n.clone()).collect(),
+            topics,
+            problem: self.check().err().map(|e| e.to_string()),
+        }
+    }
+}
+
+/// One topic of `swrc info`.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TopicInfo {
+    pub topic: String,
+    pub message_type: String,
+    pub messages: u64,
+    pub schema_ok: bool,
+}
+
+/// What `swrc info` reports.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct RecordingInfo {
+    pub path: String,
+    pub bytes: u64,
+    pub profile: String,
+    pub library: String,
+    pub messages: u64,
+    pub chunks: u64,
+    pub compression: BTreeMap<String, u64>,
+    pub start_ns: Option<u64>,
+    pub end_ns: Option<u64>,
+    pub duration_s: f64,
+    pub summary: String,
+    pub statistics_messages: Option<u64>,
+    pub metadata: Vec<String>,
+    pub topics: Vec<TopicInfo>,
+    /// Why the file is not sound, if it is not.
+    pub problem: Option<String>,
+}
+
+impl std::fmt::Display for RecordingInfo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let t = |ns: Option<u64>| ns.map_or("-".to_string(), |n| format!("{:.9}", n as f64 * 1e-9));
+        writeln!(f, "file:        {} ({} bytes)", self.path, self.bytes)?;
+        writeln!(
+            f,
+            "profile:     {}  library: {}",
+            self.profile, self.library
+        )?;
+        writeln!(f, "messages:    {}", self.messages)?;
+        writeln!(f, "duration:    {:.3} s", self.duration_s)?;
+        writeln!(f, "start:       {}", t(self.start_ns))?;
+        writeln!(f, "end:         {}", t(self.end_ns))?;
+        let comp: Vec<String> = self
+            .compression
+            .iter()
+            .map(|(c, n)| format!("{c}: {n}"))
+            .collect();
+        writeln!(
+            f,
+            "compression: {} chunks ({})",
+            self.chunks,
+            comp.join(", ")
+        )?;
+        writeln!(f, "summary:     {}", self.summary)?;
+        if !self.metadata.is_empty() {
+            writeln!(f, "metadata:    {}", self.metadata.join(", "))?;
+        }
+        writeln!(f, "channels:")?;
+        let w = self.topics.iter().map(|t| t.topic.len()).max().unwrap_or(0);
+        for tp in &self.topics {
+            writeln!(
+                f,
+                "  {:<w$}  {:>8} msgs  {}{}",
+                tp.topic,
+                tp.messages,
+                tp.message_type,
+                if tp.schema_ok {
+                    ""
+                } else {
+                    "  (schema not this build's)"
+                },
+            )?;
+        }
+        if let Some(p) = &self.problem {
+            writeln!(f, "problem:     {p}")?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,402 @@
+//! Hand-written rather than the mcap crate's readers: it checks every record and CRC and
+//! reports damage by byte offset, reads on past it, recovers, and streams a file of any size
+//! a chunk at a time (the crate still parses the records, chunks and summary).
+//!
+//! Reading recordings: a record-by-record scan of the data section that stops at the first
+//! damaged record and says where, CRC checks of the chunks, the data section and the
+//! summary, schema checks against this build's messages, `swrc info`'s figures, and
+//! `swrc recover`, which copies every message of the complete chunks of a damaged file
+//! into a new, complete one. The file is read from disk a record at a time; memory holds
+//! one chunk and what the scan found (schemas, channels, counts, the summary's indexes).
+
+mod info;
+mod recover;
+mod scan;
+mod source;
+mod summary;
+
+pub use info::{RecordingInfo, TopicInfo};
+pub use recover::{RECOVER_LOSSLESS, RECOVER_LOSSY, RecoverReport, recover};
+
+use crate::recording::types::{MessageType, check_schema};
+use crate::{Error, Result};
+use mcap::records::MessageHeader;
+use scan::scan;
+use source::{Bytes, FileBytes};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+/// A schema record as read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SchemaInfo {
+    pub name: String,
+    pub encoding: String,
+    pub data: Vec<u8>,
+}
+
+/// A channel record as read, with what the scan counted on it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChannelInfo {
+    pub id: u16,
+    pub topic: String,
+    pub schema_id: u16,
+    pub message_encoding: String,
+    pub metadata: BTreeMap<String, String>,
+    pub messages: u64,
+}
+
+/// Where and why a scan stopped early.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScanError {
+    /// Byte offset of the record that could not be read.
+    pub offset: u64,
+    pub reason: String,
+}
+
+/// What a scan of the data section found.
+#[derive(Debug, Clone, Default)]
+pub struct ScanReport {
+    pub profile: String,
+    pub library: String,
+    pub schemas: BTreeMap<u16, SchemaInfo>,
+    pub channels: BTreeMap<u16, ChannelInfo>,
+    pub metadata: Vec<(String, BTreeMap<String, String>)>,
+    pub messages: u64,
+    pub chunks: u64,
+    pub compression: BTreeMap<String, u64>,
+    pub start_ns: Option<u64>,
+    pub end_ns: Option<u64>,
+    /// Bytes of the file through the last complete record read.
+    pub good_bytes: u64,
+    /// Whether the data section ended with its DataEnd record.
+    pub data_end: bool,
+    /// Whether the header record was read.
+    pub header: bool,
+    /// The first problem found.
+    pub error: Option<ScanError>,
+    /// Every stretch that could not be read, in file order (reading went on after each).
+    pub damaged: Vec<DamagedRange>,
+}
+
+impl ScanReport {
+    /// "N messages on T topics in C chunks, up to byte B" — what could be read.
+    pub fn readable(&self) -> String {
+        let n = |n: u64, what: &str| format!("{n} {what}{}", if n == 1 { "" } else { "s" });
+        let where_ = if self.damaged.is_empty() {
+            format!("up to byte {}", self.good_bytes)
+        } else {
+            let ranges: Vec<String> = self
+                .damaged
+                .iter()
+                .map(|d| format!("{}..{}", d.start, d.end))
+                .collect();
+            format!("around the damaged bytes {}", ranges.join(", "))
+        };
+        format!(
+            "{} on {} in {} could be read ({where_})",
+            n(self.messages, "message"),
+            n(self.channels.len() as u64, "topic"),
+            n(self.chunks, "complete chunk"),
+        )
+    }
+}
+
+/// A message as recorded.
+#[derive(Debug, Clone, Copy)]
+pub struct Recorded<'a> {
+    pub channel: &'a ChannelInfo,
+    pub message_type: Option<MessageType>,
+    pub sequence: u32,
+    pub log_time: u64,
+    pub publish_time: u64,
+    pub data: &'a [u8],
+}
+
+/// The summary section's state.
+#[derive(Debug, Clone)]
+pub enum SummaryState {
+    Present(Box<mcap::Summary>),
+    /// No footer or summary (the file was not closed, or was written without one).
+    Missing(String),
+    /// A summary that is there but fails its CRC or does not parse.
+    Corrupt(String),
+}
+
+/// An opened recording: what its scan found, and the file, read again a chunk at a time
+/// by [`Recording::for_each`].
+pub struct Recording {
+    pub path: PathBuf,
+    file: FileBytes,
+    pub scan: ScanReport,
+    pub summary: SummaryState,
+    /// Data section CRC mismatch, if any.
+    pub data_crc_error: Option<String>,
+}
+
+/// A stretch of the data section that could not be read; reading goes on after it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct DamagedRange {
+    /// Byte offset of the record that could not be read.
+    pub start: u64,
+    /// Offset of the next chunk that checks out (header and CRC), where reading went on,
+    /// or the end of the file.
+    pub end: u64,
+    pub reason: String,
+    /// Messages in the range, where the file says: a damaged chunk's message index
+    /// records (they follow it) list its messages. `None`: not knowable from the range.
+    pub messages: Option<u64>,
+}
+
+impl DamagedRange {
+    /// "bytes 120..4711 (37 messages): reason".
+    pub fn describe(&self) -> String {
+        format!(
+            "bytes {}..{} ({}): {}",
+            self.start,
+            self.end,
+            match self.messages {
+                Some(1) => "1 message".to_string(),
+                Some(n) => format!("{n} messages"),
+                None => "an unknown number of messages".to_string(),
+            },
+            self.reason
+        )
+    }
+}
+
+impl Recording {
+    /// Reads `path` and scans it, keeping whatever is damaged as findings ([`Recording::check`]
+    /// turns them into an error).
+    ///
+    /// # Errors
+    /// A file that cannot be read or is not MCAP at all.
+    pub fn open_lenient(path: &Path) -> Result<Self> {
+        let file = FileBytes::open(path)?;
+        let what = format!("recording {}", path.display());
+        let start = file.read_vec(0, MAGIC.len() as u64)?;
+        if start.len() < MAGIC.len() || start[..] != MAGIC[..] {
+            return Err(Error::format(
+                &what,
+                if start.len() < MAGIC.len() {
+                    format!(
+                        "{} bytes, shorter than the 8-byte MCAP magic: not an MCAP file (truncated?); nothing could be read",
+                        start.len()
+                    )
+                } else {
+                    format!(
+                        "does not start with the MCAP magic (first bytes {:02x?}): not an MCAP file; nothing could be read",
+                        &start[..8]
+                    )
+                },
+            ));
+        }
+        let scan = scan(&file, &mut |_, _, _, _| Ok(()))?;
+        if !scan.header {
+            let why = scan
+                .error
+                .as_ref()
+                .map_or("no header record".to_string(), |e| e.reason.clone());
+            return Err(Error::format(
+                &what,
+                format!("the MCAP header record cannot be read: {why}; nothing could be read"),
+            ));
+        }
+        let summary = summary::read_summary(&file)?;
+        Ok(Recording {
+            path: path.to_path_buf(),
+            file,
+            scan,
+            summary,
+            data_crc_error: None,
+        })
+    }
+
+    /// Reads `path` and checks it whole: every record, chunk CRC, data and summary CRC, and
+    /// every schema against this build's messages.
+    ///
+    /// # Errors
+    /// [`Error::Format`] that says what is wrong and what could be read.
+    pub fn open(path: &Path) -> Result<Self> {
+        let r = Self::open_lenient(path)?;
+        r.check()?;
+        Ok(r)
+    }
+
+    /// The problems of a leniently opened file as one error, or `Ok` for a sound file.
+    ///
+    /// # Errors
+    /// [`Error::Format`] that says what is wrong and what could be read.
+    pub fn check(&self) -> Result<()> {
+        let what = format!("recording {}", self.path.display());
+        let readable = self.scan.readable();
+        if let Some(e) = &self.scan.error {
+            return Err(Error::format(
+                &what,
+                format!(
+                    "damaged at byte {}: {}; {readable}; `swrc recover` copies them into a complete file",
+                    e.offset, e.reason
+                ),
+            ));
+        }
+        match &self.summary {
+            SummaryState::Present(s) => {
+                if let Some(st) = &s.stats
+                    && st.message_count != self.scan.messages
+                {
+                    return Err(Error::format(
+                        &what,
+                        format!(
+                            "the summary's statistics count {} messages, the data section holds {}; {readable}",
+                            st.message_count, self.scan.messages
+                        ),
+                    ));
+                }
+                if !s.chunk_indexes.is_empty() && s.chunk_indexes.len() as u64 != self.scan.chunks {
+                    return Err(Error::format(
+                        &what,
+                        format!(
+                            "the summary indexes {} chunks, the data section holds {}; {readable}",
+                            s.chunk_indexes.len(),
+                            self.scan.chunks
+                        ),
+                    ));
+                }
+            }
+            SummaryState::Missing(why) => {
+                return Err(Error::format(
+                    &what,
+                    format!("no summary: {why}; {readable}; `swrc recover` writes a complete file"),
+                ));
+            }
+            SummaryState::Corrupt(why) => {
+                return Err(Error::format(&what, format!("{why}; {readable}")));
+            }
+        }
+        if !self.scan.data_end {
+            return Err(Error::format(
+                &what,
+                format!("the data section has no end record; {readable}"),
+            ));
+        }
+        if self.scan.profile != "ros2" {
+            return Err(Error::format(
+                &what,
+                format!(
+                    "profile '{}', expected ros2 (a ROS 2 recording); {readable}",
+                    self.scan.profile
+                ),
+            ));
+        }
+        for c in self.scan.channels.values() {
+            self.channel_problem(c).map_err(|detail| {
+                Error::format(
+                    &what,
+                    format!(
+                        "topic {}: {detail}; {readable}, {} of them on {} cannot be decoded by this build",
+                        c.topic, c.messages, c.topic
+                    ),
+                )
+            })?;
+        }
+        Ok(())
+    }
+
+    /// The message type of a channel, checking its schema and encoding.
+    ///
+    /// # Errors
+    /// [`Error::Format`] naming the topic and what does not match.
+    pub fn channel_type(&self, c: &ChannelInfo) -> Result<MessageType> {
+        self.channel_problem(c).map_err(|detail| {
+            Error::format(
+                &format!("recording {} topic {}", self.path.display(), c.topic),
+                detail,
+            )
+        })
+    }
+
+    /// The type of a channel, or what is wrong with its encoding or schema.
+    fn channel_problem(&self, c: &ChannelInfo) -> std::result::Result<MessageType, String> {
+        if c.message_encoding != "cdr" {
+            return Err(format!(
+                "message encoding '{}', expected cdr",
+                c.message_encoding
+            ));
+        }
+        let s = self
+            .scan
+            .schemas
+            .get(&c.schema_id)
+            .ok_or_else(|| format!("schema {} is not in the file", c.schema_id))?;
+        check_schema(&s.name, &s.encoding, &s.data).map_err(|e| match e {
+            Error::Format { detail, .. } => format!("schema {detail}"),
+            other => other.to_string(),
+        })
+    }
+
+    /// Calls `f` with every message in file order (the order the recorder received them).
+    ///
+    /// # Errors
+    /// What `f` returns, or a damaged file ([`Recording::check`] first to know in advance).
+    pub fn for_each(&self, mut f: impl FnMut(Recorded<'_>) -> Result<()>) -> Result<()> {
+        let mut cb = |c: &ChannelInfo, ty: Option<MessageType>, h: &MessageHeader, d: &[u8]| {
+            f(Recorded {
+                channel: c,
+                message_type: ty,
+                sequence: h.sequence,
+                log_time: h.log_time,
+                publish_time: h.publish_time,
+                data: d,
+            })
+        };
+        // An error of `f` stops the scan and comes back as it is, not as damage.
+        let r = scan(&self.file, &mut cb)?;
+        match &r.error {
+            Some(e) => Err(Error::format(
+                &format!("recording {}", self.path.display()),
+                format!(
+                    "damaged at byte {}: {}; {}",
+                    e.offset,
+                    e.reason,
+                    r.readable()
+                ),
+            )),
+            None => Ok(()),
+        }
+    }
+
+    /// The metadata record `name`, if the file has one.
+    pub fn metadata(&self, name: &str) -> Option<&BTreeMap<String, String>> {
+        self.scan
+            .metadata
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, m)| m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn readable_says_what_could_be_read() {
+        let mut r = ScanReport {
+            messages: 1,
+            chunks: 1,
+            good_bytes: 100,
+            ..Default::default()
+        };
+        assert_eq!(
+            r.readable(),
+            "1 message on 0 topics in 1 complete chunk could be read (up to byte 100)"
+        );
+        r.messages = 0;
+        r.chunks = 2;
+        assert!(
+            r.readable()
+                .starts_with("0 messages on 0 topics in 2 complete chunks")
+        );
+    }
+}
