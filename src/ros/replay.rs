@@ -5,7 +5,9 @@
 //! is published, so a damaged file or payload stops the replay with the reader's error and
 //! nothing half-sent. Messages go out in `log_time` order (a stable sort of the file order),
 //! each on a typed publisher of its topic (ros2-client publishers are serde-typed), with its
-//! content, headers included, exactly as recorded.
+//! content, headers included, exactly as recorded. A file already in `log_time` order (as
+//! the recorder writes it) is read a second time, a chunk at a time, as it is published, so
+//! memory stays bounded whatever its size; only a file out of order is held decoded.
 //!
 //! Paced replay publishes message i at `t0 + (log_time_i - log_time_0) / rate`: a thread
 //! sleep to shortly before the due time, then a spin, and it reports how late each publish
@@ -120,10 +122,17 @@ pub struct PlannedMessage {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReplayPlan {
     pub topics: Vec<ReplayTopic>,
-    /// Messages sorted by `log_time` (stable: ties keep the file order).
+    /// Messages sorted by `log_time` (stable: ties keep the file order). Empty where
+    /// [`ReplayPlan::survey`] found them in order in the file: they are read as published.
     pub messages: Vec<PlannedMessage>,
     /// The remaps applied, `from -> to`.
     pub remaps: BTreeMap<String, String>,
+    /// Messages to publish (held in `messages` or not).
+    pub count: u64,
+    /// `log_time` of the first and the last message to publish.
+    pub log_times: Option<(u64, u64)>,
+    /// The index into `topics` of each replayed recorded topic.
+    index_of: BTreeMap<String, usize>,
 }
 
 /// Parses a `--remap from:=to` rule: two absolute, valid topic names.
@@ -150,12 +159,136 @@ pub fn parse_remap(rule: &str) -> Result<(String, String)> {
 
 impl ReplayPlan {
     /// Picks the topics (`selected`, or every recorded topic when empty), applies the remaps
-    /// and decodes every message of the picked topics.
+    /// and decodes every message of the picked topics, holding them all.
     ///
     /// # Errors
     /// A topic or remap that names no recorded topic (the error lists them), remaps that put
     /// two types on one topic, a payload that does not decode, or a damaged file.
     pub fn build(
+        rec: &Recording,
+        selected: &[String],
+        remaps: &[(String, String)],
+    ) -> Result<Self> {
+        let mut plan = Self::topics_of(rec, selected, remaps)?;
+        let mut messages = Vec::new();
+        plan.each_message(rec, |pm| {
+            messages.push(pm);
+            Ok(())
+        })?;
+        messages.sort_by_key(|m| m.log_time);
+        plan.count_in(messages.iter());
+        plan.messages = messages;
+        Ok(plan)
+    }
+
+    /// As [`ReplayPlan::build`], holding no message where the file has them in `log_time`
+    /// order (each is decoded and counted, then dropped; [`ReplayPlan::messages_from`]
+    /// reads them again as they are published).
+    ///
+    /// # Errors
+    /// As [`ReplayPlan::build`].
+    pub fn survey(
+        rec: &Recording,
+        selected: &[String],
+        remaps: &[(String, String)],
+    ) -> Result<Self> {
+        let mut plan = Self::topics_of(rec, selected, remaps)?;
+        let (mut counts, mut previous, mut in_order) = (vec![0u64; plan.topics.len()], None, true);
+        let mut log_times = None;
+        plan.each_message(rec, |pm| {
+            counts[pm.topic] += 1;
+            in_order &= previous.is_none_or(|p| p <= pm.log_time);
+            previous = Some(pm.log_time);
+            let first = log_times.map_or(pm.log_time, |(a, _)| a);
+            log_times = Some((first, pm.log_time));
+            Ok(())
+        })?;
+        if !in_order {
+            return Self::build(rec, selected, remaps);
+        }
+        for (t, n) in plan.topics.iter_mut().zip(counts) {
+            t.messages = n;
+        }
+        plan.count = plan.topics.iter().map(|t| t.messages).sum();
+        plan.log_times = log_times;
+        Ok(plan)
+    }
+
+    /// The messages to publish, in order: the held ones, or (a plan of
+    /// [`ReplayPlan::survey`] that holds none) read from `rec` a chunk at a time by a
+    /// reading thread, a bounded queue ahead of the publisher.
+    pub fn messages_from(
+        &mut self,
+        rec: Recording,
+    ) -> Box<dyn Iterator<Item = Result<PlannedMessage>>> {
+        if !self.messages.is_empty() || self.count == 0 {
+            return Box::new(std::mem::take(&mut self.messages).into_iter().map(Ok));
+        }
+        let (tx, rx) = std::sync::mpsc::sync_channel(1024);
+        let plan = ReplayPlan {
+            messages: Vec::new(),
+            ..self.clone()
+        };
+        std::thread::spawn(move || {
+            let sent = plan.each_message(&rec, |pm| {
+                // A closed queue: the replay stopped; so does the reading.
+                tx.send(Ok(pm))
+                    .map_err(|_| Error::format("replay", "the publisher stopped"))
+            });
+            if let Err(e) = sent {
+                let _ = tx.send(Err(e));
+            }
+        });
+        Box::new(rx.into_iter())
+    }
+
+    /// Adds the messages to the topics' counts, the plan's count and its time span.
+    fn count_in<'a>(&mut self, messages: impl Iterator<Item = &'a PlannedMessage>) {
+        for m in messages {
+            self.topics[m.topic].messages += 1;
+            self.count += 1;
+            self.log_times = Some(match self.log_times {
+                Some((a, b)) => (a.min(m.log_time), b.max(m.log_time)),
+                None => (m.log_time, m.log_time),
+            });
+        }
+    }
+
+    /// Decodes every message of the plan's topics, in file order, into `f`.
+    ///
+    /// # Errors
+    /// A payload that does not decode, a damaged file, or what `f` returns.
+    fn each_message(
+        &self,
+        rec: &Recording,
+        mut f: impl FnMut(PlannedMessage) -> Result<()>,
+    ) -> Result<()> {
+        let what = format!("recording {}", rec.path.display());
+        let mut ordinal = 0u64;
+        rec.for_each(|m| {
+            ordinal += 1;
+            let Some(&i) = self.index_of.get(&m.channel.topic) else {
+                return Ok(());
+            };
+            let message = self.topics[i].message_type.decode(m.data).map_err(|e| {
+                Error::format(
+                    &format!("{what} topic {}", m.channel.topic),
+                    format!(
+                        "message {ordinal} of the file (sequence {}, log_time {}): {e}",
+                        m.sequence, m.log_time
+                    ),
+                )
+            })?;
+            f(PlannedMessage {
+                topic: i,
+                log_time: m.log_time,
+                message,
+            })
+        })
+    }
+
+    /// The plan's topics, remaps and index, without messages.
+    fn topics_of(
         rec: &Recording,
         selected: &[String],
         remaps: &[(String, String)],
@@ -263,43 +396,21 @@ impl ReplayPlan {
                 }
             }
         }
-        let mut messages = Vec::new();
-        let mut ordinal = 0u64;
-        rec.for_each(|m| {
-            ordinal += 1;
-            let Some(&i) = index_of.get(&m.channel.topic) else {
-                return Ok(());
-            };
-            let message = topics[i].message_type.decode(m.data).map_err(|e| {
-                Error::format(
-                    &format!("{what} topic {}", m.channel.topic),
-                    format!(
-                        "message {ordinal} of the file (sequence {}, log_time {}): {e}",
-                        m.sequence, m.log_time
-                    ),
-                )
-            })?;
-            topics[i].messages += 1;
-            messages.push(PlannedMessage {
-                topic: i,
-                log_time: m.log_time,
-                message,
-            });
-            Ok(())
-        })?;
-        messages.sort_by_key(|m| m.log_time);
         Ok(ReplayPlan {
             topics,
-            messages,
+            messages: Vec::new(),
             remaps: remap_of,
+            count: 0,
+            log_times: None,
+            index_of,
         })
     }
 
     /// Recorded time from the first to the last message, in seconds.
     pub fn recorded_s(&self) -> f64 {
-        match (self.messages.first(), self.messages.last()) {
-            (Some(a), Some(b)) => b.log_time.saturating_sub(a.log_time) as f64 * 1e-9,
-            _ => 0.0,
+        match self.log_times {
+            Some((a, b)) => b.saturating_sub(a) as f64 * 1e-9,
+            None => 0.0,
         }
     }
 
@@ -548,11 +659,9 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
         .iter()
         .map(|r| parse_remap(r))
         .collect::<Result<Vec<_>>>()?;
-    let plan = {
-        let rec = Recording::open(&args.file)?;
-        ReplayPlan::build(&rec, &args.topics, &remaps)?
-    };
-    if plan.messages.is_empty() {
+    let rec = Recording::open(&args.file)?;
+    let plan = ReplayPlan::survey(&rec, &args.topics, &remaps)?;
+    if plan.count == 0 {
         return Err(Error::format(
             &format!("recording {}", args.file.display()),
             format!(
@@ -585,7 +694,7 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
     }
     let rt = runtime()?;
     let _guard = rt.enter();
-    let report = replay(&rt, plan, rate, args)?;
+    let report = replay(&rt, plan, rec, rate, args)?;
     println!("{report}");
     if args.json {
         println!(
@@ -598,7 +707,8 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
 
 fn replay(
     rt: &tokio::runtime::Runtime,
-    plan: ReplayPlan,
+    mut plan: ReplayPlan,
+    rec: Recording,
     rate: Option<f64>,
     args: &ReplayArgs,
 ) -> Result<ReplayReport> {
@@ -670,7 +780,7 @@ fn replay(
             .collect();
         node.log(&format!(
             "{} messages from {}; waiting up to {} s for subscribers on {}",
-            plan.messages.len(),
+            plan.count,
             args.file.display(),
             args.wait,
             names.join(", ")
@@ -720,7 +830,7 @@ fn replay(
         .collect();
     node.log(&format!(
         "replaying {} messages {}{}",
-        plan.messages.len(),
+        plan.count,
         match rate {
             Some(r) => format!("at rate {r}"),
             None => "as fast as the graph takes them".into(),
@@ -734,19 +844,20 @@ fn replay(
 
     let mut counts = vec![0u64; plan.topics.len()];
     let mut timing = Vec::with_capacity(if rate.is_some() {
-        plan.messages.len()
+        usize::try_from(plan.count).unwrap_or(0)
     } else {
         0
     });
     let mut intervals = Vec::with_capacity(timing.capacity());
     let (mut credit_waits, mut blocked) = (0u64, 0u64);
     let mut interrupted = false;
-    let lt0 = plan.messages[0].log_time;
+    let lt0 = plan.log_times.map_or(0, |(a, _)| a);
     let recorded_s = plan.recorded_s();
     let mut previous: Option<(Instant, u64)> = None;
     let t0 = Instant::now();
     let mut t_end = t0;
-    for pm in plan.messages {
+    for pm in plan.messages_from(rec) {
+        let pm = pm?;
         if stop.load(Ordering::Relaxed) {
             interrupted = true;
             break;
@@ -940,6 +1051,33 @@ mod tests {
     }
 
     /// A file in a directory of this test process (removed when the test ends).
+    #[test]
+    fn a_survey_holds_nothing_for_a_file_in_order_and_streams_the_same_messages() {
+        let p = tmp("survey.mcap");
+        write(&p, 5);
+        let rec = Recording::open(&p).unwrap();
+        // Targets are recorded after the signals they precede in log_time: out of order,
+        // so the survey holds them, sorted, as build does.
+        assert_eq!(
+            ReplayPlan::survey(&rec, &[], &[]).unwrap(),
+            ReplayPlan::build(&rec, &[], &[]).unwrap()
+        );
+        let sel = vec!["/a/signal".to_string()];
+        let held = ReplayPlan::build(&rec, &sel, &[]).unwrap();
+        let mut plan = ReplayPlan::survey(&rec, &sel, &[]).unwrap();
+        assert!(plan.messages.is_empty());
+        assert_eq!((plan.count, plan.log_times), (held.count, held.log_times));
+        assert_eq!(plan.topics, held.topics);
+        assert_eq!(plan.recorded_s(), held.recorded_s());
+        let streamed: Vec<PlannedMessage> = plan
+            .messages_from(Recording::open(&p).unwrap())
+            .collect::<Result<_>>()
+            .unwrap();
+        assert_eq!(streamed, held.messages);
+        drop(rec);
+        remove(&[&p]);
+    }
+
     fn tmp(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("swrc-replay-unit-{}", std::process::id()));
         std::fs::create_dir_all(&d).unwrap();
