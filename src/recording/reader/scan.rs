@@ -608,6 +608,67 @@ mod tests {
         }
     }
 
+    /// `size` bytes, zero but for the pieces placed at their offsets: never held whole.
+    struct Sparse {
+        pieces: Vec<(u64, Vec<u8>)>,
+        size: u64,
+    }
+
+    impl Bytes for Sparse {
+        fn size(&self) -> u64 {
+            self.size
+        }
+
+        fn name(&self) -> String {
+            "sparse".into()
+        }
+
+        fn read_at(&self, offset: u64, buf: &mut [u8]) -> std::io::Result<()> {
+            buf.fill(0);
+            for (at, piece) in &self.pieces {
+                for (i, &b) in piece.iter().enumerate() {
+                    let k = at + i as u64;
+                    if (offset..offset + buf.len() as u64).contains(&k) {
+                        buf[(k - offset) as usize] = b;
+                    }
+                }
+            }
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn records_over_the_cap_are_never_read_whole() {
+        let big = RECORD_CAP + 1;
+        let mut start = MAGIC.to_vec();
+        // Header record: profile "ros2", library "x".
+        start.extend([0x01, 13, 0, 0, 0, 0, 0, 0, 0]);
+        start.extend([4, 0, 0, 0, b'r', b'o', b's', b'2', 1, 0, 0, 0, b'x']);
+        // An attachment over the cap (skipped), then a message over it (a damaged length).
+        let attachment = start.len() as u64;
+        start.push(0x09);
+        start.extend(big.to_le_bytes());
+        let message = attachment + 9 + big;
+        let mut head = vec![0x05];
+        head.extend(big.to_le_bytes());
+        let src = Sparse {
+            pieces: vec![(0, start), (message, head)],
+            size: message + 9 + big,
+        };
+        let r = scan(&src, &mut |_, _, _, _| Ok(())).unwrap();
+        assert!(r.header);
+        assert_eq!(r.damaged.len(), 1, "{:?}", r.damaged);
+        let d = &r.damaged[0];
+        assert_eq!((d.start, d.end), (message, src.size));
+        assert!(
+            d.reason.contains("any record outside a chunk"),
+            "{}",
+            d.reason
+        );
+        assert_eq!(d.messages, Some(1));
+        assert_eq!(r.good_bytes, message);
+    }
+
     #[test]
     fn scan_needs_the_header_first() {
         let mut buf = MAGIC.to_vec();
