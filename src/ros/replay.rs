@@ -5,7 +5,9 @@
 //! is published, so a damaged file or payload stops the replay with the reader's error and
 //! nothing half-sent. Messages go out in `log_time` order (a stable sort of the file order),
 //! each on a typed publisher of its topic (ros2-client publishers are serde-typed), with its
-//! content, headers included, exactly as recorded.
+//! content, headers included, exactly as recorded. A file already in `log_time` order (as
+//! the recorder writes it) is read a second time, a chunk at a time, as it is published, so
+//! memory stays bounded whatever its size; only a file out of order is held decoded.
 //!
 //! Paced replay publishes message i at `t0 + (log_time_i - log_time_0) / rate`: a thread
 //! sleep to shortly before the due time, then a spin, and it reports how late each publish
@@ -16,7 +18,11 @@
 //! `accept_until` (FLOW_WINDOW steps before the first status arrives). Other topics, and
 //! every topic without such a readout, rely on the reliable writers' back-pressure.
 
-use crate::launch::ros_args::{RosArgs, validate_topic_name};
+mod plan;
+
+pub use plan::{PlannedMessage, ReplayPlan, ReplayTopic, parse_remap};
+
+use crate::launch::ros_args::RosArgs;
 use crate::recording::{AnyMessage, MessageType, Recording};
 use crate::ros::node::{RosNode, runtime, shutdown_signal, status_qos, stream_qos};
 use crate::ros::pairing::{Credit, Verdict, gid_text};
@@ -26,6 +32,7 @@ use crate::wire::msgs::{
 };
 use crate::{Error, Result};
 use futures::StreamExt;
+use plan::is_data_type;
 use ros2_client::qos::WhenFull;
 use ros2_client::{Publisher, QosProfile, WriteError};
 use serde::Serialize;
@@ -80,262 +87,6 @@ const SETTLE: Duration = Duration::from_millis(300);
 
 /// A stall on a credit longer than this is reported once on stderr.
 const STALL_NOTICE: Duration = Duration::from_secs(5);
-
-/// One published topic of a replay.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ReplayTopic {
-    /// The name it is published under (after remaps).
-    pub topic: String,
-    /// The recorded topics published on it (one, unless remaps merge topics).
-    pub recorded: Vec<String>,
-    pub message_type: MessageType,
-    /// Messages to publish.
-    pub messages: u64,
-}
-
-impl ReplayTopic {
-    /// Data topics (Signal, CurrentWaveform, ContactReadout) travel on the deep, reliable
-    /// stream profile and must have a subscriber before the replay starts.
-    pub fn is_data(&self) -> bool {
-        is_data_type(self.message_type)
-    }
-}
-
-fn is_data_type(t: MessageType) -> bool {
-    matches!(
-        t,
-        MessageType::Signal | MessageType::CurrentWaveform | MessageType::ContactReadout
-    )
-}
-
-/// One message to publish.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PlannedMessage {
-    /// Index into [`ReplayPlan::topics`].
-    pub topic: usize,
-    pub log_time: u64,
-    pub message: AnyMessage,
-}
-
-/// What a replay publishes, decoded and in order.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ReplayPlan {
-    pub topics: Vec<ReplayTopic>,
-    /// Messages sorted by `log_time` (stable: ties keep the file order).
-    pub messages: Vec<PlannedMessage>,
-    /// The remaps applied, `from -> to`.
-    pub remaps: BTreeMap<String, String>,
-}
-
-/// Parses a `--remap from:=to` rule: two absolute, valid topic names.
-///
-/// # Errors
-/// [`Error::InvalidParameter`] naming the rule and what is wrong with it.
-pub fn parse_remap(rule: &str) -> Result<(String, String)> {
-    const FORM: &str = "from:=to with absolute topic names, e.g. /spinwave/signal:=/other/signal";
-    let Some((from, to)) = rule.split_once(":=") else {
-        return Err(Error::invalid("--remap", format!("'{rule}'"), FORM));
-    };
-    for name in [from, to] {
-        if !name.starts_with('/') {
-            return Err(Error::invalid(
-                "--remap",
-                format!("'{rule}'"),
-                &format!("{FORM} ('{name}' is not absolute)"),
-            ));
-        }
-        validate_topic_name(name).map_err(|e| Error::format(&format!("--remap {rule}"), e))?;
-    }
-    Ok((from.to_string(), to.to_string()))
-}
-
-impl ReplayPlan {
-    /// Picks the topics (`selected`, or every recorded topic when empty), applies the remaps
-    /// and decodes every message of the picked topics.
-    ///
-    /// # Errors
-    /// A topic or remap that names no recorded topic (the error lists them), remaps that put
-    /// two types on one topic, a payload that does not decode, or a damaged file.
-    pub fn build(
-        rec: &Recording,
-        selected: &[String],
-        remaps: &[(String, String)],
-    ) -> Result<Self> {
-        let what = format!("recording {}", rec.path.display());
-        // Recorded topics and their types; a topic on several channels must keep its type.
-        let mut recorded: BTreeMap<String, MessageType> = BTreeMap::new();
-        for c in rec.scan.channels.values() {
-            let ty = rec.channel_type(c)?;
-            if let Some(old) = recorded.insert(c.topic.clone(), ty)
-                && old != ty
-            {
-                return Err(Error::format(
-                    &what,
-                    format!(
-                        "topic {} is recorded on channels of two types ({} and {})",
-                        c.topic,
-                        old.schema_name(),
-                        ty.schema_name()
-                    ),
-                ));
-            }
-        }
-        let listing = || {
-            if recorded.is_empty() {
-                "the recording has no topics".to_string()
-            } else {
-                format!(
-                    "recorded topics: {}",
-                    recorded.keys().cloned().collect::<Vec<_>>().join(", ")
-                )
-            }
-        };
-        let mut picked: Vec<String> = Vec::new();
-        if selected.is_empty() {
-            picked.extend(recorded.keys().cloned());
-        } else {
-            for t in selected {
-                if !recorded.contains_key(t) {
-                    return Err(Error::invalid(
-                        "--topics",
-                        t,
-                        &format!("a topic of the recording ({})", listing()),
-                    ));
-                }
-                if !picked.contains(t) {
-                    picked.push(t.clone());
-                }
-            }
-        }
-        let mut remap_of: BTreeMap<String, String> = BTreeMap::new();
-        for (from, to) in remaps {
-            if !picked.contains(from) {
-                return Err(Error::invalid(
-                    "--remap",
-                    format!("{from}:={to}"),
-                    &format!(
-                        "a rule whose left side is a replayed topic ({})",
-                        if selected.is_empty() {
-                            listing()
-                        } else {
-                            format!("replayed topics: {}", picked.join(", "))
-                        }
-                    ),
-                ));
-            }
-            if remap_of.insert(from.clone(), to.clone()).is_some() {
-                return Err(Error::invalid(
-                    "--remap",
-                    format!("{from}:={to}"),
-                    &format!("one rule per topic ({from} is remapped twice)"),
-                ));
-            }
-        }
-        // Published topics, in the order the recorded topics were picked.
-        let mut topics: Vec<ReplayTopic> = Vec::new();
-        let mut index_of: BTreeMap<String, usize> = BTreeMap::new();
-        for t in &picked {
-            let ty = recorded[t];
-            let out = remap_of.get(t).cloned().unwrap_or_else(|| t.clone());
-            match topics.iter_mut().position(|o| o.topic == out) {
-                Some(i) => {
-                    if topics[i].message_type != ty {
-                        return Err(Error::format(
-                            "--remap",
-                            format!(
-                                "{t} ({}) and {} ({}) would both be published on {out}",
-                                ty.schema_name(),
-                                topics[i].recorded.join(", "),
-                                topics[i].message_type.schema_name()
-                            ),
-                        ));
-                    }
-                    topics[i].recorded.push(t.clone());
-                    index_of.insert(t.clone(), i);
-                }
-                None => {
-                    index_of.insert(t.clone(), topics.len());
-                    topics.push(ReplayTopic {
-                        topic: out,
-                        recorded: vec![t.clone()],
-                        message_type: ty,
-                        messages: 0,
-                    });
-                }
-            }
-        }
-        let mut messages = Vec::new();
-        let mut ordinal = 0u64;
-        rec.for_each(|m| {
-            ordinal += 1;
-            let Some(&i) = index_of.get(&m.channel.topic) else {
-                return Ok(());
-            };
-            let message = topics[i].message_type.decode(m.data).map_err(|e| {
-                Error::format(
-                    &format!("{what} topic {}", m.channel.topic),
-                    format!(
-                        "message {ordinal} of the file (sequence {}, log_time {}): {e}",
-                        m.sequence, m.log_time
-                    ),
-                )
-            })?;
-            topics[i].messages += 1;
-            messages.push(PlannedMessage {
-                topic: i,
-                log_time: m.log_time,
-                message,
-            });
-            Ok(())
-        })?;
-        messages.sort_by_key(|m| m.log_time);
-        Ok(ReplayPlan {
-            topics,
-            messages,
-            remaps: remap_of,
-        })
-    }
-
-    /// Recorded time from the first to the last message, in seconds.
-    pub fn recorded_s(&self) -> f64 {
-        match (self.messages.first(), self.messages.last()) {
-            (Some(a), Some(b)) => b.log_time.saturating_sub(a.log_time) as f64 * 1e-9,
-            _ => 0.0,
-        }
-    }
-
-    /// The flow-control credits `--max` may follow: for every published `<ns>/signal` of
-    /// type Signal whose `<ns>/readout_status` is not itself replayed, that status topic and
-    /// the indexes of the topics it gates (`<ns>/signal` and, if replayed, `<ns>/target`).
-    pub fn credit_gates(&self) -> Vec<(String, Vec<usize>)> {
-        let mut gates = Vec::new();
-        for t in &self.topics {
-            let Some(ns) = t.topic.strip_suffix("/signal") else {
-                continue;
-            };
-            if t.message_type != MessageType::Signal {
-                continue;
-            }
-            let status = format!("{ns}/readout_status");
-            if self.topics.iter().any(|o| o.topic == status) {
-                // We would be hearing our own replayed statuses.
-                continue;
-            }
-            let gated = self
-                .topics
-                .iter()
-                .enumerate()
-                .filter(|(_, o)| {
-                    o.message_type == MessageType::Signal
-                        && (o.topic == format!("{ns}/signal") || o.topic == format!("{ns}/target"))
-                })
-                .map(|(i, _)| i)
-                .collect();
-            gates.push((status, gated));
-        }
-        gates
-    }
-}
 
 /// Quantile `q` (nearest rank) of `v`, which must be sorted; `None` when empty.
 pub fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
@@ -549,11 +300,9 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
         .iter()
         .map(|r| parse_remap(r))
         .collect::<Result<Vec<_>>>()?;
-    let plan = {
-        let rec = Recording::open(&args.file)?;
-        ReplayPlan::build(&rec, &args.topics, &remaps)?
-    };
-    if plan.messages.is_empty() {
+    let rec = Recording::open(&args.file)?;
+    let plan = ReplayPlan::survey(&rec, &args.topics, &remaps)?;
+    if plan.count == 0 {
         return Err(Error::format(
             &format!("recording {}", args.file.display()),
             format!(
@@ -586,7 +335,7 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
     }
     let rt = runtime()?;
     let _guard = rt.enter();
-    let report = replay(&rt, plan, rate, args)?;
+    let report = replay(&rt, plan, rec, rate, args)?;
     println!("{report}");
     if args.json {
         println!(
@@ -599,7 +348,8 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
 
 fn replay(
     rt: &tokio::runtime::Runtime,
-    plan: ReplayPlan,
+    mut plan: ReplayPlan,
+    rec: Recording,
     rate: Option<f64>,
     args: &ReplayArgs,
 ) -> Result<ReplayReport> {
@@ -671,7 +421,7 @@ fn replay(
             .collect();
         node.log(&format!(
             "{} messages from {}; waiting up to {} s for subscribers on {}",
-            plan.messages.len(),
+            plan.count,
             args.file.display(),
             args.wait,
             names.join(", ")
@@ -721,7 +471,7 @@ fn replay(
         .collect();
     node.log(&format!(
         "replaying {} messages {}{}",
-        plan.messages.len(),
+        plan.count,
         match rate {
             Some(r) => format!("at rate {r}"),
             None => "as fast as the graph takes them".into(),
@@ -735,19 +485,20 @@ fn replay(
 
     let mut counts = vec![0u64; plan.topics.len()];
     let mut timing = Vec::with_capacity(if rate.is_some() {
-        plan.messages.len()
+        usize::try_from(plan.count).unwrap_or(0)
     } else {
         0
     });
     let mut intervals = Vec::with_capacity(timing.capacity());
     let (mut credit_waits, mut blocked) = (0u64, 0u64);
     let mut interrupted = false;
-    let lt0 = plan.messages[0].log_time;
+    let lt0 = plan.log_times.map_or(0, |(a, _)| a);
     let recorded_s = plan.recorded_s();
     let mut previous: Option<(Instant, u64)> = None;
     let t0 = Instant::now();
     let mut t_end = t0;
-    for pm in plan.messages {
+    for pm in plan.messages_from(rec) {
+        let pm = pm?;
         if stop.load(Ordering::Relaxed) {
             interrupted = true;
             break;
@@ -941,6 +692,33 @@ mod tests {
     }
 
     /// A file in a directory of this test process (removed when the test ends).
+    #[test]
+    fn a_survey_holds_nothing_for_a_file_in_order_and_streams_the_same_messages() {
+        let p = tmp("survey.mcap");
+        write(&p, 5);
+        let rec = Recording::open(&p).unwrap();
+        // Targets are recorded after the signals they precede in log_time: out of order,
+        // so the survey holds them, sorted, as build does.
+        assert_eq!(
+            ReplayPlan::survey(&rec, &[], &[]).unwrap(),
+            ReplayPlan::build(&rec, &[], &[]).unwrap()
+        );
+        let sel = vec!["/a/signal".to_string()];
+        let held = ReplayPlan::build(&rec, &sel, &[]).unwrap();
+        let mut plan = ReplayPlan::survey(&rec, &sel, &[]).unwrap();
+        assert!(plan.messages.is_empty());
+        assert_eq!((plan.count, plan.log_times), (held.count, held.log_times));
+        assert_eq!(plan.topics, held.topics);
+        assert_eq!(plan.recorded_s(), held.recorded_s());
+        let streamed: Vec<PlannedMessage> = plan
+            .messages_from(Recording::open(&p).unwrap())
+            .collect::<Result<_>>()
+            .unwrap();
+        assert_eq!(streamed, held.messages);
+        drop(rec);
+        remove(&[&p]);
+    }
+
     fn tmp(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("swrc-replay-unit-{}", std::process::id()));
         std::fs::create_dir_all(&d).unwrap();
