@@ -12,6 +12,7 @@ pub mod linalg;
 pub mod micromag;
 pub mod physics;
 pub mod plot;
+pub mod protocol;
 pub mod recording;
 pub mod reservoir;
 pub mod response;

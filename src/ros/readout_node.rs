@@ -473,7 +473,7 @@ fn write_plot(core: &ReadoutCore, cfg: &crate::config::RunConfig, path: &str) ->
 }
 
 async fn publish_status(publisher: &ros2_client::Publisher<ReadoutStatus>, core: &ReadoutCore) {
-    let mut s = core.status.clone();
+    let mut s = core.status_message();
     s.header = Header::now("reservoir_readout");
     s.accept_until = core.accept_until();
     if let Err(e) = publisher.async_publish(s).await {

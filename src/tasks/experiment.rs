@@ -5,10 +5,13 @@
 use crate::config::RunConfig;
 use crate::device::Device;
 use crate::kernel::device::{KernelDevice, KernelSpec};
-use crate::linalg::LstsqBasis;
+use crate::linalg::LinearReadout;
 use crate::micromag::LlgDevice;
+use crate::protocol::schedule::Schedule;
+use crate::protocol::stream::task_encoder;
+use crate::protocol::trainer::{Fit, Fitted, Lstsq};
 use crate::reservoir::Reservoir;
-use crate::reservoir::mask::{Mask, MaskValues};
+use crate::reservoir::mask::MaskValues;
 use crate::response::device::ResponseDevice;
 use crate::tasks::capacity::{self, IpcOptions, MemoryCapacityOptions, StepBlock};
 use crate::tasks::{metrics, narma};
@@ -165,10 +168,8 @@ pub fn build_reservoir(
     n_masks: usize,
 ) -> Result<(Reservoir, DeviceInfo)> {
     let (device, info) = build_device(cfg)?;
-    let masks = (0..n_masks as u64)
-        .map(|s| Mask::random(cfg.np, cfg.nv, values, cfg.seed, s))
-        .collect::<Result<Vec<_>>>()?;
-    let res = Reservoir::new(device, masks, cfg.current_per_input(), cfg.features()?)?;
+    let encoder = task_encoder(cfg, values, n_masks)?;
+    let res = Reservoir::new(device, encoder, cfg.features()?)?;
     Ok((res, info))
 }
 
@@ -198,14 +199,16 @@ struct Blocks {
 fn drive(cfg: &RunConfig, u: &[f64], with_test: bool, exact_streaming: bool) -> Result<Blocks> {
     let (mut res, info) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
     res.device_mut().set_fast_paths(!exact_streaming);
-    let (b, tr, te) = (cfg.burn_in, cfg.train, if with_test { cfg.test } else { 0 });
-    let x = res.run_scalar(&u[..b + tr + te])?;
+    let schedule = Schedule::blocks(cfg);
+    let (train, test) = (schedule.train_range(), schedule.test_range());
+    let end = if with_test { test.end } else { train.end };
+    let x = res.run_scalar(&u[..end])?;
     if let Some(note) = res.device().cost_report() {
         eprintln!("{note}");
     }
     Ok(Blocks {
-        train: x.rows(b, tr).into_owned(),
-        test: x.rows(b + tr, te).into_owned(),
+        train: x.rows(train.start, train.len()).into_owned(),
+        test: x.rows(train.end, end - train.end).into_owned(),
         n_features: res.n_features(),
         info,
     })
@@ -251,7 +254,7 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
         info,
     } = drive(cfg, &u, true, true)?;
     let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
-    let (basis, readout) = fit_narma10(cfg, &y, &xtr)?;
+    let Fitted { readout, rank } = fit_narma10(cfg, &y, &xtr)?;
     let fit: Vec<f64> = readout.predict(&xtr)?.column(0).iter().copied().collect();
     let train_nrmse = metrics::nrmse(&fit, &y[b + 1..b + tr + 1])?;
     let pred = readout.predict(&xte)?;
@@ -262,7 +265,7 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
         nrmse: metrics::nrmse(&pred, truth)?,
         nrmse_paper: metrics::nrmse_paper(&pred, truth)?,
         train_nrmse,
-        rank: basis.rank(),
+        rank: rank.unwrap_or(0),
         rcond: cfg.rcond,
         input_redraws: redraws,
         n_features,
@@ -273,15 +276,12 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
 }
 
 /// The least-squares readout of the NARMA10 target Y_{n+1} from the training features.
-fn fit_narma10(
-    cfg: &RunConfig,
-    y: &[f64],
-    xtr: &DMatrix<f64>,
-) -> Result<(LstsqBasis, crate::linalg::LinearReadout)> {
+fn fit_narma10(cfg: &RunConfig, y: &[f64], xtr: &DMatrix<f64>) -> Result<Fitted> {
     let (b, tr) = (cfg.burn_in, cfg.train);
-    let basis = LstsqBasis::new(xtr, cfg.rcond)?;
-    let readout = basis.solve(&DMatrix::from_column_slice(tr, 1, &y[b + 1..b + tr + 1]))?;
-    Ok((basis, readout))
+    Lstsq { rcond: cfg.rcond }.fit(
+        xtr,
+        &DMatrix::from_column_slice(tr, 1, &y[b + 1..b + tr + 1]),
+    )
 }
 
 /// Input, NARMA10 target and the number of redraws; inputs whose recursion diverges are
@@ -380,7 +380,7 @@ pub fn narma10_and_mc(cfg: &RunConfig) -> Result<(f64, f64)> {
     let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
     let (u, y, _) = narma_series(cfg)?;
     let x = drive(cfg, &u, true, true)?;
-    let (_, readout) = fit_narma10(cfg, &y, &x.train)?;
+    let readout: LinearReadout = fit_narma10(cfg, &y, &x.train)?.readout;
     let pred: Vec<f64> = readout
         .predict(&x.test)?
         .column(0)

@@ -9,42 +9,22 @@
 //! the training window, in Lyapunov times (lambda_max = 0.9056).
 
 use crate::config::RunConfig;
-use crate::linalg::{LinearReadout, LstsqBasis};
+use crate::linalg::LinearReadout;
+use crate::protocol::scoring::{self, FreeRun, FreeRunStep};
+use crate::protocol::stream::LORENZ_INPUT_WIDTH;
+use crate::protocol::trainer::{Fit, StandardisedRidge};
 use crate::reservoir::mask::MaskValues;
-use crate::reservoir::readout::RidgeStats;
 use crate::tasks::experiment::{RunHeader, build_reservoir};
 use crate::tasks::lorenz_system::{LorenzParams, integrate, random_initial_condition};
+use crate::tasks::metrics;
 use crate::{Error, Result};
 use nalgebra::DMatrix;
 use serde::Serialize;
 
-/// Largest Lyapunov exponent of Lorenz-63 used to express the VPT.
-pub const LAMBDA_MAX: f64 = 0.9056;
-/// Integration step of the truth and the input step, model time units.
-pub const DT: f64 = 0.025;
-/// Steps that relax the device, [-60, -50].
-pub const RELAX_STEPS: usize = 400;
-/// Teacher-forced training steps, (-50, 0].
-pub const TRAIN_STEPS: usize = 2000;
-/// Closed-loop steps, (0, 75].
-pub const PREDICT_STEPS: usize = 3000;
-/// Relax plus training steps: the input at this step (A(0)) is the last one from the truth.
-pub const TEACHER_STEPS: usize = RELAX_STEPS + TRAIN_STEPS;
-/// Input steps of one trajectory.
-pub const EPISODE_STEPS: usize = RELAX_STEPS + TRAIN_STEPS + PREDICT_STEPS;
-
-/// One trajectory's closed-loop run.
-#[derive(Debug, Clone, Serialize)]
-pub struct LorenzTrajectory {
-    pub vpt_lyapunov: f64,
-    /// Truth and free run over the prediction window, (A1, A2, A3) per step.
-    #[serde(skip)]
-    pub truth: Vec<[f64; 3]>,
-    #[serde(skip)]
-    pub free_run: Vec<[f64; 3]>,
-    /// One-step (teacher-forced) training NRMSE per variable.
-    pub train_nrmse: [f64; 3],
-}
+pub use crate::protocol::schedule::{
+    DT, EPISODE_STEPS, LAMBDA_MAX, PREDICT_STEPS, RELAX_STEPS, TEACHER_STEPS, TRAIN_STEPS,
+};
+pub use crate::protocol::scoring::LorenzTrajectory;
 
 /// Lorenz figures.
 #[derive(Debug, Clone, Serialize)]
@@ -85,13 +65,7 @@ pub fn run_lorenz(cfg: &RunConfig) -> Result<LorenzReport> {
         rank = r;
         n_features = n;
     }
-    let mut sorted = each.clone();
-    sorted.sort_by(f64::total_cmp);
-    let median = if sorted.len() % 2 == 1 {
-        sorted[sorted.len() / 2]
-    } else {
-        0.5 * (sorted[sorted.len() / 2 - 1] + sorted[sorted.len() / 2])
-    };
+    let median = metrics::median(each.clone());
     let header = header.ok_or_else(|| Error::invalid("lorenz_trajectories", 0, "at least 1"))?;
     Ok(LorenzReport {
         header,
@@ -109,53 +83,27 @@ pub fn run_lorenz(cfg: &RunConfig) -> Result<LorenzReport> {
 
 fn run_one(cfg: &RunConfig, ic_seed: u64) -> Result<(LorenzTrajectory, RunHeader, usize, usize)> {
     let (mut res, info) = build_reservoir(cfg, MaskValues::PlusMinusOne, 3)?;
-    let total = RELAX_STEPS + TRAIN_STEPS + PREDICT_STEPS;
     let truth = integrate(
         &LorenzParams::default(),
         random_initial_condition(ic_seed),
         DT,
-        total,
+        EPISODE_STEPS,
     );
-    let np = cfg.np;
-    let nv = cfg.nv;
     let n = res.n_features();
     // Range of the masked sum over the teacher-forced window fixes the [0, 0.5] rescaling.
-    let mut lo = f64::INFINITY;
-    let mut hi = f64::NEG_INFINITY;
-    for a in &truth[..RELAX_STEPS + TRAIN_STEPS + 1] {
-        for k in 0..nv {
-            for i in 0..np {
-                let v = res.masked_input(a, k, i);
-                lo = lo.min(v);
-                hi = hi.max(v);
-            }
-        }
-    }
-    if !(hi > lo) {
+    let window = truth[..TEACHER_STEPS + 1].iter().map(|a| a.as_slice());
+    let scale = res.encoder().range_scale(window, LORENZ_INPUT_WIDTH);
+    if !scale.has_range() {
         return Err(Error::numerical("lorenz", "the masked input has no range"));
     }
-    let scale = 0.5 / (hi - lo);
-    let mut masked = vec![0.0; np * nv];
-    let mut feed =
-        |res: &mut crate::reservoir::Reservoir, a: &[f64; 3], row: &mut [f64]| -> Result<()> {
-            for k in 0..nv {
-                for i in 0..np {
-                    masked[k * np + i] = (res.masked_input(a, k, i) - lo) * scale;
-                }
-            }
-            res.step_masked(&masked, row)
-        };
-    let mut rows = vec![0.0; (TRAIN_STEPS) * n];
+    let mut rows = vec![0.0; TRAIN_STEPS * n];
     let mut row = vec![0.0; n];
     for a in &truth[..RELAX_STEPS] {
-        feed(&mut res, a, &mut row)?;
+        res.step(a, scale, &mut row)?;
     }
     for s in 0..TRAIN_STEPS {
-        feed(
-            &mut res,
-            &truth[RELAX_STEPS + s],
-            &mut rows[s * n..(s + 1) * n],
-        )?;
+        let a = &truth[RELAX_STEPS + s];
+        res.step(a, scale, &mut rows[s * n..(s + 1) * n])?;
     }
     let x = DMatrix::from_row_slice(TRAIN_STEPS, n, &rows);
     let mut y = DMatrix::zeros(TRAIN_STEPS, 3);
@@ -166,50 +114,26 @@ fn run_one(cfg: &RunConfig, ic_seed: u64) -> Result<(LorenzTrajectory, RunHeader
     }
     let (readout, rank) = lorenz_readout(&x, &y, cfg)?;
     let fit = readout.predict(&x)?;
-    let mut sigma = [0.0; 3];
+    let (sigma, nrmse) = scoring::teacher_fit(&y, &fit);
     let mut train_nrmse = [0.0; 3];
-    for v in 0..3 {
-        let col: Vec<f64> = y.column(v).iter().copied().collect();
-        let mean = col.iter().sum::<f64>() / col.len() as f64;
-        sigma[v] = (col.iter().map(|c| (c - mean).powi(2)).sum::<f64>() / col.len() as f64).sqrt();
-        let pred: Vec<f64> = fit.column(v).iter().copied().collect();
-        train_nrmse[v] = crate::tasks::metrics::nrmse(&pred, &col)?;
+    for (t, r) in train_nrmse.iter_mut().zip(nrmse) {
+        *t = r?;
     }
     // Closed loop: the state after input A(0) predicts A(dt); from then on feed predictions.
-    let start = RELAX_STEPS + TRAIN_STEPS;
-    feed(&mut res, &truth[start], &mut row)?;
+    let start = TEACHER_STEPS;
+    res.step(&truth[start], scale, &mut row)?;
     let mut pred = [0.0; 3];
-    let mut free_run = Vec::with_capacity(PREDICT_STEPS);
-    let mut vpt_steps = None;
+    let mut run = FreeRun::new(sigma, cfg.lorenz_threshold);
     for s in 1..=PREDICT_STEPS {
         readout.predict_row(&row, &mut pred)?;
-        if !pred.iter().all(|v| v.is_finite()) {
-            vpt_steps.get_or_insert(s);
+        if run.score(s, pred, truth[start + s]) == FreeRunStep::Diverged {
             break;
         }
-        free_run.push(pred);
-        let t = &truth[start + s];
-        let err = ((0..3)
-            .map(|v| ((pred[v] - t[v]) / sigma[v]).powi(2))
-            .sum::<f64>()
-            / 3.0)
-            .sqrt();
-        if err > cfg.lorenz_threshold && vpt_steps.is_none() {
-            vpt_steps = Some(s);
-        }
         if s < PREDICT_STEPS {
-            // Keep the free run bounded so the plot stays readable if it escapes.
-            let clipped = pred.map(|v| v.clamp(-1e3, 1e3));
-            feed(&mut res, &clipped, &mut row)?;
+            res.step(&scoring::feedback(&pred), scale, &mut row)?;
         }
     }
-    let steps = vpt_steps.unwrap_or(PREDICT_STEPS);
-    let traj = LorenzTrajectory {
-        vpt_lyapunov: steps as f64 * DT * LAMBDA_MAX,
-        truth: truth[start + 1..start + 1 + free_run.len()].to_vec(),
-        free_run,
-        train_nrmse,
-    };
+    let traj = run.finish(train_nrmse);
     let header = crate::tasks::experiment::header_for(cfg, "lorenz", &info);
     Ok((traj, header, rank, n))
 }
@@ -224,40 +148,12 @@ pub fn lorenz_readout(
     y: &DMatrix<f64>,
     cfg: &RunConfig,
 ) -> Result<(LinearReadout, usize)> {
-    let basis = LstsqBasis::new(x, cfg.rcond)?;
-    let rank = basis.rank();
-    if cfg.lorenz_ridge == 0.0 {
-        return Ok((basis.solve(y)?, rank));
+    let fitted = StandardisedRidge {
+        rcond: cfg.rcond,
+        ridge: cfg.lorenz_ridge,
     }
-    // Ridge on standardised features: the penalty is relative to each feature's spread.
-    let n = x.ncols();
-    let mut scale = vec![1.0; n];
-    let mut xs = x.clone();
-    for c in 0..n {
-        let col = x.column(c);
-        let mean = col.mean();
-        let sd = (col.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / col.len() as f64).sqrt();
-        if sd > 0.0 {
-            scale[c] = 1.0 / sd;
-        }
-        for r in 0..x.nrows() {
-            xs[(r, c)] = (x[(r, c)] - mean) * scale[c];
-        }
-    }
-    let mut stats = RidgeStats::new(n, y.ncols())?;
-    stats.accumulate_matrix(&xs, y)?;
-    let fitted = stats.solve(cfg.lorenz_ridge * x.nrows() as f64)?;
-    // Back to raw feature units: w_raw = w_std * scale, b_raw = b - sum w_raw mean.
-    let mut weights = fitted.weights.clone();
-    let mut intercept = fitted.intercept.clone();
-    for c in 0..n {
-        let mean = x.column(c).mean();
-        for o in 0..y.ncols() {
-            weights[(c, o)] *= scale[c];
-            intercept[o] -= weights[(c, o)] * mean;
-        }
-    }
-    Ok((LinearReadout { weights, intercept }, rank))
+    .fit(x, y)?;
+    Ok((fitted.readout, fitted.rank.unwrap_or(0)))
 }
 
 /// Writes the A1-A3 plane of the truth and the free run of the median-VPT trajectory.

@@ -1,5 +1,6 @@
 //! Scores of the benchmark tasks: NRMSE (two normalisations), squared
-//! correlation (memory capacity), and Legendre polynomials (IPC targets).
+//! correlation (memory capacity), Legendre polynomials (IPC targets), and the spread and
+//! median the Lorenz scores use.
 //!
 //! All functions are pure. Those that take series validate them at the boundary:
 //! equal lengths, non-empty, all finite.
@@ -134,6 +135,26 @@ pub fn squared_correlation(a: &[f64], b: &[f64]) -> Result<f64> {
     Ok((sab * sab / (saa * sbb)).min(1.0))
 }
 
+/// Population standard deviation sqrt(mean (v - mean v)^2) (NaN when `v` is empty).
+pub fn population_std(v: &[f64]) -> f64 {
+    let m = mean(v);
+    (v.iter().map(|c| (c - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt()
+}
+
+/// Median of `v` (the mean of the middle two for an even count; NaN when empty).
+pub fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
 /// Legendre polynomial `P_n(x)` of any degree, by Bonnet's recurrence
 /// `(k + 1) P_{k+1} = (2k + 1) x P_k - k P_{k-1}`.
 ///
@@ -161,6 +182,15 @@ pub fn legendre(n: usize, x: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn median_and_spread() {
+        assert_eq!(super::median(vec![3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(super::median(vec![4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert!(super::median(Vec::new()).is_nan());
+        assert_eq!(super::population_std(&[1.0, 3.0]), 1.0);
+    }
+
     use super::*;
 
     fn close(a: f64, b: f64) -> bool {

@@ -1,0 +1,203 @@
+//! Which step does what (DESIGN §3).
+//!
+//! * Blocks (NARMA10, MC, IPC): steps `[0, burn_in)` relax the device,
+//!   `[burn_in, burn_in + train)` train the readout, the next `test` steps are predicted and
+//!   scored.
+//! * Episodes (Lorenz): one per trajectory, the device reset at each start:
+//!   [`RELAX_STEPS`] relax it, [`TRAIN_STEPS`] train on the teacher-forced truth, the input at
+//!   step [`TEACHER_STEPS`] (A(0)) is the last one from the truth, and from then on each
+//!   prediction is the next input (closed loop) for [`PREDICT_STEPS`] steps.
+
+use crate::config::RunConfig;
+use std::ops::Range;
+
+/// Largest Lyapunov exponent of Lorenz-63 used to express the VPT.
+pub const LAMBDA_MAX: f64 = 0.9056;
+/// Integration step of the Lorenz truth and the input step, model time units.
+pub const DT: f64 = 0.025;
+/// Steps that relax the device, [-60, -50].
+pub const RELAX_STEPS: usize = 400;
+/// Teacher-forced training steps, (-50, 0].
+pub const TRAIN_STEPS: usize = 2000;
+/// Closed-loop steps, (0, 75].
+pub const PREDICT_STEPS: usize = 3000;
+/// Relax plus training steps: the input at this step (A(0)) is the last one from the truth.
+pub const TEACHER_STEPS: usize = RELAX_STEPS + TRAIN_STEPS;
+/// Input steps of one trajectory.
+pub const EPISODE_STEPS: usize = RELAX_STEPS + TRAIN_STEPS + PREDICT_STEPS;
+
+/// What a step of the schedule is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// The device relaxes; the step is not used.
+    Relax,
+    /// The step's features and target train the readout.
+    Train,
+    /// Blocks: the step is predicted and scored against its target.
+    Test,
+    /// Episodes: closed-loop step `k` (1-based) of the free run.
+    FreeRun(usize),
+    /// Blocks: after the schedule.
+    Done,
+}
+
+/// The burn-in / train / test blocks, or the Lorenz episodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Schedule {
+    /// One relax, train and test block each.
+    Blocks {
+        burn_in: usize,
+        train: usize,
+        test: usize,
+    },
+    /// `trajectories` episodes of [`EPISODE_STEPS`] steps.
+    Episodes { trajectories: usize },
+}
+
+impl Schedule {
+    /// The blocks of `cfg`.
+    pub fn blocks(cfg: &RunConfig) -> Self {
+        Schedule::Blocks {
+            burn_in: cfg.burn_in,
+            train: cfg.train,
+            test: cfg.test,
+        }
+    }
+
+    /// The Lorenz episodes of `cfg`.
+    pub fn episodes(cfg: &RunConfig) -> Self {
+        Schedule::Episodes {
+            trajectories: cfg.lorenz_trajectories,
+        }
+    }
+
+    /// Steps of one run of the blocks, or of one episode.
+    pub fn period(&self) -> u64 {
+        match *self {
+            Schedule::Blocks {
+                burn_in,
+                train,
+                test,
+            } => (burn_in + train + test) as u64,
+            Schedule::Episodes { .. } => EPISODE_STEPS as u64,
+        }
+    }
+
+    /// Steps of the whole schedule.
+    pub fn total_steps(&self) -> u64 {
+        match *self {
+            Schedule::Blocks { .. } => self.period(),
+            Schedule::Episodes { trajectories } => self.period() * trajectories as u64,
+        }
+    }
+
+    /// The step's position in its episode (in the blocks: the step itself).
+    pub fn local(&self, n: u64) -> u64 {
+        match self {
+            Schedule::Blocks { .. } => n,
+            Schedule::Episodes { .. } => n % self.period(),
+        }
+    }
+
+    /// What step `n` is for.
+    pub fn phase(&self, n: u64) -> Phase {
+        match *self {
+            Schedule::Blocks {
+                burn_in,
+                train,
+                test,
+            } => {
+                let (b, tr, te) = (burn_in as u64, train as u64, test as u64);
+                if n < b {
+                    Phase::Relax
+                } else if n < b + tr {
+                    Phase::Train
+                } else if n < b + tr + te {
+                    Phase::Test
+                } else {
+                    Phase::Done
+                }
+            }
+            // Episodes repeat: a step past the last one is placed in its episode as well.
+            Schedule::Episodes { .. } => {
+                let local = self.local(n) as usize;
+                if local < RELAX_STEPS {
+                    Phase::Relax
+                } else if local < TEACHER_STEPS {
+                    Phase::Train
+                } else {
+                    Phase::FreeRun(local - TEACHER_STEPS + 1)
+                }
+            }
+        }
+    }
+
+    /// Whether step `n`'s input is the previous step's prediction (closed loop).
+    pub fn feeds_back(&self, n: u64) -> bool {
+        matches!(self, Schedule::Episodes { .. }) && self.local(n) > TEACHER_STEPS as u64
+    }
+
+    /// Whether the device is reset before step `n` (an episode starts).
+    pub fn resets_at(&self, n: u64) -> bool {
+        matches!(self, Schedule::Episodes { .. }) && self.local(n) == 0
+    }
+
+    /// Whether the schedule can go on without step `n`'s features: not in a free run, whose
+    /// next input is this step's prediction.
+    pub fn can_skip(&self, n: u64) -> bool {
+        match self {
+            Schedule::Blocks { .. } => true,
+            Schedule::Episodes { .. } => self.local(n) < TEACHER_STEPS as u64,
+        }
+    }
+
+    /// Blocks: the training steps (empty for episodes).
+    pub fn train_range(&self) -> Range<usize> {
+        match *self {
+            Schedule::Blocks { burn_in, train, .. } => burn_in..burn_in + train,
+            Schedule::Episodes { .. } => 0..0,
+        }
+    }
+
+    /// Blocks: the test steps (empty for episodes).
+    pub fn test_range(&self) -> Range<usize> {
+        match *self {
+            Schedule::Blocks {
+                burn_in,
+                train,
+                test,
+            } => burn_in + train..burn_in + train + test,
+            Schedule::Episodes { .. } => 0..0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn phases_follow_the_protocol() {
+        let b = Schedule::Blocks {
+            burn_in: 2,
+            train: 3,
+            test: 1,
+        };
+        let p: Vec<Phase> = (0..7).map(|n| b.phase(n)).collect();
+        use Phase::*;
+        assert_eq!(p, [Relax, Relax, Train, Train, Train, Test, Done]);
+        assert_eq!((b.train_range(), b.test_range()), (2..5, 5..6));
+        assert!(!b.feeds_back(4) && b.can_skip(5) && !b.resets_at(0));
+
+        let e = Schedule::Episodes { trajectories: 2 };
+        let t = TEACHER_STEPS as u64;
+        let ep = EPISODE_STEPS as u64;
+        assert_eq!(e.total_steps(), 2 * ep);
+        assert_eq!(e.phase(ep + 5), Relax);
+        assert_eq!(e.phase(t - 1), Train);
+        assert_eq!(e.phase(t), FreeRun(1));
+        assert_eq!(e.phase(ep - 1), FreeRun(PREDICT_STEPS));
+        assert!(!e.feeds_back(t) && e.feeds_back(t + 1));
+        assert!(e.resets_at(ep) && e.can_skip(t - 1) && !e.can_skip(t));
+    }
+}
