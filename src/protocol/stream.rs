@@ -197,6 +197,11 @@ impl Protocol {
         self.schedule
     }
 
+    /// The input encoder.
+    pub fn encoder(&self) -> &Encoder {
+        &self.encoder
+    }
+
     /// The run config.
     pub fn config(&self) -> &RunConfig {
         &self.cfg

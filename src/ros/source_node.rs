@@ -14,8 +14,7 @@ use crate::ros::node::{RosNode, STREAM_DEPTH, shutdown_signal, status_qos, strea
 use crate::ros::pairing::{Credit, Verdict, gid_text};
 use crate::ros::params::NodeParams;
 use crate::tasks::experiment::{narma_series, uniform_series};
-use crate::tasks::lorenz::{DT, EPISODE_STEPS};
-use crate::tasks::lorenz_system::{LorenzParams, integrate, random_initial_condition};
+use crate::tasks::lorenz::{EPISODE_STEPS, lorenz_truth};
 use crate::{Error, Result};
 use futures::StreamExt;
 use std::sync::Arc;
@@ -124,12 +123,7 @@ pub fn task_series(
         "lorenz" => {
             let mut out = Vec::with_capacity(EPISODE_STEPS * cfg.lorenz_trajectories);
             for t in 0..cfg.lorenz_trajectories {
-                let truth = integrate(
-                    &LorenzParams::default(),
-                    random_initial_condition(cfg.seed.wrapping_add(t as u64)),
-                    DT,
-                    EPISODE_STEPS,
-                );
+                let truth = lorenz_truth(cfg, t);
                 for s in 0..EPISODE_STEPS {
                     out.push((truth[s].to_vec(), Some(truth[s + 1].to_vec())));
                 }

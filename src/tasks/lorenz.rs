@@ -9,17 +9,15 @@
 //! the training window, in Lyapunov times (lambda_max = 0.9056).
 
 use crate::config::RunConfig;
-use crate::linalg::LinearReadout;
-use crate::protocol::scoring::{self, FreeRun, FreeRunStep};
+use crate::device::ContactStates;
 use crate::protocol::stream::LORENZ_INPUT_WIDTH;
-use crate::protocol::trainer::{Fit, StandardisedRidge};
-use crate::reservoir::mask::MaskValues;
-use crate::tasks::experiment::{RunHeader, build_reservoir};
+use crate::protocol::{Output, Protocol, Task};
+use crate::tasks::experiment::{RunHeader, build_device};
 use crate::tasks::lorenz_system::{LorenzParams, integrate, random_initial_condition};
 use crate::tasks::metrics;
 use crate::{Error, Result};
-use nalgebra::DMatrix;
 use serde::Serialize;
+use std::collections::VecDeque;
 
 pub use crate::protocol::schedule::{
     DT, EPISODE_STEPS, LAMBDA_MAX, PREDICT_STEPS, RELAX_STEPS, TEACHER_STEPS, TRAIN_STEPS,
@@ -58,7 +56,7 @@ pub fn run_lorenz(cfg: &RunConfig) -> Result<LorenzReport> {
     let mut rank = 0;
     let mut n_features = 0;
     for t in 0..cfg.lorenz_trajectories {
-        let (traj, h, r, n) = run_one(cfg, cfg.seed.wrapping_add(t as u64))?;
+        let (traj, h, r, n) = run_one(cfg, t)?;
         each.push(traj.vpt_lyapunov);
         trajectories.push(traj);
         header = Some(h);
@@ -81,79 +79,70 @@ pub fn run_lorenz(cfg: &RunConfig) -> Result<LorenzReport> {
     })
 }
 
-fn run_one(cfg: &RunConfig, ic_seed: u64) -> Result<(LorenzTrajectory, RunHeader, usize, usize)> {
-    let (mut res, info) = build_reservoir(cfg, MaskValues::PlusMinusOne, 3)?;
-    let truth = integrate(
+/// The truth of trajectory `t`: A(0), A(dt), ... over one episode and one step beyond
+/// (the last step's target), from the initial condition seeded with `cfg.seed + t`.
+pub fn lorenz_truth(cfg: &RunConfig, t: usize) -> Vec<[f64; 3]> {
+    integrate(
         &LorenzParams::default(),
-        random_initial_condition(ic_seed),
+        random_initial_condition(cfg.seed.wrapping_add(t as u64)),
         DT,
         EPISODE_STEPS,
-    );
-    let n = res.n_features();
-    // Range of the masked sum over the teacher-forced window fixes the [0, 0.5] rescaling.
-    let window = truth[..TEACHER_STEPS + 1].iter().map(|a| a.as_slice());
-    let scale = res.encoder().range_scale(window, LORENZ_INPUT_WIDTH);
-    if !scale.has_range() {
-        return Err(Error::numerical("lorenz", "the masked input has no range"));
-    }
-    let mut rows = vec![0.0; TRAIN_STEPS * n];
-    let mut row = vec![0.0; n];
-    for a in &truth[..RELAX_STEPS] {
-        res.step(a, scale, &mut row)?;
-    }
-    for s in 0..TRAIN_STEPS {
-        let a = &truth[RELAX_STEPS + s];
-        res.step(a, scale, &mut rows[s * n..(s + 1) * n])?;
-    }
-    let x = DMatrix::from_row_slice(TRAIN_STEPS, n, &rows);
-    let mut y = DMatrix::zeros(TRAIN_STEPS, 3);
-    for s in 0..TRAIN_STEPS {
-        for v in 0..3 {
-            y[(s, v)] = truth[RELAX_STEPS + s + 1][v];
-        }
-    }
-    let (readout, rank) = lorenz_readout(&x, &y, cfg)?;
-    let fit = readout.predict(&x)?;
-    let (sigma, nrmse) = scoring::teacher_fit(&y, &fit);
-    let mut train_nrmse = [0.0; 3];
-    for (t, r) in train_nrmse.iter_mut().zip(nrmse) {
-        *t = r?;
-    }
-    // Closed loop: the state after input A(0) predicts A(dt); from then on feed predictions.
-    let start = TEACHER_STEPS;
-    res.step(&truth[start], scale, &mut row)?;
-    let mut pred = [0.0; 3];
-    let mut run = FreeRun::new(sigma, cfg.lorenz_threshold);
-    for s in 1..=PREDICT_STEPS {
-        readout.predict_row(&row, &mut pred)?;
-        if run.score(s, pred, truth[start + s]) == FreeRunStep::Diverged {
-            break;
-        }
-        if s < PREDICT_STEPS {
-            res.step(&scoring::feedback(&pred), scale, &mut row)?;
-        }
-    }
-    let traj = run.finish(train_nrmse);
-    let header = crate::tasks::experiment::header_for(cfg, "lorenz", &info);
-    Ok((traj, header, rank, n))
+    )
 }
 
-/// The Lorenz readout of features `x` on targets `y` (ridge on standardised features with
-/// `cfg.lorenz_ridge`, or the pseudo-inverse when it is 0) and the features' rank.
-///
-/// # Errors
-/// Shape or solver failures.
-pub fn lorenz_readout(
-    x: &DMatrix<f64>,
-    y: &DMatrix<f64>,
-    cfg: &RunConfig,
-) -> Result<(LinearReadout, usize)> {
-    let fitted = StandardisedRidge {
-        rcond: cfg.rcond,
-        ridge: cfg.lorenz_ridge,
+/// One trajectory through the streaming protocol (the readout node's) on a fresh device:
+/// every input and target first, then each current the protocol asks for, answered at once.
+fn run_one(cfg: &RunConfig, t: usize) -> Result<(LorenzTrajectory, RunHeader, usize, usize)> {
+    let (mut device, info) = build_device(cfg)?;
+    let truth = lorenz_truth(cfg, t);
+    let one = RunConfig {
+        lorenz_trajectories: 1,
+        ..cfg.clone()
+    };
+    let mut run = Protocol::new(&one, Task::Lorenz, "lstsq", 0.0, 1)?;
+    let window = truth[..TEACHER_STEPS + 1].iter().map(|a| a.as_slice());
+    if !run
+        .encoder()
+        .range_scale(window, LORENZ_INPUT_WIDTH)
+        .has_range()
+    {
+        return Err(Error::numerical("lorenz", "the masked input has no range"));
     }
-    .fit(x, y)?;
-    Ok((fitted.readout, fitted.rank.unwrap_or(0)))
+    let mut queue = VecDeque::new();
+    for (n, a) in truth.windows(2).enumerate() {
+        queue.extend(run.on_target(n as u64, &a[1])?);
+        queue.extend(run.on_signal(n as u64, &a[0])?);
+    }
+    let mut states = ContactStates::new(cfg.np);
+    while let Some(o) = queue.pop_front() {
+        // The device is fresh: the episode's one reset, before step 0, is done already.
+        let Output::Current {
+            step,
+            current_density,
+            ..
+        } = o
+        else {
+            continue;
+        };
+        device.process(&current_density, &mut states)?;
+        let m = [
+            states.mx.as_slice(),
+            states.my.as_slice(),
+            states.mz.as_slice(),
+        ];
+        queue.extend(run.on_readout(step, cfg.np as u32, m)?);
+    }
+    let mut report = run.report();
+    match (report.trajectories.pop(), report.error.take()) {
+        (Some(traj), None) if run.is_done() => {
+            let header = crate::tasks::experiment::header_for(cfg, "lorenz", &info);
+            Ok((traj, header, report.rank.unwrap_or(0), report.n_features))
+        }
+        (_, error) => Err(Error::numerical(
+            "lorenz",
+            error.unwrap_or_else(|| run.status.last_rejection.clone()),
+        )),
+    }
 }
 
 /// Writes the A1-A3 plane of the truth and the free run of the median-VPT trajectory.
