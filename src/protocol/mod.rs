@@ -9,11 +9,13 @@
 //!   ([`trainer::PartialFit`]);
 //! * [`scoring`]: NRMSE, MC, IPC and the Lorenz valid prediction time;
 //! * [`stream`]: the state machine that runs them over a message stream ([`Protocol`]),
-//!   with its plain data in [`data`].
+//!   with its plain data in [`data`]; [`local`] runs it against an in-process device.
 //!
-//! The offline tasks drive the same pieces in batch (whole series at once where a device
-//! has a faster open-loop path); the state machine is what a streaming driver feeds.
+//! `swrc run narma10` and `swrc run lorenz` run the state machine through [`local`]; MC and
+//! IPC drive the same encoder and schedule in batch (the whole series at once, where a
+//! device has a faster open-loop path).
 pub mod data;
+pub mod local;
 pub mod schedule;
 pub mod scoring;
 pub mod stream;

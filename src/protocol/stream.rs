@@ -197,6 +197,11 @@ impl Protocol {
         self.schedule
     }
 
+    /// The scored test steps so far (blocks): predictions and targets, in step order.
+    pub fn test_scores(&self) -> (&[f64], &[f64]) {
+        (&self.test_pred, &self.test_truth)
+    }
+
     /// The input encoder.
     pub fn encoder(&self) -> &Encoder {
         &self.encoder

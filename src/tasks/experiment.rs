@@ -7,9 +7,11 @@ use crate::device::Device;
 use crate::kernel::device::{KernelDevice, KernelSpec};
 use crate::linalg::LinearReadout;
 use crate::micromag::LlgDevice;
+use crate::protocol::local::run_local;
 use crate::protocol::schedule::Schedule;
 use crate::protocol::stream::task_encoder;
 use crate::protocol::trainer::{Fit, Fitted, Lstsq};
+use crate::protocol::{Protocol, Task};
 use crate::reservoir::Reservoir;
 use crate::reservoir::mask::MaskValues;
 use crate::response::device::ResponseDevice;
@@ -239,7 +241,8 @@ pub struct NarmaReport {
     pub test_target: Vec<f64>,
 }
 
-/// NARMA10: the readout at step n (after U_n) is trained on Y_{n+1}.
+/// NARMA10: the readout at step n (after U_n) is trained on Y_{n+1}; the run is the readout
+/// node's protocol ([`run_local`]).
 ///
 /// # Errors
 /// Invalid config, device or solver failure.
@@ -247,31 +250,33 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
     cfg.validate_task(crate::config::TaskKind::Narma10)?;
     let t0 = std::time::Instant::now();
     let (u, y, redraws) = narma_series(cfg)?;
-    let Blocks {
-        train: xtr,
-        test: xte,
-        n_features,
-        info,
-    } = drive(cfg, &u, true, true)?;
-    let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
-    let Fitted { readout, rank } = fit_narma10(cfg, &y, &xtr)?;
-    let fit: Vec<f64> = readout.predict(&xtr)?.column(0).iter().copied().collect();
-    let train_nrmse = metrics::nrmse(&fit, &y[b + 1..b + tr + 1])?;
-    let pred = readout.predict(&xte)?;
-    let truth = &y[b + tr + 1..b + tr + te + 1];
-    let pred: Vec<f64> = pred.column(0).iter().copied().collect();
+    // The readout node's protocol on a device streamed one step per message.
+    let (mut device, info) = build_device(cfg)?;
+    device.set_fast_paths(false);
+    let mut run = Protocol::new(cfg, Task::Narma10, "lstsq", 0.0, 1)?;
+    let total = run.total_steps() as usize;
+    let steps = (0..total).map(|n| (&u[n..n + 1], &y[n + 1..n + 2]));
+    let r = run_local("narma10", &mut run, device.as_mut(), steps)?;
+    if let Some(note) = device.cost_report() {
+        eprintln!("{note}");
+    }
+    let (pred, truth) = run.test_scores();
+    let figure = |v: Option<f64>, what: &str| {
+        v.filter(|v| v.is_finite())
+            .ok_or_else(|| Error::numerical("narma10", format!("no finite {what}")))
+    };
     Ok(NarmaReport {
         header: header_for(cfg, "narma10", &info),
-        nrmse: metrics::nrmse(&pred, truth)?,
-        nrmse_paper: metrics::nrmse_paper(&pred, truth)?,
-        train_nrmse,
-        rank: rank.unwrap_or(0),
+        nrmse: figure(r.nrmse, "test NRMSE")?,
+        nrmse_paper: figure(r.nrmse_paper, "test NRMSE (paper's form)")?,
+        train_nrmse: figure(r.train_nrmse, "training NRMSE")?,
+        rank: r.rank.unwrap_or(0),
         rcond: cfg.rcond,
         input_redraws: redraws,
-        n_features,
+        n_features: r.n_features,
         wall_s: t0.elapsed().as_secs_f64(),
         test_target: truth.to_vec(),
-        test_prediction: pred,
+        test_prediction: pred.to_vec(),
     })
 }
 

@@ -9,15 +9,14 @@
 //! the training window, in Lyapunov times (lambda_max = 0.9056).
 
 use crate::config::RunConfig;
-use crate::device::ContactStates;
+use crate::protocol::local::run_local;
 use crate::protocol::stream::LORENZ_INPUT_WIDTH;
-use crate::protocol::{Output, Protocol, Task};
+use crate::protocol::{Protocol, Task};
 use crate::tasks::experiment::{RunHeader, build_device};
 use crate::tasks::lorenz_system::{LorenzParams, integrate, random_initial_condition};
 use crate::tasks::metrics;
 use crate::{Error, Result};
 use serde::Serialize;
-use std::collections::VecDeque;
 
 pub use crate::protocol::schedule::{
     DT, EPISODE_STEPS, LAMBDA_MAX, PREDICT_STEPS, RELAX_STEPS, TEACHER_STEPS, TRAIN_STEPS,
@@ -108,41 +107,14 @@ fn run_one(cfg: &RunConfig, t: usize) -> Result<(LorenzTrajectory, RunHeader, us
     {
         return Err(Error::numerical("lorenz", "the masked input has no range"));
     }
-    let mut queue = VecDeque::new();
-    for (n, a) in truth.windows(2).enumerate() {
-        queue.extend(run.on_target(n as u64, &a[1])?);
-        queue.extend(run.on_signal(n as u64, &a[0])?);
-    }
-    let mut states = ContactStates::new(cfg.np);
-    while let Some(o) = queue.pop_front() {
-        // The device is fresh: the episode's one reset, before step 0, is done already.
-        let Output::Current {
-            step,
-            current_density,
-            ..
-        } = o
-        else {
-            continue;
-        };
-        device.process(&current_density, &mut states)?;
-        let m = [
-            states.mx.as_slice(),
-            states.my.as_slice(),
-            states.mz.as_slice(),
-        ];
-        queue.extend(run.on_readout(step, cfg.np as u32, m)?);
-    }
-    let mut report = run.report();
-    match (report.trajectories.pop(), report.error.take()) {
-        (Some(traj), None) if run.is_done() => {
-            let header = crate::tasks::experiment::header_for(cfg, "lorenz", &info);
-            Ok((traj, header, report.rank.unwrap_or(0), report.n_features))
-        }
-        (_, error) => Err(Error::numerical(
-            "lorenz",
-            error.unwrap_or_else(|| run.status.last_rejection.clone()),
-        )),
-    }
+    let steps = truth.windows(2).map(|a| (a[0].as_slice(), a[1].as_slice()));
+    let mut report = run_local("lorenz", &mut run, device.as_mut(), steps)?;
+    let traj = report
+        .trajectories
+        .pop()
+        .ok_or_else(|| Error::numerical("lorenz", "the episode was not scored"))?;
+    let header = crate::tasks::experiment::header_for(cfg, "lorenz", &info);
+    Ok((traj, header, report.rank.unwrap_or(0), report.n_features))
 }
 
 /// Writes the A1-A3 plane of the truth and the free run of the median-VPT trajectory.
