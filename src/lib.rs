@@ -14,6 +14,7 @@ pub mod physics;
 #[cfg(feature = "plot")]
 pub mod plot;
 pub mod progress;
+pub mod protocol;
 pub mod recording;
 pub mod reservoir;
 pub mod response;
