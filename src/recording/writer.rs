@@ -525,7 +525,7 @@ mod tests {
 
     #[test]
     fn qos_yaml_is_rosbag2_integer_form() {
-        let v: serde_yaml::Value = serde_yaml::from_str(&OfferedQos::stream().yaml()).unwrap();
+        let v: serde_norway::Value = serde_norway::from_str(&OfferedQos::stream().yaml()).unwrap();
         let p = &v.as_sequence().expect("a YAML list")[0];
         assert_eq!(p["history"], 1);
         assert_eq!(p["reliability"], 1);
@@ -533,7 +533,7 @@ mod tests {
         assert_eq!(p["liveliness"], 1);
         assert_eq!(p["depth"], crate::wire::STREAM_DEPTH as u64);
         assert_eq!(p["deadline"]["nsec"], 854775807);
-        let v: serde_yaml::Value = serde_yaml::from_str(
+        let v: serde_norway::Value = serde_norway::from_str(
             &OfferedQos {
                 depth: 1,
                 reliable: false,

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use serde_yaml::Value;
+use serde_norway::Value;
 
 use super::names::{join_name, validate_param_name};
 use super::value::{ParamValue, param_from_yaml, yaml_kind, yaml_text};
@@ -39,7 +39,7 @@ pub fn read_params_file(path: &Path, node_fqn: &str) -> Result<Vec<(String, Para
     let what = format!("params file {}", path.display());
     let text =
         crate::input_file::read_text(path, "params file", crate::input_file::MAX_TEXT_FILE_BYTES)?;
-    let root: Value = serde_yaml::from_str(&text)
+    let root: Value = serde_norway::from_str(&text)
         .map_err(|e| Error::format(&what, format!("not valid YAML: {e}")))?;
     let mut out = Vec::new();
     match &root {
@@ -121,7 +121,7 @@ fn flatten(
     what: &str,
     node: &str,
     prefix: &str,
-    m: &serde_yaml::Mapping,
+    m: &serde_norway::Mapping,
     out: &mut Vec<(String, ParamValue)>,
 ) -> Result<()> {
     for (k, v) in m {
@@ -235,7 +235,7 @@ device:
             Some(ParamValue::BoolArray(vec![true, false]))
         );
         assert_eq!(find("ids"), Some(ParamValue::IntArray(vec![1, 2, 3])));
-        // serde_yaml reads YAML 1.2, where an unquoted `yes` in a file is a string.
+        // serde_norway reads YAML 1.2, where an unquoted `yes` in a file is a string.
         assert_eq!(find("bare"), Some(ParamValue::Str("yes".into())));
 
         let root = read_params_file(&path, "/device").unwrap();

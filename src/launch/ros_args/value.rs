@@ -2,7 +2,7 @@
 //! ROS 2 parameter values and the YAML text they are written in (the `-p` value, re-read launch
 //! strings), typed the way rcl types them; messages quote YAML values briefly.
 
-use serde_yaml::Value;
+use serde_norway::Value;
 
 use crate::{Error, Result};
 

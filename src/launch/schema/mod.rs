@@ -30,7 +30,7 @@ use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fmt::Display;
 use std::path::{Path, PathBuf};
 
-use serde_yaml::{Mapping, Value};
+use serde_norway::{Mapping, Value};
 
 use crate::launch::ros_args::{ParamValue, join_name, validate_namespace, yaml_kind, yaml_text};
 use crate::launch::subst::{self, EnvLookup, parse_bool};
@@ -148,7 +148,7 @@ fn parse_impl(
         },
         depth: 0,
     };
-    let root: Value = serde_yaml::from_str(text)
+    let root: Value = serde_norway::from_str(text)
         .map_err(|e| Error::format(&file.label, format!("not valid YAML: {e}")))?;
     let list = root_list(&file, &root)?;
     let mut declared = BTreeSet::new();
@@ -753,7 +753,7 @@ impl Loader<'_> {
             path: Some(path),
             depth: f.depth + 1,
         };
-        let root: Value = serde_yaml::from_str(&text)
+        let root: Value = serde_norway::from_str(&text)
             .map_err(|e| Error::format(&cf.label, format!("not valid YAML: {e}")))?;
         let list = root_list(&cf, &root)?;
         self.run_list(&cf, &mut child, list, "launch")

@@ -2,7 +2,7 @@
 //! The `node` entity and the values entities carry: parameters (typed as launch_ros types
 //! them), topic and environment names, and shell words.
 
-use serde_yaml::{Mapping, Value};
+use serde_norway::{Mapping, Value};
 
 use super::{
     FROM_TO_KEYS, FileCtx, Loader, NAME_VALUE_KEYS, NodeLaunch, PARAM_KEYS, PARAM_TYPES, Scope,
