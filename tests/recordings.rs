@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use swrc::config::RunConfig;
 use swrc::recording::Recording;
-use swrc::recording::eval::{EvalArgs, EvalTask, OnGap, evaluate};
+use swrc::recording::eval::{EvalOptions, EvalTask, OnGap, evaluate};
 
 fn recording(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -15,19 +15,8 @@ fn recording(name: &str) -> PathBuf {
         .join(name)
 }
 
-fn args(file: &Path, task: EvalTask) -> EvalArgs {
-    EvalArgs {
-        file: file.to_path_buf(),
-        task,
-        solver: None,
-        config: None,
-        namespace: None,
-        burn_in: None,
-        train: None,
-        test: None,
-        on_gap: OnGap::Refuse,
-        json: false,
-    }
+fn args(_file: &Path, task: EvalTask) -> EvalOptions {
+    EvalOptions::new(task)
 }
 
 /// The run config recorded with the run (metadata `swrc_run`).

@@ -143,7 +143,8 @@ impl ReadoutCore {
     }
 }
 
-#[cfg(test)]
+// The tests drive the core with the source node's series.
+#[cfg(all(test, feature = "ros"))]
 mod tests {
     use super::*;
     use crate::device::ContactStates;

@@ -1,5 +1,5 @@
 //! The reservoir protocol (DESIGN §3), defined once for every driver: `swrc run`
-//! ([`crate::tasks`]), the readout node (`ros::readout_core`) and `swrc eval`.
+//! ([`crate::tasks`]), the readout node (through [`messages`]) and `swrc eval`.
 //!
 //! * encoder: masks, time multiplexing and input scaling ([`Encoder`], [`InputScale`]);
 //! * feature map: device states to feature rows ([`FeatureKind`]);
@@ -16,6 +16,7 @@
 //! device has a faster open-loop path).
 pub mod data;
 pub mod local;
+pub mod messages;
 pub mod schedule;
 pub mod scoring;
 pub mod stream;

@@ -11,9 +11,9 @@
 
 use crate::config::RunConfig;
 use crate::device::ContactStates;
+use crate::protocol::messages::{Output, ReadoutCore, ReadoutReport, Task};
 use crate::recording::types::{AnyMessage, MessageType};
 use crate::recording::{RUN_METADATA, Recording};
-use crate::ros::readout_core::{Output, ReadoutCore, ReadoutReport, Task};
 use crate::tasks::capacity::{self, MemoryCapacityOptions, StepBlock};
 use crate::wire::msgs::{ContactReadout, CurrentWaveform, ReadoutStatus, Signal};
 use crate::{Error, Result};
@@ -22,15 +22,20 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// What `swrc eval` scores.
-#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum EvalTask {
+    /// NARMA10 prediction, retrained from the recorded streams.
     Narma10,
+    /// Memory capacity of the recorded features.
     Mc,
+    /// Lorenz-63 closed-loop prediction, retrained from the recorded streams.
     Lorenz,
 }
 
 /// What `swrc eval` does with a recording that misses steps of the schedule.
-#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum OnGap {
     /// Refuse to score it, listing the missing steps (exit status 1).
     #[default]
@@ -40,38 +45,42 @@ pub enum OnGap {
     Skip,
 }
 
-/// Flags of `swrc eval`.
-#[derive(clap::Args, Debug, Clone)]
-pub struct EvalArgs {
-    /// The MCAP recording.
-    pub file: PathBuf,
+/// Settings of [`evaluate`]; unset fields take the recorded run's values.
+#[derive(Debug, Clone)]
+pub struct EvalOptions {
     /// Task to score.
-    #[arg(long, value_enum)]
     pub task: EvalTask,
     /// Readout training, lstsq or rls (default: the recorded run's).
-    #[arg(long)]
     pub solver: Option<String>,
     /// A run config (TOML) to use instead of the one recorded with the run.
-    #[arg(long)]
     pub config: Option<PathBuf>,
     /// Namespace of the streams (default: the recorded run's, or the only one with a
     /// `readout` topic).
-    #[arg(long)]
     pub namespace: Option<String>,
-    /// Override the schedule: relaxation, training and test steps.
-    #[arg(long)]
+    /// Relaxation steps of the schedule.
     pub burn_in: Option<usize>,
-    #[arg(long)]
+    /// Training steps of the schedule.
     pub train: Option<usize>,
-    #[arg(long)]
+    /// Test steps of the schedule.
     pub test: Option<usize>,
-    /// A recording missing steps of the schedule (on any of signal, target, readout) is
-    /// refused (default) or, with `skip`, scored without them and marked partial.
-    #[arg(long, value_enum, default_value = "refuse")]
+    /// A recording missing steps of the schedule is refused or scored without them.
     pub on_gap: OnGap,
-    /// Print the figures as one JSON object on the last line of stdout.
-    #[arg(long)]
-    pub json: bool,
+}
+
+impl EvalOptions {
+    /// Scores `task` with the recorded run's settings, refusing recordings with gaps.
+    pub fn new(task: EvalTask) -> Self {
+        EvalOptions {
+            task,
+            solver: None,
+            config: None,
+            namespace: None,
+            burn_in: None,
+            train: None,
+            test: None,
+            on_gap: OnGap::Refuse,
+        }
+    }
 }
 
 /// The recorded streams of one namespace, by step.
@@ -221,7 +230,7 @@ pub struct RunSetup {
 ///
 /// # Errors
 /// A metadata record or config file that does not parse or validate.
-pub fn run_setup(rec: &Recording, args: &EvalArgs) -> Result<RunSetup> {
+pub fn run_setup(rec: &Recording, args: &EvalOptions) -> Result<RunSetup> {
     let md = rec.metadata(RUN_METADATA);
     let what = format!("recording {} metadata {RUN_METADATA}", rec.path.display());
     let mut config = match (&args.config, md.and_then(|m| m.get("config"))) {
@@ -472,7 +481,7 @@ fn drop_incomplete_steps(s: &mut Streams, total: u64, task: EvalTask) {
 }
 
 /// "readout step 312; target steps 3, 7": the missing steps, the first of each stream.
-fn describe_gaps(g: &BTreeMap<String, MissingSteps>) -> String {
+pub fn describe_gaps(g: &BTreeMap<String, MissingSteps>) -> String {
     let parts: Vec<String> = g
         .iter()
         .map(|(stream, m)| {
@@ -519,7 +528,7 @@ fn schedule_steps(cfg: &RunConfig, task: EvalTask) -> Result<u64> {
 ///
 /// # Errors
 /// A damaged recording, streams that do not fit the settings, or a failed fit.
-pub fn evaluate(path: &Path, args: &EvalArgs) -> Result<EvalReport> {
+pub fn evaluate(path: &Path, args: &EvalOptions) -> Result<EvalReport> {
     let t0 = std::time::Instant::now();
     let rec = Recording::open(path)?;
     let setup = run_setup(&rec, args)?;
@@ -810,64 +819,6 @@ fn memory_capacity(s: &Streams, cfg: &RunConfig, what: &str) -> Result<capacity:
         StepBlock::new(&xte, b + tr),
         &opts,
     )
-}
-
-/// `swrc eval`: prints the figures (and JSON with `--json`).
-///
-/// # Errors
-/// See [`evaluate`].
-pub fn run(args: &EvalArgs) -> Result<()> {
-    let r = evaluate(&args.file, args)?;
-    let a = &r.agreement;
-    let live = match (a.live_nrmse, a.live_vpt) {
-        (Some(n), _) => format!("; the live run's nrmse {n}"),
-        (None, Some(v)) => format!("; the live run's vpt {v}"),
-        _ => String::new(),
-    };
-    let checks = format!(
-        "{} of {} recomputed currents equal the recorded ones, {} predictions differ by at most {:e}",
-        a.currents_equal, a.currents_checked, a.predictions_checked, a.predictions_max_abs_diff
-    );
-    match (&r.readout, r.mc) {
-        (Some(rr), _) if rr.nrmse.is_some() => println!(
-            "eval narma10 ({} steps of {}): nrmse {} (paper's form {:.6}), rank {}; {checks}{live}",
-            r.steps,
-            r.namespace,
-            rr.nrmse.unwrap_or(f64::NAN),
-            rr.nrmse_paper.unwrap_or(f64::NAN),
-            rr.rank.unwrap_or(0)
-        ),
-        (Some(rr), _) => println!(
-            "eval lorenz ({} steps of {}): median VPT {} Lyapunov times ({}); {checks}{live}",
-            r.steps,
-            r.namespace,
-            rr.vpt_lyapunov.unwrap_or(f64::NAN),
-            rr.vpt_each
-                .iter()
-                .map(|v| format!("{v:.5}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
-        (None, Some(mc)) => println!(
-            "eval mc ({} steps of {}): MC {mc:.4} (k = 1..{}), MC_0 {:.4}, rank {}",
-            r.steps,
-            r.namespace,
-            r.mc_curve.len().saturating_sub(1),
-            r.mc_0.unwrap_or(f64::NAN),
-            r.mc_rank.unwrap_or(0)
-        ),
-        _ => {}
-    }
-    if r.partial {
-        println!(
-            "partial: scored without the missing steps {}",
-            describe_gaps(&r.missing_steps)
-        );
-    }
-    if args.json {
-        println!("{}", r.to_json()?);
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -7,7 +7,6 @@
 //! `log_time` (receive) and `publish_time` (send) in ns since the Unix epoch, zstd chunks,
 //! message and chunk indexes, statistics, and `offered_qos_profiles` channel metadata.
 
-#[cfg(feature = "ros")]
 pub mod eval;
 pub mod reader;
 pub mod types;

@@ -5,7 +5,6 @@ pub mod device_node;
 pub mod node;
 pub mod pairing;
 pub mod params;
-pub mod readout_core;
 pub mod readout_node;
 pub mod recorder_node;
 pub mod replay;

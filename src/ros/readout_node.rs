@@ -4,10 +4,10 @@
 
 use crate::Result;
 use crate::launch::ros_args::{ParamValue, RosArgs};
+use crate::protocol::messages::{Mode, OnGap, Output, ReadoutCore, Task};
 use crate::ros::node::{RosNode, shutdown_signal, status_qos, stream_qos};
 use crate::ros::pairing::{Partner, Verdict, gid_text, participant_of};
 use crate::ros::params::NodeParams;
-use crate::ros::readout_core::{Mode, OnGap, Output, ReadoutCore, Task};
 use crate::wire::FLOW_WINDOW;
 use crate::wire::msgs::{
     ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, Signal,

@@ -2,6 +2,7 @@
 
 mod bench;
 mod cli;
+mod eval;
 mod progress_bar;
 mod sweep;
 
@@ -50,7 +51,7 @@ enum Command {
     /// takes it.
     Replay(swrc::ros::replay::ReplayArgs),
     /// Retrain and score from a recording's readout, signal and target streams (no device).
-    Eval(swrc::recording::eval::EvalArgs),
+    Eval(eval::EvalArgs),
     /// Copy every message of the complete chunks of a damaged recording into a new file,
     /// reading on after each damaged stretch. Exit status 0: nothing lost; 3: a complete
     /// file was written, but damaged parts of the input were lost (listed); 1: error or
@@ -257,7 +258,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Record(args) => swrc::ros::recorder_node::run_cli(&args),
         Command::Info(args) => info(&args),
         Command::Replay(args) => swrc::ros::replay::run(&args),
-        Command::Eval(args) => swrc::recording::eval::run(&args),
+        Command::Eval(args) => eval::run(&args),
         Command::Recover(args) => {
             use swrc::recording::reader::{RECOVER_LOSSY, recover};
             let overwrite = if args.overwrite {
