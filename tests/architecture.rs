@@ -67,9 +67,13 @@ fn collect(dir: &Path, out: &mut Vec<PathBuf>) {
 }
 
 /// Drops comments, string and char literals, and everything from the first
-/// `#[cfg(test)]` on (test modules close every file here).
+/// `#[cfg(test)]` or `#[cfg(all(test, ...))]` on (test modules close every file here).
 fn strip(text: &str) -> String {
-    let text = match text.find("#[cfg(test)]") {
+    let cut = ["#[cfg(test)]", "#[cfg(all(test"]
+        .iter()
+        .filter_map(|m| text.find(m))
+        .min();
+    let text = match cut {
         Some(i) => &text[..i],
         None => text,
     };
@@ -165,7 +169,7 @@ fn load() -> BTreeMap<PathBuf, Source> {
         if module == ["main"] {
             continue;
         }
-        let code = strip(&std::fs::read_to_string(&f).unwrap());
+        let code = without_reexports(&strip(&std::fs::read_to_string(&f).unwrap()));
         out.insert(
             rel.to_path_buf(),
             Source {
@@ -175,6 +179,27 @@ fn load() -> BTreeMap<PathBuf, Source> {
             },
         );
     }
+    out
+}
+
+/// Drops `pub use ...;` statements: a module re-exporting its children's items is their
+/// facade, not a user of them, so it adds no edge.
+fn without_reexports(code: &str) -> String {
+    let mut out = String::with_capacity(code.len());
+    let mut rest = code;
+    while let Some(i) = rest.find("pub use ") {
+        let at_line_start = rest[..i]
+            .chars()
+            .next_back()
+            .is_none_or(|c| c == '\n' || c == ' ');
+        out.push_str(&rest[..i]);
+        let end = rest[i..].find(';').map_or(rest.len(), |j| i + j + 1);
+        if !at_line_start {
+            out.push_str(&rest[i..end]);
+        }
+        rest = &rest[end..];
+    }
+    out.push_str(rest);
     out
 }
 
@@ -419,6 +444,10 @@ fn the_path_parser_reads_grouped_imports() {
     .collect();
     assert_eq!(got, want);
     assert_eq!(strip("a // crate::x\n\"crate::y\" b"), "a \n\"\" b");
+    assert_eq!(
+        without_reexports("pub use a::{b, c};\nuse d::e;"),
+        "\nuse d::e;"
+    );
 }
 
 #[test]

@@ -1,7 +1,6 @@
 //! A linear or logarithmic plot axis with its own tick choice, and the number formats
 //! of its labels.
 
-use super::finite_range;
 use plotters::coord::ranged1d::{KeyPointHint, NoDefaultFormatting, Ranged, ValueFormatter};
 use std::ops::Range;
 
@@ -190,4 +189,13 @@ impl ValueFormatter<f64> for Axis {
     fn format(value: &f64) -> String {
         format_tick(*value)
     }
+}
+
+pub(super) fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    values
+        .filter(|v| v.is_finite())
+        .fold(None, |acc, v| match acc {
+            None => Some((v, v)),
+            Some((lo, hi)) => Some((lo.min(v), hi.max(v))),
+        })
 }

@@ -27,7 +27,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::tasks::lorenz::LorenzReport;
 use crate::{Error, Result};
-use axis::{Axis, format_sig};
+use axis::{Axis, finite_range, format_sig};
 
 /// Pixel size (width, height) of [`line_plot`] figures.
 pub const LINE_PLOT_SIZE: (u32, u32) = (1024, 720);
@@ -654,15 +654,6 @@ fn cell_edges(values: &[f64], log: bool) -> Vec<f64> {
     } else {
         e
     }
-}
-
-pub(super) fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
-    values
-        .filter(|v| v.is_finite())
-        .fold(None, |acc, v| match acc {
-            None => Some((v, v)),
-            Some((lo, hi)) => Some((lo.min(v), hi.max(v))),
-        })
 }
 
 fn normalise(v: f64, lo: f64, hi: f64) -> f64 {

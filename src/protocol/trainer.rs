@@ -6,7 +6,8 @@
 //!   [`Fit`] this ability by keeping the rows; [`Rls`] has it natively (constant memory).
 
 use crate::linalg::{LinearReadout, LstsqBasis};
-use crate::reservoir::readout::{QrRls, RidgeStats};
+use crate::reservoir::readout::RidgeStats;
+use crate::reservoir::rls::QrRls;
 use crate::reservoir::standardise::Standardiser;
 use crate::{Error, Result};
 use nalgebra::DMatrix;

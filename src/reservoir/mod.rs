@@ -7,6 +7,7 @@ pub mod encoder;
 pub mod features;
 pub mod mask;
 pub mod readout;
+pub mod rls;
 pub mod standardise;
 
 use crate::device::{ContactStates, Device};

@@ -1,7 +1,8 @@
 //! `swrc info`'s figures of an opened recording, and how they are printed.
 
+use super::Recording;
+use super::report::SummaryState;
 use super::source::Bytes;
-use super::{Recording, SummaryState};
 use std::collections::BTreeMap;
 
 impl Recording {

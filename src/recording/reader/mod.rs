@@ -11,97 +11,23 @@
 
 mod info;
 mod recover;
+mod report;
 mod scan;
 mod source;
 mod summary;
 
 pub use info::{RecordingInfo, TopicInfo};
 pub use recover::{RECOVER_LOSSLESS, RECOVER_LOSSY, RecoverReport, recover};
+pub use report::{ChannelInfo, DamagedRange, ScanError, ScanReport, SchemaInfo, SummaryState};
 
 use crate::recording::types::{MessageType, check_schema};
 use crate::{Error, Result};
 use mcap::records::MessageHeader;
+use report::MAGIC;
 use scan::scan;
 use source::{Bytes, FileBytes};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
-
-/// A schema record as read.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SchemaInfo {
-    pub name: String,
-    pub encoding: String,
-    pub data: Vec<u8>,
-}
-
-/// A channel record as read, with what the scan counted on it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ChannelInfo {
-    pub id: u16,
-    pub topic: String,
-    pub schema_id: u16,
-    pub message_encoding: String,
-    pub metadata: BTreeMap<String, String>,
-    pub messages: u64,
-}
-
-/// Where and why a scan stopped early.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ScanError {
-    /// Byte offset of the record that could not be read.
-    pub offset: u64,
-    pub reason: String,
-}
-
-/// What a scan of the data section found.
-#[derive(Debug, Clone, Default)]
-pub struct ScanReport {
-    pub profile: String,
-    pub library: String,
-    pub schemas: BTreeMap<u16, SchemaInfo>,
-    pub channels: BTreeMap<u16, ChannelInfo>,
-    pub metadata: Vec<(String, BTreeMap<String, String>)>,
-    pub messages: u64,
-    pub chunks: u64,
-    pub compression: BTreeMap<String, u64>,
-    pub start_ns: Option<u64>,
-    pub end_ns: Option<u64>,
-    /// Bytes of the file through the last complete record read.
-    pub good_bytes: u64,
-    /// Whether the data section ended with its DataEnd record.
-    pub data_end: bool,
-    /// Whether the header record was read.
-    pub header: bool,
-    /// The first problem found.
-    pub error: Option<ScanError>,
-    /// Every stretch that could not be read, in file order (reading went on after each).
-    pub damaged: Vec<DamagedRange>,
-}
-
-impl ScanReport {
-    /// "N messages on T topics in C chunks, up to byte B" — what could be read.
-    pub fn readable(&self) -> String {
-        let n = |n: u64, what: &str| format!("{n} {what}{}", if n == 1 { "" } else { "s" });
-        let where_ = if self.damaged.is_empty() {
-            format!("up to byte {}", self.good_bytes)
-        } else {
-            let ranges: Vec<String> = self
-                .damaged
-                .iter()
-                .map(|d| format!("{}..{}", d.start, d.end))
-                .collect();
-            format!("around the damaged bytes {}", ranges.join(", "))
-        };
-        format!(
-            "{} on {} in {} could be read ({where_})",
-            n(self.messages, "message"),
-            n(self.channels.len() as u64, "topic"),
-            n(self.chunks, "complete chunk"),
-        )
-    }
-}
 
 /// A message as recorded.
 #[derive(Debug, Clone, Copy)]
@@ -114,16 +40,6 @@ pub struct Recorded<'a> {
     pub data: &'a [u8],
 }
 
-/// The summary section's state.
-#[derive(Debug, Clone)]
-pub enum SummaryState {
-    Present(Box<mcap::Summary>),
-    /// No footer or summary (the file was not closed, or was written without one).
-    Missing(String),
-    /// A summary that is there but fails its CRC or does not parse.
-    Corrupt(String),
-}
-
 /// An opened recording: what its scan found, and the file, read again a chunk at a time
 /// by [`Recording::for_each`].
 pub struct Recording {
@@ -133,37 +49,6 @@ pub struct Recording {
     pub summary: SummaryState,
     /// Data section CRC mismatch, if any.
     pub data_crc_error: Option<String>,
-}
-
-/// A stretch of the data section that could not be read; reading goes on after it.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct DamagedRange {
-    /// Byte offset of the record that could not be read.
-    pub start: u64,
-    /// Offset of the next chunk that checks out (header and CRC), where reading went on,
-    /// or the end of the file.
-    pub end: u64,
-    pub reason: String,
-    /// Messages in the range, where the file says: a damaged chunk's message index
-    /// records (they follow it) list its messages. `None`: not knowable from the range.
-    pub messages: Option<u64>,
-}
-
-impl DamagedRange {
-    /// "bytes 120..4711 (37 messages): reason".
-    pub fn describe(&self) -> String {
-        format!(
-            "bytes {}..{} ({}): {}",
-            self.start,
-            self.end,
-            match self.messages {
-                Some(1) => "1 message".to_string(),
-                Some(n) => format!("{n} messages"),
-                None => "an unknown number of messages".to_string(),
-            },
-            self.reason
-        )
-    }
 }
 
 impl Recording {

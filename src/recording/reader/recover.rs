@@ -1,8 +1,9 @@
 //! `swrc recover`: copies every message of the complete chunks of a damaged recording into
 //! a new, complete file, reading the input a chunk at a time and writing as it goes.
 
+use super::Recording;
+use super::report::{ChannelInfo, DamagedRange, SummaryState};
 use super::scan::scan;
-use super::{ChannelInfo, DamagedRange, Recording, SummaryState};
 use crate::recording::types::MessageType;
 use crate::recording::writer::Overwrite;
 use crate::{Error, Result};

@@ -3,8 +3,8 @@
 //! its own, so memory stays bounded by the largest chunk whatever the size of the file.
 //! Damage is reported with its byte offsets, and the scan resynchronises after it.
 
+use super::report::{ChannelInfo, DamagedRange, MAGIC, ScanError, ScanReport, SchemaInfo};
 use super::source::{BLOCK, Bytes, RECORD_CAP};
-use super::{ChannelInfo, DamagedRange, MAGIC, ScanError, ScanReport, SchemaInfo};
 use crate::recording::types::MessageType;
 use crate::recording::writer::{MAX_CHUNK_BYTES, MAX_CHUNK_SIZE, MAX_MESSAGE_BYTES};
 use crate::{Error, Result};

@@ -2,9 +2,9 @@
 //! checked a block at a time, and parsed by the mcap crate's summary reader, which asks
 //! for the bytes it needs (the summary, not the data section).
 
+use super::report::{MAGIC, SummaryState};
 use super::scan::{le_u32, le_u64};
 use super::source::Bytes;
-use super::{MAGIC, SummaryState};
 use crate::Result;
 
 /// Reads the summary behind the footer, checking its CRC.
