@@ -1,7 +1,6 @@
 //! What a scan of a recording finds: its schemas and channels, errors, damaged stretches
 //! and the state of its summary section.
 
-use crate::recording::types::MessageType;
 use std::collections::BTreeMap;
 
 pub(super) const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
