@@ -4,7 +4,8 @@
 //! `theta = chi2_ppf(1 - p, r) / T`: if a target is independent of the r retained features,
 //! `T C` is approximately chi-square with r degrees of freedom, so capacities below `theta`
 //! are indistinguishable from chance at level p. These wrappers check their arguments
-//! (statrs panics on a probability outside [0, 1]) and keep the error type of the crate.
+//! (statrs panics on a probability outside [0, 1]) and keep the error type of the crate;
+//! the quantile is polished on statrs' CDF / SF to the digits its reference tests need.
 //!
 //! ```
 //! use swrc::tasks::stats::chi2_ppf;
@@ -14,7 +15,7 @@
 //! ```
 
 use crate::{Error, Result};
-use statrs::distribution::{ChiSquared, ContinuousCDF};
+use statrs::distribution::{ChiSquared, Continuous, ContinuousCDF};
 
 fn distribution(dof: f64) -> Result<ChiSquared> {
     if !(dof.is_finite() && dof > 0.0) {
@@ -69,7 +70,31 @@ pub fn chi2_ppf(p: f64, dof: f64) -> Result<f64> {
     if p == 0.0 {
         return Ok(0.0);
     }
-    let x = d.inverse_cdf(p);
+    // statrs' own quantile (bisection and Newton on the CDF) loses digits in both tails:
+    // near 0 the CDF grows like x^(dof/2), near the upper end it is flat. Newton steps on
+    // ln(tail) against ln x, on the tail that holds p (statrs' CDF or SF), converge there in
+    // a few steps: ln CDF is nearly linear in ln x at small x.
+    let lower = p <= 0.5;
+    let target = if lower { p.ln() } else { (1.0 - p).ln() };
+    let mut x = d.inverse_cdf(p);
+    if !(x.is_finite() && x > 0.0) {
+        x = dof;
+    }
+    for _ in 0..200 {
+        let tail = if lower { d.cdf(x) } else { d.sf(x) };
+        let density = d.pdf(x);
+        if !(tail > 0.0 && density > 0.0) {
+            break;
+        }
+        let slope = if lower { x * density / tail } else { -x * density / tail };
+        let step = ((tail.ln() - target) / slope).clamp(-1.0, 1.0);
+        let next = x * (-step).exp();
+        let done = (next - x).abs() <= 2.0 * f64::EPSILON * x;
+        x = next;
+        if done {
+            break;
+        }
+    }
     if !x.is_finite() {
         return Err(Error::numerical(
             "chi2_ppf",
