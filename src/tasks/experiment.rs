@@ -243,7 +243,7 @@ pub struct NarmaReport {
 }
 
 /// NARMA10: the readout at step n (after U_n) is trained on Y_{n+1}; the run is the readout
-/// node's protocol ([`run_local`]).
+/// node's protocol ([`run_local`]) on the configured device ([`build_device`]).
 ///
 /// # Errors
 /// Invalid config, device or solver failure.
@@ -251,13 +251,52 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
     cfg.validate_task(crate::config::TaskKind::Narma10)?;
     let t0 = std::time::Instant::now();
     let (u, y, redraws) = narma_series(cfg)?;
-    // The readout node's protocol on a device streamed one step per message.
     let (mut device, info) = build_device(cfg)?;
+    narma10_on(cfg, device.as_mut(), &info, (&u, &y, redraws), t0)
+}
+
+/// NARMA10 as [`run_narma10`] on a device the caller built: any [`Device`] with `cfg.np`
+/// contacts. `cfg` sets everything else (masks, Nv, input current, readout features,
+/// schedule, `rcond`); the backend keys are not read, and the report's header describes
+/// `cfg`, with no kernel history (0 slots).
+///
+/// # Errors
+/// [`Error::Shape`] when the device does not have `cfg.np` contacts; invalid config,
+/// device or solver failure.
+pub fn run_narma10_with(cfg: &RunConfig, device: &mut dyn Device) -> Result<NarmaReport> {
+    cfg.validate_task(crate::config::TaskKind::Narma10)?;
+    if device.n_contacts() != cfg.np {
+        return Err(Error::shape(
+            "device",
+            format!("np = {} contacts", cfg.np),
+            device.n_contacts(),
+        ));
+    }
+    let t0 = std::time::Instant::now();
+    let series = narma_series(cfg)?;
+    let info = DeviceInfo {
+        history_slots: 0,
+        tail_rel_l1: 0.0,
+        capped: false,
+        kernels: None,
+    };
+    narma10_on(cfg, device, &info, (&series.0, &series.1, series.2), t0)
+}
+
+/// The NARMA10 run itself: input `u`, target `y` and the number of redraws on `device`.
+fn narma10_on(
+    cfg: &RunConfig,
+    device: &mut dyn Device,
+    info: &DeviceInfo,
+    (u, y, redraws): (&[f64], &[f64], u64),
+    t0: std::time::Instant,
+) -> Result<NarmaReport> {
+    // The readout node's protocol on a device streamed one step per message.
     device.set_fast_paths(false);
     let mut run = Protocol::new(cfg, Task::Narma10, "lstsq", 0.0, 1)?;
     let total = run.total_steps() as usize;
     let steps = (0..total).map(|n| (&u[n..n + 1], &y[n + 1..n + 2]));
-    let r = run_local("narma10", &mut run, device.as_mut(), steps)?;
+    let r = run_local("narma10", &mut run, device, steps)?;
     if let Some(note) = device.cost_report() {
         eprintln!("{note}");
     }
@@ -267,7 +306,7 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
             .ok_or_else(|| Error::numerical("narma10", format!("no finite {what}")))
     };
     Ok(NarmaReport {
-        header: header_for(cfg, "narma10", &info),
+        header: header_for(cfg, "narma10", info),
         nrmse: figure(r.nrmse, "test NRMSE")?,
         nrmse_paper: figure(r.nrmse_paper, "test NRMSE (paper's form)")?,
         train_nrmse: figure(r.train_nrmse, "training NRMSE")?,
