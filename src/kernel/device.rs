@@ -2,8 +2,8 @@
 //! through the response backend's convolution engine (DESIGN §4).
 //!
 //! From the step responses S_ij(t) of a [`KernelFile`], the slot kernel for theta = p
-//! sample_dt is K_ij[l] = S_ij((l + 1) theta) - S_ij(l theta), and at the end of slot n
-//! m_i = m0_i + sum_j sum_l K_ij[l] sigma_j[n - l] with sigma_j = J_j / jc (m_x + i m_y as
+//! sample_dt is K_ij\[l\] = S_ij((l + 1) theta) - S_ij(l theta), and at the end of slot n
+//! m_i = m0_i + sum_j sum_l K_ij\[l\] sigma_j[n - l] with sigma_j = J_j / jc (m_x + i m_y as
 //! one complex kernel), m_z = 1 - (m_x^2 + m_y^2) / 2 as in the response model.
 //!
 //! A file linearised about an operating point (`calibration.bias_jc = b`: the film settled

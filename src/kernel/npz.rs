@@ -1,6 +1,6 @@
 //! numpy's `.npz` container, the subset a kernel file needs: a zip archive of stored
 //! (uncompressed) members, each a `.npy` array of little-endian float64 or a 0-d unicode
-//! string. `numpy.load(path)` reads what [`write`] writes; [`read`] reads what
+//! string. `numpy.load(path)` reads what [`write()`] writes; [`read`] reads what
 //! `numpy.savez` writes for those types (not `savez_compressed`, whose members are deflated).
 
 use crate::{Error, Result};

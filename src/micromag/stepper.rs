@@ -6,7 +6,7 @@ use super::mesh::VectorField;
 use super::parallel::{Threads, max_over, split3};
 use super::torque::Llg;
 
-/// One Runge-Kutta method: computes a trial step; the [`Solver`] decides.
+/// One Runge-Kutta method: computes a trial step; the [`Solver`](super::solver::Solver) decides.
 pub trait Stepper: Send {
     /// Short name: "rk4", "rk45".
     fn name(&self) -> &'static str;

@@ -76,7 +76,7 @@ pub trait FieldTerm: Send {
     }
 
     /// True when the term provably contributes nothing (mumax+'s "assured zero"), so
-    /// that [`EffectiveField`] can skip it.
+    /// that [`EffectiveField`](super::field::EffectiveField) can skip it.
     fn is_zero(&self) -> bool {
         false
     }

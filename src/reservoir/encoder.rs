@@ -116,7 +116,7 @@ impl Encoder {
         &self.masks
     }
 
-    /// Masked input of contact i in slot k: sum_l B^(l)_i[k] u_l, summed from the first
+    /// Masked input of contact i in slot k: sum_l B^(l)_i\[k\] u_l, summed from the first
     /// term (one mask: exactly `B_i[k] u`).
     pub fn masked(&self, inputs: &[f64], slot: usize, contact: usize) -> f64 {
         let mut terms = self

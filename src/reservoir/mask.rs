@@ -1,5 +1,5 @@
 //! Time-multiplexing masks (DESIGN §3): each physical node i has its own tau-periodic binary
-//! mask B_i[k], constant over each theta slot k = 0..Nv-1.
+//! mask B_i\[k\], constant over each theta slot k = 0..Nv-1.
 
 use crate::{Error, Result};
 use rand::{RngExt, SeedableRng};
@@ -15,7 +15,7 @@ pub enum MaskValues {
     PlusMinusOne,
 }
 
-/// A binary mask, `values[k * np + i]` = B_i[k] (`[slot][contact]`).
+/// A binary mask, `values[k * np + i]` = B_i\[k\] (`[slot][contact]`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mask {
     n_contacts: usize,
@@ -95,7 +95,7 @@ impl Mask {
         self.n_virtual
     }
 
-    /// B_i[k].
+    /// B_i\[k\].
     pub fn get(&self, slot: usize, contact: usize) -> f64 {
         self.values[slot * self.n_contacts + contact]
     }

@@ -1,7 +1,7 @@
 //! The reservoir protocol: masks, multiplexing, features and readouts (DESIGN §3).
 //!
 //! [`Reservoir`] drives any [`Device`]: input U_n is held for Nv slots of duration theta;
-//! contact i receives j = 2 jc B_i[k] U_n in slot k ([`encoder`]); the device's m at the end
+//! contact i receives j = 2 jc B_i\[k\] U_n in slot k ([`encoder`]); the device's m at the end
 //! of each slot becomes one feature row per step ([`features`]).
 pub mod encoder;
 pub mod features;

@@ -54,7 +54,7 @@ pub struct PartitionedConvolution {
 }
 
 impl PartitionedConvolution {
-    /// `kernel_of.len()` independent channels: channel c is y_c = k_{kernel_of[c]} * x_c.
+    /// `kernel_of.len()` independent channels: channel c is y_c = k_{kernel_of\[c\]} * x_c.
     /// Kernels may have any length >= 1; `block` (>= 1) is the direct-head / partition size.
     pub fn new(kernels: &[Vec<C64>], kernel_of: Vec<usize>, block: usize) -> Self {
         let routes: Vec<Route> = kernel_of

@@ -1,10 +1,10 @@
 //! The response-function device: m_i(t) = sum_j int G_ij(t - s) sigma_j(s) ds (DESIGN §4),
 //! with sigma_j = J_j / j0 piecewise constant over each theta slot, so that at the end of
-//! slot n, m_i = sum_j sum_l K_ij[l] sigma_j[n - l] with the exact slot integrals K.
+//! slot n, m_i = sum_j sum_l K_ij\[l\] sigma_j[n - l] with the exact slot integrals K.
 //!
 //! The contacts sit on a ring, so K_ij depends only on (j - i) mod Np: the coupling is
 //! circulant and a DFT over the contact index diagonalises it. Each spatial mode q is then
-//! one scalar convolution with K~_q[l] = sum_d K_d[l] e^{2 pi i d q / Np}, run by
+//! one scalar convolution with K~_q\[l\] = sum_d K_d\[l\] e^{2 pi i d q / Np}, run by
 //! [`PartitionedConvolution`] at a per-slot cost independent of the elapsed history.
 //!
 //! Truncation: the history is cut after the last slot whose |K| exceeds `rel_cutoff`

@@ -13,7 +13,7 @@
 //!
 //! The dipole kernels have a near-singular front at t = R / q (the wave arriving at speed
 //! q = d/4, i.e. gamma mu0 Ms d / 4 in SI) whose width is ~alpha t: point sampling misses it,
-//! so each slot integral K[l] = int_{l theta}^{(l+1) theta} G(t) dt is computed by adaptive
+//! so each slot integral K\[l\] = int_{l theta}^{(l+1) theta} G(t) dt is computed by adaptive
 //! Gauss-Kronrod quadrature with the front as a breakpoint. The exchange kernels oscillate
 //! without bound as t -> 0 (phase R^2/(4t)); on [0, 1] they are integrated in u = 1/t, where
 //! the oscillation is uniform, with the tail beyond u = U taken by integration by parts.
@@ -312,7 +312,7 @@ impl PairKernel {
 pub struct SlotKernels {
     /// Distance of each class, in m (class 0 is the contact itself).
     pub distances: Vec<f64>,
-    /// taps[c][l] = int_{l theta}^{(l+1) theta} G_c(t) dt, reduced units (tau0).
+    /// taps\[c\]\[l\] = int_{l theta}^{(l+1) theta} G_c(t) dt, reduced units (tau0).
     pub taps: Vec<Vec<C64>>,
     /// Relative cut-off on |K| that set the history length.
     pub rel_cutoff: f64,

@@ -1,7 +1,7 @@
 //! Lorenz-63 closed-loop prediction (DESIGN §3, after Pathak et al. 2018).
 //!
 //! The truth is integrated by RK4 with dt = 0.025 over t in [-60, 75]. Each contact i gets
-//! sum_l B^(l)_i[k] A_l(t) with three {-1, 1} masks, rescaled to [0, 0.5] with the range
+//! sum_l B^(l)_i\[k\] A_l(t) with three {-1, 1} masks, rescaled to [0, 0.5] with the range
 //! seen over the teacher-forced window. [-60, -50] relaxes the device; on (-50, 0) the
 //! readout learns the one-step map A(t) -> A(t + dt); from t = 0 the prediction is fed back
 //! as the next input. The valid prediction time is the first t > 0 where
