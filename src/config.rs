@@ -1,5 +1,6 @@
 //! Run configuration: one struct read from TOML (`--config FILE.toml`) and overridden by
 //! command-line flags, validated field by field (DESIGN §8). Unknown keys are rejected.
+#![warn(missing_docs)]
 
 use crate::geometry::ContactRing;
 use crate::micromag::device::{LlgSpec, PAPER_CELL, PAPER_MESH};
@@ -103,9 +104,13 @@ pub const MAX_SCHEDULE_STEPS: usize = 10_000_000;
 /// The task a run performs: which of the task keys it reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TaskKind {
+    /// Nonlinear autoregressive moving average of order 10: predict y(n+1) from the input history (`swrc run narma10`).
     Narma10,
+    /// Linear memory capacity: recall the input delayed by 1..`mc_max_delay` steps.
     Mc,
+    /// Information processing capacity: fit products of Legendre polynomials of delayed inputs.
     Ipc,
+    /// Lorenz-63 time-series prediction, teacher forced then closed loop, scored by valid prediction time.
     Lorenz,
 }
 
@@ -151,9 +156,10 @@ pub const RESPONSE_KEYS: &[&str] = &["kernel", "isolated", "speed", "width", "ke
 pub const KERNEL_KEYS: &[&str] = &["kernels"];
 /// The llg keys the kernel backend reads too: they name the film its file must match.
 pub const FILM_KEYS: &[&str] = &["mesh", "cell", "absorbing_width", "absorbing_alpha"];
-/// Cells per side and cell size of the kernel backend's default film: the shipped
+/// Cells per side of the kernel backend's default film: the shipped
 /// calibrations' (the paper's 1000 nm film on 10 nm cells; README, "Kernel files").
 pub const KERNEL_DEFAULT_MESH: usize = 100;
+/// Cell size of the kernel backend's default film, m (see [`KERNEL_DEFAULT_MESH`]).
 pub const KERNEL_DEFAULT_CELL: f64 = 10e-9;
 /// Keys only the llg backend reads.
 pub const LLG_KEYS: &[&str] = &[

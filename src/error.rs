@@ -1,5 +1,6 @@
 //! The crate's one error type. Variants carry the field, the value and what is allowed,
 //! so that a message tells the user what to change.
+#![warn(missing_docs)]
 
 /// Errors returned by every fallible function of the crate.
 #[derive(Debug, thiserror::Error)]
@@ -7,49 +8,85 @@ pub enum Error {
     /// A parameter or config value outside its allowed range.
     #[error("invalid {field} = {value}: expected {allowed}")]
     InvalidParameter {
+        /// The parameter's name, as on the command line or in the config.
         field: String,
+        /// The value given, as text.
         value: String,
+        /// What the parameter accepts.
         allowed: String,
     },
     /// An array of the wrong length or shape.
     #[error("wrong shape for {what}: expected {expected}, got {got}")]
     Shape {
+        /// The array's name.
         what: String,
+        /// The shape or length it must have.
         expected: String,
+        /// The shape or length it has.
         got: String,
     },
     /// NaN or infinity where a finite number is required.
     #[error("non-finite value in {what} at {index}: {value}")]
     NonFinite {
+        /// The array or quantity holding the value.
         what: String,
+        /// Where in it the value sits (an index, a step, a time).
         index: String,
+        /// The offending value.
         value: f64,
     },
     /// A numerical method failed (no convergence, singular system, ...).
     #[error("numerical failure in {what}: {detail}")]
-    Numerical { what: String, detail: String },
+    Numerical {
+        /// The computation that failed.
+        what: String,
+        /// How it failed.
+        detail: String,
+    },
     /// A config file that cannot be parsed or has unknown keys.
     #[error("config {path}: {detail}")]
-    Config { path: String, detail: String },
+    Config {
+        /// The config file, or the source of the values.
+        path: String,
+        /// What is wrong with it.
+        detail: String,
+    },
     /// An I/O error on a named path.
     #[error("I/O error on {path}: {source}")]
     Io {
+        /// The file or directory the operation was on.
         path: String,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },
     /// A DDS / ROS 2 middleware operation failed (participant, topic, publish, ...).
     #[error("middleware {what}: {detail}")]
-    Middleware { what: String, detail: String },
+    Middleware {
+        /// The middleware operation that failed.
+        what: String,
+        /// The middleware's error, as text.
+        detail: String,
+    },
     /// A launch file, recording or message stream that cannot be used as given.
     #[error("{what}: {detail}")]
-    Format { what: String, detail: String },
+    Format {
+        /// The input that cannot be used, with where in it when known.
+        what: String,
+        /// What is wrong with it.
+        detail: String,
+    },
     /// A value that cannot be written or read as JSON.
     #[error("JSON: {0}")]
     Json(#[from] serde_json::Error),
     /// Plot rendering failed.
     #[error("plot {path}: {detail}")]
-    Plot { path: String, detail: String },
+    Plot {
+        /// The image file being drawn.
+        path: String,
+        /// The renderer's error, as text.
+        detail: String,
+    },
 }
 
 /// Result with the crate's [`Error`].

@@ -7,6 +7,7 @@
 //! a cap), so later mutations start from deeper valid inputs. Every execution runs under
 //! `catch_unwind`; a watchdog thread aborts the process (after saving the input) when one
 //! execution outlasts the hang limit. Same seed, same inputs.
+#![warn(missing_docs)]
 
 use crate::config::RunConfig;
 use crate::launch::ros_args::{read_params_file, split_ros_args_for};
@@ -92,9 +93,11 @@ impl Target {
 /// How a fuzz run goes.
 #[derive(Debug, Clone)]
 pub struct FuzzOptions {
+    /// The parsers to fuzz.
     pub targets: Vec<Target>,
     /// Executions per target.
     pub execs: u64,
+    /// Seed of the input generator: the same seed mutates the same inputs.
     pub seed: u64,
     /// Scratch directory for the files the file-reading targets need.
     pub work_dir: PathBuf,
@@ -107,17 +110,25 @@ pub struct FuzzOptions {
 /// What one target's run found.
 #[derive(Debug, Clone, Serialize)]
 pub struct TargetReport {
+    /// The parser this report is about.
     pub target: Target,
+    /// Executions run.
     pub execs: u64,
     /// Inputs the parser accepted and refused (with an error).
     pub accepted: u64,
+    /// Inputs the parser refused with an error.
     pub refused: u64,
+    /// Inputs on which the parser panicked.
     pub panics: u64,
     /// The first panicking input, saved under the work directory, and its message.
     pub first_panic: Option<(String, String)>,
+    /// Size of the corpus at the end of the run (seed samples plus accepted inputs kept).
     pub corpus: usize,
+    /// Longest single execution, s.
     pub slowest_exec_s: f64,
+    /// Wall-clock time of the target's run, s.
     pub wall_s: f64,
+    /// Executions per second of wall-clock time.
     pub execs_per_s: f64,
 }
 

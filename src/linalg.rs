@@ -25,6 +25,7 @@
 //! assert!((yhat - y).amax() < 1e-12);
 //! # Ok::<(), swrc::Error>(())
 //! ```
+#![warn(missing_docs)]
 
 use nalgebra::{DMatrix, DMatrixView, DVector, Dyn, Matrix, SVD, Storage};
 

@@ -17,6 +17,7 @@
 //! line_plot("mc.png".as_ref(), "Memory function", "delay k", "MC_k", &[s], false)?;
 //! # Ok::<(), swrc::Error>(())
 //! ```
+#![warn(missing_docs)]
 
 use std::path::Path;
 use std::sync::OnceLock;
@@ -111,10 +112,15 @@ pub fn line_plot(
 /// One chart of [`panel_plot`]: its title, axis labels and series.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Panel {
+    /// Title drawn above the chart.
     pub title: String,
+    /// Label of the x axis.
     pub x_label: String,
+    /// Label of the y axis.
     pub y_label: String,
+    /// The lines drawn in the chart.
     pub series: Vec<Series>,
+    /// Whether the x axis is logarithmic (as `log_x` of [`line_plot`]).
     pub log_x: bool,
 }
 

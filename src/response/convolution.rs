@@ -13,8 +13,11 @@ use std::sync::Arc;
 /// One routed convolution: output `output` += kernel `kernel` * input `input`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Route {
+    /// Index of the input channel read.
     pub input: usize,
+    /// Index of the output channel added to.
     pub output: usize,
+    /// Index of the kernel applied.
     pub kernel: usize,
 }
 

@@ -31,7 +31,12 @@ pub enum KernelKind {
     /// Dipole-dominated forward-volume waves (`Giidipole`, `Gijdipole`): the default.
     Dipole,
     /// A Gaussian pulse travelling at `speed` (m/s) with time width `width` (s).
-    Gaussian { speed: f64, width: f64 },
+    Gaussian {
+        /// Propagation speed of the pulse, m/s.
+        speed: f64,
+        /// Time width of the pulse, s.
+        width: f64,
+    },
 }
 
 impl KernelKind {

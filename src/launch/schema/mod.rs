@@ -279,8 +279,9 @@ pub const MAX_INCLUDE_DEPTH: usize = 32;
 /// Most includes one launch evaluates, over the whole tree (a file included twice counts
 /// twice): 2 includes per level over 30 levels would be 2^31 evaluations.
 pub const MAX_INCLUDES: usize = 256;
-/// Largest launch file, and most launch text over a whole include tree, in bytes.
+/// Largest launch file, in bytes.
 pub const MAX_LAUNCH_FILE_BYTES: u64 = crate::input_file::MAX_TEXT_FILE_BYTES;
+/// Most launch text read over a whole include tree, in bytes.
 pub const MAX_LAUNCH_TOTAL_BYTES: u64 = 16 << 20;
 /// Most nodes one launch starts.
 pub const MAX_NODES: usize = 64;
