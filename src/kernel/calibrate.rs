@@ -47,9 +47,12 @@ pub struct CalibrateOptions {
     /// the film is settled before the step (0: the relaxed film). A bias breaks the C2
     /// symmetry (it maps +bias to -bias), so every source is driven.
     pub bias_jc: f64,
-    /// Settling threshold, window and cap (module docs).
+    /// Settling threshold: a source stops when the L1 mass of its kernel over the last
+    /// `window` falls below this fraction of its largest window (module docs).
     pub settle: f64,
+    /// Window of the settling test, s.
     pub window: f64,
+    /// Longest simulated duration of one source, s, settled or not.
     pub max_duration: f64,
     /// Window of the symmetry and linearity checks, s (0: no checks).
     pub check_window: f64,

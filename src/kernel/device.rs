@@ -49,6 +49,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// Builds a kernel device.
 #[derive(Debug, Clone)]
 pub struct KernelSpec {
+    /// The calibrated kernels the device convolves with.
     pub file: Arc<KernelFile>,
     /// Slot duration, s: a whole multiple of the file's sampling interval.
     pub theta: f64,

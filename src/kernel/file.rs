@@ -28,19 +28,33 @@ pub const MAX_KERNEL_FILE_BYTES: u64 = 512 << 20;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FilmSpec {
+    /// Saturation magnetisation Ms, A/m.
     pub ms: f64,
+    /// Exchange stiffness Aex, J/m.
     pub aex: f64,
+    /// Gilbert damping alpha (dimensionless).
     pub alpha: f64,
+    /// External field mu0 H0 along +z, T.
     pub mu0_h0: f64,
+    /// Gyromagnetic ratio, rad/(s T).
     pub gamma: f64,
+    /// Film thickness, m.
     pub thickness: f64,
+    /// Spin polarisation P of the injected current.
     pub polarization: f64,
+    /// Cells per side N (the film is N x N x 1).
     pub mesh: usize,
+    /// Cell size in x and y, m.
     pub cell: f64,
+    /// Width of the absorbing layer at each edge, m (0: none).
     pub absorbing_width: f64,
+    /// Damping at the film edge.
     pub absorbing_alpha: f64,
+    /// Number of contacts Np.
     pub np: usize,
+    /// Radius R0 of the circle of contact centres, m.
     pub r0: f64,
+    /// Contact radius, m.
     pub contact_radius: f64,
 }
 
@@ -101,8 +115,9 @@ impl FilmSpec {
 pub struct LinearityPoint {
     /// Step current in units of jc.
     pub amplitude_jc: f64,
-    /// Source contact and window, s.
+    /// Source contact driven.
     pub source: usize,
+    /// Duration of the compared step responses, s.
     pub window_s: f64,
     /// RMS over contacts, components x and y and samples of (S_a - S) / RMS(S), both per
     /// unit jc.
@@ -112,8 +127,11 @@ pub struct LinearityPoint {
 /// A source obtained by symmetry, measured as well to check the mapping.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SymmetryCheck {
+    /// The source contact measured.
     pub source: usize,
+    /// The measured source whose response the symmetry maps onto `source`.
     pub mapped_from: usize,
+    /// Duration of the compared responses, s.
     pub window_s: f64,
     /// RMS of (measured - mapped) / RMS(measured), m_x and m_y of every contact.
     pub rel_rms: f64,
@@ -124,49 +142,63 @@ pub struct SymmetryCheck {
 pub struct Calibration {
     /// `rk45` or `rk4`, with the RK45 tolerance `max_err` or the RK4 step `dt`.
     pub integrator: String,
+    /// RK45 error tolerance per step (`rk45` only).
     pub max_err: Option<f64>,
+    /// RK4 time step, s (`rk4` only).
     pub dt: Option<f64>,
     /// Relaxation before the step: duration (s) at uniform damping `relax_alpha`.
     pub relax_time: f64,
+    /// Uniform damping during the relaxation.
     pub relax_alpha: f64,
-    /// Sampling interval of `step`, s, and number of samples T.
+    /// Sampling interval of `step`, s.
     pub sample_dt: f64,
+    /// Number of samples T per kernel.
     pub n_samples: usize,
-    /// Step current in units of jc, and jc (A/m^2).
+    /// Step current in units of jc.
     pub amplitude_jc: f64,
     /// Operating point: the constant current per contact (units of jc) the film was
     /// settled under before the step; `m0` is that state. 0 (and absent in older files):
     /// the relaxed film.
     #[serde(default)]
     pub bias_jc: f64,
+    /// The unit current density jc, A/m^2.
     pub jc: f64,
     /// Sources driven; the others follow from `symmetry`.
     pub sources_measured: Vec<usize>,
     /// `c2` (180-degree rotation about the film centre: contact j -> j + Np/2, the only
     /// exact symmetry with the fixed layer along x) or `none`.
     pub symmetry: String,
+    /// A source obtained by symmetry and measured too, to check the mapping (none when
+    /// `symmetry` is `none` or checks were off).
     pub symmetry_check: Option<SymmetryCheck>,
+    /// The linearity check: step responses at other amplitudes (empty when checks were off).
     pub linearity: Vec<LinearityPoint>,
     /// Settling: a source stops when the L1 mass of its kernel over the last `window_s`
     /// falls below `settle` of its largest window, or at `max_duration_s`.
     pub settle: f64,
+    /// Window of the settling test, s.
     pub window_s: f64,
+    /// Longest simulated duration of one source, s.
     pub max_duration_s: f64,
     /// Simulated duration of each measured source, s.
     pub duration_s: Vec<f64>,
     /// Estimated L1 mass beyond the end, relative to the whole kernel (worst source;
     /// geometric extrapolation from the last two windows; infinite if not decaying).
     pub tail_rel_l1: f64,
-    /// Wall time of the calibration, s, with this many worker threads.
+    /// Wall time of the calibration, s.
     pub wall_s: f64,
+    /// Worker threads the calibration ran on.
     pub threads: usize,
+    /// Version of swrc that wrote the file.
     pub swrc_version: String,
 }
 
 /// A kernel file in memory.
 #[derive(Debug, Clone, PartialEq)]
 pub struct KernelFile {
+    /// The film the kernels were measured on.
     pub film: FilmSpec,
+    /// How they were measured.
     pub calibration: Calibration,
     /// `[3][Np]`.
     pub m0: Vec<f64>,

@@ -9,7 +9,12 @@ use crate::{Error, Result};
 #[derive(Debug, Clone, PartialEq)]
 pub enum Array {
     /// float64, C order, with its shape.
-    F64 { shape: Vec<usize>, data: Vec<f64> },
+    F64 {
+        /// Length of each axis.
+        shape: Vec<usize>,
+        /// The elements, last axis fastest.
+        data: Vec<f64>,
+    },
     /// A 0-d unicode string (numpy dtype `<U n`).
     Str(String),
 }

@@ -45,16 +45,23 @@ pub const INPUT_QUEUE: usize = FLOW_WINDOW as usize;
 /// Why a waveform was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Rejection {
+    /// `current_density` does not hold slots x contacts values.
     Length,
+    /// A current density is NaN or infinite (or the device failed on the waveform).
     NonFinite,
+    /// A step repeated or older than the last one admitted, without `reset`.
     Order,
+    /// The waveform's contact count differs from the device's.
     Contacts,
+    /// The waveform's `slot_duration` differs from the device's theta.
     SlotDuration,
 }
 
 /// Step bookkeeping and validation of incoming waveforms, independent of DDS.
 #[derive(Debug, Clone, Default)]
 pub struct Intake {
+    /// The status the node publishes: counts of processed and rejected waveforms, the last
+    /// rejection and step.
     pub status: DeviceStatus,
     next_step: Option<u64>,
     n_values: usize,

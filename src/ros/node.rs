@@ -35,7 +35,9 @@ pub fn status_qos() -> QosProfile {
 /// How the process's environment asks DDS to behave.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct NetworkSettings {
+    /// DDS domain (`ROS_DOMAIN_ID`, 0 when unset).
     pub domain_id: u16,
+    /// How far discovery reaches.
     pub range: DiscoveryRange,
 }
 
@@ -94,10 +96,13 @@ pub type ParameterCheck =
 
 /// A ROS 2 node with its command line applied.
 pub struct RosNode {
+    /// The ros2-client node.
     pub node: Node,
+    /// The node's `--ros-args`: remaps, parameters, log level.
     pub args: RosArgs,
-    /// Namespace and base name the node runs under.
+    /// Namespace the node runs under (after a `__ns` remap).
     pub namespace: String,
+    /// Base name the node runs under (after a `__node` remap).
     pub name: String,
     /// Kept alive for the node's lifetime.
     _context: Context,

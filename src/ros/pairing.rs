@@ -36,8 +36,11 @@ pub enum Verdict {
     Partner,
     /// The first writer heard: paired from now on.
     Paired,
-    /// Another writer; `first` on its first sample.
-    Foreign { first: bool },
+    /// Another writer.
+    Foreign {
+        /// True on the first sample heard from this writer.
+        first: bool,
+    },
 }
 
 impl Verdict {
@@ -50,7 +53,9 @@ impl Verdict {
 /// One foreign writer: its GUID, the samples it sent and what it first said.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Foreign {
+    /// The writer's DDS GUID, as text.
     pub guid: String,
+    /// Samples received from it.
     pub samples: u64,
     /// A short description of its first sample (step, frame id, settings).
     pub first: String,
@@ -120,6 +125,7 @@ pub struct Credit {
     pub until: AtomicU64,
     /// Credits from other writers, ignored.
     pub foreign: AtomicU64,
+    /// The writer whose credit is used, and the foreign ones heard.
     pub partner: Mutex<Partner>,
 }
 

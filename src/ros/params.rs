@@ -10,7 +10,9 @@ use std::collections::BTreeMap;
 /// Parameters split into the run config and the node's own keys.
 #[derive(Debug, Clone)]
 pub struct NodeParams {
+    /// The run config with the given parameters applied.
     pub config: RunConfig,
+    /// The node's own keys with their effective values.
     pub own: BTreeMap<String, ParamValue>,
     /// Every parameter with its effective value, for declaring on the node.
     pub declared: Vec<(String, ParamValue)>,

@@ -19,7 +19,9 @@ const NODE: &str = "reservoir_readout";
 /// What the core asks the node to publish.
 #[derive(Debug, Clone)]
 pub enum Output {
+    /// A masked waveform for the device's next step.
     Current(CurrentWaveform),
+    /// A prediction of the readout for one step.
     Prediction(Signal),
 }
 

@@ -100,6 +100,7 @@ pub fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
 /// What `swrc replay` prints.
 #[derive(Debug, Clone, Serialize)]
 pub struct ReplayReport {
+    /// The recording replayed.
     pub file: String,
     /// Messages published.
     pub messages: u64,
@@ -109,11 +110,13 @@ pub struct ReplayReport {
     pub remaps: BTreeMap<String, String>,
     /// From the first publish to the end of the last.
     pub wall_s: f64,
+    /// Messages published per second of `wall_s`.
     pub messages_per_s: f64,
     /// Recorded time between the first and last message.
     pub recorded_s: f64,
     /// The pace (`None` with `--max`).
     pub rate: Option<f64>,
+    /// Whether the replay ran as fast as credit allowed (`--max`).
     pub max: bool,
     /// Status topics whose credit paced `signal` / `target` (`--max`).
     pub flow_control: Vec<String>,
@@ -123,11 +126,15 @@ pub struct ReplayReport {
     pub blocked: u64,
     /// How late each publish started after its due time (paced replay).
     pub timing_error_p50_s: Option<f64>,
+    /// 99th percentile of the start delay, s.
     pub timing_error_p99_s: Option<f64>,
+    /// Largest start delay, s.
     pub timing_error_max_s: Option<f64>,
     /// |actual interval between publishes - recorded interval / rate| (paced replay).
     pub interval_error_p50_s: Option<f64>,
+    /// 99th percentile of the interval error, s.
     pub interval_error_p99_s: Option<f64>,
+    /// Largest interval error, s.
     pub interval_error_max_s: Option<f64>,
     /// Ended early by SIGINT / SIGTERM.
     pub interrupted: bool,

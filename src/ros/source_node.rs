@@ -40,9 +40,13 @@ pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
 /// Steps of a source: a stored series, or the uniform input drawn as it is published (so
 /// a long run takes no memory).
 pub enum Series {
+    /// Steps read in full: input and optional target per step.
     Stored(Vec<(Vec<f64>, Option<Vec<f64>>)>),
+    /// Uniform inputs in [0, 0.5) drawn from `rng` as they are published, without targets.
     Uniform {
+        /// The generator, seeded as the offline runs seed their input.
         rng: rand_chacha::ChaCha8Rng,
+        /// Steps in the series.
         left: usize,
     },
 }

@@ -13,6 +13,7 @@ pub struct ReplayTopic {
     pub topic: String,
     /// The recorded topics published on it (one, unless remaps merge topics).
     pub recorded: Vec<String>,
+    /// The message type recorded on the topic.
     pub message_type: MessageType,
     /// Messages to publish.
     pub messages: u64,
@@ -38,13 +39,16 @@ pub(super) fn is_data_type(t: MessageType) -> bool {
 pub struct PlannedMessage {
     /// Index into [`ReplayPlan::topics`].
     pub topic: usize,
+    /// Time the message was logged, ns since the epoch.
     pub log_time: u64,
+    /// The decoded message.
     pub message: AnyMessage,
 }
 
 /// What a replay publishes, decoded and in order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReplayPlan {
+    /// The topics published, in the order the recorded topics were picked.
     pub topics: Vec<ReplayTopic>,
     /// Messages sorted by `log_time` (stable: ties keep the file order). Empty where
     /// [`ReplayPlan::survey`] found them in order in the file: they are read as published.
