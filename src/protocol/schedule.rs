@@ -46,12 +46,18 @@ pub enum Phase {
 pub enum Schedule {
     /// One relax, train and test block each.
     Blocks {
+        /// Steps that only relax the device.
         burn_in: usize,
+        /// Steps the readout is fitted on.
         train: usize,
+        /// Steps the readout is scored on.
         test: usize,
     },
     /// `trajectories` episodes of [`EPISODE_STEPS`] steps.
-    Episodes { trajectories: usize },
+    Episodes {
+        /// Number of Lorenz trajectories, one episode each.
+        trajectories: usize,
+    },
 }
 
 impl Schedule {

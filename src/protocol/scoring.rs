@@ -31,10 +31,12 @@ pub fn lyapunov_times(steps: usize) -> f64 {
 /// One trajectory's closed-loop run.
 #[derive(Debug, Clone, Serialize)]
 pub struct LorenzTrajectory {
+    /// Valid prediction time of the free run, Lyapunov times.
     pub vpt_lyapunov: f64,
-    /// Truth and free run over the prediction window, (A1, A2, A3) per step.
+    /// Truth over the prediction window, (A1, A2, A3) per step.
     #[serde(skip)]
     pub truth: Vec<[f64; 3]>,
+    /// The free run's prediction over the same window, (A1, A2, A3) per step.
     #[serde(skip)]
     pub free_run: Vec<[f64; 3]>,
     /// One-step (teacher-forced) training NRMSE per variable.

@@ -14,7 +14,9 @@ use nalgebra::DMatrix;
 /// A fitted readout and the rank of the standardised features (where the solver knows it).
 #[derive(Debug, Clone)]
 pub struct Fitted {
+    /// Weights and intercepts in original feature units.
     pub readout: LinearReadout,
+    /// Rank of the standardised features, where the solver computes it.
     pub rank: Option<usize>,
 }
 
@@ -31,6 +33,7 @@ pub trait Fit {
 /// ([`LstsqBasis`]).
 #[derive(Debug, Clone, Copy)]
 pub struct Lstsq {
+    /// Singular values below `rcond` times the largest are dropped.
     pub rcond: f64,
 }
 
@@ -49,7 +52,9 @@ impl Fit for Lstsq {
 /// [`LstsqBasis`] with `rcond`.
 #[derive(Debug, Clone, Copy)]
 pub struct StandardisedRidge {
+    /// Relative singular-value cut-off of the rank (and of the pseudo-inverse at 0 ridge).
     pub rcond: f64,
+    /// Ridge penalty per sample, relative to each feature's spread (0: pseudo-inverse).
     pub ridge: f64,
 }
 
