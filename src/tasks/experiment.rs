@@ -24,22 +24,35 @@ use serde::Serialize;
 /// What every report carries: the settings that produced the figures.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunHeader {
+    /// The task's name (`narma10`, `mc`, `ipc`, `lorenz`).
     pub task: String,
+    /// Device model: `response`, `llg` or `kernel`.
     pub backend: String,
+    /// Response function: `dipole`, `exchange` or `gaussian`.
     pub kernel: String,
+    /// Whether G_ij = 0 for i != j (Fig. 4c).
     pub isolated: bool,
+    /// Physical nodes (contacts) Np.
     pub np: usize,
+    /// Virtual nodes per input step Nv.
     pub nv: usize,
+    /// Slot duration theta, s.
     pub theta: f64,
+    /// Gilbert damping.
     pub alpha: f64,
+    /// Radius of the contact circle R0, m.
     pub r0: f64,
-    /// Gaussian kernel speed (m/s) and width (s); reported for every kernel.
+    /// Gaussian kernel speed, m/s; reported for every kernel.
     pub speed: f64,
+    /// Gaussian kernel width, s; reported for every kernel.
     pub width: f64,
+    /// Readout features: `linear`, `quadratic` or `xz`.
     pub readout: String,
+    /// Seed of the masks and inputs.
     pub seed: u64,
-    /// Kernel history kept, in slots, and the estimated relative L1 mass dropped.
+    /// Kernel history kept, in slots.
     pub history_slots: usize,
+    /// Estimated L1 mass of the kernel beyond the history, relative to the whole.
     pub kernel_tail_rel_l1: f64,
     /// The bound on `kernel_tail_rel_l1` that every response run meets (a kernel that
     /// would drop more is refused); null for the kernel backend, whose tail is the
@@ -54,10 +67,13 @@ pub struct RunHeader {
 /// The kernel file a run used.
 #[derive(Debug, Clone, Serialize)]
 pub struct KernelsRef {
+    /// Path of the kernel file.
     pub file: String,
+    /// Content hash: `sha256:` and 64 hex digits.
     pub hash: String,
-    /// The calibration's film: cells per side and cell size (m).
+    /// Cells per side of the calibration's film.
     pub mesh: usize,
+    /// Cell size of the calibration's film, m.
     pub cell: f64,
 }
 
@@ -220,6 +236,7 @@ fn drive(cfg: &RunConfig, u: &[f64], with_test: bool, exact_streaming: bool) -> 
 /// NARMA10 figures.
 #[derive(Debug, Clone, Serialize)]
 pub struct NarmaReport {
+    /// The settings of the run.
     #[serde(flatten)]
     pub header: RunHeader,
     /// sqrt(sum err^2 / sum (y - mean y)^2) on the test block.
@@ -228,16 +245,20 @@ pub struct NarmaReport {
     pub nrmse_paper: f64,
     /// `nrmse` of the fit on the training block (in sample).
     pub train_nrmse: f64,
-    /// Rank of the standardised training features and the relative cut-off used.
+    /// Rank of the standardised training features.
     pub rank: usize,
+    /// Relative singular-value cut-off of the fit.
     pub rcond: f64,
     /// Inputs redrawn because the NARMA10 recursion diverged (|Y| > 10) for earlier draws.
     pub input_redraws: u64,
+    /// Features per step the readout is fitted on.
     pub n_features: usize,
+    /// Wall time of the run, s.
     pub wall_s: f64,
-    /// Test-block prediction and target (for plots).
+    /// Test-block prediction (for plots).
     #[serde(skip)]
     pub test_prediction: Vec<f64>,
+    /// Test-block target (for plots).
     #[serde(skip)]
     pub test_target: Vec<f64>,
 }
@@ -312,18 +333,24 @@ pub fn narma_series(cfg: &RunConfig) -> Result<(Vec<f64>, Vec<f64>, u64)> {
 /// Memory-capacity figures.
 #[derive(Debug, Clone, Serialize)]
 pub struct McReport {
+    /// The settings of the run.
     #[serde(flatten)]
     pub header: RunHeader,
     /// sum_{k=1}^{k_max} MC_k, out of sample (trained on train, scored on test).
     pub mc: f64,
+    /// MC_0, the capacity for the current input, reported apart from `mc`.
     pub mc_0: f64,
     /// Sum over the delays with MC_k >= 0.01.
     pub mc_thresholded: f64,
     /// MC_k for k = 0..=k_max.
     pub mc_curve: Vec<f64>,
+    /// Rank of the standardised training features.
     pub rank: usize,
+    /// Relative singular-value cut-off of the fits.
     pub rcond: f64,
+    /// Features per step the readouts are fitted on.
     pub n_features: usize,
+    /// Wall time of the run, s.
     pub wall_s: f64,
 }
 
@@ -437,6 +464,7 @@ pub fn memory_capacity_for_input(cfg: &RunConfig, u: &[f64]) -> Result<capacity:
 /// IPC figures (degree 2 unless named otherwise).
 #[derive(Debug, Clone, Serialize)]
 pub struct IpcReport {
+    /// The settings of the run.
     #[serde(flatten)]
     pub header: RunHeader,
     /// Degree-2 IPC over delays 0..K-1, capacities below the threshold set to 0.
@@ -445,22 +473,28 @@ pub struct IpcReport {
     pub ipc_raw: f64,
     /// chi2_ppf(1 - p, rank) / T.
     pub ipc_threshold: f64,
+    /// Significance level p of the threshold.
     pub ipc_p: f64,
     /// Degree-2 IPC over delays 0..19 (saturation check).
     pub ipc_delays_lt20: f64,
     /// Degree-1 IPC (delays 0..100, in sample, thresholded).
     pub ipc1: f64,
+    /// Delays K of the degree-2 targets.
     pub ipc_delays: usize,
-    /// Rank of the standardised features (of n_features) and the relative cut-off.
+    /// Rank of the standardised features (of n_features).
     pub rank: usize,
+    /// Relative singular-value cut-off of the basis.
     pub rcond: f64,
+    /// Features per step.
     pub n_features: usize,
     /// Rows used (the training block).
     pub n_samples: usize,
+    /// Wall time of the run, s.
     pub wall_s: f64,
-    /// Degree-1 capacity per delay and degree-2 capacity summed per larger delay (plots).
+    /// Degree-1 capacity per delay (plots).
     #[serde(skip)]
     pub ipc1_curve: Vec<f64>,
+    /// Degree-2 capacity summed per larger delay (plots).
     #[serde(skip)]
     pub ipc2_by_delay: Vec<f64>,
 }

@@ -26,17 +26,26 @@ pub use crate::protocol::scoring::LorenzTrajectory;
 /// Lorenz figures.
 #[derive(Debug, Clone, Serialize)]
 pub struct LorenzReport {
+    /// The settings of the run.
     #[serde(flatten)]
     pub header: RunHeader,
     /// Median VPT over the trajectories, Lyapunov times.
     pub vpt_lyapunov: f64,
+    /// VPT of each trajectory, Lyapunov times.
     pub vpt_each: Vec<f64>,
+    /// Error threshold of the valid prediction time.
     pub threshold: f64,
+    /// Largest Lyapunov exponent of Lorenz-63 used to express the VPT.
     pub lambda_max: f64,
+    /// Ridge penalty of the readout (0: pseudo-inverse).
     pub ridge: f64,
+    /// Rank of the standardised features.
     pub rank: usize,
+    /// Features per step the readout is fitted on.
     pub n_features: usize,
+    /// Wall time of the run, s.
     pub wall_s: f64,
+    /// Each trajectory's closed-loop run, for plots.
     #[serde(skip)]
     pub trajectories: Vec<LorenzTrajectory>,
 }
