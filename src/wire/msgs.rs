@@ -11,7 +11,9 @@ pub const PACKAGE: &str = "spinwave_msgs";
 /// `builtin_interfaces/Time`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Time {
+    /// Whole seconds since the Unix epoch.
     pub sec: i32,
+    /// Nanoseconds past `sec`, below 1e9.
     pub nanosec: u32,
 }
 
@@ -46,7 +48,9 @@ impl Time {
 /// `std_msgs/Header`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Header {
+    /// When the message was made (wall clock).
     pub stamp: Time,
+    /// The publishing node's name.
     pub frame_id: String,
 }
 
@@ -63,90 +67,150 @@ impl Header {
 /// `spinwave_msgs/CurrentWaveform`: drive currents of one input step, `[slot][contact]`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct CurrentWaveform {
+    /// Stamp and sender.
     pub header: Header,
+    /// Input step index n; consecutive messages carry n, n + 1, ...
     pub step: u64,
+    /// Reset the device to its relaxed state before this step (a new episode starts here).
     pub reset: bool,
+    /// Slot duration theta, s.
     pub slot_duration: f64,
+    /// Number of contacts Np.
     pub contacts: u32,
+    /// Current density, A/m^2, row-major `[slot][contact]`: slots * contacts values.
     pub current_density: Vec<f64>,
 }
 
 /// `spinwave_msgs/ContactReadout`: m per contact at the end of every slot, `[slot][contact]`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct ContactReadout {
+    /// Stamp and sender.
     pub header: Header,
+    /// Input step index n of the [`CurrentWaveform`] this answers.
     pub step: u64,
+    /// Simulated device time at the end of the step, s.
     pub sim_time: f64,
+    /// Number of contacts Np.
     pub contacts: u32,
+    /// x component of m, row-major `[slot][contact]`.
     pub m_x: Vec<f64>,
+    /// y component of m, row-major `[slot][contact]`.
     pub m_y: Vec<f64>,
+    /// z component of m, row-major `[slot][contact]`.
     pub m_z: Vec<f64>,
 }
 
 /// `spinwave_msgs/Signal`: one sample of an input, target or prediction stream.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Signal {
+    /// Stamp and sender.
     pub header: Header,
+    /// Step index n.
     pub step: u64,
+    /// The sample, one value per dimension.
     pub values: Vec<f64>,
 }
 
 /// `spinwave_msgs/DeviceStatus`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct DeviceStatus {
+    /// Stamp and sender.
     pub header: Header,
+    /// Device backend: `response`, `llg` or `kernel`.
     pub backend: String,
+    /// Number of contacts Np.
     pub contacts: u32,
+    /// Slot duration theta, s.
     pub slot_duration: f64,
+    /// Steps processed and published.
     pub processed: u64,
+    /// Messages rejected, all reasons.
     pub rejected: u64,
+    /// Rejected: `current_density` of the wrong length.
     pub rejected_length: u64,
+    /// Rejected: a non-finite current density.
     pub rejected_non_finite: u64,
+    /// Rejected: a step repeated or out of order.
     pub rejected_order: u64,
+    /// Rejected: the wrong number of contacts.
     pub rejected_contacts: u64,
+    /// Rejected: a slot duration other than the device's.
     pub rejected_slot_duration: u64,
+    /// Samples over `max_message_bytes`, refused before reassembly.
     pub rejected_oversize: u64,
+    /// Samples that do not decode.
     pub rejected_undecodable: u64,
+    /// Steps missing between accepted messages (a jump from n to n + k counts k - 1).
     pub gaps: u64,
+    /// Reason of the last rejection (empty if none).
     pub last_rejection: String,
+    /// Last accepted step (meaningless while `processed` is 0).
     pub last_step: u64,
+    /// Messages received but not yet processed.
     pub queue_depth: u32,
+    /// Simulated seconds per wall second over the last status period.
     pub real_time_factor: f64,
+    /// Wall time from the last waveform's header stamp to its readout being published, s.
     pub lag: f64,
+    /// Largest `lag` so far, s.
     pub max_lag: f64,
 }
 
 /// `spinwave_msgs/ReadoutStatus`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct ReadoutStatus {
+    /// Stamp and sender.
     pub header: Header,
+    /// Current mode: `auto` (the configured schedule), `train`, `predict` or `closed_loop`.
     pub mode: String,
+    /// Input samples received.
     pub signals: u64,
+    /// Steps encoded (currents published).
     pub encoded: u64,
+    /// Device readouts received.
     pub received: u64,
+    /// Flow control: a source may publish input steps below this one (credit).
     pub accept_until: u64,
+    /// Rows used for training.
     pub trained: u64,
+    /// Predictions published.
     pub predicted: u64,
+    /// Messages rejected (wrong length, non-finite, order, contacts).
     pub rejected: u64,
+    /// Steps missing between accepted messages.
     pub gaps: u64,
+    /// Reason of the last rejection (empty if none).
     pub last_rejection: String,
+    /// Test NRMSE of the finished narma10 run; NaN until known.
     pub nrmse: f64,
+    /// Valid prediction time of the finished closed-loop run, Lyapunov times; NaN until known.
     pub vpt: f64,
+    /// True once the configured schedule has finished.
     pub done: bool,
 }
 
 /// `spinwave_msgs/RecorderStatus`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct RecorderStatus {
+    /// Stamp and sender.
     pub header: Header,
+    /// The MCAP file being written.
     pub path: String,
+    /// Topics recorded, fully qualified.
     pub topics: Vec<String>,
+    /// Messages written per topic, in the order of `topics`.
     pub counts: Vec<u64>,
+    /// Messages written so far.
     pub messages: u64,
+    /// Bytes written so far.
     pub bytes: u64,
+    /// Complete chunks on disk.
     pub chunks: u64,
+    /// Flow control: a source may publish input steps below this one (credit).
     pub accept_until: u64,
+    /// True once every recorded data topic has a matched publisher.
     pub ready: bool,
+    /// True once the file has been closed (summary written).
     pub closed: bool,
 }
 
