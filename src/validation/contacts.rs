@@ -34,7 +34,9 @@ pub struct ContactsSetup {
     /// The main drive's carrier wavenumber (rad/m), envelope std (s) and simulated time
     /// (s), as in [`Carrier`].
     pub k0: f64,
+    /// Envelope standard deviation of the main drive, s.
     pub sigma: f64,
+    /// Simulated time of the main drive's run, s.
     pub duration: f64,
     /// A second drive at larger k (a separate run from the same relaxed state): with two
     /// carriers the measured velocities are extrapolated linearly to k = 0.
@@ -43,6 +45,7 @@ pub struct ContactsSetup {
     pub relax: f64,
     /// RK4 step (s) and sampling interval (s, a multiple of dt).
     pub dt: f64,
+    /// Sampling interval of the detectors, s (a multiple of `dt`).
     pub sample: f64,
     /// Threads of the solver (the figures do not depend on it).
     pub threads: usize,
@@ -90,8 +93,11 @@ impl ContactsSetup {
 /// Figures of one drive of the propagation check.
 #[derive(Debug, Clone, Serialize)]
 pub struct PacketFigures {
+    /// The drive.
     pub carrier: Carrier,
+    /// Carrier frequency f0 = f(k0), GHz.
     pub carrier_ghz: f64,
+    /// Carrier wavenumber k0, rad/nm.
     pub k0_per_nm: f64,
     /// Peak of the drive's envelope, t0 (s, since the end of the relaxation).
     pub pulse_centre_s: f64,
@@ -99,15 +105,18 @@ pub struct PacketFigures {
     pub delays_s: [f64; 2],
     /// Envelope-peak times and envelope amplitudes.
     pub peak_s: [f64; 2],
+    /// Envelope amplitude at its peak at each detector.
     pub peak_amplitude: [f64; 2],
     /// t2 - t1 from the cross-correlation of the two envelopes.
     pub delay_xcorr_s: f64,
     /// (R2 - R1) / (t2 - t1) from the envelope peaks, and from the cross-correlation.
     pub velocity_m_per_s: f64,
+    /// (R2 - R1) / (t2 - t1) from the cross-correlation, m/s.
     pub velocity_xcorr_m_per_s: f64,
     /// Power-weighted mean frequency of each detector's band-limited signal, and the
     /// wavenumber with that frequency on the analytic dispersion.
     pub centroid_ghz: [f64; 2],
+    /// Wavenumber with each detector's centroid frequency on the analytic dispersion, rad/nm.
     pub k_centroid_per_nm: [f64; 2],
     /// Analytic group velocity d omega / dk at the mean of the two centroid wavenumbers
     /// (the band that arrives: the 2D density of states weights the drive's band
@@ -117,6 +126,7 @@ pub struct PacketFigures {
     pub vg_k0_m_per_s: f64,
     /// (velocity - expected) / expected.
     pub rel_err: f64,
+    /// Wall time of the drive's run, s.
     pub wall_s: f64,
     /// `[t, envelope det 1, envelope det 2]` (left out of the JSON).
     #[serde(skip)]
@@ -127,33 +137,50 @@ pub struct PacketFigures {
 /// drive's; `packets` lists every drive.
 #[derive(Debug, Clone, Serialize)]
 pub struct ContactsCheck {
+    /// The set-up the figures come from.
     pub setup: ContactsSetup,
     /// Peak |j| of the drives (= jc), A/m^2.
     pub current_density: f64,
+    /// Source-detector distances, m.
     pub distances_m: [f64; 2],
+    /// Main drive: carrier wavenumber k0, rad/nm.
     pub k0_per_nm: f64,
+    /// Main drive: carrier frequency f0, GHz.
     pub carrier_ghz: f64,
+    /// Main drive: envelope-peak time at each detector minus t0, s.
     pub delays_s: [f64; 2],
+    /// Main drive: envelope-peak time at each detector, s.
     pub peak_s: [f64; 2],
+    /// Main drive: envelope amplitude at its peak at each detector.
     pub peak_amplitude: [f64; 2],
+    /// Main drive: (R2 - R1) / (t2 - t1) from the envelope peaks, m/s.
     pub velocity_m_per_s: f64,
+    /// Main drive: (R2 - R1) / (t2 - t1) from the cross-correlation, m/s.
     pub velocity_xcorr_m_per_s: f64,
+    /// Main drive: mean of the two detectors' centroid wavenumbers, rad/nm.
     pub k_centroid_per_nm: f64,
+    /// Main drive: analytic group velocity at `k_centroid_per_nm`, m/s.
     pub expected_vg_m_per_s: f64,
+    /// Main drive: analytic group velocity at k0, m/s.
     pub vg_k0_m_per_s: f64,
+    /// Main drive: (velocity - expected) / expected.
     pub rel_err: f64,
     /// With two drives: the line through the two (centroid k, velocity) points at k = 0,
     /// and the same extrapolation of the analytic v_g at those k (its own bias).
     pub v0_extrapolated_m_per_s: Option<f64>,
+    /// With two drives: the analytic v_g at the two centroid k extrapolated the same way to k = 0, m/s.
     pub v0_extrapolated_theory_m_per_s: Option<f64>,
     /// gamma mu0 Ms d / 4, the k -> 0 limit.
     pub vg_theory_m_per_s: f64,
+    /// The figures of every drive, the main one first.
     pub packets: Vec<PacketFigures>,
+    /// Wall time of the whole check, s.
     pub wall_s: f64,
     /// The main drive's velocity from the envelope peaks and from the cross-correlation
     /// (aliases, left out of the JSON).
     #[serde(skip)]
     pub speed_m_per_s: f64,
+    /// The main drive's velocity from the cross-correlation, m/s (as `velocity_xcorr_m_per_s`).
     #[serde(skip)]
     pub speed_peaks_m_per_s: f64,
     /// The main drive's `[t, envelope det 1, envelope det 2]` (left out of the JSON).

@@ -14,11 +14,14 @@ use serde::Serialize;
 pub struct DemagCheck {
     /// Self-demag factors of a cubic cell (exactly 1/3 each).
     pub cube_nxx: f64,
+    /// Nyy of the cubic cell.
     pub cube_nyy: f64,
+    /// Nzz of the cubic cell.
     pub cube_nzz: f64,
     /// H_z / Ms at the central cell of an `film_cells` x `film_cells` x 1 film of 5 nm x 5 nm
     /// x 4 nm cells magnetised along +z (-> -1 for a large thin film).
     pub film_center_hz_over_ms: f64,
+    /// Cells per side of the film of `film_center_hz_over_ms`.
     pub film_cells: usize,
     /// max |H_fft - H_brute| / max |H_brute| on a random 16 x 16 x 1 configuration.
     pub fft_vs_brute_rel: f64,

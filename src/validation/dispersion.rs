@@ -10,6 +10,7 @@ use serde::Serialize;
 pub struct DispersionSetup {
     /// Cells along x (propagation) and y (width).
     pub nx: usize,
+    /// Cells along y (width).
     pub ny: usize,
     /// Cell size in x and y (m).
     pub cell: f64,
@@ -21,7 +22,9 @@ pub struct DispersionSetup {
     pub amplitude: f64,
     /// Simulated time, RK4 step and sampling interval (s).
     pub duration: f64,
+    /// RK4 step, s.
     pub dt: f64,
+    /// Sampling interval, s.
     pub sample: f64,
 }
 
@@ -44,16 +47,22 @@ impl Default for DispersionSetup {
 /// One point of the measured dispersion.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct DispersionPoint {
+    /// Wavenumber, rad/nm.
     pub k_per_nm: f64,
+    /// Measured frequency at that wavenumber, GHz.
     pub f_ghz: f64,
+    /// Analytic frequency (FD exchange symbol at the run's cell size), GHz.
     pub f_theory_ghz: f64,
+    /// (f - f_theory) / f_theory.
     pub rel_err: f64,
 }
 
 /// Figures of the dispersion check.
 #[derive(Debug, Clone, Serialize)]
 pub struct DispersionCheck {
+    /// The set-up the figures come from.
     pub setup: DispersionSetup,
+    /// The measured dispersion, one point per wavenumber.
     pub points: Vec<DispersionPoint>,
     /// max |f - f_theory| / f_theory over k <= 0.05 nm^-1 (f_theory with the FD exchange
     /// symbol at the run's cell size).
@@ -63,10 +72,13 @@ pub struct DispersionCheck {
     pub vg_m_per_s: f64,
     /// ... and the same fit applied to the analytic curve at the same k, and v_g(0).
     pub vg_fit_of_theory_m_per_s: f64,
+    /// Analytic group velocity v_g(0), m/s.
     pub vg_theory_m_per_s: f64,
+    /// Wavenumber range of the fit, `[k_fit_min, k_fit_max]`, rad/nm.
     pub k_fit_per_nm: [f64; 2],
     /// Uniform-mode (k -> 0 extrapolated) frequency of the fit, GHz.
     pub f0_fit_ghz: f64,
+    /// Wall time of the check, s.
     pub wall_s: f64,
 }
 

@@ -5,14 +5,19 @@ use crate::Result;
 use crate::micromag::{AbsorbingEdges, EffectiveField, Mesh, ParamsSpec};
 use crate::physics::{GAMMA_LL, MU0};
 
-/// The paper's film constants (DESIGN §2).
+/// Saturation magnetisation Ms of the paper's film, A/m (DESIGN §2).
 pub const FILM_MS: f64 = 1e6;
+/// Exchange stiffness Aex of the paper's film, J/m.
 pub const FILM_AEX: f64 = 23.5e-12;
+/// Gilbert damping of the paper's film.
 pub const FILM_ALPHA: f64 = 5e-4;
+/// External field mu0 H0 along +z, T.
 pub const FILM_B0: f64 = 1.5;
+/// Film thickness d, m.
 pub const FILM_D: f64 = 4e-9;
-/// Contact radius a and the critical current density jc = 2e-4 A / (pi a^2).
+/// Contact radius a, m.
 pub const CONTACT_RADIUS: f64 = 20e-9;
+/// The critical current density jc = 2e-4 A / (pi a^2), A/m^2.
 pub fn contact_jc() -> f64 {
     2e-4 / (std::f64::consts::PI * CONTACT_RADIUS * CONTACT_RADIUS)
 }

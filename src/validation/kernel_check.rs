@@ -27,25 +27,35 @@ use std::time::Instant;
 /// Settings of the check.
 #[derive(Debug, Clone, Serialize)]
 pub struct CheckSetup {
+    /// Cells per side of the reduced film.
     pub mesh: usize,
+    /// Cell size in x and y, m.
     pub cell: f64,
+    /// Gilbert damping of the film.
     pub alpha: f64,
     /// RK45 tolerance of both the calibration and the direct run.
     pub max_err: f64,
     /// Input steps of the trace comparison; the first `skip` are not scored.
     pub trace_steps: usize,
+    /// Leading trace steps left out of the score.
     pub skip: usize,
     /// Reduced schedule of MC and NARMA10.
     pub burn_in: usize,
+    /// Training steps of the reduced schedule.
     pub train: usize,
+    /// Test steps of the reduced schedule.
     pub test: usize,
+    /// Largest delay of the MC task.
     pub mc_max_delay: usize,
     /// Readout features of both models.
     pub readout: String,
+    /// Seed of the masks and inputs.
     pub seed: u64,
     /// Calibration cap and window, s.
     pub max_duration: f64,
+    /// Settling window of the calibration, s.
     pub window: f64,
+    /// Worker threads the direct LLG runs share.
     pub threads: usize,
 }
 
@@ -134,29 +144,45 @@ pub struct CheckOptions {
 /// The figures of the check.
 #[derive(Debug, Clone, Serialize)]
 pub struct KernelCheck {
+    /// The settings the figures come from.
     pub setup: CheckSetup,
+    /// Path of the kernel file used.
     pub kernels: String,
+    /// Content hash of the kernel file: `sha256:` and 64 hex digits.
     pub kernels_hash: String,
     /// The kernels' operating point, units of jc.
     pub bias_jc: f64,
     /// Whether the direct LLG results were read from `llg_cache`.
     pub llg_cached: bool,
+    /// Radius of the contact circle of the reduced film, m.
     pub r0: f64,
+    /// Relative RMS error of the kernel model's m_x against direct LLG at the protocol's current.
     pub trace_rel_rms: f64,
+    /// The same at half the protocol's current.
     pub trace_rel_rms_half: f64,
+    /// The same at twice the protocol's current.
     pub trace_rel_rms_double: f64,
+    /// Memory capacity of direct LLG.
     pub mc_llg: f64,
+    /// Memory capacity of the kernel model.
     pub mc_kernel: f64,
+    /// NARMA10 test NRMSE of direct LLG.
     pub nrmse_llg: f64,
+    /// NARMA10 test NRMSE of the kernel model.
     pub nrmse_kernel: f64,
-    /// |kernel - llg| / llg.
+    /// |kernel - llg| / llg of the memory capacity.
     pub mc_rel_diff: f64,
+    /// |kernel - llg| / llg of the NARMA10 NRMSE.
     pub nrmse_rel_diff: f64,
     /// The bars: trace <= 5% at 1x, MC and NRMSE within 10%.
     pub trace_pass: bool,
+    /// Whether MC and NRMSE agree within 10%.
     pub scores_pass: bool,
+    /// Wall time of the calibration, s.
     pub calibration_wall_s: f64,
+    /// Wall time of the direct LLG runs, s.
     pub llg_wall_s: f64,
+    /// Wall time of the kernel model's runs, s.
     pub kernel_wall_s: f64,
 }
 

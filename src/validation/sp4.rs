@@ -5,6 +5,8 @@ use crate::micromag::{EffectiveField, Integrator, Llg, Mesh, ParamsSpec, Solver,
 use crate::physics::MU0;
 use serde::Serialize;
 
+/// The reference traces of standard problem 4, field 1 (OOMMF, RKF54, 2.5 nm cells):
+/// rows of `t (s) <mx> <my> <mz>`.
 pub const SP4_REFERENCE: &str = include_str!(concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/tests/data/sp4/sp4_field1_oommf_rkf54_2.5nm.txt"
@@ -50,12 +52,15 @@ pub fn first_mx_crossing(trace: &[[f64; 4]]) -> f64 {
 pub struct Sp4Check {
     /// RMS difference of `<mx>`, `<my>`, `<mz>` over the reference's 1000 times.
     pub rms_mx: f64,
+    /// RMS difference of `<my>`.
     pub rms_my: f64,
+    /// RMS difference of `<mz>`.
     pub rms_mz: f64,
     /// Largest |difference| per component.
     pub max_diff: [f64; 3],
     /// First + to - zero crossing of `<mx>`, ours and the reference's, in ns.
     pub crossing_ns: f64,
+    /// The reference's first + to - zero crossing of `<mx>`, ns.
     pub ref_crossing_ns: f64,
     /// The relaxed s-state `<m>`.
     pub s_state: [f64; 3],
@@ -63,8 +68,11 @@ pub struct Sp4Check {
     pub m_final: [f64; 3],
     /// Cell size in m (square cells in x and y, 3 nm thick).
     pub cell_m: f64,
+    /// RK45 steps accepted over the run.
     pub steps: u64,
+    /// RK45 steps rejected over the run.
     pub rejected: u64,
+    /// Wall time of the run, s.
     pub wall_s: f64,
     /// `[t (s), <mx>, <my>, <mz>]` at the reference's times (left out of the JSON).
     #[serde(skip)]

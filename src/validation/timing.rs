@@ -15,14 +15,21 @@ use serde::Serialize;
 /// the whole effective field (Zeeman + exchange + demag); medians (and minima) of `runs`.
 #[derive(Debug, Clone, Serialize)]
 pub struct DemagTiming {
+    /// Cells per side n of the film.
     pub cells: usize,
+    /// Median wall time of one demag field evaluation, s.
     pub field_eval_s: f64,
+    /// Median wall time of the FFTs alone, s.
     pub fft_only_s: f64,
+    /// `field_eval_s / fft_only_s`.
     pub ratio: f64,
+    /// Median wall time of one whole effective-field evaluation, s.
     pub effective_field_eval_s: f64,
     /// Fastest of the runs (least disturbed by other load on the machine).
     pub field_eval_min_s: f64,
+    /// Fastest run of the FFTs alone, s.
     pub fft_only_min_s: f64,
+    /// Threads the evaluations ran on.
     pub threads: usize,
 }
 
@@ -117,6 +124,7 @@ pub struct StepTiming {
     /// Median (and minimum) wall time of one RK4 step (4 torque evaluations), dt = 0.5 ps,
     /// all contacts at jc.
     pub rk4_step_s: f64,
+    /// Fastest RK4 step, s.
     pub rk4_step_min_s: f64,
     /// 0.5 ps / rk4_step_s, in simulated ns per wall second.
     pub sim_ns_per_wall_s_rk4: f64,
@@ -124,9 +132,13 @@ pub struct StepTiming {
     /// theta slot (U ~ Uniform(0, 0.5), B in {0, 1}), theta = 0.2 ns; timed over the slots
     /// after the first (controller warm-up).
     pub sim_ns_per_wall_s_rk45: f64,
+    /// Simulated time of the timed RK45 slots, ns.
     pub rk45_timed_ns: f64,
+    /// Accepted RK45 steps per simulated ns.
     pub rk45_steps_per_ns: f64,
+    /// RK45 steps rejected over the timed slots.
     pub rk45_rejected: u64,
+    /// Threads the solver ran on.
     pub threads: usize,
 }
 
