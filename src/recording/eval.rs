@@ -24,8 +24,11 @@ use std::path::{Path, PathBuf};
 /// What `swrc eval` scores.
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
 pub enum EvalTask {
+    /// NARMA10 test NRMSE of a readout trained on the recorded device readouts.
     Narma10,
+    /// Linear memory capacity of the recorded device readouts.
     Mc,
+    /// Lorenz valid prediction time, recomputed from the recorded run.
     Lorenz,
 }
 
@@ -61,8 +64,10 @@ pub struct EvalArgs {
     /// Override the schedule: relaxation, training and test steps.
     #[arg(long)]
     pub burn_in: Option<usize>,
+    /// Override the schedule's training steps.
     #[arg(long)]
     pub train: Option<usize>,
+    /// Override the schedule's test steps.
     #[arg(long)]
     pub test: Option<usize>,
     /// A recording missing steps of the schedule (on any of signal, target, readout) is
@@ -77,11 +82,17 @@ pub struct EvalArgs {
 /// The recorded streams of one namespace, by step.
 #[derive(Debug, Default)]
 pub struct Streams {
+    /// The namespace the streams were read from.
     pub namespace: String,
+    /// Input samples by step.
     pub signal: BTreeMap<u64, Signal>,
+    /// Target samples by step.
     pub target: BTreeMap<u64, Signal>,
+    /// Device readouts by step.
     pub readout: BTreeMap<u64, ContactReadout>,
+    /// Drive currents by step.
     pub current: BTreeMap<u64, CurrentWaveform>,
+    /// Recorded predictions by step.
     pub prediction: BTreeMap<u64, Signal>,
     /// The last readout status the recording holds (the live run's final figures).
     pub last_status: Option<ReadoutStatus>,
@@ -208,10 +219,15 @@ pub fn read_streams(rec: &Recording, namespace: Option<&str>) -> Result<Streams>
 /// How the recorded run was set up, from its metadata record.
 #[derive(Debug, Clone)]
 pub struct RunSetup {
+    /// The run config: recorded or `--config`, with the schedule flags applied.
     pub config: RunConfig,
+    /// The recorded run's task, if its metadata names one.
     pub task: Option<String>,
+    /// Readout training: `--solver`, else the recorded one, else `lstsq`.
     pub solver: String,
+    /// Prior of the RLS trainer, P0 = I / delta (recorded, else 1e-20).
     pub rls_delta: f64,
+    /// Namespace of the streams: `--namespace`, else the recorded one.
     pub namespace: Option<String>,
     /// Whether the config came from the recording.
     pub recorded: bool,
@@ -266,21 +282,28 @@ pub fn run_setup(rec: &Recording, args: &EvalArgs) -> Result<RunSetup> {
 pub struct Agreement {
     /// Currents encoded here and found in the recording, and how many were bit-identical.
     pub currents_checked: u64,
+    /// Of those, currents bit-identical to the recorded ones.
     pub currents_equal: u64,
     /// Predictions made here and found in the recording, and the largest difference.
     pub predictions_checked: u64,
+    /// Largest |difference| between a prediction made here and the recorded one.
     pub predictions_max_abs_diff: f64,
     /// The live run's final score from its last `readout_status`, if recorded.
     pub live_nrmse: Option<f64>,
+    /// The live run's final VPT from its last `readout_status`, if recorded.
     pub live_vpt: Option<f64>,
 }
 
 /// What `swrc eval` prints; [`EvalReport::to_json`] gives its JSON object.
 #[derive(Debug, Clone, Serialize)]
 pub struct EvalReport {
+    /// The recording.
     pub file: String,
+    /// The task scored.
     pub task: String,
+    /// Namespace of the streams scored.
     pub namespace: String,
+    /// Whether the config came from the recording's metadata.
     pub config_from_recording: bool,
     /// Readout messages recorded in the namespace.
     #[serde(rename = "recorded_readouts")]
@@ -294,15 +317,21 @@ pub struct EvalReport {
     /// The readout's figures, merged into the top level of the JSON object.
     #[serde(skip)]
     pub readout: Option<ReadoutReport>,
+    /// mc: memory capacity, sum of MC_k over k >= 1.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mc: Option<f64>,
+    /// mc: MC_0, the capacity for the current input.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mc_0: Option<f64>,
+    /// mc: MC_k for k = 0..=k_max.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub mc_curve: Vec<f64>,
+    /// mc: rank of the standardised features.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mc_rank: Option<usize>,
+    /// How the recomputed run agrees with the recorded one.
     pub agreement: Agreement,
+    /// Wall time of the scoring, s.
     pub wall_s: f64,
 }
 
@@ -343,6 +372,7 @@ impl EvalReport {
 /// Steps of one stream that the schedule needs and the recording misses.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct MissingSteps {
+    /// Steps missing.
     pub count: u64,
     /// The first [`LISTED_GAPS`] of them.
     pub listed: Vec<u64>,

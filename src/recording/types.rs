@@ -10,11 +10,17 @@ use crate::{Error, Result};
 /// One of the `spinwave_msgs` types.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum MessageType {
+    /// [`CurrentWaveform`]: drive currents of one input step.
     CurrentWaveform,
+    /// [`ContactReadout`]: m per contact at the end of every slot of one step.
     ContactReadout,
+    /// [`Signal`]: one sample of an input, target or prediction stream.
     Signal,
+    /// [`DeviceStatus`]: health of a device node.
     DeviceStatus,
+    /// [`ReadoutStatus`]: progress of a readout node.
     ReadoutStatus,
+    /// [`RecorderStatus`]: progress of a recorder node.
     RecorderStatus,
 }
 
@@ -93,11 +99,17 @@ impl MessageType {
 /// A decoded recorded message.
 #[derive(Debug, Clone, PartialEq)]
 pub enum AnyMessage {
+    /// Drive currents of one input step.
     CurrentWaveform(CurrentWaveform),
+    /// m per contact at the end of every slot of one step.
     ContactReadout(ContactReadout),
+    /// One sample of an input, target or prediction stream.
     Signal(Signal),
+    /// Health of a device node.
     DeviceStatus(DeviceStatus),
+    /// Progress of a readout node.
     ReadoutStatus(ReadoutStatus),
+    /// Progress of a recorder node.
     RecorderStatus(RecorderStatus),
 }
 

@@ -26,8 +26,11 @@ pub const MAX_CHUNK_BYTES: u64 = MAX_CHUNK_SIZE + MAX_MESSAGE_BYTES + (1 << 20);
 /// Chunk compression.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ChunkCompression {
+    /// Zstandard.
     Zstd,
+    /// LZ4 frames.
     Lz4,
+    /// Chunks stored uncompressed.
     None,
 }
 
@@ -57,6 +60,7 @@ impl ChunkCompression {
 /// How a recording is written.
 #[derive(Debug, Clone)]
 pub struct RecordOptions {
+    /// How chunks are compressed.
     pub compression: ChunkCompression,
     /// Uncompressed bytes after which a chunk is closed.
     pub chunk_size: u64,
@@ -94,8 +98,11 @@ impl RecordOptions {
 /// The QoS a channel's publishers offered, as rosbag2 writes it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct OfferedQos {
+    /// History depth (keep-last).
     pub depth: usize,
+    /// Reliable (true) or best effort.
     pub reliable: bool,
+    /// Transient-local (true) or volatile durability.
     pub transient_local: bool,
 }
 
@@ -146,11 +153,13 @@ impl OfferedQos {
 /// What a finished recording holds.
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct WriteSummary {
+    /// Messages written.
     pub messages: u64,
     /// Message payload bytes (uncompressed).
     pub payload_bytes: u64,
     /// Bytes in the file.
     pub file_bytes: u64,
+    /// Chunks written.
     pub chunks: u64,
 }
 

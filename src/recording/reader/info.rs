@@ -55,28 +55,46 @@ impl Recording {
 /// One topic of `swrc info`.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct TopicInfo {
+    /// The topic.
     pub topic: String,
+    /// Name of its schema (empty without one).
     pub message_type: String,
+    /// Messages read on it.
     pub messages: u64,
+    /// Whether its schema and encoding are a `spinwave_msgs` type this crate decodes.
     pub schema_ok: bool,
 }
 
 /// What `swrc info` reports.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct RecordingInfo {
+    /// The file.
     pub path: String,
+    /// Size of the file, bytes.
     pub bytes: u64,
+    /// The header's profile, e.g. `ros2`.
     pub profile: String,
+    /// The header's writer library.
     pub library: String,
+    /// Messages read.
     pub messages: u64,
+    /// Complete chunks read.
     pub chunks: u64,
+    /// Chunks per compression (`none`, `zstd`, `lz4`).
     pub compression: BTreeMap<String, u64>,
+    /// Earliest log time, ns since the epoch.
     pub start_ns: Option<u64>,
+    /// Latest log time, ns since the epoch.
     pub end_ns: Option<u64>,
+    /// From the earliest to the latest log time, s (0 without messages).
     pub duration_s: f64,
+    /// The summary section: `present`, or `missing: ...` / `corrupt: ...` with why.
     pub summary: String,
+    /// Message count of the summary's statistics record, if there is one.
     pub statistics_messages: Option<u64>,
+    /// Names of the metadata records.
     pub metadata: Vec<String>,
+    /// One entry per channel, in channel-id order.
     pub topics: Vec<TopicInfo>,
     /// Why the file is not sound, if it is not.
     pub problem: Option<String>,

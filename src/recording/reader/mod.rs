@@ -31,19 +31,28 @@ const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 /// A schema record as read.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SchemaInfo {
+    /// Schema name, e.g. `spinwave_msgs/msg/Signal`.
     pub name: String,
+    /// Schema encoding, e.g. `ros2msg`.
     pub encoding: String,
+    /// The schema text as stored.
     pub data: Vec<u8>,
 }
 
 /// A channel record as read, with what the scan counted on it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChannelInfo {
+    /// Channel id, unique in the file.
     pub id: u16,
+    /// The topic recorded on the channel.
     pub topic: String,
+    /// Id of the channel's schema (0: none).
     pub schema_id: u16,
+    /// Message encoding, e.g. `cdr`.
     pub message_encoding: String,
+    /// The channel's metadata (rosbag2 puts the offered QoS here).
     pub metadata: BTreeMap<String, String>,
+    /// Messages the scan read on the channel.
     pub messages: u64,
 }
 
@@ -52,21 +61,32 @@ pub struct ChannelInfo {
 pub struct ScanError {
     /// Byte offset of the record that could not be read.
     pub offset: u64,
+    /// Why it could not be read.
     pub reason: String,
 }
 
 /// What a scan of the data section found.
 #[derive(Debug, Clone, Default)]
 pub struct ScanReport {
+    /// The header's profile, e.g. `ros2`.
     pub profile: String,
+    /// The header's writer library.
     pub library: String,
+    /// Schemas by id.
     pub schemas: BTreeMap<u16, SchemaInfo>,
+    /// Channels by id.
     pub channels: BTreeMap<u16, ChannelInfo>,
+    /// Metadata records: name and key-value pairs.
     pub metadata: Vec<(String, BTreeMap<String, String>)>,
+    /// Messages read.
     pub messages: u64,
+    /// Complete chunks read.
     pub chunks: u64,
+    /// Chunks read per compression (`none`, `zstd`, `lz4`).
     pub compression: BTreeMap<String, u64>,
+    /// Earliest log time, ns since the epoch (none without messages).
     pub start_ns: Option<u64>,
+    /// Latest log time, ns since the epoch.
     pub end_ns: Option<u64>,
     /// Bytes of the file through the last complete record read.
     pub good_bytes: u64,
@@ -106,17 +126,24 @@ impl ScanReport {
 /// A message as recorded.
 #[derive(Debug, Clone, Copy)]
 pub struct Recorded<'a> {
+    /// The channel it was recorded on.
     pub channel: &'a ChannelInfo,
+    /// Its `spinwave_msgs` type, if the channel's schema names one.
     pub message_type: Option<MessageType>,
+    /// The writer's sequence number.
     pub sequence: u32,
+    /// When it was logged, ns since the epoch.
     pub log_time: u64,
+    /// When it was published, ns since the epoch.
     pub publish_time: u64,
+    /// The serialised message (CDR).
     pub data: &'a [u8],
 }
 
 /// The summary section's state.
 #[derive(Debug, Clone)]
 pub enum SummaryState {
+    /// A summary that checks out, as parsed.
     Present(Box<mcap::Summary>),
     /// No footer or summary (the file was not closed, or was written without one).
     Missing(String),
@@ -127,9 +154,12 @@ pub enum SummaryState {
 /// An opened recording: what its scan found, and the file, read again a chunk at a time
 /// by [`Recording::for_each`].
 pub struct Recording {
+    /// The file.
     pub path: PathBuf,
     file: FileBytes,
+    /// What the scan of the data section found.
     pub scan: ScanReport,
+    /// The summary section's state.
     pub summary: SummaryState,
     /// Data section CRC mismatch, if any.
     pub data_crc_error: Option<String>,
@@ -143,6 +173,7 @@ pub struct DamagedRange {
     /// Offset of the next chunk that checks out (header and CRC), where reading went on,
     /// or the end of the file.
     pub end: u64,
+    /// Why the record at `start` could not be read.
     pub reason: String,
     /// Messages in the range, where the file says: a damaged chunk's message index
     /// records (they follow it) list its messages. `None`: not knowable from the range.

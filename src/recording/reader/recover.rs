@@ -17,6 +17,7 @@ pub struct RecoverReport {
     pub messages: u64,
     /// Complete chunks they came from.
     pub chunks: u64,
+    /// Channels the scan of the input found.
     pub topics: usize,
     /// Whether every record of the input's data section was read (nothing lost).
     pub lossless: bool,
