@@ -1,6 +1,5 @@
 //! Run configuration: one struct read from TOML (`--config FILE.toml`) and overridden by
 //! command-line flags, validated field by field (DESIGN §8). Unknown keys are rejected.
-#![warn(missing_docs)]
 
 use crate::geometry::ContactRing;
 use crate::micromag::device::{LlgSpec, PAPER_CELL, PAPER_MESH};

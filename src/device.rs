@@ -5,7 +5,6 @@
 //! and returns the magnetisation m = (m_x, m_y, m_z) averaged over each contact at the end
 //! of every slot, in the same layout. Everything downstream (masks, features, readouts,
 //! tasks, nodes, recorder) sees only this trait.
-#![warn(missing_docs)]
 
 use crate::{Error, Result};
 

@@ -1,6 +1,5 @@
 //! The crate's one error type. Variants carry the field, the value and what is allowed,
 //! so that a message tells the user what to change.
-#![warn(missing_docs)]
 
 /// Errors returned by every fallible function of the crate.
 #[derive(Debug, thiserror::Error)]

@@ -7,7 +7,6 @@
 //! a cap), so later mutations start from deeper valid inputs. Every execution runs under
 //! `catch_unwind`; a watchdog thread aborts the process (after saving the input) when one
 //! execution outlasts the hang limit. Same seed, same inputs.
-#![warn(missing_docs)]
 
 use crate::config::RunConfig;
 use crate::launch::ros_args::{read_params_file, split_ros_args_for};

@@ -1,6 +1,5 @@
 //! Contact geometry: Np nanocontacts equally spaced on a circle of radius R0 about the
 //! film centre (DESIGN §2). Positions are relative to the centre, in metres.
-#![warn(missing_docs)]
 
 use crate::{Error, Result};
 

@@ -2,7 +2,6 @@
 //! params files): only regular files are read, and at most [`MAX_TEXT_FILE_BYTES`] + 1
 //! bytes of them, so that `/dev/zero`, a FIFO or a huge file is refused before it can
 //! exhaust memory or block (docs/LIMITS.md).
-#![warn(missing_docs)]
 
 use crate::{Error, Result};
 use std::io::Read;

@@ -1,4 +1,5 @@
 //! swrc: a streaming spin-wave reservoir emulator.
+#![warn(missing_docs)]
 pub mod config;
 pub mod device;
 pub mod error;

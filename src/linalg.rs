@@ -25,7 +25,6 @@
 //! assert!((yhat - y).amax() < 1e-12);
 //! # Ok::<(), swrc::Error>(())
 //! ```
-#![warn(missing_docs)]
 
 use nalgebra::{DMatrix, DMatrixView, DVector, Dyn, Matrix, SVD, Storage};
 

@@ -2,7 +2,6 @@
 //!
 //! Defaults are the paper's (DESIGN §2): a Co2MnSi film 4 nm thick, Ms = 1000 kA/m,
 //! Aex = 23.5 pJ/m, alpha = 5e-4, mu0 H0 = 1.5 T along +z, gamma = mumax3's GammaLL.
-#![warn(missing_docs)]
 
 use crate::{Error, Result};
 

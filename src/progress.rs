@@ -23,7 +23,6 @@
 //! assert_eq!(*seen.lock().unwrap(), 7);
 //! swrc::progress::set_observer(None);
 //! ```
-#![warn(missing_docs)]
 
 use std::sync::{Arc, RwLock};
 

@@ -1,6 +1,5 @@
 //! Readings of this machine and process from Linux `/proc` (`None` where unavailable):
 //! physical memory, load average, peak resident set size.
-#![warn(missing_docs)]
 
 /// Physical memory of this machine in bytes, if the OS says (`MemTotal` of
 /// `/proc/meminfo`; `None` elsewhere).

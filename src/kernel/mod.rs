@@ -1,7 +1,6 @@
 //! The `kernel` backend (DESIGN §4): an llg film's own linear response, measured once
 //! (`swrc calibrate`, [`calibrate`]), kept in a self-describing file ([`mod@file`]) and
 //! streamed through the response backend's convolution engine ([`device`]).
-#![warn(missing_docs)]
 
 pub mod calibrate;
 pub mod device;

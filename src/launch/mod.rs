@@ -1,4 +1,3 @@
-#![warn(missing_docs)]
 // ROS 2 launch and `--ros-args` have no Rust implementation; this layer is one, without ROS 2.
 //! Starting ROS 2 nodes the way ROS 2 does, without a ROS 2 install: the `--ros-args` command
 //! line of a node ([`ros_args`]), the YAML launch schema evaluated into processes and their

@@ -28,7 +28,6 @@
 //! results are bit-for-bit independent of the thread count.
 //!
 //! Units are SI throughout: m, A/m, T (for applied fields given as mu0 H), J/m, J.
-#![warn(missing_docs)]
 
 pub mod demag;
 pub mod device;

@@ -17,7 +17,6 @@
 //! line_plot("mc.png".as_ref(), "Memory function", "delay k", "MC_k", &[s], false)?;
 //! # Ok::<(), swrc::Error>(())
 //! ```
-#![warn(missing_docs)]
 
 use std::path::Path;
 use std::sync::OnceLock;

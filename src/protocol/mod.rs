@@ -14,7 +14,6 @@
 //! `swrc run narma10` and `swrc run lorenz` run the state machine through [`local`]; MC and
 //! IPC drive the same encoder and schedule in batch (the whole series at once, where a
 //! device has a faster open-loop path).
-#![warn(missing_docs)]
 pub mod data;
 pub mod local;
 pub mod schedule;

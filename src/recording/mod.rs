@@ -6,7 +6,6 @@
 //! with its dependencies appended), messages `cdr` with the 4-byte encapsulation header,
 //! `log_time` (receive) and `publish_time` (send) in ns since the Unix epoch, zstd chunks,
 //! message and chunk indexes, statistics, and `offered_qos_profiles` channel metadata.
-#![warn(missing_docs)]
 
 #[cfg(feature = "ros")]
 pub mod eval;

@@ -3,7 +3,6 @@
 //! [`Reservoir`] drives any [`Device`]: input U_n is held for Nv slots of duration theta;
 //! contact i receives j = 2 jc B_i\[k\] U_n in slot k ([`encoder`]); the device's m at the end
 //! of each slot becomes one feature row per step ([`features`]).
-#![warn(missing_docs)]
 pub mod encoder;
 pub mod features;
 pub mod mask;

@@ -1,5 +1,4 @@
 //! The paper's response-function device model (DESIGN §4, Methods `green.function`).
-#![warn(missing_docs)]
 pub mod convolution;
 pub mod device;
 pub mod kernels;

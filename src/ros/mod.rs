@@ -1,7 +1,6 @@
 //! ROS 2 face of the emulator (DESIGN §6): the DDS context (loopback by default), the
 //! device, readout, source and recorder nodes and replay; the `--ros-args` parser and the
 //! YAML launcher are in `crate::launch`.
-#![warn(missing_docs)]
 pub mod device_node;
 pub mod node;
 pub mod pairing;

@@ -1,5 +1,4 @@
 //! Benchmark tasks and their metrics.
-#![warn(missing_docs)]
 pub mod capacity;
 pub mod experiment;
 pub mod lorenz;

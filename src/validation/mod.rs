@@ -1,6 +1,5 @@
 //! `swrc physics ...`: the micromagnetic solver's validation cases (DESIGN §2), each a
 //! function returning its figures, printed by the CLI and checked by tests at small size.
-#![warn(missing_docs)]
 
 pub mod contacts;
 pub mod demag;

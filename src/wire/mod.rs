@@ -1,6 +1,5 @@
 //! What crosses the wire and what a recording holds, below both the DDS nodes and the
 //! recorder: the message mirrors of `msgs/` ([`msgs`]) and the depths of the streams.
-#![warn(missing_docs)]
 pub mod msgs;
 
 /// Keep-last depth of the data topics. Producers never run more than
