@@ -136,7 +136,7 @@ pub struct Recorded<'a> {
     pub log_time: u64,
     /// When it was published, ns since the epoch.
     pub publish_time: u64,
-    /// The serialised message (CDR).
+    /// The serialised message, as stored.
     pub data: &'a [u8],
 }
 
