@@ -103,13 +103,15 @@ pub const MAX_SCHEDULE_STEPS: usize = 10_000_000;
 /// The task a run performs: which of the task keys it reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TaskKind {
-    /// Nonlinear autoregressive moving average of order 10: predict y(n+1) from the input history (`swrc run narma10`).
+    /// NARMA10 (nonlinear autoregressive moving average of order 10): predict y(n+1)
+    /// from the input history.
     Narma10,
     /// Linear memory capacity: recall the input delayed by 1..`mc_max_delay` steps.
     Mc,
     /// Information processing capacity: fit products of Legendre polynomials of delayed inputs.
     Ipc,
-    /// Lorenz-63 time-series prediction, teacher forced then closed loop, scored by valid prediction time.
+    /// Lorenz-63 prediction, teacher forced then closed loop, scored by valid prediction
+    /// time.
     Lorenz,
 }
 

@@ -168,7 +168,8 @@ pub struct ContactsCheck {
     /// With two drives: the line through the two (centroid k, velocity) points at k = 0,
     /// and the same extrapolation of the analytic v_g at those k (its own bias).
     pub v0_extrapolated_m_per_s: Option<f64>,
-    /// With two drives: the analytic v_g at the two centroid k extrapolated the same way to k = 0, m/s.
+    /// With two drives: the analytic v_g at the two centroid k, extrapolated the same way
+    /// to k = 0, m/s.
     pub v0_extrapolated_theory_m_per_s: Option<f64>,
     /// gamma mu0 Ms d / 4, the k -> 0 limit.
     pub vg_theory_m_per_s: f64,
