@@ -56,6 +56,7 @@
 //! `examples/reservoir_basics.rs` adds masks and a readout on top of this (NARMA10 in
 //! about twenty lines); `examples/custom_device.rs` plugs a device of one's own into the
 //! library's NARMA10 run ([`tasks::experiment::run_narma10_with`]).
+#![warn(missing_docs)]
 pub mod config;
 pub mod device;
 pub mod error;

@@ -1,6 +1,6 @@
 //! numpy's `.npz` container, the subset a kernel file needs: a zip archive of stored
 //! (uncompressed) members, each a `.npy` array of little-endian float64 or a 0-d unicode
-//! string. `numpy.load(path)` reads what [`write`] writes; [`read`] reads what
+//! string. `numpy.load(path)` reads what [`write()`] writes; [`read`] reads what
 //! `numpy.savez` writes for those types (not `savez_compressed`, whose members are deflated).
 
 use crate::{Error, Result};
@@ -9,7 +9,12 @@ use crate::{Error, Result};
 #[derive(Debug, Clone, PartialEq)]
 pub enum Array {
     /// float64, C order, with its shape.
-    F64 { shape: Vec<usize>, data: Vec<f64> },
+    F64 {
+        /// Length of each axis.
+        shape: Vec<usize>,
+        /// The elements, last axis fastest.
+        data: Vec<f64>,
+    },
     /// A 0-d unicode string (numpy dtype `<U n`).
     Str(String),
 }

@@ -111,10 +111,15 @@ pub fn line_plot(
 /// One chart of [`panel_plot`]: its title, axis labels and series.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Panel {
+    /// Title drawn above the chart.
     pub title: String,
+    /// Label of the x axis.
     pub x_label: String,
+    /// Label of the y axis.
     pub y_label: String,
+    /// The lines drawn in the chart.
     pub series: Vec<Series>,
+    /// Whether the x axis is logarithmic (as `log_x` of [`line_plot`]).
     pub log_x: bool,
 }
 

@@ -13,8 +13,11 @@ use std::sync::Arc;
 /// One routed convolution: output `output` += kernel `kernel` * input `input`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Route {
+    /// Index of the input channel read.
     pub input: usize,
+    /// Index of the output channel added to.
     pub output: usize,
+    /// Index of the kernel applied.
     pub kernel: usize,
 }
 
@@ -54,7 +57,7 @@ pub struct PartitionedConvolution {
 }
 
 impl PartitionedConvolution {
-    /// `kernel_of.len()` independent channels: channel c is y_c = k_{kernel_of[c]} * x_c.
+    /// `kernel_of.len()` independent channels: channel c is y_c = k_{kernel_of\[c\]} * x_c.
     /// Kernels may have any length >= 1; `block` (>= 1) is the direct-head / partition size.
     pub fn new(kernels: &[Vec<C64>], kernel_of: Vec<usize>, block: usize) -> Self {
         let routes: Vec<Route> = kernel_of

@@ -86,7 +86,11 @@ pub fn chi2_ppf(p: f64, dof: f64) -> Result<f64> {
         if !(tail > 0.0 && density > 0.0) {
             break;
         }
-        let slope = if lower { x * density / tail } else { -x * density / tail };
+        let slope = if lower {
+            x * density / tail
+        } else {
+            -x * density / tail
+        };
         let step = ((tail.ln() - target) / slope).clamp(-1.0, 1.0);
         let next = x * (-step).exp();
         let done = (next - x).abs() <= 2.0 * f64::EPSILON * x;

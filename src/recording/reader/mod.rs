@@ -32,20 +32,29 @@ use std::path::{Path, PathBuf};
 /// A message as recorded.
 #[derive(Debug, Clone, Copy)]
 pub struct Recorded<'a> {
+    /// The channel it was recorded on.
     pub channel: &'a ChannelInfo,
+    /// Its `spinwave_msgs` type, if the channel's schema names one.
     pub message_type: Option<MessageType>,
+    /// The writer's sequence number.
     pub sequence: u32,
+    /// When it was logged, ns since the epoch.
     pub log_time: u64,
+    /// When it was published, ns since the epoch.
     pub publish_time: u64,
+    /// The serialised message, as stored.
     pub data: &'a [u8],
 }
 
 /// An opened recording: what its scan found, and the file, read again a chunk at a time
 /// by [`Recording::for_each`].
 pub struct Recording {
+    /// The file.
     pub path: PathBuf,
     file: FileBytes,
+    /// What the scan of the data section found.
     pub scan: ScanReport,
+    /// The summary section's state.
     pub summary: SummaryState,
     /// Data section CRC mismatch, if any.
     pub data_crc_error: Option<String>,
