@@ -267,7 +267,7 @@ impl RidgeStats {
     /// N + 1 coefficients, the intercept included, on the raw (uncentred) data:
     /// `[w; b] = argmin sum ||y - w' x - b||^2 + delta (||w||^2 + ||b||^2)`.
     ///
-    /// This is exactly the problem that [`Rls`] with forgetting factor 1 and `P0 = I / delta`
+    /// This is exactly the problem that [`Rls`](crate::reservoir::rls::Rls) with forgetting factor 1 and `P0 = I / delta`
     /// solves, so it serves as its offline reference. Because the raw second moments are
     /// used, it is less accurate than [`solve`](Self::solve) when the means are large compared
     /// with the spreads.
