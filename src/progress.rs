@@ -38,6 +38,10 @@ pub struct TaskSpec {
     pub total: u64,
     /// Show the count as a share of `total` (the total is an upper bound that may shrink).
     pub as_percent: bool,
+    /// Without a terminal, still report now and then (for runs of hours).
+    pub lines_without_terminal: bool,
+    /// Draw nothing while stdout is piped (the result there is read by a program).
+    pub quiet_when_piped: bool,
 }
 
 impl TaskSpec {
@@ -48,6 +52,8 @@ impl TaskSpec {
             unit: unit.to_string(),
             total,
             as_percent: false,
+            lines_without_terminal: false,
+            quiet_when_piped: false,
         }
     }
 }

@@ -266,6 +266,7 @@ impl Progress {
         let handle = if enabled {
             let mut spec = crate::progress::TaskSpec::new("calibrate", "planned samples", total);
             spec.as_percent = true;
+            spec.lines_without_terminal = true;
             crate::progress::start(spec)
         } else {
             crate::progress::Handle::hidden()

@@ -609,7 +609,9 @@ impl LlgDevice {
         if !self.spec.progress || steps < 2 {
             return crate::progress::Handle::hidden();
         }
-        crate::progress::start(crate::progress::TaskSpec::new("llg", "input steps", steps))
+        let mut spec = crate::progress::TaskSpec::new("llg", "input steps", steps);
+        spec.quiet_when_piped = true;
+        crate::progress::start(spec)
     }
 }
 

@@ -1,6 +1,6 @@
 //! The command line's renderer of library progress ([`swrc::progress`]): an indicatif bar
-//! on a terminal; without one, an `llg` task stays silent and a `calibrate` task prints a
-//! line every 5% of its plan and its notes.
+//! on a terminal; without one, silence, or for tasks that ask for it a line every 5% of
+//! the plan and their notes.
 
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
@@ -17,9 +17,8 @@ struct Renderer;
 
 impl Observer for Renderer {
     fn start(&self, spec: &TaskSpec) -> Box<dyn Task> {
-        // An llg bar would mix with a result piped from stdout: it needs both terminals.
         let terminal = std::io::stderr().is_terminal()
-            && (spec.label != "llg" || std::io::stdout().is_terminal());
+            && (!spec.quiet_when_piped || std::io::stdout().is_terminal());
         let bar = terminal.then(|| {
             let bar = ProgressBar::new(spec.total);
             let template = if spec.as_percent {
@@ -57,9 +56,8 @@ struct Line {
 }
 
 impl Line {
-    /// Without a terminal only the calibration reports (its runs take hours).
     fn prints_lines(&self) -> bool {
-        self.spec.label == "calibrate"
+        self.spec.lines_without_terminal
     }
 }
 
