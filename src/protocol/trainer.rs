@@ -210,7 +210,7 @@ impl PartialFit for Rls {
     fn readout(&mut self) -> Result<Fitted> {
         let r = self.rls.readout_truncated(self.rcond)?;
         Ok(Fitted {
-            readout: self.scale.unscale(r),
+            readout: self.scale.unscale_summed(r),
             rank: None,
         })
     }

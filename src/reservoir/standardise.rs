@@ -116,13 +116,36 @@ impl Standardiser {
     }
 
     /// `readout` (on standardised features) in raw feature units:
-    /// `w_raw = w_std * inv`, `b_raw = b - sum w_raw mean`, feature by feature.
-    pub fn unscale(&mut self, mut readout: LinearReadout) -> LinearReadout {
+    /// `w_raw = w_std * inv`, `b_raw = b - sum w_raw mean`, subtracted feature by feature.
+    pub fn unscale(&mut self, readout: LinearReadout) -> LinearReadout {
+        self.unscale_with(readout, false)
+    }
+
+    /// [`Standardiser::unscale`] with each output's `sum w_raw mean` summed first and
+    /// subtracted once. Equal in exact arithmetic; the RLS readout has always rounded
+    /// this way and the ridge readout the other, and each keeps its figures.
+    pub fn unscale_summed(&mut self, readout: LinearReadout) -> LinearReadout {
+        self.unscale_with(readout, true)
+    }
+
+    fn unscale_with(&mut self, mut readout: LinearReadout, summed: bool) -> LinearReadout {
         let inv = self.frozen().to_vec();
-        for (c, &s) in inv.iter().enumerate().take(readout.weights.nrows()) {
-            for o in 0..readout.weights.ncols() {
+        let (rows, outputs) = (inv.len().min(readout.weights.nrows()), readout.weights.ncols());
+        let mut shift = vec![0.0; outputs];
+        for (c, &s) in inv.iter().enumerate().take(rows) {
+            for o in 0..outputs {
                 readout.weights[(c, o)] *= s;
-                readout.intercept[o] -= readout.weights[(c, o)] * self.mean[c];
+                let w_mean = readout.weights[(c, o)] * self.mean[c];
+                if summed {
+                    shift[o] += w_mean;
+                } else {
+                    readout.intercept[o] -= w_mean;
+                }
+            }
+        }
+        if summed {
+            for (b, s) in readout.intercept.iter_mut().zip(shift) {
+                *b -= s;
             }
         }
         readout

@@ -5,7 +5,8 @@
 //! `T C` is approximately chi-square with r degrees of freedom, so capacities below `theta`
 //! are indistinguishable from chance at level p. These wrappers check their arguments
 //! (statrs panics on a probability outside [0, 1]) and keep the error type of the crate;
-//! the quantile is polished on statrs' CDF / SF to the digits its reference tests need.
+//! the quantile is polished on statrs' CDF, or on an exact upper tail for whole degrees of
+//! freedom, to the digits its reference tests need.
 //!
 //! ```
 //! use swrc::tasks::stats::chi2_ppf;
@@ -52,7 +53,39 @@ pub fn chi2_cdf(x: f64, dof: f64) -> Result<f64> {
 pub fn chi2_sf(x: f64, dof: f64) -> Result<f64> {
     let d = distribution(dof)?;
     check_x(x)?;
-    Ok(d.sf(x))
+    Ok(upper_tail(&d, x, dof))
+}
+
+/// The survival function. For a whole number of degrees of freedom (the IPC thresholds'
+/// case) it is a finite sum of positive terms (and libm's erfc, within an ulp, for odd
+/// dof), exact to a few ulps, where statrs' regularised gamma carries ~1e-14 of its own
+/// error (its erfc ~1e-11): enough to move the threshold by tens of ulps.
+fn upper_tail(d: &ChiSquared, x: f64, dof: f64) -> f64 {
+    let h = x / 2.0;
+    if dof.fract() != 0.0 || dof > 1000.0 || !(h > 0.0 && h < 700.0) {
+        return d.sf(x);
+    }
+    let m = (dof / 2.0).floor() as usize;
+    // Even dof = 2m: e^-h sum_{j<m} h^j / j!. Odd dof = 2m + 1:
+    // erfc(sqrt h) + e^-h sum_{j=1..m} h^(j - 1/2) / Gamma(j + 1/2).
+    let (mut term, first, mut sum) = if dof % 2.0 == 0.0 {
+        ((-h).exp(), 1, 0.0)
+    } else {
+        let t = (-h).exp() * 2.0 * (h / std::f64::consts::PI).sqrt();
+        (t, 1, libm::erfc(h.sqrt()))
+    };
+    let odd = dof % 2.0 != 0.0;
+    let mut terms = Vec::with_capacity(m);
+    for j in first..=m {
+        terms.push(term);
+        term *= if odd { h / (j as f64 + 0.5) } else { h / j as f64 };
+    }
+    // Smallest first.
+    terms.sort_by(f64::total_cmp);
+    for t in terms {
+        sum += t;
+    }
+    sum
 }
 
 /// Quantile (inverse CDF) of the chi-square distribution: the `x` with `CDF(x; dof) = p`.
@@ -81,7 +114,7 @@ pub fn chi2_ppf(p: f64, dof: f64) -> Result<f64> {
         x = dof;
     }
     for _ in 0..200 {
-        let tail = if lower { d.cdf(x) } else { d.sf(x) };
+        let tail = if lower { d.cdf(x) } else { upper_tail(&d, x, dof) };
         let density = d.pdf(x);
         if !(tail > 0.0 && density > 0.0) {
             break;
@@ -150,6 +183,26 @@ mod tests {
         assert!((chi2_ppf(0.5, 2.0).unwrap() - 2.0 * std::f64::consts::LN_2).abs() < 4e-15);
         assert!(rel(chi2_ppf(0.95, 1.0).unwrap(), 3.841458820694124) < 1e-14);
         assert!(rel(chi2_ppf(0.95, 10.0).unwrap(), 18.307038053275146) < 1e-14);
+    }
+
+    #[test]
+    fn whole_dof_upper_tail_is_exact_to_a_few_ulps() {
+        // mpmath gammainc(k/2, x/2, inf, regularized=True) at 40 digits, rounded to f64.
+        let cases = [
+            (108.16339913268521, 59.0, 9.999999999998876e-05),
+            (30.0, 10.0, 0.0008566412107753004),
+            (3.0, 1.0, 0.0832645166635504),
+            (200.0, 64.0, 6.515867561572111e-16),
+            (1.5, 2.0, 0.4723665527410147),
+            (400.0, 301.0, 0.00011284440060793548),
+        ];
+        for (x, k, want) in cases {
+            let got = chi2_sf(x, k).unwrap();
+            assert!(rel(got, want) < 8.0 * f64::EPSILON, "sf({x}, {k}) = {got}, want {want}");
+        }
+        // The quantile behind the default IPC run's threshold (rank 59, T = 5000) is the
+        // correctly rounded one (mpmath: 108.163399132685204593).
+        assert_eq!(chi2_ppf(1.0 - 1e-4, 59.0).unwrap(), 108.1633991326852);
     }
 
     #[test]
