@@ -162,7 +162,7 @@ fn isolation(out: &std::path::Path) -> swrc::Result<()> {
                         .clone()
                         .map(|seed| {
                             let mut cfg = RunConfig {
-                                backend: "kernel".into(),
+                                backend: swrc::config::Backend::Kernel,
                                 isolated,
                                 theta,
                                 seed,

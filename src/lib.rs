@@ -68,6 +68,7 @@ pub mod kernel;
 pub mod launch;
 pub mod linalg;
 pub mod micromag;
+mod named;
 pub mod physics;
 #[cfg(feature = "plot")]
 pub mod plot;

@@ -20,6 +20,7 @@ const LAYERS: &[(&str, &[&str])] = &[
             "linalg",
             "input_file",
             "wire",
+            "named",
         ],
     ),
     (

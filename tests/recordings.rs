@@ -25,7 +25,7 @@ fn recorded_config(file: &Path) -> RunConfig {
     let md = rec
         .metadata(swrc::recording::RUN_METADATA)
         .expect("run metadata");
-    serde_json::from_str(&md["config"]).unwrap()
+    RunConfig::from_json(&md["config"]).unwrap()
 }
 
 fn py_read(file: &Path) -> serde_json::Value {

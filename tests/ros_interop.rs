@@ -18,7 +18,8 @@ use std::time::Duration;
 use serde_json::{Value, json};
 use swrc::config::RunConfig;
 use swrc::device::ContactStates;
-use swrc::tasks::experiment::{build_device, uniform_series};
+use swrc::device::factory::build_device;
+use swrc::tasks::experiment::uniform_series;
 use swrc::tasks::narma;
 
 const PEER_LIMIT: Duration = Duration::from_secs(60);

@@ -621,7 +621,7 @@ fn split_graph(
         ("test", cfg.test.to_string()),
     ];
     let mut dev_p = shared.clone();
-    dev_p.push(("backend", cfg.backend.clone()));
+    dev_p.push(("backend", cfg.backend.to_string()));
     let mut ro_p = shared.clone();
     ro_p.extend([
         ("task", "narma10".to_string()),

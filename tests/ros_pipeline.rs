@@ -70,7 +70,7 @@ fn narma10_launch_prints_the_offline_nrmse() {
 #[test]
 fn narma10_launch_on_the_kernel_backend_prints_the_offline_nrmse() {
     let mut cfg = RunConfig {
-        backend: "kernel".into(),
+        backend: swrc::config::Backend::Kernel,
         ..small_narma()
     };
     cfg.apply_kernel_film_default(false, false);

@@ -7,7 +7,7 @@
 //! [`ReadoutCore`] dereferences to it.
 
 use crate::Result;
-use crate::config::RunConfig;
+use crate::config::{ReadoutSolver, RunConfig};
 use crate::protocol::{self, Protocol};
 use crate::wire::msgs::{ContactReadout, CurrentWaveform, Header, ReadoutStatus, Signal};
 
@@ -48,11 +48,11 @@ impl ReadoutCore {
     /// `window` steps in flight between encoding and readout.
     ///
     /// # Errors
-    /// Invalid task settings or solver name.
+    /// Invalid task settings, or RLS for the Lorenz task.
     pub fn new(
         cfg: &RunConfig,
         task: Task,
-        solver: &str,
+        solver: ReadoutSolver,
         rls_delta: f64,
         window: u64,
     ) -> Result<Self> {
@@ -150,8 +150,9 @@ impl ReadoutCore {
 mod tests {
     use super::*;
     use crate::device::ContactStates;
+    use crate::device::factory::build_device;
     use crate::ros::source_node::task_series;
-    use crate::tasks::experiment::{build_device, run_narma10};
+    use crate::tasks::experiment::run_narma10;
 
     /// Runs the core against an in-process device, messages in the order a graph delivers
     /// them (all signals and targets first, then each readout as it comes back).
@@ -190,7 +191,7 @@ mod tests {
         queue
     }
 
-    fn drive_core(cfg: &RunConfig, task: Task, solver: &str) -> ReadoutCore {
+    fn drive_core(cfg: &RunConfig, task: Task, solver: ReadoutSolver) -> ReadoutCore {
         let (mut device, _) = build_device(cfg).unwrap();
         let mut core = ReadoutCore::new(cfg, task, solver, 1e-20, 64).unwrap();
         let name = if task == Task::Narma10 {
@@ -219,7 +220,8 @@ mod tests {
     /// does (`lose_readouts` at once, odd ones).
     fn drive_core_losing(cfg: &RunConfig, on_gap: OnGap, drop: &[u64]) -> ReadoutCore {
         let (mut device, _) = build_device(cfg).unwrap();
-        let mut core = ReadoutCore::new(cfg, Task::Narma10, "lstsq", 1e-20, 64).unwrap();
+        let mut core =
+            ReadoutCore::new(cfg, Task::Narma10, ReadoutSolver::Lstsq, 1e-20, 64).unwrap();
         core.set_on_gap(on_gap);
         let series = task_series(cfg, "narma10", 0).unwrap();
         let mut queue = feed_series(&mut core, &series);
@@ -263,7 +265,8 @@ mod tests {
     #[test]
     fn a_closed_loop_cannot_skip_a_step() {
         let cfg = small();
-        let mut core = ReadoutCore::new(&cfg, Task::Narma10, "lstsq", 1e-20, 8).unwrap();
+        let mut core =
+            ReadoutCore::new(&cfg, Task::Narma10, ReadoutSolver::Lstsq, 1e-20, 8).unwrap();
         core.set_on_gap(OnGap::Skip);
         core.set_mode(Mode::ClosedLoop);
         core.set_next_encode(3);
@@ -284,7 +287,7 @@ mod tests {
     fn streamed_narma10_equals_the_offline_run() {
         let cfg = small();
         let offline = run_narma10(&cfg).unwrap();
-        let core = drive_core(&cfg, Task::Narma10, "lstsq");
+        let core = drive_core(&cfg, Task::Narma10, ReadoutSolver::Lstsq);
         assert!(core.is_done());
         let r = core.report();
         assert_eq!(r.predictions, cfg.test as u64);
@@ -301,7 +304,7 @@ mod tests {
     fn rls_is_close_to_the_offline_solver() {
         let cfg = small();
         let offline = run_narma10(&cfg).unwrap();
-        let live = drive_core(&cfg, Task::Narma10, "rls")
+        let live = drive_core(&cfg, Task::Narma10, ReadoutSolver::Rls)
             .report()
             .nrmse
             .unwrap();
@@ -319,7 +322,7 @@ mod tests {
             ..Default::default()
         };
         let offline = crate::tasks::lorenz::run_lorenz(&cfg).unwrap();
-        let core = drive_core(&cfg, Task::Lorenz, "lstsq");
+        let core = drive_core(&cfg, Task::Lorenz, ReadoutSolver::Lstsq);
         assert!(core.is_done());
         let r = core.report();
         assert_eq!(

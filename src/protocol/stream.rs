@@ -6,7 +6,7 @@
 //!
 //! `mode = train | predict | closed_loop` overrides the schedule while running.
 
-use crate::config::RunConfig;
+use crate::config::{ReadoutSolver, RunConfig};
 use crate::device::ContactStates;
 use crate::linalg::LinearReadout;
 use crate::protocol::data::{Mode, OnGap, Output, ReadoutReport, Status, Task};
@@ -62,7 +62,7 @@ pub struct Protocol {
     features: FeatureKind,
     n_features: usize,
     window: u64,
-    solver_name: String,
+    solver: ReadoutSolver,
     trainer: Box<dyn PartialFit + Send>,
     readout: Option<LinearReadout>,
     rank: Option<usize>,
@@ -104,11 +104,11 @@ impl Protocol {
     /// `window` steps in flight between encoding and readout.
     ///
     /// # Errors
-    /// Invalid task settings or solver name.
+    /// Invalid task settings, or RLS for the Lorenz task.
     pub fn new(
         cfg: &RunConfig,
         task: Task,
-        solver: &str,
+        solver: ReadoutSolver,
         rls_delta: f64,
         window: u64,
     ) -> Result<Self> {
@@ -123,21 +123,20 @@ impl Protocol {
                 Schedule::episodes(cfg),
             ),
         };
-        let features = cfg.features()?;
+        let features = cfg.readout;
         let n_features = features.count(cfg.np, cfg.nv);
         let trainer: Box<dyn PartialFit + Send> = match solver {
-            "lstsq" => Box::new(Batch::new(
+            ReadoutSolver::Lstsq => Box::new(Batch::new(
                 Box::new(Lstsq { rcond: cfg.rcond }),
                 n_features,
                 task.dims(),
             )),
-            "rls" => {
+            ReadoutSolver::Rls => {
                 if task == Task::Lorenz {
                     return Err(Error::invalid("solver", solver, "lstsq for task lorenz"));
                 }
                 Box::new(Rls::new(n_features, task.dims(), rls_delta, cfg.rcond)?)
             }
-            _ => return Err(Error::invalid("solver", solver, "lstsq or rls")),
         };
         if window == 0 {
             return Err(Error::invalid("window", window, "at least 1 step"));
@@ -151,7 +150,7 @@ impl Protocol {
             features,
             n_features,
             window,
-            solver_name: solver.to_string(),
+            solver,
             trainer,
             readout: None,
             rank: None,
@@ -770,7 +769,7 @@ impl Protocol {
         let fit_truth: Vec<f64> = self.fit.iter().map(|f| f.1).collect();
         ReadoutReport {
             task: self.task.name().into(),
-            solver: self.solver_name.clone(),
+            solver: self.solver.name().to_string(),
             seed: self.cfg.seed,
             np: self.cfg.np,
             nv: self.cfg.nv,

@@ -9,7 +9,7 @@
 //! with other settings than the ones given is reported, not scored silently.
 //! mc computes the memory capacity of the recorded features against the recorded input.
 
-use crate::config::RunConfig;
+use crate::config::{ReadoutSolver, RunConfig};
 use crate::device::ContactStates;
 use crate::protocol::messages::{Output, ReadoutCore, ReadoutReport, Task};
 use crate::recording::types::{AnyMessage, MessageType};
@@ -228,7 +228,7 @@ pub struct RunSetup {
     /// The recorded run's task, if its metadata names one.
     pub task: Option<String>,
     /// Readout training: `--solver`, else the recorded one, else `lstsq`.
-    pub solver: String,
+    pub solver: ReadoutSolver,
     /// Prior of the RLS trainer, P0 = I / delta (recorded, else 1e-20).
     pub rls_delta: f64,
     /// Namespace of the streams: `--namespace`, else the recorded one.
@@ -246,7 +246,7 @@ pub fn run_setup(rec: &Recording, args: &EvalOptions) -> Result<RunSetup> {
     let what = format!("recording {} metadata {RUN_METADATA}", rec.path.display());
     let mut config = match (&args.config, md.and_then(|m| m.get("config"))) {
         (Some(p), _) => RunConfig::from_toml_file(p)?,
-        (None, Some(json)) => serde_json::from_str::<RunConfig>(json)
+        (None, Some(json)) => RunConfig::from_json(json)
             .map_err(|e| Error::format(&what, format!("config does not parse: {e}")))?,
         (None, None) => RunConfig::default(),
     };
@@ -270,11 +270,13 @@ pub fn run_setup(rec: &Recording, args: &EvalOptions) -> Result<RunSetup> {
     Ok(RunSetup {
         config,
         task: get("task"),
-        solver: args
-            .solver
-            .clone()
-            .or_else(|| get("solver"))
-            .unwrap_or_else(|| "lstsq".into()),
+        solver: ReadoutSolver::parse(
+            &args
+                .solver
+                .clone()
+                .or_else(|| get("solver"))
+                .unwrap_or_else(|| "lstsq".into()),
+        )?,
         rls_delta,
         namespace: args.namespace.clone().or_else(|| get("namespace")),
         recorded: md.is_some() && args.config.is_none(),
@@ -684,7 +686,7 @@ fn replay_core(
     let mut core = ReadoutCore::new(
         &setup.config,
         task,
-        &setup.solver,
+        setup.solver,
         setup.rls_delta,
         crate::wire::FLOW_WINDOW,
     )?;
@@ -792,7 +794,7 @@ fn memory_capacity(s: &Streams, cfg: &RunConfig, what: &str) -> Result<capacity:
             &format!("at least mc_max_delay = {}", cfg.mc_max_delay),
         ));
     }
-    let features = cfg.features()?;
+    let features = cfg.readout;
     let nf = features.count(cfg.np, cfg.nv);
     let mut u = Vec::with_capacity(n);
     let mut x = nalgebra::DMatrix::<f64>::zeros(tr + te, nf);

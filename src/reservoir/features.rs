@@ -5,47 +5,22 @@
 //! Means are subtracted by the readouts, not here.
 
 use crate::device::ContactStates;
+use crate::named::named_enum;
 use crate::{Error, Result};
 
-/// Which magnetisation components make the feature vector.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FeatureKind {
-    /// m_x: Np Nv features.
-    Linear,
-    /// m_x and m_x^2 (`nonl.readout`): 2 Np Nv features. The paper's default.
-    Quadratic,
-    /// m_x and m_z (Supplementary `sec.mumaxmxmz`): 2 Np Nv features.
-    Xz,
+named_enum! {
+    /// Which magnetisation components make the feature vector.
+    pub enum FeatureKind for "readout" {
+        /// m_x: Np Nv features.
+        Linear = "linear",
+        /// m_x and m_x^2 (`nonl.readout`): 2 Np Nv features. The paper's default.
+        Quadratic = "quadratic",
+        /// m_x and m_z (Supplementary `sec.mumaxmxmz`): 2 Np Nv features.
+        Xz = "xz",
+    }
 }
 
 impl FeatureKind {
-    /// Parses the CLI / config name.
-    ///
-    /// # Errors
-    /// [`Error::InvalidParameter`] for an unknown name.
-    pub fn parse(name: &str) -> Result<Self> {
-        match name {
-            "linear" => Ok(FeatureKind::Linear),
-            "quadratic" => Ok(FeatureKind::Quadratic),
-            "xz" => Ok(FeatureKind::Xz),
-            _ => Err(Error::invalid(
-                "readout",
-                name,
-                "one of linear, quadratic, xz",
-            )),
-        }
-    }
-
-    /// The CLI / config name.
-    pub fn name(&self) -> &'static str {
-        match self {
-            FeatureKind::Linear => "linear",
-            FeatureKind::Quadratic => "quadratic",
-            FeatureKind::Xz => "xz",
-        }
-    }
-
     /// Feature count for Np contacts and Nv virtual nodes.
     pub fn count(&self, np: usize, nv: usize) -> usize {
         match self {

@@ -130,7 +130,10 @@ impl Standardiser {
 
     fn unscale_with(&mut self, mut readout: LinearReadout, summed: bool) -> LinearReadout {
         let inv = self.frozen().to_vec();
-        let (rows, outputs) = (inv.len().min(readout.weights.nrows()), readout.weights.ncols());
+        let (rows, outputs) = (
+            inv.len().min(readout.weights.nrows()),
+            readout.weights.ncols(),
+        );
         let mut shift = vec![0.0; outputs];
         for (c, &s) in inv.iter().enumerate().take(rows) {
             for o in 0..outputs {

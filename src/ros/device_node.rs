@@ -8,10 +8,10 @@
 
 use crate::Result;
 use crate::device::ContactStates;
+use crate::device::factory::build_device;
 use crate::launch::ros_args::{ParamValue, RosArgs};
 use crate::ros::node::{RosNode, now_ns, shutdown_signal, status_qos, stream_qos};
 use crate::ros::params::NodeParams;
-use crate::tasks::experiment::build_device;
 use crate::wire::FLOW_WINDOW;
 use crate::wire::msgs::{ContactReadout, CurrentWaveform, DeviceStatus, Header};
 use futures::StreamExt;

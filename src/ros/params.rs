@@ -2,7 +2,8 @@
 //! a device or masks (`-p theta:=1e-10`), `config:=FILE.toml` loads a file first, and each
 //! node adds a few keys of its own. Unknown names are errors that list what is allowed.
 
-use crate::config::{RunConfig, TaskKind};
+use crate::config::keys::nearest;
+use crate::config::{KEYS, KeyValue, RunConfig, TaskKind};
 use crate::launch::ros_args::ParamValue;
 use crate::{Error, Result};
 use std::collections::BTreeMap;
@@ -32,19 +33,15 @@ impl NodeParams {
             .iter()
             .map(|(k, v)| (k.to_string(), v.clone()))
             .collect();
-        let mut cfg_value = serde_json::to_value(RunConfig::default())
-            .map_err(|e| Error::format("run config", e))?;
-        if let Some((_, v)) = given.iter().rev().find(|(k, _)| k == "config") {
-            let path = v
-                .as_str()
-                .ok_or_else(|| Error::invalid("config", v, "a path to a TOML run config"))?;
-            let cfg = RunConfig::from_toml_file(std::path::Path::new(path))?;
-            cfg_value = serde_json::to_value(cfg).map_err(|e| Error::format("run config", e))?;
-        }
-        let allowed_cfg: Vec<String> = cfg_value
-            .as_object()
-            .map(|o| o.keys().cloned().collect())
-            .unwrap_or_default();
+        let mut config = match given.iter().rev().find(|(k, _)| k == "config") {
+            Some((_, v)) => {
+                let path = v
+                    .as_str()
+                    .ok_or_else(|| Error::invalid("config", v, "a path to a TOML run config"))?;
+                RunConfig::from_toml_file(std::path::Path::new(path))?
+            }
+            None => RunConfig::default(),
+        };
         for (k, v) in given {
             if k == "config" || k == "use_sim_time" {
                 continue;
@@ -54,33 +51,25 @@ impl NodeParams {
                 check_own_range(k, slot)?;
                 continue;
             }
-            let Some(obj) = cfg_value.as_object_mut() else {
-                break;
-            };
-            if !obj.contains_key(k) {
-                let mut names: Vec<String> = own.keys().cloned().collect();
-                names.extend(allowed_cfg.iter().cloned());
+            if !KEYS.contains(&k.as_str()) {
+                let mut names: Vec<&str> = own.keys().map(String::as_str).collect();
+                names.extend(KEYS);
+                let hint = nearest(k, &names)
+                    .map_or_else(String::new, |n| format!(" (did you mean {n}?)"));
                 return Err(Error::invalid(
                     "parameter",
                     k,
-                    &format!("one of: config, {}", names.join(", ")),
+                    &format!("one of: config, {}{hint}", names.join(", ")),
                 ));
             }
-            obj.insert(k.clone(), to_json(v));
+            config.set_key(k, &param_text(k, v)?)?;
         }
-        let mut config: RunConfig = match serde_json::from_value(cfg_value.clone()) {
-            Ok(c) => c,
-            Err(e) => return Err(type_error(given, &cfg_value, e)),
-        };
         let defaults = RunConfig::default();
         let set = |key: &str| given.iter().any(|(k, _)| k == key);
         config.apply_kernel_film_default(
             set("mesh") || config.mesh != defaults.mesh,
             set("cell") || config.cell != defaults.cell,
         );
-        if config.kernels.as_deref() == Some("") {
-            config.kernels = None;
-        }
         // A node with a `task` key checks that task's keys too (the source's lorenz series
         // is sized by lorenz_trajectories); other tasks (uniform) read none.
         match own
@@ -102,13 +91,12 @@ impl NodeParams {
         }
         let mut declared: Vec<(String, ParamValue)> =
             own.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
-        if let Some(obj) = cfg_value.as_object() {
-            for (k, v) in obj {
-                if let Some(p) = from_json(v) {
-                    declared.push((k.clone(), p));
-                }
-            }
-        }
+        declared.extend(
+            config
+                .entries()
+                .into_iter()
+                .map(|(k, v)| (k.to_string(), param_value(v))),
+        );
         Ok(NodeParams {
             config,
             own,
@@ -174,34 +162,6 @@ fn check_own_range(key: &str, v: &ParamValue) -> Result<()> {
     Ok(())
 }
 
-/// Names the given parameter whose value does not fit its run-config field.
-fn type_error(
-    given: &[(String, ParamValue)],
-    cfg: &serde_json::Value,
-    e: serde_json::Error,
-) -> Error {
-    let default = serde_json::to_value(RunConfig::default()).unwrap_or_default();
-    for (k, v) in given {
-        let mut one = default.clone();
-        if let Some(obj) = one.as_object_mut()
-            && obj.contains_key(k)
-        {
-            obj.insert(k.clone(), to_json(v));
-            if let Err(e) = serde_json::from_value::<RunConfig>(one) {
-                let want = match cfg.get(k) {
-                    Some(serde_json::Value::Number(n)) if n.is_u64() => "a non-negative integer",
-                    Some(serde_json::Value::Number(_)) => "a number",
-                    Some(serde_json::Value::Bool(_)) => "true or false",
-                    Some(serde_json::Value::String(_)) => "a string",
-                    _ => "a value of the field's type",
-                };
-                return Error::invalid(k, v, &format!("{want} ({e})"));
-            }
-        }
-    }
-    Error::invalid("parameters", e, "values of the run config's types")
-}
-
 /// `v` converted to the type of `default` (ints are accepted for doubles).
 fn coerce(key: &str, v: &ParamValue, default: &ParamValue) -> Result<ParamValue> {
     let bad = |what: &str| Error::invalid(key, v, what);
@@ -217,30 +177,24 @@ fn coerce(key: &str, v: &ParamValue, default: &ParamValue) -> Result<ParamValue>
     })
 }
 
-fn to_json(v: &ParamValue) -> serde_json::Value {
-    use serde_json::Value as J;
-    match v {
-        ParamValue::Bool(b) => J::Bool(*b),
-        ParamValue::Int(i) => J::from(*i),
-        ParamValue::Double(d) => serde_json::Number::from_f64(*d)
-            .map(J::Number)
-            .unwrap_or(J::Null),
-        ParamValue::Str(s) => J::String(s.clone()),
-        ParamValue::BoolArray(a) => J::from(a.clone()),
-        ParamValue::IntArray(a) => J::from(a.clone()),
-        ParamValue::DoubleArray(a) => J::from(a.clone()),
-        ParamValue::StrArray(a) => J::from(a.clone()),
-    }
+/// The text [`RunConfig::set_key`] reads for a parameter value (numbers in their shortest
+/// exact form).
+fn param_text(key: &str, v: &ParamValue) -> Result<String> {
+    Ok(match v {
+        ParamValue::Bool(b) => b.to_string(),
+        ParamValue::Int(i) => i.to_string(),
+        ParamValue::Double(d) => d.to_string(),
+        ParamValue::Str(s) => s.clone(),
+        _ => return Err(Error::invalid(key, v, "a single value, not an array")),
+    })
 }
 
-fn from_json(v: &serde_json::Value) -> Option<ParamValue> {
-    use serde_json::Value as J;
+fn param_value(v: KeyValue) -> ParamValue {
     match v {
-        J::Bool(b) => Some(ParamValue::Bool(*b)),
-        J::Number(n) if n.is_i64() || n.is_u64() => n.as_i64().map(ParamValue::Int),
-        J::Number(n) => n.as_f64().map(ParamValue::Double),
-        J::String(s) => Some(ParamValue::Str(s.clone())),
-        _ => None,
+        KeyValue::Number(x) => ParamValue::Double(x),
+        KeyValue::Count(n) => ParamValue::Int(i64::try_from(n).unwrap_or(i64::MAX)),
+        KeyValue::Bool(b) => ParamValue::Bool(b),
+        KeyValue::Text(s) => ParamValue::Str(s),
     }
 }
 

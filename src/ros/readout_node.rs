@@ -3,6 +3,7 @@
 //! it to DDS, applies `mode` changes made while running, and reports when the schedule ends.
 
 use crate::Result;
+use crate::config::ReadoutSolver;
 use crate::launch::ros_args::{ParamValue, RosArgs};
 use crate::protocol::messages::{Mode, OnGap, Output, ReadoutCore, Task};
 use crate::ros::node::{RosNode, shutdown_signal, status_qos, stream_qos};
@@ -41,8 +42,8 @@ pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
 /// wall time (the response backend answers in microseconds; an llg step integrates a
 /// mesh for `nv` slots and can take seconds).
 pub fn default_deadline(cfg: &crate::config::RunConfig) -> Duration {
-    match cfg.backend.as_str() {
-        "llg" => Duration::from_secs(300),
+    match cfg.backend {
+        crate::config::Backend::Llg => Duration::from_secs(300),
         _ => Duration::from_secs(10),
     }
 }
@@ -89,7 +90,7 @@ async fn serve(args: RosArgs) -> Result<()> {
     let mut core = ReadoutCore::new(
         &params.config,
         task,
-        &params.str("solver"),
+        ReadoutSolver::parse(&params.str("solver"))?,
         params.f64("rls_delta"),
         params.u64("window"),
     )?;
@@ -453,7 +454,7 @@ fn write_plot(core: &ReadoutCore, cfg: &crate::config::RunConfig, path: &str) ->
         header: crate::tasks::experiment::header_for(
             cfg,
             "lorenz",
-            &crate::tasks::experiment::DeviceInfo {
+            &crate::device::factory::DeviceInfo {
                 history_slots: 0,
                 tail_rel_l1: 0.0,
                 capped: false,

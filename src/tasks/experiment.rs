@@ -2,19 +2,18 @@
 //! drive it with the seeded input through seeded masks, train the readout and score.
 //! Each task returns its figures as a struct that serialises to the CLI's JSON.
 
-use crate::config::RunConfig;
+use crate::config::{Backend, ReadoutSolver, ResponseKernel, RunConfig};
 use crate::device::Device;
-use crate::kernel::device::{KernelDevice, KernelSpec};
+use crate::device::factory::{DeviceInfo, KernelsRef, build_device};
 use crate::linalg::LinearReadout;
-use crate::micromag::LlgDevice;
 use crate::protocol::local::run_local;
 use crate::protocol::schedule::Schedule;
 use crate::protocol::stream::task_encoder;
 use crate::protocol::trainer::{Fit, Fitted, Lstsq};
 use crate::protocol::{Protocol, Task};
 use crate::reservoir::Reservoir;
+use crate::reservoir::features::FeatureKind;
 use crate::reservoir::mask::MaskValues;
-use crate::response::device::ResponseDevice;
 use crate::tasks::capacity::{self, IpcOptions, MemoryCapacityOptions, StepBlock};
 use crate::tasks::{metrics, narma};
 use crate::{Error, Result};
@@ -26,10 +25,10 @@ use serde::Serialize;
 pub struct RunHeader {
     /// The task's name (`narma10`, `mc`, `ipc`, `lorenz`).
     pub task: String,
-    /// Device model: `response`, `llg` or `kernel`.
-    pub backend: String,
-    /// Response function: `dipole`, `exchange` or `gaussian`.
-    pub kernel: String,
+    /// Device model.
+    pub backend: Backend,
+    /// Response function.
+    pub kernel: ResponseKernel,
     /// Whether G_ij = 0 for i != j (Fig. 4c).
     pub isolated: bool,
     /// Physical nodes (contacts) Np.
@@ -46,8 +45,8 @@ pub struct RunHeader {
     pub speed: f64,
     /// Gaussian kernel width, s; reported for every kernel.
     pub width: f64,
-    /// Readout features: `linear`, `quadratic` or `xz`.
-    pub readout: String,
+    /// Readout features.
+    pub readout: FeatureKind,
     /// Seed of the masks and inputs.
     pub seed: u64,
     /// Kernel history kept, in slots.
@@ -64,95 +63,12 @@ pub struct RunHeader {
     pub kernels: Option<KernelsRef>,
 }
 
-/// The kernel file a run used.
-#[derive(Debug, Clone, Serialize)]
-pub struct KernelsRef {
-    /// Path of the kernel file.
-    pub file: String,
-    /// Content hash: `sha256:` and 64 hex digits.
-    pub hash: String,
-    /// Cells per side of the calibration's film.
-    pub mesh: usize,
-    /// Cell size of the calibration's film, m.
-    pub cell: f64,
-}
-
-/// What a run reports about the device it built.
-#[derive(Debug, Clone)]
-pub struct DeviceInfo {
-    /// Kernel history kept, in slots.
-    pub history_slots: usize,
-    /// Estimated relative L1 mass of the dropped kernel tail.
-    pub tail_rel_l1: f64,
-    /// Whether the history hit its cap before the cut-off.
-    pub capped: bool,
-    /// kernel backend: the file used.
-    pub kernels: Option<KernelsRef>,
-}
-
-/// Builds the configured device: the response-function model, or for `backend = "llg"`
-/// the micromagnetic film (relaxed; history fields of [`DeviceInfo`] are 0 then).
-///
-/// # Errors
-/// Invalid config or kernel quadrature failure.
-pub fn build_device(cfg: &RunConfig) -> Result<(Box<dyn Device>, DeviceInfo)> {
-    cfg.validate()?;
-    if cfg.backend == "llg" {
-        let dev = LlgDevice::new(cfg.llg_spec()?)?;
-        let info = DeviceInfo {
-            history_slots: 0,
-            tail_rel_l1: 0.0,
-            capped: false,
-            kernels: None,
-        };
-        return Ok((Box::new(dev), info));
-    }
-    if cfg.backend == "kernel" {
-        let film = crate::kernel::file::FilmSpec::of(&cfg.film_llg_spec()?);
-        let (path, file) = crate::kernel::resolve(&film, cfg.kernels.as_deref())?;
-        let kernels = KernelsRef {
-            file: path.display().to_string(),
-            hash: file.content_hash.clone(),
-            mesh: file.film.mesh,
-            cell: file.film.cell,
-        };
-        let tail = file.calibration.tail_rel_l1;
-        let dev = KernelDevice::new(KernelSpec {
-            file,
-            theta: cfg.theta,
-            isolated: cfg.isolated,
-        })?;
-        let info = DeviceInfo {
-            history_slots: dev.history_slots(),
-            tail_rel_l1: tail,
-            capped: false,
-            kernels: Some(kernels),
-        };
-        return Ok((Box::new(dev), info));
-    }
-    let dev = ResponseDevice::new(cfg.response_spec()?)?;
-    let info = DeviceInfo {
-        history_slots: dev.history_slots(),
-        tail_rel_l1: dev.tail_rel_l1(),
-        capped: dev.history_capped(),
-        kernels: None,
-    };
-    if info.capped {
-        eprintln!(
-            "warning: the kernel history hit its cap of {} slots before decaying to the cut-off; \
-             estimated dropped L1 mass {:.2e} (raise theta or alpha to shorten it)",
-            info.history_slots, info.tail_rel_l1
-        );
-    }
-    Ok((Box::new(dev), info))
-}
-
 /// The report header of `task` run with `cfg` on a device described by `info`.
 pub fn header_for(cfg: &RunConfig, task: &str, info: &DeviceInfo) -> RunHeader {
     RunHeader {
         task: task.into(),
-        backend: cfg.backend.clone(),
-        kernel: cfg.kernel.clone(),
+        backend: cfg.backend,
+        kernel: cfg.kernel,
         isolated: cfg.isolated,
         np: cfg.np,
         nv: cfg.nv,
@@ -161,11 +77,11 @@ pub fn header_for(cfg: &RunConfig, task: &str, info: &DeviceInfo) -> RunHeader {
         r0: cfg.r0,
         speed: cfg.speed_or_default(),
         width: cfg.width,
-        readout: cfg.readout.clone(),
+        readout: cfg.readout,
         seed: cfg.seed,
         history_slots: info.history_slots,
         kernel_tail_rel_l1: info.tail_rel_l1,
-        kernel_tail_bound: (cfg.backend != "kernel")
+        kernel_tail_bound: (cfg.backend != Backend::Kernel)
             .then_some(crate::response::kernels::MAX_TAIL_REL_L1),
         history_capped: info.capped,
         kernels: info.kernels.clone(),
@@ -188,7 +104,7 @@ pub fn build_reservoir(
 ) -> Result<(Reservoir, DeviceInfo)> {
     let (device, info) = build_device(cfg)?;
     let encoder = task_encoder(cfg, values, n_masks)?;
-    let res = Reservoir::new(device, encoder, cfg.features()?)?;
+    let res = Reservoir::new(device, encoder, cfg.readout)?;
     Ok((res, info))
 }
 
@@ -314,7 +230,7 @@ fn narma10_on(
 ) -> Result<NarmaReport> {
     // The readout node's protocol on a device streamed one step per message.
     device.set_fast_paths(false);
-    let mut run = Protocol::new(cfg, Task::Narma10, "lstsq", 0.0, 1)?;
+    let mut run = Protocol::new(cfg, Task::Narma10, ReadoutSolver::Lstsq, 0.0, 1)?;
     let total = run.total_steps() as usize;
     let steps = (0..total).map(|n| (&u[n..n + 1], &y[n + 1..n + 2]));
     let r = run_local("narma10", &mut run, device, steps)?;

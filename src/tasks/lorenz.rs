@@ -8,11 +8,12 @@
 //! sqrt(mean_i (err_i / sigma_i)^2) exceeds the threshold (0.4), sigma_i the std of A_i over
 //! the training window, in Lyapunov times (lambda_max = 0.9056).
 
-use crate::config::RunConfig;
+use crate::config::{ReadoutSolver, RunConfig};
+use crate::device::factory::build_device;
 use crate::protocol::local::run_local;
 use crate::protocol::stream::LORENZ_INPUT_WIDTH;
 use crate::protocol::{Protocol, Task};
-use crate::tasks::experiment::{RunHeader, build_device};
+use crate::tasks::experiment::RunHeader;
 use crate::tasks::lorenz_system::{LorenzParams, integrate, random_initial_condition};
 use crate::tasks::metrics;
 use crate::{Error, Result};
@@ -107,7 +108,7 @@ fn run_one(cfg: &RunConfig, t: usize) -> Result<(LorenzTrajectory, RunHeader, us
         lorenz_trajectories: 1,
         ..cfg.clone()
     };
-    let mut run = Protocol::new(&one, Task::Lorenz, "lstsq", 0.0, 1)?;
+    let mut run = Protocol::new(&one, Task::Lorenz, ReadoutSolver::Lstsq, 0.0, 1)?;
     let window = truth[..TEACHER_STEPS + 1].iter().map(|a| a.as_slice());
     if !run
         .encoder()

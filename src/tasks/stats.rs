@@ -78,7 +78,11 @@ fn upper_tail(d: &ChiSquared, x: f64, dof: f64) -> f64 {
     let mut terms = Vec::with_capacity(m);
     for j in first..=m {
         terms.push(term);
-        term *= if odd { h / (j as f64 + 0.5) } else { h / j as f64 };
+        term *= if odd {
+            h / (j as f64 + 0.5)
+        } else {
+            h / j as f64
+        };
     }
     // Smallest first.
     terms.sort_by(f64::total_cmp);
@@ -114,7 +118,11 @@ pub fn chi2_ppf(p: f64, dof: f64) -> Result<f64> {
         x = dof;
     }
     for _ in 0..200 {
-        let tail = if lower { d.cdf(x) } else { upper_tail(&d, x, dof) };
+        let tail = if lower {
+            d.cdf(x)
+        } else {
+            upper_tail(&d, x, dof)
+        };
         let density = d.pdf(x);
         if !(tail > 0.0 && density > 0.0) {
             break;
@@ -198,7 +206,10 @@ mod tests {
         ];
         for (x, k, want) in cases {
             let got = chi2_sf(x, k).unwrap();
-            assert!(rel(got, want) < 8.0 * f64::EPSILON, "sf({x}, {k}) = {got}, want {want}");
+            assert!(
+                rel(got, want) < 8.0 * f64::EPSILON,
+                "sf({x}, {k}) = {got}, want {want}"
+            );
         }
         // The quantile behind the default IPC run's threshold (rank 59, T = 5000) is the
         // correctly rounded one (mpmath: 108.163399132685204593).

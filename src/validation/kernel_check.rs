@@ -10,12 +10,13 @@
 //! setting they depend on, so other calibrations of the same film (another operating
 //! point, sampling or amplitude) are compared without rerunning them.
 
-use crate::config::RunConfig;
+use crate::config::{Backend, RunConfig};
 use crate::device::{ContactStates, Device};
 use crate::kernel::calibrate::{CalibrateOptions, calibrate};
 use crate::kernel::file::FilmSpec;
 use crate::kernel::npz::{self, Array};
 use crate::micromag::LlgDevice;
+use crate::reservoir::features::FeatureKind;
 use crate::reservoir::mask::{Mask, MaskValues};
 use crate::tasks::experiment::{self, narma_series};
 use crate::{Error, Result};
@@ -48,7 +49,7 @@ pub struct CheckSetup {
     /// Largest delay of the MC task.
     pub mc_max_delay: usize,
     /// Readout features of both models.
-    pub readout: String,
+    pub readout: FeatureKind,
     /// Seed of the masks and inputs.
     pub seed: u64,
     /// Calibration cap and window, s.
@@ -76,7 +77,7 @@ impl CheckSetup {
             train: 1000,
             test: 500,
             mc_max_delay: 100,
-            readout: "quadratic".into(),
+            readout: FeatureKind::Quadratic,
             seed: 1,
             max_duration: 60e-9,
             window: 2.5e-9,
@@ -96,7 +97,7 @@ impl CheckSetup {
             train: 240,
             test: 100,
             mc_max_delay: 20,
-            readout: "linear".into(),
+            readout: FeatureKind::Linear,
             max_duration: 10e-9,
             window: 1e-9,
             ..Self::full()
@@ -104,9 +105,9 @@ impl CheckSetup {
     }
 
     /// The run config of the check's film for `backend`.
-    fn config(&self, backend: &str) -> RunConfig {
+    fn config(&self, backend: Backend) -> RunConfig {
         let mut c = RunConfig {
-            backend: backend.into(),
+            backend,
             mesh: self.mesh,
             cell: self.cell,
             alpha: self.alpha,
@@ -115,7 +116,7 @@ impl CheckSetup {
             train: self.train,
             test: self.test,
             mc_max_delay: self.mc_max_delay,
-            readout: self.readout.clone(),
+            readout: self.readout,
             seed: self.seed,
             ..RunConfig::default()
         };
@@ -407,7 +408,7 @@ fn direct_runs(
 /// # Errors
 /// Solver, calibration or file errors.
 pub fn kernel_check(setup: &CheckSetup, o: &CheckOptions) -> Result<KernelCheck> {
-    let llg_cfg = setup.config("llg");
+    let llg_cfg = setup.config(Backend::Llg);
     // Every setting is checked before the first costly run.
     llg_cfg.validate_task(crate::config::TaskKind::Mc)?;
     let spec = llg_cfg.llg_spec()?;
@@ -438,7 +439,7 @@ pub fn kernel_check(setup: &CheckSetup, o: &CheckOptions) -> Result<KernelCheck>
         }
     };
     let calibration_wall_s = t0.elapsed().as_secs_f64();
-    let mut kernel_cfg = setup.config("kernel");
+    let mut kernel_cfg = setup.config(Backend::Kernel);
     kernel_cfg.kernels = Some(path.display().to_string());
     let film = FilmSpec::of(&kernel_cfg.film_llg_spec()?);
     let (_, file) = crate::kernel::resolve(&film, kernel_cfg.kernels.as_deref())?;
@@ -485,7 +486,7 @@ pub fn kernel_check(setup: &CheckSetup, o: &CheckOptions) -> Result<KernelCheck>
     let t2 = Instant::now();
     let mut rel = [0.0; 3];
     for (i, &scale) in scales.iter().enumerate() {
-        let (mut dev, _) = experiment::build_device(&kernel_cfg)?;
+        let (mut dev, _) = crate::device::factory::build_device(&kernel_cfg)?;
         let mx = drive_mx(dev.as_mut(), &kernel_cfg, u_trace, scale)?;
         rel[i] = rel_rms(&mx, &direct.traces[i], &m0x, skip);
     }

@@ -1,58 +1,62 @@
 //! Command-line flags shared by `swrc run` and `swrc sweep`: each overrides the config file
 //! (or the defaults), and the result is validated as a whole.
 
+use clap::builder::PossibleValuesParser;
 use std::path::PathBuf;
 use swrc::Result;
-use swrc::config::{RunConfig, TaskKind};
+use swrc::config::{Backend, ResponseKernel, RunConfig, TaskKind};
+use swrc::reservoir::features::FeatureKind;
 
-/// Device and protocol flags (DESIGN §2, §3); unset flags keep the config's value.
+/// Device and protocol flags (DESIGN §2, §3); unset flags keep the config's value. Each
+/// is the run-config key of its name, read by [`RunConfig::set_key`] as files and ROS 2
+/// parameters are.
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct DeviceArgs {
-    /// Device model: response, llg or kernel.
-    #[arg(long)]
+    /// Device model.
+    #[arg(long, value_parser = PossibleValuesParser::new(Backend::NAMES))]
     pub backend: Option<String>,
     /// kernel: the kernel file (default: the shipped calibration of this film).
     #[arg(long)]
     pub kernels: Option<String>,
-    /// Response function: dipole, exchange or gaussian.
-    #[arg(long)]
+    /// Response function.
+    #[arg(long, value_parser = PossibleValuesParser::new(ResponseKernel::NAMES))]
     pub kernel: Option<String>,
     /// Remove propagation: G_ij = 0 for i != j (Fig. 4c).
     #[arg(long)]
     pub isolated: bool,
     /// Physical nodes Np.
     #[arg(long)]
-    pub np: Option<usize>,
+    pub np: Option<String>,
     /// Virtual nodes Nv.
     #[arg(long)]
-    pub nv: Option<usize>,
+    pub nv: Option<String>,
     /// Slot duration theta in s.
     #[arg(long, allow_negative_numbers = true)]
-    pub theta: Option<f64>,
+    pub theta: Option<String>,
     /// Gilbert damping.
     #[arg(long, allow_negative_numbers = true)]
-    pub alpha: Option<f64>,
+    pub alpha: Option<String>,
     /// Radius of the contact circle in m.
     #[arg(long, allow_negative_numbers = true)]
-    pub r0: Option<f64>,
+    pub r0: Option<String>,
     /// Gaussian kernel speed in m/s.
     #[arg(long, allow_negative_numbers = true)]
-    pub speed: Option<f64>,
+    pub speed: Option<String>,
     /// Gaussian kernel width in s.
     #[arg(long, allow_negative_numbers = true)]
-    pub width: Option<f64>,
-    /// Readout features: linear, quadratic or xz.
-    #[arg(long)]
+    pub width: Option<String>,
+    /// Readout features.
+    #[arg(long, value_parser = PossibleValuesParser::new(FeatureKind::NAMES))]
     pub readout: Option<String>,
     /// Seed of masks and inputs.
     #[arg(long)]
-    pub seed: Option<u64>,
+    pub seed: Option<String>,
     /// llg: cells per side of the N x N x 1 film (default 200).
     #[arg(long)]
-    pub mesh: Option<usize>,
+    pub mesh: Option<String>,
     /// llg: cell size in m (default 5e-9).
     #[arg(long, allow_negative_numbers = true)]
-    pub cell: Option<f64>,
+    pub cell: Option<String>,
     /// TOML file with any RunConfig keys; flags override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -78,46 +82,37 @@ impl DeviceArgs {
             Some(p) => RunConfig::parse_toml_file(p)?,
             None => (RunConfig::default(), Default::default()),
         };
-        if let Some(v) = &self.backend {
-            c.backend = v.clone();
-        }
-        if let Some(v) = &self.kernel {
-            c.kernel = v.clone();
-        }
-        if let Some(v) = &self.kernels {
-            c.kernels = Some(v.clone());
-        }
-        if self.isolated {
-            c.isolated = true;
-        }
-        macro_rules! set {
-            ($($f:ident),*) => { $( if let Some(v) = self.$f.clone() { c.$f = v; } )* };
-        }
-        set!(np, nv, theta, alpha, r0, width, readout, seed, mesh, cell);
-        if self.speed.is_some() {
-            c.speed = self.speed;
-        }
-        c.apply_kernel_film_default(
-            self.mesh.is_some() || keys.contains("mesh"),
-            self.cell.is_some() || keys.contains("cell"),
-        );
-        let r0_explicit = self.r0.is_some() || keys.contains("r0");
-        if let Some(note) = c.scale_llg_geometry(r0_explicit, keys.contains("absorbing_width")) {
-            eprintln!("{note}");
-        }
+        let isolated = self.isolated.then(|| "true".to_string());
         let mut given: Vec<&str> = keys.iter().map(String::as_str).collect();
-        for (flag, set) in [
-            ("isolated", self.isolated),
-            ("speed", self.speed.is_some()),
-            ("width", self.width.is_some()),
-            ("kernel", self.kernel.is_some()),
-            ("kernels", self.kernels.is_some()),
-            ("mesh", self.mesh.is_some()),
-            ("cell", self.cell.is_some()),
+        for (key, value) in [
+            ("backend", &self.backend),
+            ("kernels", &self.kernels),
+            ("kernel", &self.kernel),
+            ("isolated", &isolated),
+            ("np", &self.np),
+            ("nv", &self.nv),
+            ("theta", &self.theta),
+            ("alpha", &self.alpha),
+            ("r0", &self.r0),
+            ("speed", &self.speed),
+            ("width", &self.width),
+            ("readout", &self.readout),
+            ("seed", &self.seed),
+            ("mesh", &self.mesh),
+            ("cell", &self.cell),
         ] {
-            if set && !given.contains(&flag) {
-                given.push(flag);
+            if let Some(v) = value {
+                c.set_key(key, v)?;
+                if !given.contains(&key) {
+                    given.push(key);
+                }
             }
+        }
+        c.apply_kernel_film_default(given.contains(&"mesh"), given.contains(&"cell"));
+        if let Some(note) =
+            c.scale_llg_geometry(given.contains(&"r0"), given.contains(&"absorbing_width"))
+        {
+            eprintln!("{note}");
         }
         let unused = c.unused_keys(given, task);
         if let Some(note) = c.unused_note(&unused, task) {

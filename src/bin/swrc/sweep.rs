@@ -20,7 +20,7 @@ pub struct SweepArgs {
     /// Tasks, comma separated: mc, ipc, narma10.
     #[arg(long, value_delimiter = ',', required = true)]
     pub task: Vec<String>,
-    /// First parameter: theta, alpha, r0, np, nv, speed or width.
+    /// First parameter: any numeric run-config key (theta, alpha, r0, np, nv, speed, width...).
     #[arg(long)]
     pub param: String,
     /// Values of the first parameter, comma separated.
@@ -49,33 +49,7 @@ pub struct SweepArgs {
 /// Most grid points of one sweep.
 pub const MAX_POINTS: usize = 10_000;
 
-const PARAMS: &str = "one of theta, alpha, r0, np, nv, speed, width";
 const TASKS: &str = "a comma-separated list of mc, ipc, narma10";
-
-/// Sets parameter `name` of `cfg` to `v`.
-///
-/// # Errors
-/// [`Error::InvalidParameter`] for an unknown name or a non-integer count.
-pub fn set_param(cfg: &mut RunConfig, name: &str, v: f64) -> Result<()> {
-    let count = |field: &str| -> Result<usize> {
-        if v.fract() == 0.0 && (1.0..=1e6).contains(&v) {
-            Ok(v as usize)
-        } else {
-            Err(Error::invalid(field, v, "a positive integer"))
-        }
-    };
-    match name {
-        "theta" => cfg.theta = v,
-        "alpha" => cfg.alpha = v,
-        "r0" => cfg.r0 = v,
-        "np" => cfg.np = count("np")?,
-        "nv" => cfg.nv = count("nv")?,
-        "speed" => cfg.speed = Some(v),
-        "width" => cfg.width = v,
-        other => return Err(Error::invalid("param", other, PARAMS)),
-    }
-    Ok(())
-}
 
 /// One grid point's figures (`None` where the task was not run or the point failed).
 #[derive(Debug, Clone, serde::Serialize)]
@@ -176,9 +150,9 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
     for y in &ys {
         for &x in &args.values {
             let mut cfg = base.clone();
-            set_param(&mut cfg, &args.param, x)?;
+            cfg.set_key(&args.param, &x.to_string())?;
             if let (Some(p2), Some(y)) = (&args.param2, y) {
-                set_param(&mut cfg, p2, *y)?;
+                cfg.set_key(p2, &y.to_string())?;
             }
             for t in &args.task {
                 cfg.validate_task(TaskKind::parse(t)?)?;
@@ -470,19 +444,10 @@ mod tests {
     #[test]
     fn unknown_parameters_are_named() {
         let mut c = RunConfig::default();
-        assert!(
-            set_param(&mut c, "beta", 1.0)
-                .unwrap_err()
-                .to_string()
-                .contains("beta")
-        );
-        assert!(
-            set_param(&mut c, "np", 2.5)
-                .unwrap_err()
-                .to_string()
-                .contains("np")
-        );
-        set_param(&mut c, "speed", 300.0).unwrap();
+        let e = |r: Result<()>| r.unwrap_err().to_string();
+        assert!(e(c.set_key("beta", &1.0.to_string())).contains("beta"));
+        assert!(e(c.set_key("np", &2.5.to_string())).contains("np = 2.5"));
+        c.set_key("speed", &300.0.to_string()).unwrap();
         assert_eq!(c.speed, Some(300.0));
     }
 }

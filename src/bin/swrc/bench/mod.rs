@@ -5,7 +5,7 @@ mod pipeline;
 mod record;
 
 use swrc::Result;
-use swrc::config::RunConfig;
+use swrc::config::{Backend, RunConfig};
 use swrc::sys::{load_average, peak_rss_bytes};
 
 /// What to time.
@@ -111,9 +111,9 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
     // The kernel backend is timed against the response backend in the same process, runs
     // interleaved, so that the ratio is not skewed by load that comes and goes.
     let mut configs = vec![cfg.clone()];
-    if cfg.backend == "kernel" {
+    if cfg.backend == Backend::Kernel {
         configs.push(RunConfig {
-            backend: "response".into(),
+            backend: Backend::Response,
             ..cfg.clone()
         });
     }
@@ -138,8 +138,8 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
     println!("|---|---|---|---|---|---|---|");
     for (k, c) in configs.iter().enumerate() {
         let (median, min, max) = stats(&times[k]);
-        let model = match c.backend.as_str() {
-            "response" => format!("{} kernel", c.kernel),
+        let model = match c.backend {
+            Backend::Response => format!("{} kernel", c.kernel),
             other => format!("{other} backend"),
         };
         println!(

@@ -247,7 +247,7 @@ fn graph_payloads(pool: usize) -> Result<Payloads> {
     use swrc::wire::msgs::{ContactReadout, CurrentWaveform, Header, Signal, Time, to_cdr};
     let cfg = swrc::config::RunConfig::default();
     let (np, nv) = (cfg.np, cfg.nv);
-    let (mut device, _) = swrc::tasks::experiment::build_device(&cfg)?;
+    let (mut device, _) = swrc::device::factory::build_device(&cfg)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let mask: Vec<f64> = (0..np * nv)
         .map(|_| if rng.random::<bool>() { 1.0 } else { -1.0 })

@@ -6,6 +6,8 @@
 //! of every slot, in the same layout. Everything downstream (masks, features, readouts,
 //! tasks, nodes, recorder) sees only this trait.
 
+pub mod factory;
+
 use crate::{Error, Result};
 
 /// Per-contact magnetisation at the end of each slot, `[slot][contact]` row-major.

@@ -1,0 +1,93 @@
+//! The device a run config names: the response-function model, the micromagnetic film
+//! or the film's measured kernels ([`build_device`]).
+
+use crate::Result;
+use crate::config::{Backend, RunConfig};
+use crate::device::Device;
+use crate::kernel::device::{KernelDevice, KernelSpec};
+use crate::micromag::LlgDevice;
+use crate::response::device::ResponseDevice;
+use serde::Serialize;
+
+/// The kernel file a run used.
+#[derive(Debug, Clone, Serialize)]
+pub struct KernelsRef {
+    /// Path of the kernel file.
+    pub file: String,
+    /// Content hash: `sha256:` and 64 hex digits.
+    pub hash: String,
+    /// Cells per side of the calibration's film.
+    pub mesh: usize,
+    /// Cell size of the calibration's film, m.
+    pub cell: f64,
+}
+
+/// What a run reports about the device it built.
+#[derive(Debug, Clone)]
+pub struct DeviceInfo {
+    /// Kernel history kept, in slots.
+    pub history_slots: usize,
+    /// Estimated relative L1 mass of the dropped kernel tail.
+    pub tail_rel_l1: f64,
+    /// Whether the history hit its cap before the cut-off.
+    pub capped: bool,
+    /// kernel backend: the file used.
+    pub kernels: Option<KernelsRef>,
+}
+
+/// Builds the configured device: the response-function model, or for `backend = "llg"`
+/// the micromagnetic film (relaxed; history fields of [`DeviceInfo`] are 0 then).
+///
+/// # Errors
+/// Invalid config or kernel quadrature failure.
+pub fn build_device(cfg: &RunConfig) -> Result<(Box<dyn Device>, DeviceInfo)> {
+    cfg.validate()?;
+    if cfg.backend == Backend::Llg {
+        let dev = LlgDevice::new(cfg.llg_spec()?)?;
+        let info = DeviceInfo {
+            history_slots: 0,
+            tail_rel_l1: 0.0,
+            capped: false,
+            kernels: None,
+        };
+        return Ok((Box::new(dev), info));
+    }
+    if cfg.backend == Backend::Kernel {
+        let film = crate::kernel::file::FilmSpec::of(&cfg.film_llg_spec()?);
+        let (path, file) = crate::kernel::resolve(&film, cfg.kernels.as_deref())?;
+        let kernels = KernelsRef {
+            file: path.display().to_string(),
+            hash: file.content_hash.clone(),
+            mesh: file.film.mesh,
+            cell: file.film.cell,
+        };
+        let tail = file.calibration.tail_rel_l1;
+        let dev = KernelDevice::new(KernelSpec {
+            file,
+            theta: cfg.theta,
+            isolated: cfg.isolated,
+        })?;
+        let info = DeviceInfo {
+            history_slots: dev.history_slots(),
+            tail_rel_l1: tail,
+            capped: false,
+            kernels: Some(kernels),
+        };
+        return Ok((Box::new(dev), info));
+    }
+    let dev = ResponseDevice::new(cfg.response_spec()?)?;
+    let info = DeviceInfo {
+        history_slots: dev.history_slots(),
+        tail_rel_l1: dev.tail_rel_l1(),
+        capped: dev.history_capped(),
+        kernels: None,
+    };
+    if info.capped {
+        eprintln!(
+            "warning: the kernel history hit its cap of {} slots before decaying to the cut-off; \
+             estimated dropped L1 mass {:.2e} (raise theta or alpha to shorten it)",
+            info.history_slots, info.tail_rel_l1
+        );
+    }
+    Ok((Box::new(dev), info))
+}
