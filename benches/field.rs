@@ -1,6 +1,8 @@
 //! One evaluation of the micromagnetic effective field (each term, their sum, and the LLG right-hand side) on a small and a medium film: the inner cost of every `llg` solver stage, below what `swrc bench llg` times on the paper's 200 x 200 film.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
 use swrc::micromag::{
     DemagSpec, EffectiveField, ExchangeSpec, FieldTerm, Llg, Mesh, ParamsSpec, SpinTorqueSpec,
@@ -14,26 +16,15 @@ const SEED: u64 = 1;
 /// paper's 5 nm cells.
 const MESHES: [(usize, f64); 2] = [(32, 10e-9), (128, 5e-9)];
 
-/// SplitMix64: a seeded, dependency-free source for the test magnetisation.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 /// Unit vectors tilted from +z by up to ~0.2 rad in random directions, like a driven
 /// film (the cost does not depend on m, but the fields stay physical).
 fn tilted(n: usize) -> VectorField {
-    let mut rng = SplitMix(SEED);
+    let mut rng = ChaCha8Rng::seed_from_u64(SEED);
     VectorField::from_fn(n, |_| {
-        let (x, y) = (0.3 * (rng.next_f64() - 0.5), 0.3 * (rng.next_f64() - 0.5));
+        let (x, y) = (
+            0.3 * (rng.random::<f64>() - 0.5),
+            0.3 * (rng.random::<f64>() - 0.5),
+        );
         let z = (1.0 - x * x - y * y).sqrt();
         [x, y, z]
     })

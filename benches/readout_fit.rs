@@ -2,6 +2,8 @@
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::DMatrix;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
 use swrc::linalg::{DEFAULT_RCOND, LstsqBasis};
 use swrc::reservoir::rls::{QrRls, Rls};
@@ -11,28 +13,13 @@ const ROWS: usize = 5000;
 const FEATURES: usize = 128;
 const SEED: u64 = 1;
 
-/// SplitMix64: a seeded, dependency-free source for the test data.
-struct SplitMix(u64);
-
-impl SplitMix {
-    /// Uniform in [-1, 1).
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        2.0 * ((z >> 11) as f64 / (1u64 << 53) as f64) - 1.0
-    }
-}
-
 /// X = [s, s^2] with s uniform in [-1, 1) (s and s^2 are uncorrelated, so every solver
 /// sees a well-conditioned problem and the timings are not about rank cut-offs), and
 /// y = X w + 0.01 noise for seeded weights w.
 fn data() -> (DMatrix<f64>, DMatrix<f64>) {
-    let mut rng = SplitMix(SEED);
+    let mut rng = ChaCha8Rng::seed_from_u64(SEED);
     let half = FEATURES / 2;
-    let s = DMatrix::from_fn(ROWS, half, |_, _| rng.next_f64());
+    let s = DMatrix::from_fn(ROWS, half, |_, _| rng.random_range(-1.0f64..1.0));
     let x = DMatrix::from_fn(ROWS, FEATURES, |i, j| {
         if j < half {
             s[(i, j)]
@@ -40,8 +27,8 @@ fn data() -> (DMatrix<f64>, DMatrix<f64>) {
             s[(i, j - half)].powi(2)
         }
     });
-    let w = DMatrix::from_fn(FEATURES, 1, |_, _| rng.next_f64());
-    let noise = DMatrix::from_fn(ROWS, 1, |_, _| 0.01 * rng.next_f64());
+    let w = DMatrix::from_fn(FEATURES, 1, |_, _| rng.random_range(-1.0f64..1.0));
+    let noise = DMatrix::from_fn(ROWS, 1, |_, _| 0.01 * rng.random_range(-1.0f64..1.0));
     let y = &x * w + noise;
     (x, y)
 }

@@ -9,9 +9,10 @@
 //! with other settings than the ones given is reported, not scored silently.
 //! mc computes the memory capacity of the recorded features against the recorded input.
 
-use crate::config::{ReadoutSolver, RunConfig};
+use crate::config::{ReadoutSolver, RunConfig, TaskKind};
 use crate::device::ContactStates;
 use crate::protocol::messages::{Output, ReadoutCore, ReadoutReport, Task};
+use crate::protocol::schedule::Schedule;
 use crate::recording::types::{AnyMessage, MessageType};
 use crate::recording::{RUN_METADATA, Recording};
 use crate::tasks::capacity::{self, MemoryCapacityOptions, StepBlock};
@@ -259,7 +260,11 @@ pub fn run_setup(rec: &Recording, args: &EvalOptions) -> Result<RunSetup> {
     if let Some(v) = args.test {
         config.test = v;
     }
-    config.validate()?;
+    config.validate_task(match args.task {
+        EvalTask::Narma10 => TaskKind::Narma10,
+        EvalTask::Mc => TaskKind::Mc,
+        EvalTask::Lorenz => TaskKind::Lorenz,
+    })?;
     let get = |k: &str| md.and_then(|m| m.get(k)).cloned();
     let rls_delta = match get("rls_delta") {
         Some(v) => v
@@ -529,28 +534,6 @@ pub fn describe_gaps(g: &BTreeMap<String, MissingSteps>) -> String {
 }
 
 /// Steps of the whole schedule of `task` under `cfg`.
-fn schedule_steps(cfg: &RunConfig, task: EvalTask) -> Result<u64> {
-    let n = match task {
-        EvalTask::Narma10 | EvalTask::Mc => cfg
-            .burn_in
-            .checked_add(cfg.train)
-            .and_then(|n| n.checked_add(cfg.test)),
-        EvalTask::Lorenz => {
-            crate::tasks::lorenz::EPISODE_STEPS.checked_mul(cfg.lorenz_trajectories)
-        }
-    };
-    n.map(|n| n as u64).ok_or_else(|| {
-        Error::invalid(
-            "schedule",
-            format!(
-                "burn_in {} + train {} + test {}",
-                cfg.burn_in, cfg.train, cfg.test
-            ),
-            "a total number of steps that fits in 64 bits",
-        )
-    })
-}
-
 /// Scores a recording.
 ///
 /// # Errors
@@ -588,7 +571,11 @@ pub fn evaluate(path: &Path, args: &EvalOptions) -> Result<EvalReport> {
             ),
         ));
     }
-    let total = schedule_steps(&setup.config, args.task)?;
+    let total = match args.task {
+        EvalTask::Narma10 | EvalTask::Mc => Schedule::blocks(&setup.config),
+        EvalTask::Lorenz => Schedule::episodes(&setup.config),
+    }
+    .total_steps();
     let gaps = schedule_gaps(&streams, total, args.task);
     let recorded_readouts = streams.readout.len() as u64;
     if !gaps.is_empty() {

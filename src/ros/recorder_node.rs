@@ -26,7 +26,6 @@ use crate::{Error, Result};
 use futures::StreamExt;
 use ros2_client::qos::History;
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -60,73 +59,6 @@ pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
         ("solver", ParamValue::Str("lstsq".into())),
         ("rls_delta", ParamValue::Double(1e-20)),
     ]
-}
-
-/// Flags of `swrc record`.
-#[derive(clap::Args, Debug, Clone)]
-pub struct RecordArgs {
-    /// The MCAP file to write.
-    #[arg(short, long)]
-    pub output: PathBuf,
-    /// Topics to record, `name` or `name:Type` (Type: Signal, CurrentWaveform,
-    /// ContactReadout, DeviceStatus, ReadoutStatus, RecorderStatus); relative names are in
-    /// the namespace (`-r __ns:=`). Default: the graph's seven topics.
-    #[arg(long, num_args = 1..)]
-    pub topics: Vec<String>,
-    /// Chunk compression: zstd, lz4 or none.
-    #[arg(long, default_value = "zstd")]
-    pub compression: String,
-    /// Uncompressed bytes per chunk (1024 ..= 33554432).
-    #[arg(long, default_value_t = 1 << 20)]
-    pub chunk_size: u64,
-    /// Replace the output file if it exists (never one another recorder is writing: the
-    /// recorder holds an exclusive lock on its file).
-    #[arg(long)]
-    pub overwrite: bool,
-    /// `--ros-args ...` (`-r __ns:=/spinwave`, `-p flush_period:=0.5`, ...).
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
-    pub ros_args: Vec<String>,
-}
-
-/// `swrc record`: the recorder node with its flags as parameters.
-///
-/// # Errors
-/// Bad flags or parameters, a file that cannot be written, middleware failure.
-pub fn run_cli(args: &RecordArgs) -> Result<()> {
-    let (rest, mut ros) = crate::launch::ros_args::split_ros_args(&args.ros_args)?;
-    if let Some(a) = rest.first() {
-        return Err(Error::invalid(
-            "record argument",
-            a,
-            "-o FILE [--topics ...] [--compression zstd|lz4|none] [--chunk-size N] [--ros-args ...]",
-        ));
-    }
-    let mut given = vec![
-        (
-            "output".to_string(),
-            ParamValue::Str(args.output.display().to_string()),
-        ),
-        (
-            "compression".to_string(),
-            ParamValue::Str(args.compression.clone()),
-        ),
-        (
-            "chunk_size".to_string(),
-            ParamValue::Int(i64::try_from(args.chunk_size).unwrap_or(i64::MAX)),
-        ),
-    ];
-    if args.overwrite {
-        given.push(("overwrite".to_string(), ParamValue::Bool(true)));
-    }
-    if !args.topics.is_empty() {
-        given.push((
-            "topics".to_string(),
-            ParamValue::StrArray(args.topics.clone()),
-        ));
-    }
-    given.append(&mut ros.params);
-    ros.params = given;
-    run(ros)
 }
 
 /// Runs the recorder until SIGINT / SIGTERM.

@@ -44,29 +44,21 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// Flags of `swrc replay`.
-#[derive(clap::Args, Debug, Clone)]
-pub struct ReplayArgs {
+/// What to replay and how (the flags of `swrc replay`, whose names the errors use).
+#[derive(Debug, Clone)]
+pub struct ReplayOptions {
     /// The MCAP recording.
     pub file: PathBuf,
-    /// Pace: 1.0 replays at the recorded pace, 2.0 twice as fast.
-    #[arg(long, default_value_t = 1.0, conflicts_with = "max")]
+    /// Pace: 1.0 replays at the recorded pace, 2.0 twice as fast (ignored with `max`).
     pub rate: f64,
     /// As fast as the graph takes it, without loss.
-    #[arg(long)]
     pub max: bool,
-    /// Replay only these topics (as recorded, e.g. /spinwave/signal).
-    #[arg(long, num_args = 1..)]
+    /// Replay only these topics (as recorded, e.g. /spinwave/signal); empty: all.
     pub topics: Vec<String>,
-    /// Publish a recorded topic under another name, `from:=to` (repeatable).
-    #[arg(long)]
+    /// Publish a recorded topic under another name, `from:=to`.
     pub remap: Vec<String>,
-    /// Print the report as one JSON object on the last line of stdout.
-    #[arg(long)]
-    pub json: bool,
     /// Seconds to wait for a subscriber on every replayed data topic before publishing
     /// (0: publish without waiting).
-    #[arg(long, default_value_t = 30.0)]
     pub wait: f64,
 }
 
@@ -278,11 +270,11 @@ fn sleep_until(due: Instant, stop: &AtomicBool) -> bool {
     }
 }
 
-/// Replays the recording.
+/// Replays the recording and reports what was published.
 ///
 /// # Errors
-/// A damaged recording, bad flags or middleware failure.
-pub fn run(args: &ReplayArgs) -> Result<()> {
+/// A damaged recording, bad options or middleware failure.
+pub fn run(args: &ReplayOptions) -> Result<ReplayReport> {
     let rate = if args.max {
         None
     } else {
@@ -342,15 +334,7 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
     }
     let rt = runtime()?;
     let _guard = rt.enter();
-    let report = replay(&rt, plan, rec, rate, args)?;
-    println!("{report}");
-    if args.json {
-        println!(
-            "{}",
-            serde_json::to_string(&report).map_err(|e| Error::format("replay report", e))?
-        );
-    }
-    Ok(())
+    replay(&rt, plan, rec, rate, args)
 }
 
 fn replay(
@@ -358,7 +342,7 @@ fn replay(
     mut plan: ReplayPlan,
     rec: Recording,
     rate: Option<f64>,
-    args: &ReplayArgs,
+    args: &ReplayOptions,
 ) -> Result<ReplayReport> {
     let stop = Arc::new(AtomicBool::new(false));
     {
@@ -623,7 +607,7 @@ async fn stopped(stop: &AtomicBool) {
 }
 
 /// The report of a replay stopped before it published anything.
-fn empty_report(plan: &ReplayPlan, rate: Option<f64>, args: &ReplayArgs) -> ReplayReport {
+fn empty_report(plan: &ReplayPlan, rate: Option<f64>, args: &ReplayOptions) -> ReplayReport {
     ReplayReport {
         file: args.file.display().to_string(),
         messages: 0,
@@ -858,13 +842,12 @@ mod tests {
         write(&p, 50);
         let bytes = std::fs::read(&p).unwrap();
         std::fs::write(&p, &bytes[..bytes.len() * 2 / 3]).unwrap();
-        let args = |file: PathBuf| ReplayArgs {
+        let args = |file: PathBuf| ReplayOptions {
             file,
             rate: 1.0,
             max: false,
             topics: vec![],
             remap: vec![],
-            json: false,
             wait: 1.0,
         };
         let e = run(&args(p.clone())).unwrap_err().to_string();

@@ -4,6 +4,7 @@ mod bench;
 mod cli;
 mod eval;
 mod progress_bar;
+mod record;
 mod sweep;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
@@ -44,12 +45,12 @@ enum Command {
     /// Run a ROS 2 YAML launch file (`name:=value` sets its args).
     Launch(LaunchArgs),
     /// Record topics of a running graph to MCAP (ROS 2 profile) until SIGINT / SIGTERM.
-    Record(swrc::ros::recorder_node::RecordArgs),
+    Record(record::RecordArgs),
     /// Topics, types, message counts, time range and compression of a recording.
     Info(InfoArgs),
     /// Republish a recording on its topics, at its pace, scaled, or as fast as the graph
     /// takes it.
-    Replay(swrc::ros::replay::ReplayArgs),
+    Replay(record::ReplayArgs),
     /// Retrain and score from a recording's readout, signal and target streams (no device).
     Eval(eval::EvalArgs),
     /// Copy every message of the complete chunks of a damaged recording into a new file,
@@ -255,9 +256,9 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Physics(args) => physics(args),
         Command::Calibrate(args) => calibrate(args),
         Command::Node(args) => node(args),
-        Command::Record(args) => swrc::ros::recorder_node::run_cli(&args),
+        Command::Record(args) => record::run_cli(&args),
         Command::Info(args) => info(&args),
-        Command::Replay(args) => swrc::ros::replay::run(&args),
+        Command::Replay(args) => record::replay(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Recover(args) => {
             use swrc::recording::reader::{RECOVER_LOSSY, recover};
