@@ -80,6 +80,10 @@ pub trait Task: Send + Sync {
 pub trait Observer: Send + Sync {
     /// A new task begins.
     fn start(&self, spec: &TaskSpec) -> Box<dyn Task>;
+    /// A line for the user outside any task: a warning, a note on the settings or the cost.
+    fn notice(&self, line: &str) {
+        let _ = line;
+    }
 }
 
 static OBSERVER: RwLock<Option<Arc<dyn Observer>>> = RwLock::new(None);
@@ -145,6 +149,14 @@ impl Drop for Handle {
     }
 }
 
+/// Passes a notice to the installed observer (nothing without one: the library does not
+/// print).
+pub fn notice(line: &str) {
+    if let Some(o) = OBSERVER.read().ok().and_then(|o| o.clone()) {
+        o.notice(line);
+    }
+}
+
 /// Starts a task on the installed observer (a hidden handle without one).
 pub fn start(spec: TaskSpec) -> Handle {
     let observer = OBSERVER.read().ok().and_then(|o| o.clone());
@@ -154,5 +166,37 @@ pub fn start(spec: TaskSpec) -> Handle {
             done: Default::default(),
         },
         None => Handle::hidden(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    struct Notices(Arc<Mutex<Vec<String>>>);
+
+    impl Observer for Notices {
+        fn start(&self, _spec: &TaskSpec) -> Box<dyn Task> {
+            struct Quiet;
+            impl Task for Quiet {}
+            Box::new(Quiet)
+        }
+        fn notice(&self, line: &str) {
+            self.0.lock().unwrap().push(line.to_string());
+        }
+    }
+
+    #[test]
+    fn notices_reach_the_observer_and_nothing_else() {
+        notice("before any observer: dropped");
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        set_observer(Some(Arc::new(Notices(seen.clone()))));
+        notice("history capped");
+        set_observer(None);
+        notice("after: dropped");
+        let seen = seen.lock().unwrap();
+        assert!(seen.iter().any(|l| l == "history capped"), "{seen:?}");
+        assert!(!seen.iter().any(|l| l.contains("dropped")), "{seen:?}");
     }
 }

@@ -83,11 +83,11 @@ pub fn build_device(cfg: &RunConfig) -> Result<(Box<dyn Device>, DeviceInfo)> {
         kernels: None,
     };
     if info.capped {
-        eprintln!(
+        crate::progress::notice(&format!(
             "warning: the kernel history hit its cap of {} slots before decaying to the cut-off; \
              estimated dropped L1 mass {:.2e} (raise theta or alpha to shorten it)",
             info.history_slots, info.tail_rel_l1
-        );
+        ));
     }
     Ok((Box::new(dev), info))
 }

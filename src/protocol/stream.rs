@@ -308,7 +308,7 @@ impl Protocol {
             ));
             return Ok(Vec::new());
         }
-        eprintln!("[reservoir_readout] gap: {what} skipped ({why})");
+        crate::progress::notice(&format!("[reservoir_readout] gap: {what} skipped ({why})"));
         self.status.last_rejection = format!("gap: {what} skipped ({why})");
         self.record_lost(from, to);
         self.next_readout = to;
@@ -349,7 +349,7 @@ impl Protocol {
     }
 
     fn reject(&mut self, reason: String) {
-        eprintln!("[reservoir_readout] rejected: {reason}");
+        crate::progress::notice(&format!("[reservoir_readout] rejected: {reason}"));
         self.status.rejected += 1;
         self.status.last_rejection = reason;
     }

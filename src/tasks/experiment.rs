@@ -139,7 +139,7 @@ fn drive(cfg: &RunConfig, u: &[f64], with_test: bool, exact_streaming: bool) -> 
     let end = if with_test { test.end } else { train.end };
     let x = res.run_scalar(&u[..end])?;
     if let Some(note) = res.device().cost_report() {
-        eprintln!("{note}");
+        crate::progress::notice(&note);
     }
     Ok(Blocks {
         train: x.rows(train.start, train.len()).into_owned(),
@@ -235,7 +235,7 @@ fn narma10_on(
     let steps = (0..total).map(|n| (&u[n..n + 1], &y[n + 1..n + 2]));
     let r = run_local("narma10", &mut run, device, steps)?;
     if let Some(note) = device.cost_report() {
-        eprintln!("{note}");
+        crate::progress::notice(&note);
     }
     let (pred, truth) = run.test_scores();
     let figure = |v: Option<f64>, what: &str| {

@@ -468,10 +468,10 @@ pub fn kernel_check(setup: &CheckSetup, o: &CheckOptions) -> Result<KernelCheck>
     if let Some(p) = o.llg_cache.as_deref().filter(|p| !llg_cached && p.exists())
         && o.progress
     {
-        eprintln!(
+        crate::progress::notice(&format!(
             "kernel-check: {} holds direct runs of other settings; they are rerun and replace it",
             p.display()
-        );
+        ));
     }
     let direct = match cached {
         Some(d) => d,

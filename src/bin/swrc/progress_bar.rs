@@ -45,6 +45,10 @@ impl Observer for Renderer {
             last: Mutex::new(0.0),
         })
     }
+
+    fn notice(&self, line: &str) {
+        eprintln!("{line}");
+    }
 }
 
 struct Line {
