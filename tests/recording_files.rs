@@ -13,6 +13,7 @@ use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use swrc::error::RecordingError;
 use swrc::recording::reader::{Recording, SummaryState, recover};
 use swrc::recording::types::{AnyMessage, MessageType};
 use swrc::recording::writer::Overwrite;
@@ -661,6 +662,13 @@ fn flipped_bytes_inside_a_chunk() {
                 "recover",
             ],
         );
+        // The error's fields are typed: the file and the damaged record's byte offset.
+        match Recording::open(&p) {
+            Err(swrc::Error::Recording(RecordingError::Damaged { path, offset, .. })) => {
+                assert_eq!((path.as_path(), offset), (p.as_path(), start));
+            }
+            other => panic!("expected RecordingError::Damaged, got {:?}", other.err()),
+        }
         let lenient = Recording::open_lenient(&p).unwrap();
         assert_eq!(lenient.scan.messages, before + after, "{name}");
         assert_eq!(lenient.scan.error.as_ref().unwrap().offset, start);

@@ -353,9 +353,9 @@ impl EvalReport {
     /// # Errors
     /// A key of the readout's figures that the report already holds with another value.
     pub fn to_json(&self) -> Result<serde_json::Value> {
-        let mut v = serde_json::to_value(self).map_err(|e| Error::format("json", e))?;
+        let mut v = serde_json::to_value(self)?;
         if let Some(r) = &self.readout {
-            let rv = serde_json::to_value(r).map_err(|e| Error::format("json", e))?;
+            let rv = serde_json::to_value(r)?;
             let (Some(obj), Some(add)) = (v.as_object_mut(), rv.as_object()) else {
                 return Err(Error::format("json", "the report is not a JSON object"));
             };

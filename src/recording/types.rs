@@ -1,6 +1,7 @@
 //! The message types a recording may hold: their MCAP schema names and texts, and typed
 //! decoding of recorded payloads.
 
+use crate::error::RecordingError;
 use crate::wire::msgs::{
     ContactReadout, CurrentWaveform, DeviceStatus, PACKAGE, ReadoutStatus, RecorderStatus, Signal,
     SpinwaveMessage, from_cdr, ros2msg_schema,
@@ -141,11 +142,18 @@ impl AnyMessage {
 /// `ros2msg` and the same message definition (comments and blank lines aside).
 ///
 /// # Errors
-/// [`Error::Format`] naming the schema and what differs.
+/// [`RecordingError::Schema`] naming the schema and what differs.
 pub fn check_schema(name: &str, encoding: &str, data: &[u8]) -> Result<MessageType> {
+    let schema_error = |name: &str, detail: String| -> Error {
+        RecordingError::Schema {
+            name: name.to_string(),
+            detail,
+        }
+        .into()
+    };
     let ty = MessageType::from_schema_name(name).ok_or_else(|| {
-        Error::format(
-            "recording schema",
+        schema_error(
+            name,
             format!(
                 "'{name}' is not a {PACKAGE} type this build knows (known: {})",
                 MessageType::ALL
@@ -157,17 +165,13 @@ pub fn check_schema(name: &str, encoding: &str, data: &[u8]) -> Result<MessageTy
         )
     })?;
     if encoding != "ros2msg" {
-        return Err(Error::format(
-            "recording schema",
+        return Err(schema_error(
+            name,
             format!("'{name}' has encoding '{encoding}', expected ros2msg"),
         ));
     }
-    let text = std::str::from_utf8(data).map_err(|e| {
-        Error::format(
-            "recording schema",
-            format!("'{name}' text is not UTF-8: {e}"),
-        )
-    })?;
+    let text = std::str::from_utf8(data)
+        .map_err(|e| schema_error(name, format!("'{name}' text is not UTF-8: {e}")))?;
     let (got, want) = (definition(text), definition(&ty.schema_text()));
     if got != want {
         let first = got
@@ -175,8 +179,8 @@ pub fn check_schema(name: &str, encoding: &str, data: &[u8]) -> Result<MessageTy
             .zip(&want)
             .position(|(a, b)| a != b)
             .unwrap_or(got.len().min(want.len()));
-        return Err(Error::format(
-            "recording schema",
+        return Err(schema_error(
+            name,
             format!(
                 "'{name}' does not match this build's definition: field line {} is '{}', expected '{}'",
                 first + 1,

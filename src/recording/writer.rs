@@ -3,6 +3,7 @@
 //! closes the open chunk so a process killed afterwards leaves every message up to it
 //! readable.
 
+use crate::error::RecordingError;
 use crate::recording::types::MessageType;
 use crate::{Error, Result};
 use std::collections::{BTreeMap, HashMap};
@@ -196,20 +197,19 @@ fn io_source(e: &mcap::McapError) -> Option<&std::io::Error> {
 /// A write failure on `path`; a full disk (ENOSPC, EDQUOT) is called one, with the bytes
 /// the file holds.
 pub fn write_failure(path: &Path, e: &dyn std::fmt::Display, io: Option<&std::io::Error>) -> Error {
-    let what = format!("recording {}", path.display());
     let full = io.and_then(std::io::Error::raw_os_error) == Some(libc::ENOSPC)
         || io.and_then(std::io::Error::raw_os_error) == Some(libc::EDQUOT);
+    let (path, detail) = (path.to_path_buf(), e.to_string());
     if full {
-        let written = std::fs::metadata(path).map_or(0, |m| m.len());
-        return Error::format(
-            &what,
-            format!(
-                "disk full: the write failed after {written} bytes were written to {} ({e}); free space and record again (`swrc recover` copies the complete chunks written so far)",
-                path.display()
-            ),
-        );
+        let written = std::fs::metadata(&path).map_or(0, |m| m.len());
+        return RecordingError::DiskFull {
+            path,
+            written,
+            detail,
+        }
+        .into();
     }
-    Error::format(&what, format!("write failed: {e}"))
+    RecordingError::WriteFailed { path, detail }.into()
 }
 
 fn write_err(path: &Path, e: mcap::McapError) -> Error {
@@ -279,10 +279,10 @@ pub fn open_exclusive(path: &Path, overwrite: Overwrite) -> Result<File> {
     if rc != 0 {
         let e = std::io::Error::last_os_error();
         return Err(if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
-            Error::format(
-                &format!("recording {shown}"),
-                "another process is writing this file (it holds its exclusive lock): refused, the file is left as it is; choose another output",
-            )
+            RecordingError::Locked {
+                path: path.to_path_buf(),
+            }
+            .into()
         } else {
             Error::Io {
                 path: shown,

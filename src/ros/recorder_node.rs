@@ -330,10 +330,7 @@ async fn serve(args: RosArgs) -> Result<()> {
         md.insert("solver".into(), params.str("solver"));
         md.insert("rls_delta".into(), format!("{:e}", params.f64("rls_delta")));
         md.insert("namespace".into(), node.namespace.clone());
-        md.insert(
-            "config".into(),
-            serde_json::to_string(&params.config).map_err(|e| Error::format("run config", e))?,
-        );
+        md.insert("config".into(), serde_json::to_string(&params.config)?);
         md.insert("swrc_version".into(), env!("CARGO_PKG_VERSION").into());
         recorder.write_metadata(RUN_METADATA, md)?;
     }

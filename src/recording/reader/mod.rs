@@ -20,6 +20,7 @@ pub use info::{RecordingInfo, TopicInfo};
 pub use recover::{RECOVER_LOSSLESS, RECOVER_LOSSY, RecoverReport, recover};
 pub use report::{ChannelInfo, DamagedRange, ScanError, ScanReport, SchemaInfo, SummaryState};
 
+use crate::error::RecordingError;
 use crate::recording::types::{MessageType, check_schema};
 use crate::{Error, Result};
 use mcap::records::MessageHeader;
@@ -68,23 +69,21 @@ impl Recording {
     /// A file that cannot be read or is not MCAP at all.
     pub fn open_lenient(path: &Path) -> Result<Self> {
         let file = FileBytes::open(path)?;
-        let what = format!("recording {}", path.display());
+        let path_buf = path.to_path_buf();
         let start = file.read_vec(0, MAGIC.len() as u64)?;
-        if start.len() < MAGIC.len() || start[..] != MAGIC[..] {
-            return Err(Error::format(
-                &what,
-                if start.len() < MAGIC.len() {
-                    format!(
-                        "{} bytes, shorter than the 8-byte MCAP magic: not an MCAP file (truncated?); nothing could be read",
-                        start.len()
-                    )
-                } else {
-                    format!(
-                        "does not start with the MCAP magic (first bytes {:02x?}): not an MCAP file; nothing could be read",
-                        &start[..8]
-                    )
-                },
-            ));
+        if start.len() < MAGIC.len() {
+            return Err(RecordingError::TooShort {
+                path: path_buf,
+                len: start.len() as u64,
+            }
+            .into());
+        }
+        if start[..] != MAGIC[..] {
+            return Err(RecordingError::NotMcap {
+                path: path_buf,
+                first: start[..8].to_vec(),
+            }
+            .into());
         }
         let scan = scan(&file, &mut |_, _, _, _| Ok(()))?;
         if !scan.header {
@@ -92,10 +91,11 @@ impl Recording {
                 .error
                 .as_ref()
                 .map_or("no header record".to_string(), |e| e.reason.clone());
-            return Err(Error::format(
-                &what,
-                format!("the MCAP header record cannot be read: {why}; nothing could be read"),
-            ));
+            return Err(RecordingError::NoHeader {
+                path: path_buf,
+                why,
+            }
+            .into());
         }
         let summary = summary::read_summary(&file)?;
         Ok(Recording {
@@ -111,7 +111,7 @@ impl Recording {
     /// every schema against this build's messages.
     ///
     /// # Errors
-    /// [`Error::Format`] that says what is wrong and what could be read.
+    /// [`RecordingError`] that says what is wrong and what could be read.
     pub fn open(path: &Path) -> Result<Self> {
         let r = Self::open_lenient(path)?;
         r.check()?;
@@ -121,78 +121,80 @@ impl Recording {
     /// The problems of a leniently opened file as one error, or `Ok` for a sound file.
     ///
     /// # Errors
-    /// [`Error::Format`] that says what is wrong and what could be read.
+    /// [`RecordingError`] that says what is wrong and what could be read.
     pub fn check(&self) -> Result<()> {
-        let what = format!("recording {}", self.path.display());
+        let path = self.path.clone();
         let readable = self.scan.readable();
         if let Some(e) = &self.scan.error {
-            return Err(Error::format(
-                &what,
-                format!(
-                    "damaged at byte {}: {}; {readable}; `swrc recover` copies them into a complete file",
-                    e.offset, e.reason
-                ),
-            ));
+            return Err(RecordingError::Damaged {
+                path,
+                offset: e.offset,
+                reason: e.reason.clone(),
+                readable,
+                hint: "; `swrc recover` copies them into a complete file",
+            }
+            .into());
         }
         match &self.summary {
             SummaryState::Present(s) => {
                 if let Some(st) = &s.stats
                     && st.message_count != self.scan.messages
                 {
-                    return Err(Error::format(
-                        &what,
-                        format!(
-                            "the summary's statistics count {} messages, the data section holds {}; {readable}",
-                            st.message_count, self.scan.messages
-                        ),
-                    ));
+                    return Err(RecordingError::MessageCount {
+                        path,
+                        in_summary: st.message_count,
+                        in_data: self.scan.messages,
+                        readable,
+                    }
+                    .into());
                 }
                 if !s.chunk_indexes.is_empty() && s.chunk_indexes.len() as u64 != self.scan.chunks {
-                    return Err(Error::format(
-                        &what,
-                        format!(
-                            "the summary indexes {} chunks, the data section holds {}; {readable}",
-                            s.chunk_indexes.len(),
-                            self.scan.chunks
-                        ),
-                    ));
+                    return Err(RecordingError::ChunkCount {
+                        path,
+                        in_summary: s.chunk_indexes.len() as u64,
+                        in_data: self.scan.chunks,
+                        readable,
+                    }
+                    .into());
                 }
             }
             SummaryState::Missing(why) => {
-                return Err(Error::format(
-                    &what,
-                    format!("no summary: {why}; {readable}; `swrc recover` writes a complete file"),
-                ));
+                return Err(RecordingError::NoSummary {
+                    path,
+                    why: why.clone(),
+                    readable,
+                }
+                .into());
             }
             SummaryState::Corrupt(why) => {
-                return Err(Error::format(&what, format!("{why}; {readable}")));
+                return Err(RecordingError::BadSummary {
+                    path,
+                    why: why.clone(),
+                    readable,
+                }
+                .into());
             }
         }
         if !self.scan.data_end {
-            return Err(Error::format(
-                &what,
-                format!("the data section has no end record; {readable}"),
-            ));
+            return Err(RecordingError::NoDataEnd { path, readable }.into());
         }
         if self.scan.profile != "ros2" {
-            return Err(Error::format(
-                &what,
-                format!(
-                    "profile '{}', expected ros2 (a ROS 2 recording); {readable}",
-                    self.scan.profile
-                ),
-            ));
+            return Err(RecordingError::Profile {
+                path,
+                profile: self.scan.profile.clone(),
+                readable,
+            }
+            .into());
         }
         for c in self.scan.channels.values() {
-            self.channel_problem(c).map_err(|detail| {
-                Error::format(
-                    &what,
-                    format!(
-                        "topic {}: {detail}; {readable}, {} of them on {} cannot be decoded by this build",
-                        c.topic, c.messages, c.topic
-                    ),
-                )
-            })?;
+            self.channel_problem(c)
+                .map_err(|detail| RecordingError::Undecodable {
+                    path: path.clone(),
+                    topic: c.topic.clone(),
+                    detail,
+                    readable: readable.clone(),
+                    messages: c.messages,
+                })?;
         }
         Ok(())
     }
@@ -200,13 +202,15 @@ impl Recording {
     /// The message type of a channel, checking its schema and encoding.
     ///
     /// # Errors
-    /// [`Error::Format`] naming the topic and what does not match.
+    /// [`RecordingError::Topic`] naming the topic and what does not match.
     pub fn channel_type(&self, c: &ChannelInfo) -> Result<MessageType> {
         self.channel_problem(c).map_err(|detail| {
-            Error::format(
-                &format!("recording {} topic {}", self.path.display(), c.topic),
+            RecordingError::Topic {
+                path: self.path.clone(),
+                topic: c.topic.clone(),
                 detail,
-            )
+            }
+            .into()
         })
     }
 
@@ -224,7 +228,7 @@ impl Recording {
             .get(&c.schema_id)
             .ok_or_else(|| format!("schema {} is not in the file", c.schema_id))?;
         check_schema(&s.name, &s.encoding, &s.data).map_err(|e| match e {
-            Error::Format { detail, .. } => format!("schema {detail}"),
+            Error::Recording(RecordingError::Schema { detail, .. }) => format!("schema {detail}"),
             other => other.to_string(),
         })
     }
@@ -247,15 +251,14 @@ impl Recording {
         // An error of `f` stops the scan and comes back as it is, not as damage.
         let r = scan(&self.file, &mut cb)?;
         match &r.error {
-            Some(e) => Err(Error::format(
-                &format!("recording {}", self.path.display()),
-                format!(
-                    "damaged at byte {}: {}; {}",
-                    e.offset,
-                    e.reason,
-                    r.readable()
-                ),
-            )),
+            Some(e) => Err(RecordingError::Damaged {
+                path: self.path.clone(),
+                offset: e.offset,
+                reason: e.reason.clone(),
+                readable: r.readable(),
+                hint: "",
+            }
+            .into()),
             None => Ok(()),
         }
     }

@@ -4,6 +4,7 @@
 use super::Recording;
 use super::report::{ChannelInfo, DamagedRange, SummaryState};
 use super::scan::scan;
+use crate::error::RecordingError;
 use crate::recording::types::MessageType;
 use crate::recording::writer::Overwrite;
 use crate::{Error, Result};
@@ -110,19 +111,16 @@ pub fn recover(input: &Path, output: &Path, overwrite: Overwrite) -> Result<Reco
     }
     let rec = Recording::open_lenient(input)?;
     if rec.scan.messages == 0 && !rec.scan.damaged.is_empty() {
-        let d: Vec<String> = rec
-            .scan
-            .damaged
-            .iter()
-            .map(DamagedRange::describe)
-            .collect();
-        return Err(Error::format(
-            &format!("recording {}", input.display()),
-            format!(
-                "nothing could be recovered (no complete chunk holds a message); damaged: {}",
-                d.join("; ")
-            ),
-        ));
+        return Err(RecordingError::Unrecoverable {
+            path: input.to_path_buf(),
+            damaged: rec
+                .scan
+                .damaged
+                .iter()
+                .map(DamagedRange::describe)
+                .collect(),
+        }
+        .into());
     }
     let werr = |e: mcap::McapError| {
         let io = match &e {

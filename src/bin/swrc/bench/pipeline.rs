@@ -464,10 +464,7 @@ pub fn run(seconds: f64, json: bool, extra: &[(String, String)]) -> Result<Vec<P
         );
     }
     if json {
-        println!(
-            "{}",
-            serde_json::to_string(&runs).map_err(|e| Error::format("json", e))?
-        );
+        println!("{}", serde_json::to_string(&runs)?);
     }
     Ok(runs)
 }

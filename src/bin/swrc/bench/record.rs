@@ -462,10 +462,7 @@ pub fn run_record(opts: &RecordBenchOptions, json: bool) -> Result<RecordBench> 
     let out = out?;
     print_record(&out);
     if json {
-        println!(
-            "{}",
-            serde_json::to_string(&out).map_err(|e| Error::format("json", e))?
-        );
+        println!("{}", serde_json::to_string(&out)?);
     }
     Ok(out)
 }

@@ -1,6 +1,10 @@
 //! The crate's one error type. Variants carry the field, the value and what is allowed,
 //! so that a message tells the user what to change.
 
+pub mod recording;
+
+pub use recording::RecordingError;
+
 /// Errors returned by every fallible function of the crate.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
@@ -75,6 +79,9 @@ pub enum Error {
         /// What is wrong with it.
         detail: String,
     },
+    /// A recording that cannot be read or written as asked.
+    #[error(transparent)]
+    Recording(#[from] RecordingError),
     /// A value that cannot be written or read as JSON.
     #[error("JSON: {0}")]
     Json(#[from] serde_json::Error),
