@@ -171,7 +171,7 @@ pub fn run(
 ) -> Result<Vec<TargetReport>> {
     validate(opts)?;
     std::fs::create_dir_all(&opts.work_dir).map_err(|e| Error::Io {
-        path: opts.work_dir.display().to_string(),
+        path: opts.work_dir.to_path_buf(),
         source: e,
     })?;
     let _quiet = QuietPanics::install();
@@ -257,7 +257,7 @@ fn run_target(
 ) -> Result<TargetReport> {
     let dir = opts.work_dir.join(target.name());
     std::fs::create_dir_all(&dir).map_err(|e| Error::Io {
-        path: dir.display().to_string(),
+        path: dir.to_path_buf(),
         source: e,
     })?;
     let mut corpus = seeds(target)?;
@@ -452,7 +452,7 @@ fn execute(target: Target, input: &[u8], dir: &Path) -> Result<()> {
 
 fn write(path: &Path, data: &[u8]) -> Result<()> {
     std::fs::write(path, data).map_err(|e| Error::Io {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         source: e,
     })
 }

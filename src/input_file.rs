@@ -38,7 +38,7 @@ pub fn read_text(path: &Path, what: &str, cap: u64) -> Result<String> {
 pub fn read_bytes(path: &Path, what: &str, cap: u64) -> Result<Vec<u8>> {
     let label = format!("{what} {}", path.display());
     let io = |source| Error::Io {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         source,
     };
     // Checked before opening: opening a FIFO for reading would block until a writer comes.

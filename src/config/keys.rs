@@ -249,7 +249,7 @@ impl RunConfig {
         let text =
             crate::input_file::read_text(path, "config", crate::input_file::MAX_TEXT_FILE_BYTES)?;
         let in_file = |detail: String| Error::Config {
-            path: path.display().to_string(),
+            path: path.to_path_buf(),
             detail,
         };
         // The parser's own message quotes the offending line: give its place instead.

@@ -47,18 +47,18 @@ pub enum Error {
         detail: String,
     },
     /// A config file that cannot be parsed or has unknown keys.
-    #[error("config {path}: {detail}")]
+    #[error("config {}: {detail}", path.display())]
     Config {
-        /// The config file, or the source of the values.
-        path: String,
+        /// The config file.
+        path: std::path::PathBuf,
         /// What is wrong with it.
         detail: String,
     },
     /// An I/O error on a named path.
-    #[error("I/O error on {path}: {source}")]
+    #[error("I/O error on {}: {source}", path.display())]
     Io {
         /// The file or directory the operation was on.
-        path: String,
+        path: std::path::PathBuf,
         /// The operating system's error.
         #[source]
         source: std::io::Error,

@@ -453,7 +453,7 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<KernelFile> {
     }
     if let Some(dir) = &opts.parts_dir {
         std::fs::create_dir_all(dir).map_err(|source| Error::Io {
-            path: dir.display().to_string(),
+            path: dir.to_path_buf(),
             source,
         })?;
     }

@@ -26,7 +26,7 @@ pub enum Array {
 /// [`Error::Io`] naming `path`.
 pub fn write_file(path: &std::path::Path, bytes: &[u8]) -> Result<()> {
     let io = |source| Error::Io {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         source,
     };
     let mut tmp = path.as_os_str().to_owned();

@@ -135,7 +135,7 @@ fn spawn(n: &NodeLaunch, index: usize) -> Result<Running> {
         .stdin(Stdio::null());
     die_with_launcher(&mut cmd);
     let mut child = cmd.spawn().map_err(|source| Error::Io {
-        path: format!("swrc node {kind}"),
+        path: format!("swrc node {kind}").into(),
         source,
     })?;
     eprintln!(

@@ -256,7 +256,7 @@ pub fn open_exclusive(path: &Path, overwrite: Overwrite) -> Result<File> {
             )
         } else {
             Error::Io {
-                path: shown.clone(),
+                path: path.to_path_buf(),
                 source: e,
             }
         }
@@ -285,7 +285,7 @@ pub fn open_exclusive(path: &Path, overwrite: Overwrite) -> Result<File> {
             .into()
         } else {
             Error::Io {
-                path: shown,
+                path: path.to_path_buf(),
                 source: e,
             }
         });

@@ -284,7 +284,7 @@ fn check_cache_path(path: &Path) -> Result<()> {
     };
     if path.exists() {
         let bytes = std::fs::read(path).map_err(|source| Error::Io {
-            path: path.display().to_string(),
+            path: path.to_path_buf(),
             source,
         })?;
         let members = npz::read(&bytes, "llg_cache").map_err(|_| not_cache())?;
@@ -299,7 +299,7 @@ fn check_cache_path(path: &Path) -> Result<()> {
     let mut probe = path.as_os_str().to_owned();
     probe.push(".probe");
     std::fs::write(&probe, b"").map_err(|source| Error::Io {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         source,
     })?;
     std::fs::remove_file(&probe).ok();

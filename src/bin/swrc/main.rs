@@ -523,7 +523,7 @@ fn physics(args: PhysicsArgs) -> Result<()> {
                     .map(|r| format!("{:e} {:e} {:e}\n", r[0], r[1], r[2]))
                     .collect();
                 std::fs::write(&path, text).map_err(|source| swrc::Error::Io {
-                    path: path.clone(),
+                    path: path.clone().into(),
                     source,
                 })?;
             }

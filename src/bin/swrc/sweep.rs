@@ -161,7 +161,7 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
         }
     }
     std::fs::create_dir_all(&args.out).map_err(|source| Error::Io {
-        path: args.out.display().to_string(),
+        path: args.out.to_path_buf(),
         source,
     })?;
     let bar = ProgressBar::new(grid.len() as u64);
@@ -242,7 +242,7 @@ fn opt(v: Option<f64>) -> String {
 
 fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
     let io = |path: &std::path::Path| {
-        let path = path.display().to_string();
+        let path = path.to_path_buf();
         move |source| Error::Io { path, source }
     };
     let p2 = args.param2.clone().unwrap_or_default();

@@ -87,7 +87,7 @@ fn same_file(a: &std::fs::Metadata, b: &std::fs::Metadata) -> bool {
 /// overwrite), is the input or is locked, or a write failure.
 pub fn recover(input: &Path, output: &Path, overwrite: Overwrite) -> Result<RecoverReport> {
     let in_meta = std::fs::metadata(input).map_err(|e| Error::Io {
-        path: input.display().to_string(),
+        path: input.to_path_buf(),
         source: e,
     })?;
     if let Ok(out_meta) = std::fs::metadata(output) {

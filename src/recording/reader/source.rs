@@ -34,7 +34,7 @@ pub(crate) trait Bytes {
     /// A failed read.
     fn read_into(&self, offset: u64, buf: &mut [u8]) -> Result<()> {
         self.read_at(offset, buf).map_err(|e| Error::Io {
-            path: self.name(),
+            path: self.name().into(),
             source: e,
         })
     }
@@ -103,7 +103,7 @@ impl FileBytes {
     /// A file that cannot be opened.
     pub(crate) fn open(path: &Path) -> Result<Self> {
         let io = |e| Error::Io {
-            path: path.display().to_string(),
+            path: path.to_path_buf(),
             source: e,
         };
         let file = File::open(path).map_err(io)?;

@@ -454,7 +454,7 @@ pub fn run_record(opts: &RecordBenchOptions, json: bool) -> Result<RecordBench> 
     let load_start = swrc::sys::load_average();
     let dir = std::env::temp_dir().join(format!("swrc_bench_record_{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(|e| Error::Io {
-        path: dir.display().to_string(),
+        path: dir.to_path_buf(),
         source: e,
     })?;
     let out = record_bench_in(&dir, opts, started, load_start);
