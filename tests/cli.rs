@@ -153,6 +153,10 @@ fn sweep_writes_csv_json_and_heat_map() {
 fn bad_flags_and_configs_name_the_field() {
     for (args, field) in [
         (vec!["run", "mc", "--theta", "-1"], "theta"),
+        // Exponent notation and negative counts are values, not flags.
+        (vec!["run", "mc", "--theta", "-1e-10"], "invalid theta"),
+        (vec!["run", "mc", "--np", "-3"], "invalid np = -3"),
+        (vec!["run", "mc", "--np", "eight"], "invalid np = eight"),
         (vec!["run", "mc", "--alpha", "3"], "alpha"),
         (vec!["run", "mc", "--np", "0"], "np"),
         (vec!["run", "mc", "--kernel", "cubic"], "kernel"),

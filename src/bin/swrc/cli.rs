@@ -9,7 +9,8 @@ use swrc::reservoir::features::FeatureKind;
 
 /// Device and protocol flags (DESIGN §2, §3); unset flags keep the config's value. Each
 /// is the run-config key of its name, read by [`RunConfig::set_key`] as files and ROS 2
-/// parameters are.
+/// parameters are; values may start with `-` (`--theta -1e-10` is refused by the range
+/// check, with the key, not taken for a flag).
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct DeviceArgs {
     /// Device model.
@@ -25,37 +26,37 @@ pub struct DeviceArgs {
     #[arg(long)]
     pub isolated: bool,
     /// Physical nodes Np.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub np: Option<String>,
     /// Virtual nodes Nv.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub nv: Option<String>,
     /// Slot duration theta in s.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub theta: Option<String>,
     /// Gilbert damping.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub alpha: Option<String>,
     /// Radius of the contact circle in m.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub r0: Option<String>,
     /// Gaussian kernel speed in m/s.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub speed: Option<String>,
     /// Gaussian kernel width in s.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub width: Option<String>,
     /// Readout features.
     #[arg(long, value_parser = PossibleValuesParser::new(FeatureKind::NAMES))]
     pub readout: Option<String>,
     /// Seed of masks and inputs.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub seed: Option<String>,
     /// llg: cells per side of the N x N x 1 film (default 200).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub mesh: Option<String>,
     /// llg: cell size in m (default 5e-9).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub cell: Option<String>,
     /// TOML file with any RunConfig keys; flags override it.
     #[arg(long)]
