@@ -16,8 +16,9 @@ use crate::kernel::calibrate::{CalibrateOptions, calibrate};
 use crate::kernel::file::FilmSpec;
 use crate::kernel::npz::{self, Array};
 use crate::micromag::LlgDevice;
+use crate::reservoir::encoder::{Encoder, InputScale};
 use crate::reservoir::features::FeatureKind;
-use crate::reservoir::mask::{Mask, MaskValues};
+use crate::reservoir::mask::MaskValues;
 use crate::tasks::experiment::{self, narma_series};
 use crate::{Error, Result};
 use serde::Serialize;
@@ -189,15 +190,29 @@ pub struct KernelCheck {
 
 /// m_x of `device` driven by the masked input `u` at `scale` x the protocol's current.
 fn drive_mx(device: &mut dyn Device, cfg: &RunConfig, u: &[f64], scale: f64) -> Result<Vec<f64>> {
-    let mask = Mask::random(cfg.np, cfg.nv, MaskValues::ZeroOne, cfg.seed, 0)?;
-    let j = cfg.current_per_input() * scale;
-    let currents: Vec<f64> = u
-        .iter()
-        .flat_map(|&un| mask.values().iter().map(move |b| b * un * j))
-        .collect();
+    let currents = drive_currents(cfg, u, scale)?;
     let mut out = ContactStates::new(cfg.np);
     device.process(&currents, &mut out)?;
     Ok(out.mx)
+}
+
+/// The currents of the masked input `u`, `[step][slot][contact]`: the protocol's encoder
+/// (mask stream 0 of the seed) at `scale` x its current.
+fn drive_currents(cfg: &RunConfig, u: &[f64], scale: f64) -> Result<Vec<f64>> {
+    let encoder = Encoder::seeded(
+        cfg.np,
+        cfg.nv,
+        MaskValues::ZeroOne,
+        cfg.seed,
+        1,
+        cfg.current_per_input() * scale,
+    )?;
+    let slots = (encoder.n_contacts() * encoder.n_virtual()).max(1);
+    let mut currents = vec![0.0; u.len() * slots];
+    for (&un, step) in u.iter().zip(currents.chunks_exact_mut(slots)) {
+        encoder.encode(&[un], InputScale::IDENTITY, step)?;
+    }
+    Ok(currents)
 }
 
 /// sqrt(sum (a - b)^2 / sum (b - b0)^2) over entries from `from`, b0 the rest state of
@@ -517,4 +532,34 @@ pub fn kernel_check(setup: &CheckSetup, o: &CheckOptions) -> Result<KernelCheck>
         llg_wall_s,
         kernel_wall_s,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reservoir::mask::Mask;
+
+    #[test]
+    fn drive_currents_are_mask_times_input_times_current() {
+        let cfg = RunConfig {
+            np: 3,
+            nv: 2,
+            seed: 9,
+            ..RunConfig::default()
+        };
+        let u = [0.1, 0.37, 0.0, 0.49];
+        let scale = 0.25;
+        let got = drive_currents(&cfg, &u, scale).unwrap();
+        // b * u * (2 jc * scale), slot-major per step, from the seed's first mask stream.
+        let mask = Mask::random(3, 2, MaskValues::ZeroOne, 9, 0).unwrap();
+        let j = cfg.current_per_input() * scale;
+        let want: Vec<f64> = u
+            .iter()
+            .flat_map(|&un| mask.values().iter().map(move |b| b * un * j))
+            .collect();
+        assert_eq!(
+            got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            want.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
+    }
 }
