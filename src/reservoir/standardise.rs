@@ -136,11 +136,11 @@ impl Standardiser {
         );
         let mut shift = vec![0.0; outputs];
         for (c, &s) in inv.iter().enumerate().take(rows) {
-            for o in 0..outputs {
+            for (o, sum) in shift.iter_mut().enumerate() {
                 readout.weights[(c, o)] *= s;
                 let w_mean = readout.weights[(c, o)] * self.mean[c];
                 if summed {
-                    shift[o] += w_mean;
+                    *sum += w_mean;
                 } else {
                     readout.intercept[o] -= w_mean;
                 }
