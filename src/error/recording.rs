@@ -162,6 +162,83 @@ pub enum RecordingError {
         /// What differs (naming the schema).
         detail: String,
     },
+    /// No `readout` topic to evaluate.
+    #[error(
+        "recording {}: no `readout` topic (recorded: {}); eval needs the readout, signal and target streams",
+        path.display(),
+        recorded.join(", ")
+    )]
+    NoReadoutTopic {
+        /// The file.
+        path: PathBuf,
+        /// The topics it holds.
+        recorded: Vec<String>,
+    },
+    /// Readout streams in more than one namespace, none chosen.
+    #[error(
+        "recording {}: readout streams in several namespaces ({}): choose one with --namespace",
+        path.display(),
+        namespaces.join(", ")
+    )]
+    SeveralNamespaces {
+        /// The file.
+        path: PathBuf,
+        /// The namespaces with a `readout` topic.
+        namespaces: Vec<String>,
+    },
+    /// A stream recorded with another message type than eval reads on it.
+    #[error("recording {}: topic {topic} holds {holds}, expected {expected}", path.display())]
+    WrongType {
+        /// The file.
+        path: PathBuf,
+        /// The topic.
+        topic: String,
+        /// Its recorded type.
+        holds: String,
+        /// The type eval reads there.
+        expected: String,
+    },
+    /// A message whose payload does not decode as its type.
+    #[error(
+        "recording {}: topic {topic} message {sequence} does not decode: {detail}",
+        path.display()
+    )]
+    Undecoded {
+        /// The file.
+        path: PathBuf,
+        /// The topic.
+        topic: String,
+        /// The message's sequence number.
+        sequence: u64,
+        /// The decoder's error.
+        detail: String,
+    },
+    /// A stream eval needs with no message.
+    #[error("recording {}: no messages on {topic}", path.display())]
+    NoMessages {
+        /// The file.
+        path: PathBuf,
+        /// The topic.
+        topic: String,
+    },
+    /// Run metadata that does not parse.
+    #[error("recording {} metadata {key}: {detail}", path.display())]
+    Metadata {
+        /// The file.
+        path: PathBuf,
+        /// The metadata record.
+        key: String,
+        /// What does not parse.
+        detail: String,
+    },
+    /// Recorded streams that do not fit the run's settings or each other.
+    #[error("recording {}: {detail}", path.display())]
+    Streams {
+        /// The file.
+        path: PathBuf,
+        /// What does not fit, with the steps and counts concerned.
+        detail: String,
+    },
     /// The disk filled up while writing.
     #[error(
         "recording {}: disk full: the write failed after {written} bytes were written to {} ({detail}); free space and record again (`swrc recover` copies the complete chunks written so far)",

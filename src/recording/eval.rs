@@ -11,6 +11,7 @@
 
 use crate::config::{ReadoutSolver, RunConfig, TaskKind};
 use crate::device::ContactStates;
+use crate::error::RecordingError;
 use crate::protocol::messages::{Output, ReadoutCore, ReadoutReport, Task};
 use crate::protocol::schedule::Schedule;
 use crate::recording::types::{AnyMessage, MessageType};
@@ -110,7 +111,7 @@ pub struct Streams {
 /// # Errors
 /// A damaged recording, no readout stream, or a payload that does not decode.
 pub fn read_streams(rec: &Recording, namespace: Option<&str>) -> Result<Streams> {
-    let what = format!("recording {}", rec.path.display());
+    let path = || rec.path.clone();
     let ns = match namespace {
         Some(n) => n.trim_end_matches('/').to_string(),
         None => {
@@ -124,27 +125,23 @@ pub fn read_streams(rec: &Recording, namespace: Option<&str>) -> Result<Streams>
             match found.as_slice() {
                 [one] => one.clone(),
                 [] => {
-                    return Err(Error::format(
-                        &what,
-                        format!(
-                            "no `readout` topic (recorded: {}); eval needs the readout, signal and target streams",
-                            rec.scan
-                                .channels
-                                .values()
-                                .map(|c| c.topic.as_str())
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        ),
-                    ));
+                    return Err(RecordingError::NoReadoutTopic {
+                        path: path(),
+                        recorded: rec
+                            .scan
+                            .channels
+                            .values()
+                            .map(|c| c.topic.clone())
+                            .collect(),
+                    }
+                    .into());
                 }
                 many => {
-                    return Err(Error::format(
-                        &what,
-                        format!(
-                            "readout streams in several namespaces ({}): choose one with --namespace",
-                            many.join(", ")
-                        ),
-                    ));
+                    return Err(RecordingError::SeveralNamespaces {
+                        path: path(),
+                        namespaces: many.to_vec(),
+                    }
+                    .into());
                 }
             }
         }
@@ -176,24 +173,19 @@ pub fn read_streams(rec: &Recording, namespace: Option<&str>) -> Result<Streams>
             _ => return Ok(()),
         };
         if ty != want {
-            return Err(Error::format(
-                &what,
-                format!(
-                    "topic {} holds {}, expected {}",
-                    m.channel.topic,
-                    ty.schema_name(),
-                    want.schema_name()
-                ),
-            ));
+            return Err(RecordingError::WrongType {
+                path: path(),
+                topic: m.channel.topic.clone(),
+                holds: ty.schema_name(),
+                expected: want.schema_name(),
+            }
+            .into());
         }
-        let decoded = ty.decode(m.data).map_err(|e| {
-            Error::format(
-                &what,
-                format!(
-                    "topic {} message {} does not decode: {e}",
-                    m.channel.topic, m.sequence
-                ),
-            )
+        let decoded = ty.decode(m.data).map_err(|e| RecordingError::Undecoded {
+            path: path(),
+            topic: m.channel.topic.clone(),
+            sequence: u64::from(m.sequence),
+            detail: e.to_string(),
         })?;
         match (base, decoded) {
             ("/signal", AnyMessage::Signal(x)) => put(&mut s.signal, x.step, x, &mut s.repeated),
@@ -213,10 +205,18 @@ pub fn read_streams(rec: &Recording, namespace: Option<&str>) -> Result<Streams>
         Ok(())
     })?;
     if s.readout.is_empty() {
-        return Err(Error::format(&what, format!("no messages on {ns}/readout")));
+        return Err(RecordingError::NoMessages {
+            path: path(),
+            topic: format!("{ns}/readout"),
+        }
+        .into());
     }
     if s.signal.is_empty() {
-        return Err(Error::format(&what, format!("no messages on {ns}/signal")));
+        return Err(RecordingError::NoMessages {
+            path: path(),
+            topic: format!("{ns}/signal"),
+        }
+        .into());
     }
     Ok(s)
 }
@@ -244,11 +244,18 @@ pub struct RunSetup {
 /// A metadata record or config file that does not parse or validate.
 pub fn run_setup(rec: &Recording, args: &EvalOptions) -> Result<RunSetup> {
     let md = rec.metadata(RUN_METADATA);
-    let what = format!("recording {} metadata {RUN_METADATA}", rec.path.display());
+    let metadata_error = |detail: String| -> Error {
+        RecordingError::Metadata {
+            path: rec.path.clone(),
+            key: RUN_METADATA.to_string(),
+            detail,
+        }
+        .into()
+    };
     let mut config = match (&args.config, md.and_then(|m| m.get("config"))) {
         (Some(p), _) => RunConfig::from_toml_file(p)?,
         (None, Some(json)) => RunConfig::from_json(json)
-            .map_err(|e| Error::format(&what, format!("config does not parse: {e}")))?,
+            .map_err(|e| metadata_error(format!("config does not parse: {e}")))?,
         (None, None) => RunConfig::default(),
     };
     if let Some(v) = args.burn_in {
@@ -269,7 +276,7 @@ pub fn run_setup(rec: &Recording, args: &EvalOptions) -> Result<RunSetup> {
     let rls_delta = match get("rls_delta") {
         Some(v) => v
             .parse()
-            .map_err(|_| Error::format(&what, format!("rls_delta = {v} is not a number")))?,
+            .map_err(|_| metadata_error(format!("rls_delta = {v} is not a number")))?,
         None => 1e-20,
     };
     Ok(RunSetup {
@@ -543,7 +550,7 @@ pub fn evaluate(path: &Path, args: &EvalOptions) -> Result<EvalReport> {
     let rec = Recording::open(path)?;
     let setup = run_setup(&rec, args)?;
     let mut streams = read_streams(&rec, setup.namespace.as_deref())?;
-    let what = format!("recording {}", path.display());
+    let what = path;
     let task_name = match args.task {
         EvalTask::Narma10 => "narma10",
         EvalTask::Mc => "mc",
@@ -563,8 +570,8 @@ pub fn evaluate(path: &Path, args: &EvalOptions) -> Result<EvalReport> {
     if let Some(np) = first
         && np != setup.config.np
     {
-        return Err(Error::format(
-            &what,
+        return Err(streams_error(
+            what,
             format!(
                 "readouts have {np} contacts, the config {} (np); pass --config with the run's settings",
                 setup.config.np
@@ -580,8 +587,8 @@ pub fn evaluate(path: &Path, args: &EvalOptions) -> Result<EvalReport> {
     let recorded_readouts = streams.readout.len() as u64;
     if !gaps.is_empty() {
         if args.on_gap == OnGap::Refuse || args.task == EvalTask::Mc {
-            return Err(Error::format(
-                &what,
+            return Err(streams_error(
+                what,
                 format!(
                     "{recorded_readouts} readouts recorded for a schedule of {total} steps, and steps are missing: {}; {}",
                     describe_gaps(&gaps),
@@ -626,7 +633,7 @@ pub fn evaluate(path: &Path, args: &EvalOptions) -> Result<EvalReport> {
     };
     match args.task {
         EvalTask::Mc => {
-            let mc = memory_capacity(&streams, &setup.config, &what)?;
+            let mc = memory_capacity(&streams, &setup.config, what)?;
             report.mc = Some(mc.mc);
             report.mc_0 = Some(mc.mc0);
             report.mc_rank = Some(mc.rank);
@@ -640,10 +647,10 @@ pub fn evaluate(path: &Path, args: &EvalOptions) -> Result<EvalReport> {
             };
             let to_the_end = report.partial
                 && expected(&streams, total, args.task).is_some_and(|x| x.end == total);
-            let (r, agreement) = replay_core(&streams, &setup, task, &what, to_the_end)?;
+            let (r, agreement) = replay_core(&streams, &setup, task, what, to_the_end)?;
             if r.gaps > 0 && !report.partial {
-                return Err(Error::format(
-                    &what,
+                return Err(streams_error(
+                    what,
                     format!(
                         "the readout counted {} gaps in the recorded streams: refused; pass --on-gap skip to score without them",
                         r.gaps
@@ -667,7 +674,7 @@ fn replay_core(
     s: &Streams,
     setup: &RunSetup,
     task: Task,
-    what: &str,
+    what: &Path,
     skipped_to_the_end: bool,
 ) -> Result<(ReadoutReport, Agreement)> {
     let mut core = ReadoutCore::new(
@@ -687,7 +694,7 @@ fn replay_core(
                         if r.current_density == c.current_density && r.reset == c.reset {
                             agree.currents_equal += 1;
                         } else if agree.currents_checked == agree.currents_equal + 1 {
-                            return Err(Error::format(
+                            return Err(streams_error(
                                 what,
                                 format!(
                                     "the current this config encodes for step {} differs from the recorded one: the run used other settings (seed, np, nv, theta, masks); pass --config with the run's settings",
@@ -737,7 +744,7 @@ fn replay_core(
         core.finish();
     }
     if !core.is_done() {
-        return Err(Error::format(
+        return Err(streams_error(
             what,
             format!(
                 "the recording ends before the schedule: {} readouts processed, the schedule has {} steps{} (burn_in {} + train {} + test {}{}); pass --burn-in / --train / --test or --config with the run's settings",
@@ -759,7 +766,7 @@ fn replay_core(
         ));
     }
     if core.status.rejected > 0 {
-        return Err(Error::format(
+        return Err(streams_error(
             what,
             format!(
                 "{} recorded messages were rejected by the readout: {}",
@@ -770,8 +777,17 @@ fn replay_core(
     Ok((core.report(), agree))
 }
 
+/// The error for recorded streams that do not fit the settings.
+fn streams_error(path: &Path, detail: impl std::fmt::Display) -> Error {
+    RecordingError::Streams {
+        path: path.to_path_buf(),
+        detail: detail.to_string(),
+    }
+    .into()
+}
+
 /// Memory capacity of the recorded features against the recorded input.
-fn memory_capacity(s: &Streams, cfg: &RunConfig, what: &str) -> Result<capacity::MemoryCapacity> {
+fn memory_capacity(s: &Streams, cfg: &RunConfig, what: &Path) -> Result<capacity::MemoryCapacity> {
     let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
     let n = b + tr + te;
     if b < cfg.mc_max_delay {
@@ -789,7 +805,7 @@ fn memory_capacity(s: &Streams, cfg: &RunConfig, what: &str) -> Result<capacity:
     let mut row = vec![0.0; nf];
     for k in 0..n as u64 {
         let sig = s.signal.get(&k).ok_or_else(|| {
-            Error::format(
+            streams_error(
                 what,
                 format!("signal step {k} is missing (mc needs steps 0..{n} without gaps)"),
             )
@@ -799,14 +815,14 @@ fn memory_capacity(s: &Streams, cfg: &RunConfig, what: &str) -> Result<capacity:
             continue;
         }
         let r = s.readout.get(&k).ok_or_else(|| {
-            Error::format(
+            streams_error(
                 what,
                 format!("readout step {k} is missing (mc needs steps {b}..{n} without gaps)"),
             )
         })?;
         let m = cfg.np * cfg.nv;
         if r.m_x.len() != m || r.m_y.len() != m || r.m_z.len() != m {
-            return Err(Error::format(
+            return Err(streams_error(
                 what,
                 format!(
                     "readout step {k} has {} values per component, np x nv = {m}",
