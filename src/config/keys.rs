@@ -33,49 +33,26 @@ pub trait KeyType: Sized {
     fn value(&self) -> Option<KeyValue>;
 }
 
-impl KeyType for f64 {
-    fn parse_key(key: &str, text: &str) -> Result<Self> {
-        text.trim()
-            .parse()
-            .map_err(|_| Error::invalid(key, text, "a number"))
-    }
-    fn value(&self) -> Option<KeyValue> {
-        Some(KeyValue::Number(*self))
-    }
-}
-
-impl KeyType for u64 {
-    fn parse_key(key: &str, text: &str) -> Result<Self> {
-        text.trim()
-            .parse()
-            .map_err(|_| Error::invalid(key, text, "a whole number >= 0"))
-    }
-    fn value(&self) -> Option<KeyValue> {
-        Some(KeyValue::Count(*self))
-    }
-}
-
-impl KeyType for usize {
-    fn parse_key(key: &str, text: &str) -> Result<Self> {
-        let n = u64::parse_key(key, text)?;
-        usize::try_from(n).map_err(|_| Error::invalid(key, text, "a whole number >= 0"))
-    }
-    fn value(&self) -> Option<KeyValue> {
-        Some(KeyValue::Count(*self as u64))
-    }
-}
-
-impl KeyType for bool {
-    fn parse_key(key: &str, text: &str) -> Result<Self> {
-        match text.trim() {
-            "true" => Ok(true),
-            "false" => Ok(false),
-            _ => Err(Error::invalid(key, text, "true or false")),
+/// Scalars read with their `FromStr` (blanks around the text ignored).
+macro_rules! scalar_key_type {
+    ($($t:ty => $allowed:literal, $value:expr;)*) => {$(
+        impl KeyType for $t {
+            fn parse_key(key: &str, text: &str) -> Result<Self> {
+                text.trim()
+                    .parse()
+                    .map_err(|_| Error::invalid(key, text, $allowed))
+            }
+            fn value(&self) -> Option<KeyValue> {
+                Some(($value)(*self))
+            }
         }
-    }
-    fn value(&self) -> Option<KeyValue> {
-        Some(KeyValue::Bool(*self))
-    }
+    )*};
+}
+scalar_key_type! {
+    f64 => "a number", KeyValue::Number;
+    u64 => "a whole number >= 0", KeyValue::Count;
+    usize => "a whole number >= 0", |n: usize| KeyValue::Count(n as u64);
+    bool => "true or false", KeyValue::Bool;
 }
 
 /// An optional number; empty text unsets it.
@@ -191,23 +168,27 @@ run_config_keys!(
 
 /// The error for a key no run config has, with the nearest key when one is close.
 pub fn unknown_key(key: &str) -> Error {
-    let hint = nearest(key, KEYS).map_or_else(String::new, |k| format!(" (did you mean {k}?)"));
     Error::invalid(
         "key",
         key,
-        &format!("a run config key{hint}: {}", KEYS.join(", ")),
+        &format!(
+            "a run config key{}: {}",
+            did_you_mean(key, KEYS),
+            KEYS.join(", ")
+        ),
     )
 }
 
-/// The candidate within a third of `word`'s length in edits (at least 1, at most 3).
-pub fn nearest<'a>(word: &str, candidates: &[&'a str]) -> Option<&'a str> {
+/// ` (did you mean C?)` for the candidate C within a third of `word`'s length in edits (at
+/// least 1, at most 3), or nothing when none is that close.
+pub fn did_you_mean(word: &str, candidates: &[&str]) -> String {
     let limit = (word.chars().count() / 3).clamp(1, 3);
     candidates
         .iter()
         .map(|c| (edit_distance(word, c), *c))
         .filter(|&(d, _)| d <= limit)
         .min_by_key(|&(d, _)| d)
-        .map(|(_, c)| c)
+        .map_or_else(String::new, |(_, c)| format!(" (did you mean {c}?)"))
 }
 
 /// Levenshtein distance over chars.

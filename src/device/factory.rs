@@ -35,59 +35,63 @@ pub struct DeviceInfo {
     pub kernels: Option<KernelsRef>,
 }
 
-/// Builds the configured device: the response-function model, or for `backend = "llg"`
-/// the micromagnetic film (relaxed; history fields of [`DeviceInfo`] are 0 then).
+/// Builds the configured device: the response-function model, the micromagnetic film
+/// (relaxed; history fields of [`DeviceInfo`] are 0 then) or the film's kernels.
 ///
 /// # Errors
 /// Invalid config or kernel quadrature failure.
 pub fn build_device(cfg: &RunConfig) -> Result<(Box<dyn Device>, DeviceInfo)> {
     cfg.validate()?;
-    if cfg.backend == Backend::Llg {
-        let dev = LlgDevice::new(cfg.llg_spec()?)?;
-        let info = DeviceInfo {
-            history_slots: 0,
-            tail_rel_l1: 0.0,
-            capped: false,
-            kernels: None,
-        };
-        return Ok((Box::new(dev), info));
+    match cfg.backend {
+        Backend::Llg => {
+            let dev = LlgDevice::new(cfg.llg_spec()?)?;
+            let info = DeviceInfo {
+                history_slots: 0,
+                tail_rel_l1: 0.0,
+                capped: false,
+                kernels: None,
+            };
+            Ok((Box::new(dev), info))
+        }
+        Backend::Kernel => {
+            let film = crate::kernel::file::FilmSpec::of(&cfg.film_llg_spec()?);
+            let (path, file) = crate::kernel::resolve(&film, cfg.kernels.as_deref())?;
+            let kernels = KernelsRef {
+                file: path.display().to_string(),
+                hash: file.content_hash.clone(),
+                mesh: file.film.mesh,
+                cell: file.film.cell,
+            };
+            let tail = file.calibration.tail_rel_l1;
+            let dev = KernelDevice::new(KernelSpec {
+                file,
+                theta: cfg.theta,
+                isolated: cfg.isolated,
+            })?;
+            let info = DeviceInfo {
+                history_slots: dev.history_slots(),
+                tail_rel_l1: tail,
+                capped: false,
+                kernels: Some(kernels),
+            };
+            Ok((Box::new(dev), info))
+        }
+        Backend::Response => {
+            let dev = ResponseDevice::new(cfg.response_spec()?)?;
+            let info = DeviceInfo {
+                history_slots: dev.history_slots(),
+                tail_rel_l1: dev.tail_rel_l1(),
+                capped: dev.history_capped(),
+                kernels: None,
+            };
+            if info.capped {
+                crate::progress::notice(&format!(
+                    "warning: the kernel history hit its cap of {} slots before decaying to the \
+                     cut-off; estimated dropped L1 mass {:.2e} (raise theta or alpha to shorten it)",
+                    info.history_slots, info.tail_rel_l1
+                ));
+            }
+            Ok((Box::new(dev), info))
+        }
     }
-    if cfg.backend == Backend::Kernel {
-        let film = crate::kernel::file::FilmSpec::of(&cfg.film_llg_spec()?);
-        let (path, file) = crate::kernel::resolve(&film, cfg.kernels.as_deref())?;
-        let kernels = KernelsRef {
-            file: path.display().to_string(),
-            hash: file.content_hash.clone(),
-            mesh: file.film.mesh,
-            cell: file.film.cell,
-        };
-        let tail = file.calibration.tail_rel_l1;
-        let dev = KernelDevice::new(KernelSpec {
-            file,
-            theta: cfg.theta,
-            isolated: cfg.isolated,
-        })?;
-        let info = DeviceInfo {
-            history_slots: dev.history_slots(),
-            tail_rel_l1: tail,
-            capped: false,
-            kernels: Some(kernels),
-        };
-        return Ok((Box::new(dev), info));
-    }
-    let dev = ResponseDevice::new(cfg.response_spec()?)?;
-    let info = DeviceInfo {
-        history_slots: dev.history_slots(),
-        tail_rel_l1: dev.tail_rel_l1(),
-        capped: dev.history_capped(),
-        kernels: None,
-    };
-    if info.capped {
-        crate::progress::notice(&format!(
-            "warning: the kernel history hit its cap of {} slots before decaying to the cut-off; \
-             estimated dropped L1 mass {:.2e} (raise theta or alpha to shorten it)",
-            info.history_slots, info.tail_rel_l1
-        ));
-    }
-    Ok((Box::new(dev), info))
 }

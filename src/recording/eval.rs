@@ -35,6 +35,17 @@ pub enum EvalTask {
     Lorenz,
 }
 
+impl EvalTask {
+    /// The run task this evaluates (whose keys the config must satisfy).
+    pub fn kind(self) -> TaskKind {
+        match self {
+            EvalTask::Narma10 => TaskKind::Narma10,
+            EvalTask::Mc => TaskKind::Mc,
+            EvalTask::Lorenz => TaskKind::Lorenz,
+        }
+    }
+}
+
 /// What `swrc eval` does with a recording that misses steps of the schedule.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
@@ -267,11 +278,7 @@ pub fn run_setup(rec: &Recording, args: &EvalOptions) -> Result<RunSetup> {
     if let Some(v) = args.test {
         config.test = v;
     }
-    config.validate_task(match args.task {
-        EvalTask::Narma10 => TaskKind::Narma10,
-        EvalTask::Mc => TaskKind::Mc,
-        EvalTask::Lorenz => TaskKind::Lorenz,
-    })?;
+    config.validate_task(args.task.kind())?;
     let get = |k: &str| md.and_then(|m| m.get(k)).cloned();
     let rls_delta = match get("rls_delta") {
         Some(v) => v
@@ -283,11 +290,11 @@ pub fn run_setup(rec: &Recording, args: &EvalOptions) -> Result<RunSetup> {
         config,
         task: get("task"),
         solver: ReadoutSolver::parse(
-            &args
-                .solver
+            args.solver
                 .clone()
                 .or_else(|| get("solver"))
-                .unwrap_or_else(|| "lstsq".into()),
+                .as_deref()
+                .unwrap_or("lstsq"),
         )?,
         rls_delta,
         namespace: args.namespace.clone().or_else(|| get("namespace")),
@@ -550,12 +557,7 @@ pub fn evaluate(path: &Path, args: &EvalOptions) -> Result<EvalReport> {
     let rec = Recording::open(path)?;
     let setup = run_setup(&rec, args)?;
     let mut streams = read_streams(&rec, setup.namespace.as_deref())?;
-    let what = path;
-    let task_name = match args.task {
-        EvalTask::Narma10 => "narma10",
-        EvalTask::Mc => "mc",
-        EvalTask::Lorenz => "lorenz",
-    };
+    let task_name = args.task.kind().name();
     if let Some(t) = &setup.task
         && args.task != EvalTask::Mc
         && t != task_name
@@ -571,7 +573,7 @@ pub fn evaluate(path: &Path, args: &EvalOptions) -> Result<EvalReport> {
         && np != setup.config.np
     {
         return Err(streams_error(
-            what,
+            path,
             format!(
                 "readouts have {np} contacts, the config {} (np); pass --config with the run's settings",
                 setup.config.np
@@ -588,7 +590,7 @@ pub fn evaluate(path: &Path, args: &EvalOptions) -> Result<EvalReport> {
     if !gaps.is_empty() {
         if args.on_gap == OnGap::Refuse || args.task == EvalTask::Mc {
             return Err(streams_error(
-                what,
+                path,
                 format!(
                     "{recorded_readouts} readouts recorded for a schedule of {total} steps, and steps are missing: {}; {}",
                     describe_gaps(&gaps),
@@ -633,7 +635,7 @@ pub fn evaluate(path: &Path, args: &EvalOptions) -> Result<EvalReport> {
     };
     match args.task {
         EvalTask::Mc => {
-            let mc = memory_capacity(&streams, &setup.config, what)?;
+            let mc = memory_capacity(&streams, &setup.config, path)?;
             report.mc = Some(mc.mc);
             report.mc_0 = Some(mc.mc0);
             report.mc_rank = Some(mc.rank);
@@ -647,10 +649,10 @@ pub fn evaluate(path: &Path, args: &EvalOptions) -> Result<EvalReport> {
             };
             let to_the_end = report.partial
                 && expected(&streams, total, args.task).is_some_and(|x| x.end == total);
-            let (r, agreement) = replay_core(&streams, &setup, task, what, to_the_end)?;
+            let (r, agreement) = replay_core(&streams, &setup, task, path, to_the_end)?;
             if r.gaps > 0 && !report.partial {
                 return Err(streams_error(
-                    what,
+                    path,
                     format!(
                         "the readout counted {} gaps in the recorded streams: refused; pass --on-gap skip to score without them",
                         r.gaps
@@ -674,7 +676,7 @@ fn replay_core(
     s: &Streams,
     setup: &RunSetup,
     task: Task,
-    what: &Path,
+    path: &Path,
     skipped_to_the_end: bool,
 ) -> Result<(ReadoutReport, Agreement)> {
     let mut core = ReadoutCore::new(
@@ -695,7 +697,7 @@ fn replay_core(
                             agree.currents_equal += 1;
                         } else if agree.currents_checked == agree.currents_equal + 1 {
                             return Err(streams_error(
-                                what,
+                                path,
                                 format!(
                                     "the current this config encodes for step {} differs from the recorded one: the run used other settings (seed, np, nv, theta, masks); pass --config with the run's settings",
                                     c.step
@@ -745,7 +747,7 @@ fn replay_core(
     }
     if !core.is_done() {
         return Err(streams_error(
-            what,
+            path,
             format!(
                 "the recording ends before the schedule: {} readouts processed, the schedule has {} steps{} (burn_in {} + train {} + test {}{}); pass --burn-in / --train / --test or --config with the run's settings",
                 core.status.received,
@@ -767,7 +769,7 @@ fn replay_core(
     }
     if core.status.rejected > 0 {
         return Err(streams_error(
-            what,
+            path,
             format!(
                 "{} recorded messages were rejected by the readout: {}",
                 core.status.rejected, core.status.last_rejection
@@ -787,7 +789,7 @@ fn streams_error(path: &Path, detail: impl std::fmt::Display) -> Error {
 }
 
 /// Memory capacity of the recorded features against the recorded input.
-fn memory_capacity(s: &Streams, cfg: &RunConfig, what: &Path) -> Result<capacity::MemoryCapacity> {
+fn memory_capacity(s: &Streams, cfg: &RunConfig, path: &Path) -> Result<capacity::MemoryCapacity> {
     let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
     let n = b + tr + te;
     if b < cfg.mc_max_delay {
@@ -806,7 +808,7 @@ fn memory_capacity(s: &Streams, cfg: &RunConfig, what: &Path) -> Result<capacity
     for k in 0..n as u64 {
         let sig = s.signal.get(&k).ok_or_else(|| {
             streams_error(
-                what,
+                path,
                 format!("signal step {k} is missing (mc needs steps 0..{n} without gaps)"),
             )
         })?;
@@ -816,14 +818,14 @@ fn memory_capacity(s: &Streams, cfg: &RunConfig, what: &Path) -> Result<capacity
         }
         let r = s.readout.get(&k).ok_or_else(|| {
             streams_error(
-                what,
+                path,
                 format!("readout step {k} is missing (mc needs steps {b}..{n} without gaps)"),
             )
         })?;
         let m = cfg.np * cfg.nv;
         if r.m_x.len() != m || r.m_y.len() != m || r.m_z.len() != m {
             return Err(streams_error(
-                what,
+                path,
                 format!(
                     "readout step {k} has {} values per component, np x nv = {m}",
                     r.m_x.len()

@@ -2,7 +2,7 @@
 //! a device or masks (`-p theta:=1e-10`), `config:=FILE.toml` loads a file first, and each
 //! node adds a few keys of its own. Unknown names are errors that list what is allowed.
 
-use crate::config::keys::nearest;
+use crate::config::keys::did_you_mean;
 use crate::config::{KEYS, KeyValue, RunConfig, TaskKind};
 use crate::launch::ros_args::ParamValue;
 use crate::{Error, Result};
@@ -54,8 +54,7 @@ impl NodeParams {
             if !KEYS.contains(&k.as_str()) {
                 let mut names: Vec<&str> = own.keys().map(String::as_str).collect();
                 names.extend(KEYS);
-                let hint = nearest(k, &names)
-                    .map_or_else(String::new, |n| format!(" (did you mean {n}?)"));
+                let hint = did_you_mean(k, &names);
                 return Err(Error::invalid(
                     "parameter",
                     k,

@@ -68,15 +68,15 @@ fn upper_tail(d: &ChiSquared, x: f64, dof: f64) -> f64 {
     let m = (dof / 2.0).floor() as usize;
     // Even dof = 2m: e^-h sum_{j<m} h^j / j!. Odd dof = 2m + 1:
     // erfc(sqrt h) + e^-h sum_{j=1..m} h^(j - 1/2) / Gamma(j + 1/2).
-    let (mut term, first, mut sum) = if dof % 2.0 == 0.0 {
-        ((-h).exp(), 1, 0.0)
-    } else {
-        let t = (-h).exp() * 2.0 * (h / std::f64::consts::PI).sqrt();
-        (t, 1, libm::erfc(h.sqrt()))
-    };
     let odd = dof % 2.0 != 0.0;
+    let (mut term, mut sum) = if odd {
+        let t = (-h).exp() * 2.0 * (h / std::f64::consts::PI).sqrt();
+        (t, libm::erfc(h.sqrt()))
+    } else {
+        ((-h).exp(), 0.0)
+    };
     let mut terms = Vec::with_capacity(m);
-    for j in first..=m {
+    for j in 1..=m {
         terms.push(term);
         term *= if odd {
             h / (j as f64 + 0.5)
