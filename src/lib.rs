@@ -20,7 +20,7 @@
 //!    [`tasks`], [`validation`];
 //! 4. outputs: [`recording`] and `plot` (feature `plot`);
 //! 5. middleware: `ros` (feature `ros`) and [`launch`];
-//! 6. application: `fuzz` and the `swrc` command.
+//! 6. application: the `swrc` command (and, beside the crate, the fuzz harness in `fuzz/`).
 //!
 //! A device takes currents `[slot][contact]` in A/m^2 and returns m per contact at the end
 //! of each slot:
@@ -60,8 +60,6 @@
 pub mod config;
 pub mod device;
 pub mod error;
-#[cfg(feature = "ros")]
-pub mod fuzz;
 pub mod geometry;
 pub mod input_file;
 pub mod kernel;

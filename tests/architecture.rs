@@ -39,7 +39,7 @@ const LAYERS: &[(&str, &[&str])] = &[
     ),
     ("outputs", &["recording", "plot"]),
     ("middleware", &["launch", "ros"]),
-    ("application", &["cli", "sweep", "bench", "fuzz"]),
+    ("application", &["cli", "sweep", "bench"]),
 ];
 
 /// A source file: its module path (`["micromag", "solver"]`), whether it is a `mod.rs` /

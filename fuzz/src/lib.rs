@@ -7,18 +7,11 @@
 //! a cap), so later mutations start from deeper valid inputs. Every execution runs under
 //! `catch_unwind`; a watchdog thread aborts the process (after saving the input) when one
 //! execution outlasts the hang limit. Same seed, same inputs.
+//!
+//! A crate of its own beside the library, as fuzz harnesses are: `cargo run --release -p
+//! swrc-fuzz -- --help` runs the long campaign, `cargo test -p swrc-fuzz` a short one.
+#![warn(missing_docs)]
 
-use crate::config::RunConfig;
-use crate::launch::ros_args::{read_params_file, split_ros_args_for};
-use crate::launch::schema::load_launch_file;
-use crate::recording::reader::{Recording, recover};
-use crate::recording::types::MessageType;
-use crate::recording::writer::Overwrite;
-use crate::wire::msgs::{
-    ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, RecorderStatus, Signal,
-    Time, to_cdr,
-};
-use crate::{Error, Result};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -26,6 +19,17 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+use swrc::config::RunConfig;
+use swrc::launch::ros_args::{read_params_file, split_ros_args_for};
+use swrc::launch::schema::load_launch_file;
+use swrc::recording::reader::{Recording, recover};
+use swrc::recording::types::MessageType;
+use swrc::recording::writer::Overwrite;
+use swrc::wire::msgs::{
+    ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, RecorderStatus, Signal,
+    Time, to_cdr,
+};
+use swrc::{Error, Result};
 
 /// What a fuzz target feeds its input to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
@@ -576,9 +580,9 @@ fn seeds(target: Target) -> Result<Vec<Vec<u8>>> {
             ]
         }
         Target::Launch => vec![
-            include_bytes!("../launch_configs/narma10.yaml").to_vec(),
-            include_bytes!("../launch_configs/lorenz_closed_loop.yaml").to_vec(),
-            include_bytes!("../launch_configs/throughput.yaml").to_vec(),
+            include_bytes!("../../launch_configs/narma10.yaml").to_vec(),
+            include_bytes!("../../launch_configs/lorenz_closed_loop.yaml").to_vec(),
+            include_bytes!("../../launch_configs/throughput.yaml").to_vec(),
             b"launch:\n- arg: {name: x, default: \"1\"}\n- group:\n    children:\n    - push_ros_namespace: {namespace: /a}\n    - node: {pkg: swrc, exec: spinwave_device, name: d, param: [{name: np, value: $(var x)}], remap: [{from: current, to: /c}]}\n"
                 .to_vec(),
         ],

@@ -1,12 +1,12 @@
 //! A few thousand seeded mutations per parser in CI: no panic, no hang (the harness's
 //! watchdog aborts on one), bounded memory. The long run is
-//! `cargo run --release --example fuzz -- --execs 1000000 --jobs 2` (README).
+//! `cargo run --release -p swrc-fuzz -- --execs 1000000 --jobs 2` (README).
 
 use std::time::Duration;
-use swrc::fuzz::{FuzzOptions, Target, run};
+use swrc_fuzz::{FuzzOptions, Target, run};
 
 fn fuzz(target: Target, execs: u64) {
-    let dir = swrc::fuzz::default_work_dir().join(target.name());
+    let dir = swrc_fuzz::default_work_dir().join(target.name());
     let opts = FuzzOptions {
         targets: vec![target],
         execs,

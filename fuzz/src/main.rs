@@ -1,7 +1,7 @@
-//! Seeded mutation fuzzing of swrc's input parsers (see `swrc::fuzz`).
+//! Seeded mutation fuzzing of swrc's input parsers (the harness is this crate's library).
 //!
 //! ```sh
-//! cargo run --release --example fuzz -- --execs 1000000 --jobs 2 --json
+//! cargo run --release -p swrc-fuzz -- --execs 1000000 --jobs 2 --json
 //! ```
 //! Exits 0 when no execution panicked, 1 when one did (the input is saved under
 //! `--work-dir`), 2 on bad arguments; a hang aborts the process after saving its input.
@@ -9,7 +9,7 @@
 use clap::Parser;
 use std::path::PathBuf;
 use std::time::Duration;
-use swrc::fuzz::{FuzzOptions, Target};
+use swrc_fuzz::{FuzzOptions, Target};
 
 #[derive(Parser)]
 #[command(about = "Seeded mutation fuzzing of swrc's parsers")]
@@ -61,7 +61,7 @@ fn main() {
         targets,
         execs: args.execs,
         seed: args.seed,
-        work_dir: args.work_dir.unwrap_or_else(swrc::fuzz::default_work_dir),
+        work_dir: args.work_dir.unwrap_or_else(swrc_fuzz::default_work_dir),
         hang_limit: Duration::from_secs_f64(args.hang_limit),
         jobs: args.jobs,
     };
@@ -71,14 +71,14 @@ fn main() {
             eprintln!("fuzz {}: {n} / {}", t.name(), args.execs);
         }
     };
-    let reports = match swrc::fuzz::run(&opts, &progress) {
+    let reports = match swrc_fuzz::run(&opts, &progress) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
             std::process::exit(2);
         }
     };
-    let peak_rss_mb = peak_rss_mb();
+    let peak_rss_mb = swrc::sys::peak_rss_bytes().map_or(f64::NAN, |b| b as f64 / 1048576.0);
     println!(
         "{:<9} {:>11} {:>11} {:>11} {:>7} {:>8} {:>12} {:>10}",
         "target", "execs", "accepted", "refused", "panics", "corpus", "slowest (s)", "execs/s"
@@ -111,13 +111,4 @@ fn main() {
     if reports.iter().any(|r| r.panics > 0) {
         std::process::exit(1);
     }
-}
-
-fn peak_rss_mb() -> f64 {
-    // SAFETY: getrusage only writes the struct it is given.
-    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) } != 0 {
-        return f64::NAN;
-    }
-    ru.ru_maxrss as f64 / 1024.0
 }
