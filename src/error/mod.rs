@@ -1,8 +1,12 @@
 //! The crate's one error type. Variants carry the field, the value and what is allowed,
 //! so that a message tells the user what to change.
 
+pub mod kernel;
+pub mod launch;
 pub mod recording;
 
+pub use kernel::KernelError;
+pub use launch::LaunchError;
 pub use recording::RecordingError;
 
 /// Errors returned by every fallible function of the crate.
@@ -82,6 +86,12 @@ pub enum Error {
     /// A recording that cannot be read or written as asked.
     #[error(transparent)]
     Recording(#[from] RecordingError),
+    /// A launch file, launch argument or `--ros-args` that cannot be used as given.
+    #[error(transparent)]
+    Launch(#[from] LaunchError),
+    /// A kernel file that cannot be read, written or used as asked.
+    #[error(transparent)]
+    Kernel(#[from] KernelError),
     /// A value that cannot be written or read as JSON.
     #[error("JSON: {0}")]
     Json(#[from] serde_json::Error),

@@ -29,28 +29,31 @@ enum Ev {
     Bool(bool),
 }
 
-fn tokenize(e: &str) -> Option<Vec<Tok>> {
+/// The tokens of `e`, each with the character it starts at; `Err` is where `e` stops being
+/// one of them.
+fn tokenize(e: &str) -> Result<Vec<(usize, Tok)>, usize> {
     let c: Vec<char> = e.chars().collect();
-    let mut toks: Vec<Tok> = Vec::new();
+    let mut toks: Vec<(usize, Tok)> = Vec::new();
     let mut i = 0;
     while i < c.len() {
-        let ch = c[i];
+        let (ch, start) = (c[i], i);
         let operand_expected = matches!(
             toks.last(),
-            None | Some(Tok::Op(_) | Tok::And | Tok::Or | Tok::Not | Tok::LParen)
+            None | Some((_, Tok::Op(_) | Tok::And | Tok::Or | Tok::Not | Tok::LParen))
         );
-        if ch.is_whitespace() {
+        let tok = if ch.is_whitespace() {
             i += 1;
+            continue;
         } else if ch == '(' {
-            toks.push(Tok::LParen);
             i += 1;
+            Tok::LParen
         } else if ch == ')' {
-            toks.push(Tok::RParen);
             i += 1;
+            Tok::RParen
         } else if ch == '\'' || ch == '"' {
-            let end = c[i + 1..].iter().position(|&q| q == ch)? + i + 1;
-            toks.push(Tok::Str(c[i + 1..end].iter().collect()));
+            let end = c[i + 1..].iter().position(|&q| q == ch).ok_or(i)? + i + 1;
             i = end + 1;
+            Tok::Str(c[start + 1..end].iter().collect())
         } else if ch.is_ascii_digit()
             || (ch == '.' && c.get(i + 1).is_some_and(char::is_ascii_digit))
             || (ch == '-'
@@ -58,7 +61,6 @@ fn tokenize(e: &str) -> Option<Vec<Tok>> {
                 && c.get(i + 1)
                     .is_some_and(|d| d.is_ascii_digit() || *d == '.'))
         {
-            let start = i;
             i += 1;
             while i < c.len()
                 && (c[i].is_ascii_alphanumeric()
@@ -68,21 +70,19 @@ fn tokenize(e: &str) -> Option<Vec<Tok>> {
                 i += 1;
             }
             let raw: String = c[start..i].iter().collect();
-            toks.push(Tok::Num(raw.parse().ok()?, raw));
+            Tok::Num(raw.parse().map_err(|_| start)?, raw)
         } else if ch.is_alphabetic() || ch == '_' {
-            let start = i;
             while i < c.len() && (c[i].is_alphanumeric() || c[i] == '_') {
                 i += 1;
             }
-            let word: String = c[start..i].iter().collect();
-            toks.push(match word.as_str() {
+            match c[start..i].iter().collect::<String>().as_str() {
                 "True" | "true" => Tok::Bool(true),
                 "False" | "false" => Tok::Bool(false),
                 "and" => Tok::And,
                 "or" => Tok::Or,
                 "not" => Tok::Not,
-                _ => return None,
-            });
+                _ => return Err(start),
+            }
         } else {
             let two: String = c[i..(i + 2).min(c.len())].iter().collect();
             let op = match two.as_str() {
@@ -93,24 +93,25 @@ fn tokenize(e: &str) -> Option<Vec<Tok>> {
                 _ => match ch {
                     '<' => "<",
                     '>' => ">",
-                    _ => return None,
+                    _ => return Err(start),
                 },
             };
             i += op.len();
-            toks.push(Tok::Op(op));
-        }
+            Tok::Op(op)
+        };
+        toks.push((start, tok));
     }
-    Some(toks)
+    Ok(toks)
 }
 
 struct ExprParser {
-    toks: Vec<Tok>,
+    toks: Vec<(usize, Tok)>,
     pos: usize,
 }
 
 impl ExprParser {
     fn peek(&self) -> Option<&Tok> {
-        self.toks.get(self.pos)
+        self.toks.get(self.pos).map(|(_, t)| t)
     }
 
     fn or(&mut self) -> Option<Ev> {
@@ -194,34 +195,34 @@ impl ExprParser {
                     v
                 })
             }
-            _ => None,
+            // Not an operand: evaluation stops at this token.
+            _ => {
+                self.pos -= 1;
+                None
+            }
         }
     }
 }
 
-/// Evaluates a `$(eval)` expression; `None` if it is outside the supported subset.
-pub(crate) fn eval_expr(expr: &str) -> Option<String> {
+/// Evaluates a `$(eval)` expression; `Err` is the character where evaluation stopped outside
+/// the supported subset (the expression's length when that is at its end).
+pub(crate) fn eval_expr(expr: &str) -> Result<String, usize> {
     let toks = tokenize(expr)?;
-    if toks.is_empty() {
-        return None;
-    }
-    let nesting = toks
+    let mut nesting = toks
         .iter()
-        .filter(|t| matches!(t, Tok::LParen | Tok::Not))
-        .count();
-    if nesting > MAX_SUBST_DEPTH {
-        return None;
+        .filter(|(_, t)| matches!(t, Tok::LParen | Tok::Not));
+    if let Some((at, _)) = nesting.nth(MAX_SUBST_DEPTH) {
+        return Err(*at);
     }
-    let mut p = ExprParser { toks, pos: 0 };
-    let v = p.or()?;
-    if p.pos != p.toks.len() {
-        return None;
+    let (mut p, end) = (ExprParser { toks, pos: 0 }, expr.chars().count());
+    match p.or() {
+        Some(v) if p.pos == p.toks.len() => Ok(match v {
+            Ev::Bool(b) => bool_text(b),
+            Ev::Num(_, raw) => raw,
+            Ev::Str(s) => s,
+        }),
+        _ => Err(p.toks.get(p.pos).map_or(end, |(at, _)| *at)),
     }
-    Some(match v {
-        Ev::Bool(b) => bool_text(b),
-        Ev::Num(_, raw) => raw,
-        Ev::Str(s) => s,
-    })
 }
 #[cfg(test)]
 mod tests {
@@ -243,18 +244,18 @@ mod tests {
             ("false", "false"),
         ];
         for (e, want) in cases {
-            assert_eq!(eval_expr(e).as_deref(), Some(want), "{e}");
+            assert_eq!(eval_expr(e).as_deref(), Ok(want), "{e}");
         }
-        for e in [
-            "",
-            "1 +",
-            "x",
-            "(1 == 1",
-            "1 == 1 == 1",
-            "'a' and True",
-            "1 2",
+        for (e, at) in [
+            ("", 0),
+            ("1 +", 2),
+            ("x", 0),
+            ("(1 == 1", 7),
+            ("1 == 1 == 1", 7),
+            ("'a' and True", 12),
+            ("1 2", 2),
         ] {
-            assert_eq!(eval_expr(e), None, "{e}");
+            assert_eq!(eval_expr(e), Err(at), "{e}");
         }
     }
 }

@@ -6,6 +6,7 @@
 //! SIGINT (then SIGKILL after a grace period) and its last stdout line, the result, is
 //! printed last.
 
+use crate::error::launch::LaunchError;
 use crate::launch::schema::{LaunchPlan, NodeLaunch, load_launch_file};
 use crate::{Error, Result};
 use std::io::{BufRead, BufReader};
@@ -19,11 +20,11 @@ pub fn parse_override(s: &str) -> Result<(String, String)> {
         Some((name, value)) if !name.is_empty() && !name.contains(char::is_whitespace) => {
             Ok((name.to_string(), value.to_string()))
         }
-        _ => Err(Error::invalid(
-            "launch argument",
-            format!("'{s}'"),
-            "NAME:=VALUE with a non-empty NAME without spaces",
-        )),
+        _ => {
+            let allowed = "NAME:=VALUE with a non-empty NAME without spaces".to_string();
+            let arg = s.to_string();
+            Err(LaunchError::Argument { arg, allowed }.into())
+        }
     }
 }
 
@@ -228,7 +229,7 @@ extern "C" fn on_signal(_: i32) {
 /// A node that cannot be started (the ones already started are stopped).
 pub fn run_plan(plan: &LaunchPlan) -> Result<LaunchOutcome> {
     if plan.nodes.is_empty() {
-        return Err(Error::format("launch file", "it starts no node"));
+        return Err(LaunchError::NoNodes.into());
     }
     // SAFETY: the handler only stores to an atomic.
     unsafe {

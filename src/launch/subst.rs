@@ -6,6 +6,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use crate::error::launch::{Input, LaunchError};
 use crate::launch::expr::{MAX_SUBST_DEPTH, bool_text, eval_expr};
 
 /// The process environment as substitutions read it (a stand-in in tests).
@@ -21,8 +22,23 @@ pub(crate) struct Context<'a> {
     pub env: EnvLookup<'a>,
     /// The file's directory (`$(dirname)`).
     pub dir: &'a Path,
-    /// The file's path (`$(filename)`); `None` for launch text.
-    pub file: Option<&'a Path>,
+    /// The file (`$(filename)`, and errors).
+    pub file: &'a Input,
+    /// Where in the file the text is, for errors.
+    pub loc: &'a str,
+}
+
+impl Context<'_> {
+    /// A [`LaunchError::Substitution`]: `sub` cannot be evaluated, for the reason `detail`.
+    fn error(&self, sub: String, detail: String) -> LaunchError {
+        let (file, loc) = (self.file.clone(), self.loc.to_string());
+        LaunchError::Substitution {
+            file,
+            loc,
+            sub,
+            detail,
+        }
+    }
 }
 
 const SUBSTITUTIONS: &str = "var, env, dirname, filename, anon, not, and, or, any, all, equals, \
@@ -36,7 +52,10 @@ enum Part {
     Sub(String, Vec<Vec<Part>>),
 }
 
-fn parse_template(text: &str) -> std::result::Result<Vec<Part>, String> {
+/// A parse result; `Err` is the character where the template stops parsing, and why.
+type Parsed<T> = std::result::Result<T, (usize, String)>;
+
+fn parse_template(text: &str) -> Parsed<Vec<Part>> {
     let chars: Vec<char> = text.chars().collect();
     let mut parts = Vec::new();
     let mut buf = String::new();
@@ -61,9 +80,10 @@ fn parse_template(text: &str) -> std::result::Result<Vec<Part>, String> {
 }
 
 /// Parses a substitution whose `$(` ends just before `i`; returns it and the index after `)`.
-fn parse_sub(c: &[char], mut i: usize, depth: usize) -> std::result::Result<(Part, usize), String> {
+fn parse_sub(c: &[char], mut i: usize, depth: usize) -> Parsed<(Part, usize)> {
     if depth > MAX_SUBST_DEPTH {
-        return Err(format!("substitutions nest deeper than {MAX_SUBST_DEPTH}"));
+        let why = format!("substitutions nest deeper than {MAX_SUBST_DEPTH}");
+        return Err((i, why));
     }
     while i < c.len() && c[i].is_whitespace() {
         i += 1;
@@ -74,7 +94,7 @@ fn parse_sub(c: &[char], mut i: usize, depth: usize) -> std::result::Result<(Par
         i += 1;
     }
     if name.is_empty() {
-        return Err("expected a substitution name after '$('".to_string());
+        return Err((i, "expected a substitution name after '$('".to_string()));
     }
     let mut args = Vec::new();
     loop {
@@ -83,13 +103,11 @@ fn parse_sub(c: &[char], mut i: usize, depth: usize) -> std::result::Result<(Par
             i += 1;
         }
         match c.get(i) {
-            None => return Err(format!("unclosed '$({name}': missing ')'")),
+            None => return Err((i, format!("unclosed '$({name}': missing ')'"))),
             Some(')') => return Ok((Part::Sub(name, args), i + 1)),
             Some(_) if i == start => {
-                return Err(format!(
-                    "expected a space or ')' after '$({name}', got '{}'",
-                    c[i]
-                ));
+                let why = format!("expected a space or ')' after '$({name}', got '{}'", c[i]);
+                return Err((i, why));
             }
             Some(_) => {
                 let (arg, next) = parse_arg(c, i, depth)?;
@@ -100,11 +118,7 @@ fn parse_sub(c: &[char], mut i: usize, depth: usize) -> std::result::Result<(Par
     }
 }
 
-fn parse_arg(
-    c: &[char],
-    mut i: usize,
-    depth: usize,
-) -> std::result::Result<(Vec<Part>, usize), String> {
+fn parse_arg(c: &[char], mut i: usize, depth: usize) -> Parsed<(Vec<Part>, usize)> {
     let mut parts = Vec::new();
     let mut buf = String::new();
     let flush = |buf: &mut String, parts: &mut Vec<Part>| {
@@ -128,7 +142,9 @@ fn parse_arg(
             i += 1;
             loop {
                 match c.get(i) {
-                    None => return Err(format!("unclosed {ch} quote in a substitution argument")),
+                    None => {
+                        return Err((i, format!("unclosed {ch} quote in a substitution argument")));
+                    }
                     Some(&q) if q == ch => {
                         i += 1;
                         break;
@@ -158,16 +174,25 @@ fn parse_arg(
 static ANON_COUNTER: AtomicUsize = AtomicUsize::new(0);
 
 /// Expands every `$(…)` in `text`. `anon` holds the `$(anon)` names given so far in this
-/// launch. `Err` is the message; the caller says where `text` is.
+/// launch.
 pub(crate) fn expand(
     text: &str,
     cx: &Context<'_>,
     anon: &mut HashMap<String, String>,
-) -> std::result::Result<String, String> {
+) -> crate::Result<String> {
     if !text.contains("$(") {
         return Ok(text.to_string());
     }
-    let parts = parse_template(text).map_err(|d| format!("substitution in '{text}': {d}"))?;
+    let parts = parse_template(text).map_err(|(at, detail)| {
+        let (file, loc, text) = (cx.file.clone(), cx.loc.to_string(), text.to_string());
+        LaunchError::Template {
+            file,
+            loc,
+            text,
+            at,
+            detail,
+        }
+    })?;
     let mut out = String::new();
     for p in &parts {
         out.push_str(&eval_part(cx, anon, p)?);
@@ -179,7 +204,7 @@ fn eval_part(
     cx: &Context<'_>,
     anon: &mut HashMap<String, String>,
     p: &Part,
-) -> std::result::Result<String, String> {
+) -> std::result::Result<String, LaunchError> {
     let (name, args) = match p {
         Part::Text(t) => return Ok(t.clone()),
         Part::Sub(name, args) => (name, args),
@@ -196,7 +221,7 @@ fn eval_part(
         "$({name}{})",
         vals.iter().map(|v| format!(" {v}")).collect::<String>()
     );
-    let err = |d: String| format!("{shown}: {d}");
+    let err = |detail: String| cx.error(shown.clone(), detail);
     let count = |lo: usize, hi: usize| {
         if vals.len() < lo || vals.len() > hi {
             let want = if lo == hi {
@@ -259,8 +284,8 @@ fn eval_part(
         "filename" => {
             count(0, 0)?;
             match cx.file {
-                Some(p) => Ok(p.display().to_string()),
-                None => Err(err(
+                Input::LaunchFile(p) => Ok(p.display().to_string()),
+                _ => Err(err(
                     "only available in a launch file, not launch text".to_string()
                 )),
             }
@@ -304,11 +329,14 @@ fn eval_part(
         "eval" => {
             count(1, usize::MAX)?;
             let expr = vals.join(" ");
-            eval_expr(&expr).ok_or_else(|| {
-                format!(
-                    "eval not supported: '{expr}' (allowed: literals, comparisons ==, !=, \
-                     <, <=, >, >= and and/or/not)"
-                )
+            eval_expr(&expr).map_err(|at| {
+                let (file, loc) = (cx.file.clone(), cx.loc.to_string());
+                LaunchError::Expression {
+                    file,
+                    loc,
+                    expr,
+                    at,
+                }
             })
         }
         "find-pkg-share" => {

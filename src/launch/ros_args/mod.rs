@@ -32,6 +32,7 @@ pub use params_file::read_params_file;
 pub use value::{ParamValue, parse_param_value};
 pub(crate) use value::{homogeneous, param_from_yaml, parse_value_text, yaml_kind, yaml_text};
 
+use crate::error::launch::LaunchError;
 use crate::{Error, Result};
 
 /// The ROS 2 arguments of one process, as parsed by [`split_ros_args`].
@@ -89,24 +90,31 @@ enum Remap<'a> {
     Topic(&'a str, &'a str),
 }
 
+/// A [`LaunchError::RosArgs`]: `flag`'s argument (`None`: argv ends) is not what it allows.
+fn malformed(flag: &str, arg: Option<&str>, allowed: &str) -> Error {
+    let (flag, arg, allowed) = (flag.to_string(), arg.map(str::to_string), allowed.into());
+    LaunchError::RosArgs { flag, arg, allowed }.into()
+}
+
+/// A [`LaunchError::RosArgsRule`]: `flag rule` is not valid, for the reason `detail`.
+fn bad_rule(flag: &str, rule: &str, detail: impl std::fmt::Display) -> Error {
+    let (flag, rule, detail) = (flag.to_string(), rule.to_string(), detail.to_string());
+    LaunchError::RosArgsRule { flag, rule, detail }.into()
+}
+
 fn parse_remap(rule: &str) -> Result<Remap<'_>> {
     let Some((lhs, rhs)) = rule.split_once(":=") else {
-        return Err(Error::invalid(
-            "--ros-args -r",
-            format!("'{rule}'"),
+        return Err(malformed(
+            "-r",
+            Some(rule),
             "from:=to, __node:=NAME or __ns:=/NAMESPACE (optionally prefixed by NODE:)",
         ));
     };
     let (node, key) = node_prefix(lhs);
     if let Some(n) = node {
-        validate_node_name(n).map_err(|e| {
-            Error::format(
-                &format!("--ros-args -r {rule}"),
-                format!("node prefix: {e}"),
-            )
-        })?;
+        validate_node_name(n).map_err(|e| bad_rule("-r", rule, format!("node prefix: {e}")))?;
     }
-    let context = |e: Error| Error::format(&format!("--ros-args -r {rule}"), e);
+    let context = |e: Error| bad_rule("-r", rule, e);
     match key {
         "__node" | "__name" => {
             validate_node_name(rhs).map_err(context)?;
@@ -162,24 +170,17 @@ pub fn split_ros_args_for(
             // A repeated marker inside a section changes nothing.
         } else if VALUE_FLAGS.contains(&a) {
             let Some(v) = argv.get(i + 1) else {
-                return Err(Error::invalid(
-                    &format!("--ros-args {a}"),
-                    "(nothing: argv ends)",
-                    "a value after the flag",
-                ));
+                return Err(malformed(a, None, "a value after the flag"));
             };
             items.push((a, v.as_str()));
             i += 1;
         } else if !BARE_FLAGS.contains(&a) {
-            let allowed: Vec<&str> = VALUE_FLAGS.iter().chain(BARE_FLAGS).copied().collect();
-            return Err(Error::invalid(
-                "--ros-args argument",
-                format!("'{a}'"),
-                &format!(
-                    "one of {} (or -- to end the ROS arguments)",
-                    allowed.join(", ")
-                ),
-            ));
+            let flags: Vec<&str> = VALUE_FLAGS.iter().chain(BARE_FLAGS).copied().collect();
+            let allowed = format!(
+                "one of {} (or -- to end the ROS arguments)",
+                flags.join(", ")
+            );
+            return Err(malformed("argument", Some(a), &allowed));
         }
         i += 1;
     }
@@ -208,8 +209,9 @@ pub fn split_ros_args_for(
     }
     let ns = match &ros.namespace {
         Some(ns) => ns.clone(),
-        None => default_namespace(default_ns)
-            .map_err(|e| Error::format("default namespace of the node", e))?,
+        None => {
+            default_namespace(default_ns).map_err(|e| LaunchError::DefaultNamespace(e.into()))?
+        }
     };
     let name = ros.node_name.as_deref().unwrap_or(default_name);
     let fqn = join_name(&ns, name);
@@ -218,17 +220,12 @@ pub fn split_ros_args_for(
         match flag {
             "-p" | "--param" => {
                 let Some((lhs, text)) = value.split_once(":=") else {
-                    return Err(Error::invalid(
-                        "--ros-args -p",
-                        format!("'{value}'"),
-                        "name:=value (optionally prefixed by NODE:)",
-                    ));
+                    let allowed = "name:=value (optionally prefixed by NODE:)";
+                    return Err(malformed("-p", Some(value), allowed));
                 };
                 let (node, pname) = node_prefix(lhs);
-                validate_param_name(pname)
-                    .map_err(|d| Error::format(&format!("--ros-args -p {value}"), d))?;
-                let v = parse_value_text(text)
-                    .map_err(|d| Error::format(&format!("--ros-args -p {value}"), d))?;
+                validate_param_name(pname).map_err(|d| bad_rule("-p", value, d))?;
+                let v = parse_value_text(text).map_err(|d| bad_rule("-p", value, d))?;
                 let matches = node.is_none_or(|n| {
                     (!default_name.is_empty() && n == default_name)
                         || ros.node_name.as_deref() == Some(n)
@@ -245,17 +242,16 @@ pub fn split_ros_args_for(
             "--log-level" => {
                 let level = value.rsplit_once(":=").map_or(value, |(_, l)| l);
                 if !LOG_LEVELS.contains(&level.to_ascii_lowercase().as_str()) {
-                    return Err(Error::invalid(
-                        "--ros-args --log-level",
-                        format!("'{value}'"),
+                    return Err(malformed(
+                        "--log-level",
+                        Some(value),
                         "[LOGGER:=]LEVEL with LEVEL one of debug, info, warn, error, fatal, unset",
                     ));
                 }
                 ros.log_level = Some(value.to_string());
             }
             "-e" | "--enclave" => {
-                validate_namespace(value)
-                    .map_err(|e| Error::format(&format!("--ros-args {flag} {value}"), e))?;
+                validate_namespace(value).map_err(|e| bad_rule(flag, value, e))?;
                 ros.enclave = Some(value.to_string());
             }
             _ => {}

@@ -1,22 +1,23 @@
 // The ROS 2 name rules (rcl/rmw validation and expansion) have no Rust implementation.
 //! ROS 2 names: topic, node, namespace and parameter name validation and expansion.
 
-use crate::{Error, Result};
+use crate::Result;
+use crate::error::launch::LaunchError;
 
 const NAME_RULE: &str = "a ROS 2 name: tokens of letters, digits and '_' separated by '/', no \
                          token starting with a digit, no '__', no trailing '/', '~' only as a \
                          leading '~/'";
 
+/// A [`LaunchError::Name`]: `name`, a `kind` of name, breaks `rule`.
+fn bad_name<T>(kind: &'static str, name: &str, rule: String) -> Result<T> {
+    let name = name.to_string();
+    Err(LaunchError::Name { kind, name, rule }.into())
+}
+
 /// Validates a ROS 2 topic name, relative (`current`), absolute (`/spinwave/current`) or
 /// private (`~/state`). Substitutions such as `{node}` are not supported.
 pub fn validate_topic_name(name: &str) -> Result<()> {
-    let bad = |reason: &str| {
-        Err(Error::invalid(
-            "topic name",
-            format!("'{name}'"),
-            &format!("{NAME_RULE} ({reason})"),
-        ))
-    };
+    let bad = |reason: &str| bad_name("topic name", name, format!("{NAME_RULE} ({reason})"));
     if name.is_empty() {
         return bad("it is empty");
     }
@@ -60,11 +61,8 @@ pub fn validate_node_name(name: &str) -> Result<()> {
     if ok {
         Ok(())
     } else {
-        Err(Error::invalid(
-            "node name",
-            format!("'{name}'"),
-            "1 to 255 letters, digits and '_', not starting with a digit",
-        ))
+        let rule = "1 to 255 letters, digits and '_', not starting with a digit";
+        bad_name("node name", name, rule.to_string())
     }
 }
 
@@ -72,23 +70,17 @@ pub fn validate_node_name(name: &str) -> Result<()> {
 /// the root stays `/`).
 pub fn validate_namespace(ns: &str) -> Result<String> {
     if !ns.starts_with('/') {
-        return Err(Error::invalid(
-            "namespace",
-            format!("'{ns}'"),
-            "an absolute namespace starting with '/', e.g. /spinwave",
-        ));
+        let rule = "an absolute namespace starting with '/', e.g. /spinwave";
+        return bad_name("namespace", ns, rule.to_string());
     }
     let trimmed = ns.trim_end_matches('/');
     if trimmed.is_empty() {
         return Ok("/".to_string());
     }
-    validate_topic_name(trimmed).map_err(|_| {
-        Error::invalid(
-            "namespace",
-            format!("'{ns}'"),
-            &format!("an absolute namespace, {NAME_RULE}"),
-        )
-    })?;
+    if validate_topic_name(trimmed).is_err() {
+        let rule = format!("an absolute namespace, {NAME_RULE}");
+        return bad_name("namespace", ns, rule);
+    }
     Ok(trimmed.to_string())
 }
 

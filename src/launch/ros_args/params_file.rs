@@ -7,6 +7,7 @@ use serde_norway::Value;
 
 use super::names::{join_name, validate_param_name};
 use super::value::{ParamValue, param_from_yaml, yaml_kind, yaml_text};
+use crate::error::launch::{Input, LaunchError};
 use crate::{Error, Result};
 
 /// Whether a params file node key matches the node's fully qualified name: the exact FQN, the
@@ -36,23 +37,21 @@ fn node_key_matches(key: &str, fqn: &str) -> bool {
 /// `/**`, `/**/name` or another `*`/`**` pattern; nested keys (`/spinwave: {device: {...}}`)
 /// compose a name. Nested parameter maps flatten to dotted names (`solver.dt`).
 pub fn read_params_file(path: &Path, node_fqn: &str) -> Result<Vec<(String, ParamValue)>> {
-    let what = format!("params file {}", path.display());
     let text =
         crate::input_file::read_text(path, "params file", crate::input_file::MAX_TEXT_FILE_BYTES)?;
     let root: Value = serde_norway::from_str(&text)
-        .map_err(|e| Error::format(&what, format!("not valid YAML: {e}")))?;
+        .map_err(|e| LaunchError::yaml(Input::ParamsFile(path.to_path_buf()), &e))?;
     let mut out = Vec::new();
     match &root {
         Value::Null => {}
         Value::Mapping(m) => {
             for (k, v) in m {
-                let key = key_str(k).map_err(|d| Error::format(&what, d))?;
-                node_entry(&what, key, v, node_fqn, &mut out)?;
+                node_entry(path, key_str(path, k)?, v, node_fqn, &mut out)?;
             }
         }
         other => {
-            return Err(Error::format(
-                &what,
+            return Err(bad(
+                path,
                 format!(
                     "the root must be a map {{NODE: {{ros__parameters: {{...}}}}}}, got {}",
                     yaml_kind(other)
@@ -63,21 +62,28 @@ pub fn read_params_file(path: &Path, node_fqn: &str) -> Result<Vec<(String, Para
     Ok(out)
 }
 
-fn key_str(k: &Value) -> std::result::Result<&str, String> {
+/// A [`LaunchError::Schema`] for the params file `path`.
+fn bad(path: &Path, detail: impl std::fmt::Display) -> Error {
+    let file = Input::ParamsFile(path.into());
+    let (loc, detail) = (String::new(), detail.to_string());
+    LaunchError::Schema { file, loc, detail }.into()
+}
+
+fn key_str<'v>(path: &Path, k: &'v Value) -> Result<&'v str> {
     k.as_str()
-        .ok_or_else(|| format!("keys must be strings, got {}", yaml_text(k)))
+        .ok_or_else(|| bad(path, format!("keys must be strings, got {}", yaml_text(k))))
 }
 
 fn node_entry(
-    what: &str,
+    path: &Path,
     node: &str,
     v: &Value,
     fqn: &str,
     out: &mut Vec<(String, ParamValue)>,
 ) -> Result<()> {
     let Value::Mapping(m) = v else {
-        return Err(Error::format(
-            what,
+        return Err(bad(
+            path,
             format!(
                 "node entry '{node}' = {}: expected a map holding ros__parameters",
                 yaml_text(v)
@@ -86,8 +92,8 @@ fn node_entry(
     };
     if let Some(params) = m.get("ros__parameters") {
         if let Some(other) = m.keys().find(|k| k.as_str() != Some("ros__parameters")) {
-            return Err(Error::format(
-                what,
+            return Err(bad(
+                path,
                 format!(
                     "node entry '{node}' has key '{}' next to ros__parameters (allowed: \
                      ros__parameters only)",
@@ -100,9 +106,9 @@ fn node_entry(
         }
         return match params {
             Value::Null => Ok(()),
-            Value::Mapping(pm) => flatten(what, node, "", pm, out),
-            other => Err(Error::format(
-                what,
+            Value::Mapping(pm) => flatten(path, node, "", pm, out),
+            other => Err(bad(
+                path,
                 format!(
                     "'{node}.ros__parameters' = {}: expected a map of parameters",
                     yaml_text(other)
@@ -111,30 +117,27 @@ fn node_entry(
         };
     }
     for (k, sub) in m {
-        let key = key_str(k).map_err(|d| Error::format(what, d))?;
-        node_entry(what, &join_name(node, key), sub, fqn, out)?;
+        node_entry(path, &join_name(node, key_str(path, k)?), sub, fqn, out)?;
     }
     Ok(())
 }
 
 fn flatten(
-    what: &str,
+    path: &Path,
     node: &str,
     prefix: &str,
     m: &serde_norway::Mapping,
     out: &mut Vec<(String, ParamValue)>,
 ) -> Result<()> {
     for (k, v) in m {
-        let key = key_str(k).map_err(|d| Error::format(what, d))?;
-        let name = format!("{prefix}{key}");
-        validate_param_name(&name)
-            .map_err(|d| Error::format(what, format!("node '{node}': {d}")))?;
+        let name = format!("{prefix}{}", key_str(path, k)?);
+        validate_param_name(&name).map_err(|d| bad(path, format!("node '{node}': {d}")))?;
         match v {
-            Value::Mapping(sub) => flatten(what, node, &format!("{name}."), sub, out)?,
+            Value::Mapping(sub) => flatten(path, node, &format!("{name}."), sub, out)?,
             other => {
                 let value = param_from_yaml(other).map_err(|d| {
-                    Error::format(
-                        what,
+                    bad(
+                        path,
                         format!(
                             "node '{node}' parameter '{name}' = {}: {d}",
                             yaml_text(other)

@@ -4,7 +4,8 @@
 
 use serde_norway::Value;
 
-use crate::{Error, Result};
+use crate::Result;
+use crate::error::launch::LaunchError;
 
 /// A ROS 2 parameter value, typed the way rcl types YAML: `5` is an integer, `5.0` and `1e-9`
 /// are doubles, `[1, 2]` is an integer array, a quoted scalar is always a string.
@@ -432,7 +433,10 @@ pub(crate) fn parse_value_text(text: &str) -> std::result::Result<ParamValue, St
 /// Parses a parameter value written as YAML (the `value` of `-p name:=value`): a scalar or a
 /// flat, single-typed list. `name` is only used to name the parameter in the error.
 pub fn parse_param_value(name: &str, text: &str) -> Result<ParamValue> {
-    parse_value_text(text).map_err(|d| Error::format(&format!("parameter {name} = {text}"), d))
+    parse_value_text(text).map_err(|detail| {
+        let (name, text) = (name.to_string(), text.to_string());
+        LaunchError::ParamText { name, text, detail }.into()
+    })
 }
 
 /// Converts a value that YAML has already typed (params files, launch files).

@@ -32,6 +32,7 @@ use std::path::{Path, PathBuf};
 
 use serde_norway::{Mapping, Value};
 
+use crate::error::launch::{Input, LaunchError};
 use crate::launch::ros_args::{ParamValue, join_name, validate_namespace, yaml_kind, yaml_text};
 use crate::launch::subst::{self, EnvLookup, parse_bool};
 use crate::{Error, Result};
@@ -140,16 +141,12 @@ fn parse_impl(
     env: EnvLookup<'_>,
 ) -> Result<LaunchPlan> {
     let file = FileCtx {
-        path: path.map(Path::to_path_buf),
+        input: path.map_or(Input::LaunchText, |p| Input::LaunchFile(p.to_path_buf())),
         dir: base_dir.to_path_buf(),
-        label: match path {
-            Some(p) => format!("launch file {}", p.display()),
-            None => "launch text".to_string(),
-        },
         depth: 0,
     };
-    let root: Value = serde_norway::from_str(text)
-        .map_err(|e| Error::format(&file.label, format!("not valid YAML: {e}")))?;
+    let root: Value =
+        serde_norway::from_str(text).map_err(|e| LaunchError::yaml(file.input.clone(), &e))?;
     let list = root_list(&file, &root)?;
     let mut declared = BTreeSet::new();
     prescan_args(list, &mut declared);
@@ -157,11 +154,9 @@ fn parse_impl(
     let mut scope = Scope::default();
     for (name, value) in overrides {
         if name.is_empty() {
-            return Err(Error::invalid(
-                "launch argument",
-                format!("':={value}'"),
-                "NAME:=VALUE with a non-empty NAME",
-            ));
+            let arg = format!(":={value}");
+            let allowed = "NAME:=VALUE with a non-empty NAME".to_string();
+            return Err(LaunchError::Argument { arg, allowed }.into());
         }
         scope.vars.insert(name.clone(), value.clone());
     }
@@ -178,15 +173,13 @@ fn parse_impl(
     for (name, value) in overrides {
         if !declared.contains(name) {
             let names: Vec<&str> = declared.iter().map(String::as_str).collect();
-            return Err(Error::invalid(
-                "launch argument",
-                format!("'{name}:={value}'"),
-                &if names.is_empty() {
-                    "no arguments: the launch file declares no arg".to_string()
-                } else {
-                    format!("one of the declared arguments: {}", names.join(", "))
-                },
-            ));
+            let allowed = if names.is_empty() {
+                "no arguments: the launch file declares no arg".to_string()
+            } else {
+                format!("one of the declared arguments: {}", names.join(", "))
+            };
+            let arg = format!("{name}:={value}");
+            return Err(LaunchError::Argument { arg, allowed }.into());
         }
     }
     Ok(LaunchPlan {
@@ -199,8 +192,8 @@ fn root_list<'v>(file: &FileCtx, root: &'v Value) -> Result<&'v Value> {
     let shape = "the root must be a map with exactly one key, launch:, holding a list of entities";
     let Value::Mapping(m) = root else {
         // The kind only: the text of a file that is not a launch file is not echoed.
-        return Err(Error::format(
-            &file.label,
+        return Err(file.err(
+            "",
             format!("line 1, column 1: {shape}; got {}", yaml_kind(root)),
         ));
     };
@@ -211,10 +204,7 @@ fn root_list<'v>(file: &FileCtx, root: &'v Value) -> Result<&'v Value> {
     }
     match m.get("launch") {
         Some(list) if m.len() == 1 => Ok(list),
-        _ => Err(Error::format(
-            &file.label,
-            format!("{shape}; got keys [{}]", keys.join(", ")),
-        )),
+        _ => Err(file.err("", format!("{shape}; got keys [{}]", keys.join(", ")))),
     }
 }
 
@@ -247,10 +237,30 @@ fn prescan_args(list: &Value, out: &mut BTreeSet<String>) {
 
 /// The file being evaluated.
 struct FileCtx {
-    path: Option<PathBuf>,
+    input: Input,
     dir: PathBuf,
-    label: String,
     depth: usize,
+}
+
+impl FileCtx {
+    /// A [`LaunchError::Schema`] at `loc` of this file.
+    fn err(&self, loc: &str, detail: impl Display) -> Error {
+        let (file, loc, detail) = (self.input.clone(), loc.to_string(), detail.to_string());
+        LaunchError::Schema { file, loc, detail }.into()
+    }
+
+    /// A [`LaunchError::Value`]: `key` of the entity at `loc` is `value`.
+    fn invalid(&self, loc: &str, key: &'static str, value: String, allowed: &'static str) -> Error {
+        let (file, loc) = (self.input.clone(), loc.to_string());
+        LaunchError::Value {
+            file,
+            loc,
+            key,
+            value,
+            allowed,
+        }
+        .into()
+    }
 }
 
 /// What a `group` scopes: launch configurations and the ROS state of launch_ros.
@@ -339,22 +349,16 @@ const PARAM_TYPES: &[&str] = &[
     "list_of_float",
 ];
 
-fn ferr(file: &FileCtx, loc: &str, detail: impl Display) -> Error {
-    Error::format(&format!("{}: {loc}", file.label), detail)
-}
-
 fn check_keys(file: &FileCtx, loc: &str, what: &str, m: &Mapping, allowed: &[&str]) -> Result<()> {
     for k in m.keys() {
         let Some(k) = k.as_str() else {
-            return Err(ferr(
-                file,
+            return Err(file.err(
                 loc,
                 format!("{what} keys must be strings, got {}", yaml_text(k)),
             ));
         };
         if !allowed.contains(&k) && k != "if" && k != "unless" {
-            return Err(ferr(
-                file,
+            return Err(file.err(
                 loc,
                 format!(
                     "unknown key '{k}' in {what} (allowed: {}, if, unless)",
@@ -378,8 +382,7 @@ fn check_item_keys(
         match k.as_str() {
             Some(k) if allowed.contains(&k) => {}
             _ => {
-                return Err(ferr(
-                    file,
+                return Err(file.err(
                     loc,
                     format!(
                         "unknown key '{}' in {what} (allowed: {})",
@@ -405,8 +408,7 @@ fn list_of_maps<'v>(
         Value::Sequence(items) => items,
         Value::Null => return Ok(Vec::new()),
         other => {
-            return Err(ferr(
-                file,
+            return Err(file.err(
                 loc,
                 format!(
                     "key '{key}' = {} must be a list of maps ({})",
@@ -420,8 +422,7 @@ fn list_of_maps<'v>(
     for (i, item) in items.iter().enumerate() {
         let iloc = format!("{loc}.{key}[{i}]");
         let Value::Mapping(m) = item else {
-            return Err(ferr(
-                file,
+            return Err(file.err(
                 &iloc,
                 format!(
                     "each '{key}' entry must be a map ({}), got {}",
@@ -460,8 +461,7 @@ impl Loader<'_> {
             Value::Sequence(items) => items,
             Value::Null => return Ok(()),
             other => {
-                return Err(ferr(
-                    f,
+                return Err(f.err(
                     loc,
                     format!("must be a list of entities, got {}", yaml_text(other)),
                 ));
@@ -471,19 +471,18 @@ impl Loader<'_> {
             let iloc = format!("{loc}[{i}]");
             let one = "each entity must be a map with exactly one key, the entity type";
             let Value::Mapping(m) = item else {
-                return Err(ferr(f, &iloc, format!("{one}; got {}", yaml_text(item))));
+                return Err(f.err(&iloc, format!("{one}; got {}", yaml_text(item))));
             };
             let mut entries = m.iter();
             let (Some((k, body)), None) = (entries.next(), entries.next()) else {
                 let keys: Vec<String> = m.keys().map(yaml_text).collect();
-                return Err(ferr(
-                    f,
+                return Err(f.err(
                     &iloc,
                     format!("{one}; got {} keys [{}]", m.len(), keys.join(", ")),
                 ));
             };
             let Some(kind) = k.as_str() else {
-                return Err(ferr(f, &iloc, format!("{one}; got key {}", yaml_text(k))));
+                return Err(f.err(&iloc, format!("{one}; got key {}", yaml_text(k))));
             };
             let loc = format!("{iloc}.{kind}");
             let empty = Mapping::new();
@@ -491,8 +490,7 @@ impl Loader<'_> {
                 Value::Mapping(b) => b,
                 Value::Null => &empty,
                 other => {
-                    return Err(ferr(
-                        f,
+                    return Err(f.err(
                         &loc,
                         format!(
                             "the body of '{kind}' must be a map, got {}",
@@ -511,8 +509,7 @@ impl Loader<'_> {
                 "log" => LOG_KEYS,
                 "include" => INCLUDE_KEYS,
                 other => {
-                    return Err(ferr(
-                        f,
+                    return Err(f.err(
                         &iloc,
                         format!(
                             "unknown entity '{other}' (allowed: {})",
@@ -534,8 +531,7 @@ impl Loader<'_> {
                 }
                 "node" => {
                     if self.nodes.len() >= MAX_NODES {
-                        return Err(ferr(
-                            f,
+                        return Err(f.err(
                             &loc,
                             format!("expected at most {MAX_NODES} nodes in one launch"),
                         ));
@@ -556,11 +552,7 @@ impl Loader<'_> {
                 "set_parameter" => {
                     let name = self.param_name(f, s, &loc, body)?;
                     let Some(v) = body.get("value") else {
-                        return Err(ferr(
-                            f,
-                            &loc,
-                            "missing required key 'value' in set_parameter",
-                        ));
+                        return Err(f.err(&loc, "missing required key 'value' in set_parameter"));
                     };
                     let value = self.param_value(f, s, &loc, &name, v, None)?;
                     s.params.push((name, value));
@@ -582,8 +574,7 @@ impl Loader<'_> {
 
     fn condition(&mut self, f: &FileCtx, s: &Scope, loc: &str, body: &Mapping) -> Result<bool> {
         match (body.get("if"), body.get("unless")) {
-            (Some(a), Some(b)) => Err(ferr(
-                f,
+            (Some(a), Some(b)) => Err(f.err(
                 loc,
                 format!(
                     "both 'if' ({}) and 'unless' ({}) given (allowed: one of them)",
@@ -602,17 +593,12 @@ impl Loader<'_> {
         f: &FileCtx,
         s: &Scope,
         loc: &str,
-        key: &str,
+        key: &'static str,
         v: &Value,
     ) -> Result<bool> {
         let text = self.str_of(f, s, loc, key, v)?;
-        parse_bool(&text).ok_or_else(|| {
-            Error::invalid(
-                &format!("{}: {loc}.{key}", f.label),
-                format!("'{text}'"),
-                "true, false, 1 or 0 (after substitution)",
-            )
-        })
+        parse_bool(&text)
+            .ok_or_else(|| f.invalid(loc, key, text, "true, false, 1 or 0 (after substitution)"))
     }
 
     fn arg(&mut self, f: &FileCtx, s: &mut Scope, loc: &str, body: &Mapping) -> Result<()> {
@@ -623,8 +609,7 @@ impl Loader<'_> {
             None => match self.opt_str(f, s, loc, body, "default")? {
                 Some(d) => d,
                 None => {
-                    return Err(ferr(
-                        f,
+                    return Err(f.err(
                         loc,
                         format!(
                             "launch argument '{name}' has no default and was not given \
@@ -641,7 +626,7 @@ impl Loader<'_> {
             }
             if !choices.contains(&value) {
                 return Err(Error::invalid(
-                    &format!("{}: {loc}: launch argument {name}", f.label),
+                    &format!("{}: {loc}: launch argument {name}", f.input),
                     format!("'{value}'"),
                     &format!("one of the choices {}", choices.join(", ")),
                 ));
@@ -649,8 +634,7 @@ impl Loader<'_> {
         }
         if let Some(d) = body.get("description").filter(|d| scalar_text(d).is_none()) {
             // Shown by tools only, so not substituted; it must still be text.
-            return Err(ferr(
-                f,
+            return Err(f.err(
                 loc,
                 format!("key 'description' = {} must be a string", yaml_text(d)),
             ));
@@ -686,8 +670,7 @@ impl Loader<'_> {
             child.vars.extend(keep);
             self.run_list(f, &mut child, children, &cloc)
         } else if !forwarding {
-            Err(ferr(
-                f,
+            Err(f.err(
                 loc,
                 "forwarding: false needs scoped: true (allowed: scoped true with any forwarding, \
                  or scoped false with forwarding true)",
@@ -702,8 +685,7 @@ impl Loader<'_> {
         let file = self.req_str(f, s, loc, body, "file")?;
         let path = f.dir.join(&file);
         if f.depth >= MAX_INCLUDE_DEPTH {
-            return Err(ferr(
-                f,
+            return Err(f.err(
                 loc,
                 format!(
                     "include of '{}' nests deeper than {MAX_INCLUDE_DEPTH} files (recursive \
@@ -721,8 +703,7 @@ impl Loader<'_> {
             }
         }
         if self.includes >= MAX_INCLUDES {
-            return Err(ferr(
-                f,
+            return Err(f.err(
                 loc,
                 format!(
                     "include of '{}' would be include number {}: expected at most \
@@ -734,11 +715,10 @@ impl Loader<'_> {
         }
         self.includes += 1;
         let text = crate::input_file::read_text(&path, "launch file", MAX_LAUNCH_FILE_BYTES)
-            .map_err(|e| ferr(f, loc, e))?;
+            .map_err(|e| f.err(loc, e))?;
         self.bytes += text.len() as u64;
         if self.bytes > MAX_LAUNCH_TOTAL_BYTES {
-            return Err(ferr(
-                f,
+            return Err(f.err(
                 loc,
                 format!(
                     "include of '{}' brings the launch text read to {} bytes: expected at \
@@ -750,12 +730,11 @@ impl Loader<'_> {
         }
         let cf = FileCtx {
             dir: parent_dir(&path),
-            label: format!("launch file {}", path.display()),
-            path: Some(path),
+            input: Input::LaunchFile(path),
             depth: f.depth + 1,
         };
-        let root: Value = serde_norway::from_str(&text)
-            .map_err(|e| Error::format(&cf.label, format!("not valid YAML: {e}")))?;
+        let root: Value =
+            serde_norway::from_str(&text).map_err(|e| LaunchError::yaml(cf.input.clone(), &e))?;
         let list = root_list(&cf, &root)?;
         self.run_list(&cf, &mut child, list, "launch")
     }
@@ -770,8 +749,7 @@ impl Loader<'_> {
         v: &Value,
     ) -> Result<String> {
         let Some(text) = scalar_text(v) else {
-            return Err(ferr(
-                f,
+            return Err(f.err(
                 loc,
                 format!(
                     "key '{key}' = {} must be a string, number or boolean",
@@ -810,7 +788,7 @@ impl Loader<'_> {
     ) -> Result<String> {
         match m.get(key) {
             Some(v) => self.str_of(f, s, loc, key, v),
-            None => Err(ferr(f, loc, format!("missing required key '{key}'"))),
+            None => Err(f.err(loc, format!("missing required key '{key}'"))),
         }
     }
 
@@ -821,9 +799,10 @@ impl Loader<'_> {
             set_env: &s.env,
             env: self.env,
             dir: &f.dir,
-            file: f.path.as_deref(),
+            file: &f.input,
+            loc,
         };
-        subst::expand(text, &cx, &mut self.anon).map_err(|d| ferr(f, loc, d))
+        subst::expand(text, &cx, &mut self.anon)
     }
 }
 
@@ -834,5 +813,5 @@ fn compose_namespace(f: &FileCtx, loc: &str, pushed: Option<&str>, ns: &str) -> 
     } else {
         join_name(pushed.unwrap_or("/"), ns)
     };
-    validate_namespace(&full).map_err(|e| ferr(f, loc, format!("namespace '{ns}': {e}")))
+    validate_namespace(&full).map_err(|e| f.err(loc, format!("namespace '{ns}': {e}")))
 }

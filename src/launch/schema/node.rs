@@ -6,7 +6,7 @@ use serde_norway::{Mapping, Value};
 
 use super::{
     FROM_TO_KEYS, FileCtx, Loader, NAME_VALUE_KEYS, NodeLaunch, PARAM_KEYS, PARAM_TYPES, Scope,
-    compose_namespace, ferr, list_of_maps, scalar_text,
+    compose_namespace, list_of_maps, scalar_text,
 };
 use crate::launch::ros_args::{
     ParamValue, homogeneous, join_name, param_from_yaml, parse_value_text, read_params_file,
@@ -24,16 +24,12 @@ impl Loader<'_> {
     ) -> Result<NodeLaunch> {
         let exec = self.req_str(f, s, loc, body, "exec")?;
         if exec.trim().is_empty() {
-            return Err(ferr(
-                f,
-                loc,
-                "key 'exec' = '': expected an executable name or path",
-            ));
+            return Err(f.err(loc, "key 'exec' = '': expected an executable name or path"));
         }
         let pkg = self.opt_str(f, s, loc, body, "pkg")?;
         let name = self.opt_str(f, s, loc, body, "name")?;
         if let Some(n) = &name {
-            validate_node_name(n).map_err(|e| ferr(f, loc, format!("key 'name': {e}")))?;
+            validate_node_name(n).map_err(|e| f.err(loc, format!("key 'name': {e}")))?;
         }
         let own_ns = self
             .opt_str(f, s, loc, body, "namespace")?
@@ -73,13 +69,7 @@ impl Loader<'_> {
         let on_exit_shutdown = match self.opt_str(f, s, loc, body, "on_exit")? {
             None => false,
             Some(v) if v == "shutdown" => true,
-            Some(v) => {
-                return Err(Error::invalid(
-                    &format!("{}: {loc}.on_exit", f.label),
-                    format!("'{v}'"),
-                    "shutdown",
-                ));
-            }
+            Some(v) => return Err(f.invalid(loc, "on_exit", v, "shutdown")),
         };
         Ok(NodeLaunch {
             pkg,
@@ -112,8 +102,7 @@ impl Loader<'_> {
             let has = |k: &str| m.contains_key(k);
             if has("from") {
                 if let Some(other) = ["name", "value", "type", "param"].iter().find(|k| has(k)) {
-                    return Err(ferr(
-                        f,
+                    return Err(f.err(
                         &iloc,
                         format!(
                             "key 'from' cannot be combined with '{other}' (allowed: from alone)"
@@ -122,15 +111,13 @@ impl Loader<'_> {
                 }
                 let file = self.req_str(f, s, &iloc, m, "from")?;
                 if !prefix.is_empty() {
-                    return Err(ferr(
-                        f,
+                    return Err(f.err(
                         &iloc,
                         format!("param from: '{file}' is not allowed inside a nested param list"),
                     ));
                 }
                 let Some(fqn) = fqn else {
-                    return Err(ferr(
-                        f,
+                    return Err(f.err(
                         &iloc,
                         format!(
                             "param from: '{file}' needs the node's 'name:' to pick the file's \
@@ -154,8 +141,7 @@ impl Loader<'_> {
                     self.node_params(f, s, &iloc, nested, &format!("{full}."), fqn, out)?;
                 }
                 _ => {
-                    return Err(ferr(
-                        f,
+                    return Err(f.err(
                         &iloc,
                         format!(
                             "param '{full}' needs exactly one of 'value' (with optional 'type') \
@@ -181,8 +167,7 @@ impl Loader<'_> {
     ) -> Result<ParamValue> {
         let ty = ty.unwrap_or("yaml");
         let bad = |detail: String| {
-            ferr(
-                f,
+            f.err(
                 loc,
                 format!("parameter '{name}' = {}: {detail}", yaml_text(v)),
             )
@@ -216,12 +201,7 @@ impl Loader<'_> {
                                 .to_string(),
                         ));
                     }
-                    let value = self
-                        .param_scalar(f, s, loc, item, elem)
-                        .map_err(|e| match e {
-                            ScalarError::Fatal(e) => e,
-                            ScalarError::Bad(d) => bad(d),
-                        })?;
+                    let value = self.param_scalar(f, s, loc, item, elem, &bad)?;
                     if value.type_name().ends_with("_array") {
                         return Err(bad(
                             "nested lists are not parameter values (lists must be flat)"
@@ -237,13 +217,12 @@ impl Loader<'_> {
                     .to_string(),
             )),
             _ if ty.starts_with("list_of_") => Err(bad(format!("type '{ty}' needs a list value"))),
-            _ => self.param_scalar(f, s, loc, v, ty).map_err(|e| match e {
-                ScalarError::Fatal(e) => e,
-                ScalarError::Bad(d) => bad(d),
-            }),
+            _ => self.param_scalar(f, s, loc, v, ty, &bad),
         }
     }
 
+    /// A scalar parameter value of type `ty`; `bad` makes the error for a value that does not
+    /// fit (substitution errors pass as they are).
     fn param_scalar(
         &mut self,
         f: &FileCtx,
@@ -251,27 +230,27 @@ impl Loader<'_> {
         loc: &str,
         v: &Value,
         ty: &str,
-    ) -> std::result::Result<ParamValue, ScalarError> {
+        bad: &dyn Fn(String) -> Error,
+    ) -> Result<ParamValue> {
         let base = match v {
             Value::String(t) => {
-                let t = self.subst(f, s, loc, t).map_err(ScalarError::Fatal)?;
+                let t = self.subst(f, s, loc, t)?;
                 if ty == "str" {
                     return Ok(ParamValue::Str(t));
                 }
-                parse_value_text(&t).map_err(ScalarError::Bad)?
+                parse_value_text(&t).map_err(bad)?
             }
             Value::Bool(_) | Value::Number(_) if ty == "str" => {
                 return Ok(ParamValue::Str(scalar_text(v).unwrap_or_default()));
             }
-            other => param_from_yaml(other).map_err(ScalarError::Bad)?,
+            other => param_from_yaml(other).map_err(bad)?,
         };
-        let want = |t: &str| ScalarError::Bad(format!("type '{ty}' does not fit a {t}"));
         match (ty, base) {
             ("yaml" | "str", b) => Ok(b),
             ("bool", b @ ParamValue::Bool(_)) | ("int", b @ ParamValue::Int(_)) => Ok(b),
             ("float", ParamValue::Int(i)) => Ok(ParamValue::Double(i as f64)),
             ("float", b @ ParamValue::Double(_)) => Ok(b),
-            (_, b) => Err(want(b.type_name())),
+            (_, b) => Err(bad(format!("type '{ty}' does not fit a {}", b.type_name()))),
         }
     }
 
@@ -283,7 +262,7 @@ impl Loader<'_> {
         m: &Mapping,
     ) -> Result<String> {
         let name = self.req_str(f, s, loc, m, "name")?;
-        validate_param_name(&name).map_err(|d| ferr(f, loc, format!("key 'name': {d}")))?;
+        validate_param_name(&name).map_err(|d| f.err(loc, format!("key 'name': {d}")))?;
         Ok(name)
     }
 
@@ -296,11 +275,8 @@ impl Loader<'_> {
     ) -> Result<String> {
         let name = self.req_str(f, s, loc, m, "name")?;
         if name.is_empty() || name.contains(['=', '\0']) {
-            return Err(Error::invalid(
-                &format!("{}: {loc}.name", f.label),
-                format!("'{name}'"),
-                "a non-empty environment variable name without '='",
-            ));
+            let allowed = "a non-empty environment variable name without '='";
+            return Err(f.invalid(loc, "name", name, allowed));
         }
         Ok(name)
     }
@@ -314,7 +290,7 @@ impl Loader<'_> {
         key: &str,
     ) -> Result<String> {
         let t = self.req_str(f, s, loc, m, key)?;
-        validate_topic_name(&t).map_err(|e| ferr(f, loc, format!("key '{key}': {e}")))?;
+        validate_topic_name(&t).map_err(|e| f.err(loc, format!("key '{key}': {e}")))?;
         Ok(t)
     }
 
@@ -338,8 +314,7 @@ impl Loader<'_> {
             Some(v) => {
                 let text = self.str_of(f, s, loc, key, v)?;
                 shell_split(&text).map_err(|d| {
-                    ferr(
-                        f,
+                    f.err(
                         loc,
                         format!("key '{key}' = '{text}': {d} (allowed: shell words)"),
                     )
@@ -347,13 +322,6 @@ impl Loader<'_> {
             }
         }
     }
-}
-
-/// Why a scalar parameter failed: a substitution error (already complete) or a value problem
-/// to be wrapped with the parameter's name.
-enum ScalarError {
-    Fatal(Error),
-    Bad(String),
 }
 
 /// Shell words as ros2 launch splits them (Python's `shlex.split`: POSIX rules, no comments):
