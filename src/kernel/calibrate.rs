@@ -26,6 +26,7 @@ use super::file::{
 };
 use super::npz::{self, Array};
 use crate::device::{ContactStates, Device};
+use crate::error::KernelError;
 use crate::micromag::device::{LlgDevice, LlgSpec};
 use crate::physics::reference_current_density;
 use crate::{Error, Result};
@@ -499,7 +500,12 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<KernelFile> {
                     }
                     let job = &jobs[k];
                     let t0 = Instant::now();
-                    let outcome = run_job(opts, job, &progress).and_then(|r| {
+                    // A failed part write stays an I/O error; only the simulation's is the job's.
+                    let outcome = run_job(opts, job, &progress).map_err(|e| {
+                        let (job, source) = (job.name.clone(), Box::new(e));
+                        Error::from(KernelError::Job { job, source })
+                    });
+                    let outcome = outcome.and_then(|r| {
                         if let Some(dir) = &opts.parts_dir {
                             let path = dir.join(format!("{}.npz", job.name));
                             save_part(&path, &part_tag(opts, job), np, &r)?;
@@ -520,10 +526,7 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<KernelFile> {
                         }
                         Err(e) => {
                             if let Ok(mut slot) = first_error.lock() {
-                                slot.get_or_insert(Error::numerical(
-                                    "calibrate",
-                                    format!("{}: {e}", job.name),
-                                ));
+                                slot.get_or_insert(e);
                             }
                         }
                     }
@@ -541,7 +544,7 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<KernelFile> {
         .into_iter()
         .map(|m| m.into_inner().ok().flatten())
         .collect::<Option<Vec<_>>>()
-        .ok_or_else(|| Error::numerical("calibrate", "a job left no result"))?;
+        .ok_or(KernelError::NoResult)?;
     assemble(
         opts,
         &jobs,

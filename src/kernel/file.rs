@@ -12,9 +12,10 @@
 //!   bytes of `m0` then `step` (`hashlib.sha256(z["m0"].tobytes() + z["step"].tobytes())`).
 
 use super::npz::{self, Array};
+use crate::Result;
+use crate::error::kernel::FileProblem;
 use crate::micromag::Integrator;
 use crate::micromag::device::LlgSpec;
-use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::path::Path;
@@ -299,7 +300,7 @@ impl KernelFile {
     /// Writes the file (to a temporary name first, then renamed: never half a file).
     ///
     /// # Errors
-    /// [`Error::Io`].
+    /// [`crate::Error::Io`].
     pub fn save(&self, path: &Path) -> Result<()> {
         npz::write_file(path, &self.to_npz())
     }
@@ -307,7 +308,8 @@ impl KernelFile {
     /// Reads and checks a kernel file: format, shapes, finiteness and the content hash.
     ///
     /// # Errors
-    /// [`Error::Io`] or [`Error::Format`] naming the file and what is wrong.
+    /// [`crate::Error::Io`] or [`crate::Error::Format`] when it cannot be read, else
+    /// [`crate::Error::Kernel`] naming it and what is wrong.
     pub fn load(path: &Path) -> Result<Self> {
         let bytes = crate::input_file::read_bytes(path, "kernel file", MAX_KERNEL_FILE_BYTES)?;
         Self::from_npz(&bytes, &format!("kernel file {}", path.display()))
@@ -316,66 +318,62 @@ impl KernelFile {
     /// Parses the bytes of a kernel file; `what` names it in errors.
     ///
     /// # Errors
-    /// [`Error::Format`].
+    /// [`crate::Error::Kernel`] naming `what` and what is wrong.
     pub fn from_npz(bytes: &[u8], what: &str) -> Result<Self> {
         let members = npz::read(bytes, what)?;
-        let get = |name: &str| {
+        let get = |member: &'static str| {
             members
                 .iter()
-                .find(|(n, _)| n == name)
+                .find(|(n, _)| n == member)
                 .map(|(_, a)| a)
-                .ok_or_else(|| Error::format(what, format!("has no member {name}.npy")))
+                .ok_or_else(|| FileProblem::NoMember(member).of(what))
         };
         let Array::Str(spec) = get("spec")? else {
-            return Err(Error::format(what, "spec.npy is not a string"));
+            let (member, expected) = ("spec.npy", "a string");
+            return Err(FileProblem::WrongType { member, expected }.of(what));
         };
-        let spec: SpecJson = serde_json::from_str(spec)
-            .map_err(|e| Error::format(what, format!("spec JSON: {e}")))?;
+        let spec: SpecJson =
+            serde_json::from_str(spec).map_err(|e| FileProblem::SpecJson(e).of(what))?;
         if spec.format != FORMAT {
-            return Err(Error::format(
-                what,
-                format!("format {:?}: expected {FORMAT:?}", spec.format),
-            ));
+            return Err(FileProblem::Format(spec.format).of(what));
         }
         let np = spec.film.np;
         let t = spec.calibration.n_samples;
-        let array = |name: &str, want: Vec<usize>| -> Result<Vec<f64>> {
-            match get(name)? {
-                Array::F64 { shape, data } if *shape == want => {
-                    if let Some(i) = data.iter().position(|v| !v.is_finite()) {
-                        return Err(Error::format(
-                            what,
-                            format!("{name} has a non-finite value at flat index {i}"),
-                        ));
+        let array = |member: &'static str, expected: Vec<usize>| -> Result<Vec<f64>> {
+            let problem = match get(member)? {
+                Array::F64 { shape, data } if *shape == expected => {
+                    match data.iter().position(|v| !v.is_finite()) {
+                        None => return Ok(data.clone()),
+                        Some(index) => FileProblem::NonFinite { member, index },
                     }
-                    Ok(data.clone())
                 }
-                Array::F64 { shape, .. } => Err(Error::format(
-                    what,
-                    format!("{name} has shape {shape:?}: expected {want:?} (Np {np}, T {t})"),
-                )),
-                Array::Str(_) => Err(Error::format(what, format!("{name} is not float64"))),
-            }
+                Array::F64 { shape, .. } => FileProblem::Shape {
+                    member,
+                    shape: shape.clone(),
+                    expected,
+                    np,
+                    t,
+                },
+                Array::Str(_) => FileProblem::WrongType {
+                    member,
+                    expected: "float64",
+                },
+            };
+            Err(problem.of(what))
         };
         if np == 0 || t == 0 {
-            return Err(Error::format(what, "Np and T must be at least 1"));
+            return Err(FileProblem::Empty.of(what));
         }
         let m0 = array("m0", vec![3, np])?;
         let step = array("step", vec![3, np, np, t])?;
         let hash = content_hash(&m0, &step);
         if hash != spec.content_hash {
-            return Err(Error::format(
-                what,
-                format!(
-                    "content hash {hash} does not match the recorded {}: the data was changed \
-                     or damaged",
-                    spec.content_hash
-                ),
-            ));
+            let (computed, recorded) = (hash, spec.content_hash);
+            return Err(FileProblem::Hash { computed, recorded }.of(what));
         }
         let dt = spec.calibration.sample_dt;
         if !(dt.is_finite() && dt > 0.0) {
-            return Err(Error::format(what, format!("sample_dt {dt}: expected > 0")));
+            return Err(FileProblem::SampleDt(dt).of(what));
         }
         Ok(KernelFile {
             film: spec.film,

@@ -3,6 +3,7 @@
 //! string. `numpy.load(path)` reads what [`write()`] writes; [`read`] reads what
 //! `numpy.savez` writes for those types (not `savez_compressed`, whose members are deflated).
 
+use crate::error::kernel::FileProblem;
 use crate::{Error, Result};
 
 /// One member of the archive.
@@ -136,10 +137,6 @@ fn npy_bytes(array: &Array) -> Vec<u8> {
     out
 }
 
-fn bad(what: &str, detail: impl std::fmt::Display) -> Error {
-    Error::format(what, detail)
-}
-
 fn u16_at(b: &[u8], at: usize) -> Option<usize> {
     b.get(at..at + 2)
         .map(|s| u16::from_le_bytes([s[0], s[1]]) as usize)
@@ -154,14 +151,14 @@ fn u32_at(b: &[u8], at: usize) -> Option<usize> {
 /// `what` names the file in errors.
 ///
 /// # Errors
-/// [`Error::Format`] for anything but a well-formed archive of stored `.npy` members of
+/// [`Error::Kernel`] for anything but a well-formed archive of stored `.npy` members of
 /// float64 or unicode dtype, or a member whose checksum does not match.
 pub fn read(bytes: &[u8], what: &str) -> Result<Vec<(String, Array)>> {
     let eocd = (0..bytes.len().saturating_sub(21))
         .rev()
         .take(1 << 16)
         .find(|&i| bytes[i..].starts_with(&0x0605_4b50u32.to_le_bytes()))
-        .ok_or_else(|| bad(what, "no zip end-of-directory record: not an .npz file"))?;
+        .ok_or_else(|| FileProblem::NoZipEnd.of(what))?;
     let count = u16_at(bytes, eocd + 10).unwrap_or(0);
     let mut at = u32_at(bytes, eocd + 16).unwrap_or(usize::MAX);
     let mut members = Vec::with_capacity(count.min(64));
@@ -169,7 +166,7 @@ pub fn read(bytes: &[u8], what: &str) -> Result<Vec<(String, Array)>> {
         let entry = bytes
             .get(at..at + 46)
             .filter(|e| e.starts_with(&0x0201_4b50u32.to_le_bytes()))
-            .ok_or_else(|| bad(what, "damaged zip central directory"))?;
+            .ok_or_else(|| FileProblem::CentralDirectory(at).of(what))?;
         let method = u16_at(entry, 10).unwrap_or(0);
         let crc = u32_at(entry, 16).unwrap_or(0) as u32;
         let size = u32_at(entry, 20).unwrap_or(0);
@@ -177,34 +174,34 @@ pub fn read(bytes: &[u8], what: &str) -> Result<Vec<(String, Array)>> {
         let extra_len = u16_at(entry, 30).unwrap_or(0);
         let comment_len = u16_at(entry, 32).unwrap_or(0);
         let local = u32_at(entry, 42).unwrap_or(0);
-        let name = bytes
+        let member = bytes
             .get(at + 46..at + 46 + name_len)
             .and_then(|n| std::str::from_utf8(n).ok())
-            .ok_or_else(|| bad(what, "damaged zip member name"))?
+            .ok_or_else(|| FileProblem::MemberName(at + 46).of(what))?
             .to_string();
         at += 46 + name_len + extra_len + comment_len;
         if method != 0 {
-            return Err(bad(
-                what,
-                format!(
-                    "member {name} is compressed (method {method}): expected stored members, \
-                     as numpy.savez writes (not savez_compressed)"
-                ),
-            ));
+            return Err(FileProblem::Compressed { member, method }.of(what));
         }
-        let header = bytes
+        let Some(header) = bytes
             .get(local..local + 30)
             .filter(|h| h.starts_with(&0x0403_4b50u32.to_le_bytes()))
-            .ok_or_else(|| bad(what, format!("damaged local header of {name}")))?;
-        let start = local + 30 + u16_at(header, 26).unwrap_or(0) + u16_at(header, 28).unwrap_or(0);
-        let body = bytes
-            .get(start..start.saturating_add(size))
-            .ok_or_else(|| bad(what, format!("member {name} runs past the end of the file")))?;
+        else {
+            let offset = local;
+            return Err(FileProblem::LocalHeader { member, offset }.of(what));
+        };
+        let offset = local + 30 + u16_at(header, 26).unwrap_or(0) + u16_at(header, 28).unwrap_or(0);
+        let Some(body) = bytes.get(offset..offset.saturating_add(size)) else {
+            return Err(FileProblem::PastEnd { member, offset }.of(what));
+        };
         if crc32fast::hash(body) != crc {
-            return Err(bad(what, format!("member {name} fails its CRC-32 check")));
+            return Err(FileProblem::Crc(member).of(what));
         }
-        let key = name.strip_suffix(".npy").unwrap_or(&name).to_string();
-        let array = parse_npy(body).map_err(|d| bad(what, format!("member {name}: {d}")))?;
+        let key = member.strip_suffix(".npy").unwrap_or(&member).to_string();
+        let array = match parse_npy(body) {
+            Ok(array) => array,
+            Err(reason) => return Err(FileProblem::Npy { member, reason }.of(what)),
+        };
         members.push((key, array));
     }
     Ok(members)
