@@ -87,9 +87,14 @@ pub enum FileProblem {
     /// A `spec` that does not parse as the kernel file's JSON.
     #[error("spec JSON: {0}")]
     SpecJson(#[source] serde_json::Error),
-    /// A `spec` of this other format.
-    #[error("format {0:?}: expected {format:?}", format = crate::kernel::file::FORMAT)]
-    Format(String),
+    /// A `spec` of another format.
+    #[error("format {found:?}: expected {expected:?}")]
+    Format {
+        /// The file's format.
+        found: String,
+        /// This version's.
+        expected: &'static str,
+    },
     /// NaN or infinity in `m0` or `step`.
     #[error("{member} has a non-finite value at flat index {index}")]
     NonFinite {

@@ -335,7 +335,11 @@ impl KernelFile {
         let spec: SpecJson =
             serde_json::from_str(spec).map_err(|e| FileProblem::SpecJson(e).of(what))?;
         if spec.format != FORMAT {
-            return Err(FileProblem::Format(spec.format).of(what));
+            return Err(FileProblem::Format {
+                found: spec.format,
+                expected: FORMAT,
+            }
+            .of(what));
         }
         let np = spec.film.np;
         let t = spec.calibration.n_samples;
