@@ -4,6 +4,7 @@
 use plotters::coord::ranged1d::{KeyPointHint, NoDefaultFormatting, Ranged, ValueFormatter};
 use std::ops::Range;
 
+/// `v` with `sig` significant digits, in scientific notation when very small or large.
 pub(super) fn format_sig(v: f64, sig: usize) -> String {
     if v == 0.0 || !v.is_finite() {
         return format!("{v}");
@@ -78,11 +79,8 @@ impl Axis {
             lo -= pad * w;
             hi += pad * w;
         }
-        if log {
-            Self::new(10f64.powf(lo), 10f64.powf(hi), true)
-        } else {
-            Self::new(lo, hi, false)
-        }
+        let value = |t: f64| if log { 10f64.powf(t) } else { t };
+        Self::new(value(lo), value(hi), log)
     }
 
     pub(super) fn transform(&self, v: f64) -> f64 {

@@ -25,7 +25,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use crate::tasks::lorenz::LorenzReport;
+use crate::tasks::lorenz::LorenzTrajectory;
 use crate::{Error, Result};
 use axis::{Axis, finite_range, format_sig};
 
@@ -184,31 +184,8 @@ fn draw_panel(
         .build_cartesian_2d(x_axis.clone(), y_axis.clone())?;
     configure_mesh(&mut chart, &panel.x_label, &panel.y_label, true)?;
     for (i, (s, runs)) in panel.series.iter().zip(runs_per_series).enumerate() {
-        let color = palette(i);
         let markers = s.x.len() <= MARKER_MAX_POINTS;
-        let mut drawn = None;
-        for run in runs {
-            drawn = Some(
-                chart.draw_series(LineSeries::new(run.iter().copied(), color.stroke_width(2)))?,
-            );
-        }
-        if markers {
-            drawn = Some(
-                chart.draw_series(
-                    runs.iter()
-                        .flatten()
-                        .map(|&p| Circle::new(p, 4, color.filled())),
-                )?,
-            );
-        }
-        if let Some(d) = drawn {
-            d.label(s.label.as_str()).legend(move |(x, y)| {
-                let dot = if markers { 4 } else { 0 };
-                EmptyElement::at((x, y))
-                    + PathElement::new(vec![(-12, 0), (12, 0)], color.stroke_width(2))
-                    + Circle::new((0, 0), dot, color.filled())
-            });
-        }
+        draw_runs(&mut chart, runs, &s.label, palette(i), 2, markers)?;
     }
     let corner = emptiest_corner(&x_axis, &y_axis, all().copied());
     chart
@@ -220,6 +197,42 @@ fn draw_panel(
         .background_style(WHITE.mix(0.9))
         .border_style(BLACK.mix(0.6))
         .draw()?;
+    Ok(())
+}
+
+type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<Axis, Axis>>;
+
+/// Draws `runs` as lines `width` wide (and point markers), named `label` in the legend.
+fn draw_runs<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    runs: &[Vec<(f64, f64)>],
+    label: &str,
+    color: RGBColor,
+    width: u32,
+    markers: bool,
+) -> DrawResult {
+    let mut drawn = None;
+    for run in runs {
+        drawn = Some(chart.draw_series(LineSeries::new(
+            run.iter().copied(),
+            color.stroke_width(width),
+        ))?);
+    }
+    if markers {
+        let dots = runs
+            .iter()
+            .flatten()
+            .map(|&p| Circle::new(p, 4, color.filled()));
+        drawn = Some(chart.draw_series(dots)?);
+    }
+    let dot = if markers { 4 } else { 0 };
+    if let Some(d) = drawn {
+        d.label(label).legend(move |(x, y)| {
+            EmptyElement::at((x, y))
+                + PathElement::new(vec![(-12, 0), (12, 0)], color.stroke_width(width))
+                + Circle::new((0, 0), dot, color.filled())
+        });
+    }
     Ok(())
 }
 
@@ -339,22 +352,7 @@ pub fn heat_map(
             }
         }
         if let Some((s, runs)) = &overlay_runs {
-            let red = RGBColor(230, 30, 30);
-            for run in runs {
-                chart.draw_series(LineSeries::new(run.iter().copied(), red.stroke_width(3)))?;
-            }
-            chart
-                .draw_series(
-                    runs.iter()
-                        .flatten()
-                        .map(|&p| Circle::new(p, 4, red.filled())),
-                )?
-                .label(s.label.as_str())
-                .legend(move |(x, y)| {
-                    EmptyElement::at((x, y))
-                        + PathElement::new(vec![(-12, 0), (12, 0)], red.stroke_width(3))
-                        + Circle::new((0, 0), 4, red.filled())
-                });
+            draw_runs(&mut chart, runs, &s.label, RGBColor(230, 30, 30), 3, true)?;
             chart
                 .configure_series_labels()
                 .position(SeriesLabelPosition::LowerRight)
@@ -510,7 +508,7 @@ where
 
 /// Axis styling shared by all charts.
 fn configure_mesh(
-    chart: &mut ChartContext<'_, BitMapBackend<'_>, Cartesian2d<Axis, Axis>>,
+    chart: &mut Chart<'_, '_>,
     x_label: &str,
     y_label: &str,
     grid: bool,
@@ -533,18 +531,13 @@ fn configure_mesh(
 }
 
 fn check_png_path(path: &Path) -> Result<()> {
-    let is_png = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-    if is_png {
-        Ok(())
-    } else {
-        Err(Error::invalid(
+    match path.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("png") => Ok(()),
+        _ => Err(Error::invalid(
             "plot path",
             path.display(),
             "a file name ending in .png",
-        ))
+        )),
     }
 }
 
@@ -592,23 +585,16 @@ fn point_runs(what: &str, pts: &[(f64, f64)]) -> Result<Vec<Vec<(f64, f64)>>> {
     Ok(runs)
 }
 
+/// The non-empty runs of consecutive points that `keep` accepts.
 fn split_runs(
     pts: impl Iterator<Item = (f64, f64)>,
     keep: impl Fn(&(f64, f64)) -> bool,
 ) -> Vec<Vec<(f64, f64)>> {
-    let mut runs = Vec::new();
-    let mut current = Vec::new();
-    for p in pts {
-        if keep(&p) {
-            current.push(p);
-        } else if !current.is_empty() {
-            runs.push(std::mem::take(&mut current));
-        }
-    }
-    if !current.is_empty() {
-        runs.push(current);
-    }
-    runs
+    let pts: Vec<_> = pts.collect();
+    pts.split(|p| !keep(p))
+        .filter(|run| !run.is_empty())
+        .map(<[_]>::to_vec)
+        .collect()
 }
 
 fn check_grid(what: &str, v: &[f64], log: bool) -> Result<()> {
@@ -748,21 +734,16 @@ fn luminance(c: RGBColor) -> f64 {
     (0.299 * c.0 as f64 + 0.587 * c.1 as f64 + 0.114 * c.2 as f64) / 255.0
 }
 
-/// `v` with `sig` significant digits, in scientific notation when very small or
-
-/// Writes the A1-A3 plane of the truth and the free run of the median-VPT trajectory.
+/// Writes the A1-A3 plane of the truth and the free run of the median-VPT trajectory of a
+/// Lorenz run.
 ///
 /// # Errors
 /// [`Error::Plot`] when the file cannot be written.
-pub fn lorenz_attractor(report: &LorenzReport, path: &Path) -> Result<()> {
+pub fn lorenz_attractor(trajectories: &[LorenzTrajectory], path: &Path) -> Result<()> {
     // The trajectory whose VPT is the median one represents the run.
-    let mut order: Vec<usize> = (0..report.trajectories.len()).collect();
-    order.sort_by(|&a, &b| {
-        report.trajectories[a]
-            .vpt_lyapunov
-            .total_cmp(&report.trajectories[b].vpt_lyapunov)
-    });
-    let Some(t) = order.get(order.len() / 2).map(|&i| &report.trajectories[i]) else {
+    let mut sorted: Vec<&LorenzTrajectory> = trajectories.iter().collect();
+    sorted.sort_by(|a, b| a.vpt_lyapunov.total_cmp(&b.vpt_lyapunov));
+    let Some(t) = sorted.get(sorted.len() / 2) else {
         return Err(Error::invalid("lorenz_trajectories", 0, "at least 1"));
     };
     let truth: Vec<(f64, f64)> = t.truth.iter().map(|a| (a[0], a[2])).collect();

@@ -209,38 +209,19 @@ fn bad_inputs_are_errors_not_panics() {
     let nan = Series::new("d", vec![f64::NAN], vec![1.0]);
     let neg = Series::new("e", vec![-1.0, 0.0], vec![1.0, 2.0]);
     let plot = |s: &[Series], log| line_plot(&p, "t", "x", "y", s, log);
-    assert!(matches!(
-        plot(&[], false),
-        Err(Error::InvalidParameter { .. })
-    ));
-    assert!(matches!(
-        plot(&[ok.clone(), short], false),
-        Err(Error::Shape { .. })
-    ));
-    assert!(matches!(plot(&[empty], false), Err(Error::Shape { .. })));
-    assert!(matches!(
-        plot(&[nan], false),
-        Err(Error::InvalidParameter { .. })
-    ));
-    assert!(matches!(
-        plot(std::slice::from_ref(&neg), true),
-        Err(Error::InvalidParameter { .. })
-    ));
+    let shape = |r: Result<()>| matches!(r, Err(Error::Shape { .. }));
+    let invalid = |r: Result<()>| matches!(r, Err(Error::InvalidParameter { .. }));
+    assert!(invalid(plot(&[], false)));
+    assert!(shape(plot(&[ok.clone(), short], false)));
+    assert!(shape(plot(&[empty], false)));
+    assert!(invalid(plot(&[nan], false)));
+    assert!(invalid(plot(std::slice::from_ref(&neg), true)));
     assert!(plot(&[neg], false).is_ok());
-    assert!(matches!(
-        line_plot(
-            &dir.file("x.jpg"),
-            "t",
-            "x",
-            "y",
-            std::slice::from_ref(&ok),
-            false
-        ),
-        Err(Error::InvalidParameter { .. })
-    ));
+    let plot_ok = |path: &Path| line_plot(path, "t", "x", "y", std::slice::from_ref(&ok), false);
+    assert!(invalid(plot_ok(&dir.file("x.jpg"))));
     // Unwritable path: the image encoder's error surfaces as Error::Plot.
     let missing = dir.file("no/such/dir/x.png");
-    match line_plot(&missing, "t", "x", "y", std::slice::from_ref(&ok), false) {
+    match plot_ok(&missing) {
         Err(Error::Plot { path, detail }) => {
             assert!(path.contains("no/such/dir"));
             assert!(!detail.is_empty());
@@ -252,61 +233,25 @@ fn bad_inputs_are_errors_not_panics() {
     let x = [1.0, 2.0];
     let y = [1.0, 2.0, 3.0];
     let z = vec![vec![0.0; 2]; 3];
-    let hm = |x: &[f64], y: &[f64], z: &[Vec<f64>], lx| {
-        heat_map(&p, "t", "x", "y", x, y, z, lx, false, None)
+    let hm = |x: &[f64], y: &[f64], z: &[Vec<f64>], lx, ly| {
+        heat_map(&p, "t", "x", "y", x, y, z, lx, ly, None)
     };
-    assert!(hm(&x, &y, &z, false).is_ok());
-    assert!(matches!(
-        hm(&x, &y, &z[..2], false),
-        Err(Error::Shape { .. })
-    ));
+    assert!(hm(&x, &y, &z, false, false).is_ok());
+    assert!(shape(hm(&x, &y, &z[..2], false, false)));
     let ragged = vec![vec![0.0; 2], vec![0.0; 1], vec![0.0; 2]];
-    assert!(matches!(
-        hm(&x, &y, &ragged, false),
-        Err(Error::Shape { .. })
-    ));
-    assert!(matches!(
-        hm(&[2.0, 1.0], &y, &z, false),
-        Err(Error::InvalidParameter { .. })
-    ));
-    assert!(matches!(
-        hm(&[0.0, 1.0], &y, &z, true),
-        Err(Error::InvalidParameter { .. })
-    ));
-    assert!(matches!(
-        hm(&[], &y, &[vec![], vec![], vec![]], false),
-        Err(Error::Shape { .. })
-    ));
+    assert!(shape(hm(&x, &y, &ragged, false, false)));
+    assert!(invalid(hm(&[2.0, 1.0], &y, &z, false, false)));
+    assert!(invalid(hm(&[0.0, 1.0], &y, &z, true, false)));
+    assert!(shape(hm(&[], &y, &[vec![], vec![], vec![]], false, false)));
     let all_nan = vec![vec![f64::NAN; 2]; 3];
-    assert!(matches!(
-        hm(&x, &y, &all_nan, false),
-        Err(Error::InvalidParameter { .. })
-    ));
+    assert!(invalid(hm(&x, &y, &all_nan, false, false)));
     // Single cell, constant value: fine.
-    assert!(
-        heat_map(
-            &p,
-            "t",
-            "x",
-            "y",
-            &[3.0],
-            &[1e-6],
-            &[vec![7.0]],
-            true,
-            true,
-            None
-        )
-        .is_ok()
-    );
+    assert!(hm(&[3.0], &[1e-6], &[vec![7.0]], true, true).is_ok());
 
-    assert!(matches!(
-        attractor_plot(&p, "t", &[], &[(0.0, 0.0)], "x", "y"),
-        Err(Error::Shape { .. })
-    ));
-    assert!(matches!(
-        attractor_plot(&p, "t", &[(0.0, 0.0)], &[(f64::NAN, 0.0)], "x", "y"),
-        Err(Error::InvalidParameter { .. })
-    ));
+    let attractor =
+        |truth: &[(f64, f64)], free: &[(f64, f64)]| attractor_plot(&p, "t", truth, free, "x", "y");
+    assert!(shape(attractor(&[], &[(0.0, 0.0)])));
+    assert!(invalid(attractor(&[(0.0, 0.0)], &[(f64::NAN, 0.0)])));
 }
 
 #[test]

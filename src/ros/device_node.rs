@@ -65,8 +65,6 @@ pub struct Intake {
     pub status: DeviceStatus,
     next_step: Option<u64>,
     n_values: usize,
-    contacts: u32,
-    theta: f64,
 }
 
 impl Intake {
@@ -81,8 +79,6 @@ impl Intake {
             },
             next_step: None,
             n_values: np * nv,
-            contacts: np as u32,
-            theta,
         }
     }
 
@@ -92,12 +88,13 @@ impl Intake {
     /// The rejection kind and a reason naming the field and value.
     pub fn admit(&mut self, msg: &CurrentWaveform) -> std::result::Result<(), (Rejection, String)> {
         let reject = |k, r: String| Err((k, r));
-        if msg.contacts != self.contacts {
+        let (contacts, theta) = (self.status.contacts, self.status.slot_duration);
+        if msg.contacts != contacts {
             return reject(
                 Rejection::Contacts,
                 format!(
-                    "step {}: contacts = {}, this device has {}",
-                    msg.step, msg.contacts, self.contacts
+                    "step {}: contacts = {}, this device has {contacts}",
+                    msg.step, msg.contacts
                 ),
             );
         }
@@ -119,35 +116,32 @@ impl Intake {
                     "step {}: current_density[{i}] = {} (slot {}, contact {}) is not finite",
                     msg.step,
                     msg.current_density[i],
-                    i / self.contacts.max(1) as usize,
-                    i % self.contacts.max(1) as usize
+                    i / contacts.max(1) as usize,
+                    i % contacts.max(1) as usize
                 ),
             );
         }
-        if (msg.slot_duration - self.theta).abs() > 1e-9 * self.theta {
+        if (msg.slot_duration - theta).abs() > 1e-9 * theta {
             return reject(
                 Rejection::SlotDuration,
                 format!(
-                    "step {}: slot_duration = {} s, this device runs theta = {} s",
-                    msg.step, msg.slot_duration, self.theta
-                ),
-            );
-        }
-        if !msg.reset
-            && let Some(next) = self.next_step
-            && msg.step < next
-        {
-            return reject(
-                Rejection::Order,
-                format!(
-                    "step {} repeated or out of order (expected {next} or later)",
-                    msg.step
+                    "step {}: slot_duration = {} s, this device runs theta = {theta} s",
+                    msg.step, msg.slot_duration
                 ),
             );
         }
         if !msg.reset
             && let Some(next) = self.next_step
         {
+            if msg.step < next {
+                return reject(
+                    Rejection::Order,
+                    format!(
+                        "step {} repeated or out of order (expected {next} or later)",
+                        msg.step
+                    ),
+                );
+            }
             self.status.gaps += msg.step - next;
         }
         self.next_step = Some(msg.step + 1);
@@ -175,8 +169,7 @@ impl Intake {
 /// # Errors
 /// Bad parameters, device construction or middleware failure.
 pub fn run(args: RosArgs) -> Result<()> {
-    let rt = crate::ros::node::runtime()?;
-    rt.block_on(serve(args))
+    crate::ros::node::runtime()?.block_on(serve(args))
 }
 
 async fn serve(args: RosArgs) -> Result<()> {
@@ -362,33 +355,20 @@ mod tests {
     fn intake_rejects_each_kind_once_and_counts_gaps() {
         let mut i = Intake::new(2, 4, 2e-10, "response");
         assert!(i.admit(&wave(0, 8)).is_ok());
-        let checks: Vec<(CurrentWaveform, Rejection)> = vec![
+        let with = |f: fn(&mut CurrentWaveform)| {
+            let mut w = wave(1, 8);
+            f(&mut w);
+            w
+        };
+        let checks = [
             (wave(1, 7), Rejection::Length),
             (
-                {
-                    let mut w = wave(1, 8);
-                    w.current_density[3] = f64::NAN;
-                    w
-                },
+                with(|w| w.current_density[3] = f64::NAN),
                 Rejection::NonFinite,
             ),
             (wave(0, 8), Rejection::Order),
-            (
-                {
-                    let mut w = wave(1, 8);
-                    w.contacts = 3;
-                    w
-                },
-                Rejection::Contacts,
-            ),
-            (
-                {
-                    let mut w = wave(1, 8);
-                    w.slot_duration = 1e-10;
-                    w
-                },
-                Rejection::SlotDuration,
-            ),
+            (with(|w| w.contacts = 3), Rejection::Contacts),
+            (with(|w| w.slot_duration = 1e-10), Rejection::SlotDuration),
         ];
         for (w, kind) in checks {
             let (k, reason) = i.admit(&w).unwrap_err();

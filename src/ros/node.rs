@@ -8,10 +8,13 @@ use crate::launch::ros_args::{
 use crate::wire::STREAM_DEPTH;
 use crate::wire::msgs::{PACKAGE, SpinwaveMessage};
 use crate::{Error, Result};
-use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::dds::rustdds::sample_limit::{SampleLimit, set_max_sample_size};
+use ros2_client::dds::rustdds::{DomainParticipantBuilder, TopicDescription};
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile};
 use std::net::{IpAddr, Ipv4Addr};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// QoS of the data topics: reliable, volatile, deep keep-last.
@@ -149,23 +152,20 @@ impl RosNode {
         }
         // Declarations at construction pass through the validator too; they are the
         // command line's values, already checked, so the check starts once the node exists.
-        let started = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let started = Arc::new(AtomicBool::new(false));
         if let Some(check) = validator {
             let started = started.clone();
             options = options.parameter_validator(Box::new(move |name, value| {
-                if !started.load(std::sync::atomic::Ordering::SeqCst) {
+                if !started.load(Ordering::SeqCst) {
                     return Ok(());
                 }
-                match check(name, value) {
-                    None => Ok(()),
-                    Some(reason) => Err(reason),
-                }
+                check(name, value).map_or(Ok(()), Err)
             }));
         }
         let mut node = context
             .new_node(node_name, options)
             .map_err(|e| Error::middleware("new_node", format!("{e:?}")))?;
-        started.store(true, std::sync::atomic::Ordering::SeqCst);
+        started.store(true, Ordering::SeqCst);
         let spinner = node
             .spinner()
             .map_err(|e| Error::middleware("spinner", format!("{e:?}")))?;
@@ -245,15 +245,10 @@ impl RosNode {
         topic: &str,
         qos: QosProfile,
         max_bytes: usize,
-    ) -> Result<(
-        ros2_client::Subscription<M>,
-        std::sync::Arc<ros2_client::dds::rustdds::sample_limit::SampleLimit>,
-    )> {
-        use ros2_client::dds::rustdds::TopicDescription;
+    ) -> Result<(ros2_client::Subscription<M>, Arc<SampleLimit>)> {
         let t = self.topic::<M>(topic, &qos)?;
         // Set before the reader exists, so no sample is ever taken uncapped.
-        let limit =
-            ros2_client::dds::rustdds::sample_limit::set_max_sample_size(&t.name(), max_bytes);
+        let limit = set_max_sample_size(&t.name(), max_bytes);
         let sub = self
             .node
             .create_subscription::<M>(&t, Some(qos))
@@ -273,14 +268,6 @@ impl RosNode {
         let fqn = self.resolve(topic)?;
         self.node.wait_for_publisher(&fqn).await;
         Ok(())
-    }
-
-    /// The current value of a declared string parameter (it may be set while running).
-    pub fn string_parameter(&self, name: &str) -> Option<String> {
-        match self.node.get_parameter(name) {
-            Some(ros2_client::ParameterValue::String(s)) => Some(s),
-            _ => None,
-        }
     }
 
     /// Logs to stderr and `/rosout`.

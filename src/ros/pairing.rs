@@ -24,9 +24,7 @@ pub fn gid_text(g: &Gid) -> String {
 /// The participant part (GUID prefix) of a writer's GUID: every entity of one node
 /// process shares it.
 pub fn participant_of(g: &Gid) -> [u8; 12] {
-    let mut p = [0u8; 12];
-    p.copy_from_slice(&g.as_bytes()[..12]);
-    p
+    g.as_bytes()[..12].try_into().unwrap_or_default()
 }
 
 /// What [`Partner::check`] makes of a sample's writer.
@@ -82,21 +80,20 @@ impl Partner {
             Some(_) => {
                 if let Some(f) = self.foreign.get_mut(&gid) {
                     f.samples += 1;
-                    return Verdict::Foreign { first: false };
-                }
-                if self.foreign.len() >= MAX_TRACKED {
+                } else if self.foreign.len() >= MAX_TRACKED {
                     self.untracked += 1;
-                    return Verdict::Foreign { first: false };
+                } else {
+                    self.foreign.insert(
+                        gid,
+                        Foreign {
+                            guid: gid_text(&gid),
+                            samples: 1,
+                            first: describe(),
+                        },
+                    );
+                    return Verdict::Foreign { first: true };
                 }
-                self.foreign.insert(
-                    gid,
-                    Foreign {
-                        guid: gid_text(&gid),
-                        samples: 1,
-                        first: describe(),
-                    },
-                );
-                Verdict::Foreign { first: true }
+                Verdict::Foreign { first: false }
             }
         }
     }
@@ -140,17 +137,11 @@ impl Credit {
     /// Takes a credit `accept_until` from `gid`, the partner having consumed `progress`
     /// steps: from the partner it raises the credit to at most `progress + window`, so a
     /// credit, however large, never lets a producer run more than its own window ahead.
-    /// Returns the verdict; the caller logs a new foreign writer.
-    pub fn offer(
-        &self,
-        gid: Gid,
-        accept_until: u64,
-        progress: u64,
-        window: u64,
-        describe: impl FnOnce() -> String,
-    ) -> Verdict {
+    /// Returns the verdict; the caller logs a new foreign writer (only its GUID and sample
+    /// count are kept).
+    pub fn offer(&self, gid: Gid, accept_until: u64, progress: u64, window: u64) -> Verdict {
         let verdict = match self.partner.lock() {
-            Ok(mut p) => p.check(gid, describe),
+            Ok(mut p) => p.check(gid, String::new),
             Err(_) => return Verdict::Foreign { first: false },
         };
         if verdict.usable() {
@@ -169,17 +160,13 @@ impl Credit {
 
     /// One line on the foreign writers heard (None if none).
     pub fn foreign_summary(&self) -> Option<String> {
-        let p = self.partner.lock().ok()?;
-        let f = p.foreign();
-        if f.is_empty() {
-            return None;
-        }
-        Some(
+        let f = self.partner.lock().ok()?.foreign();
+        (!f.is_empty()).then(|| {
             f.iter()
                 .map(|f| format!("{} ({} samples)", f.guid, f.samples))
                 .collect::<Vec<_>>()
-                .join(", "),
-        )
+                .join(", ")
+        })
     }
 }
 
@@ -188,13 +175,9 @@ mod tests {
     use super::*;
 
     fn gid(b: u8) -> Gid {
-        let g = Gid::default();
-        let mut bytes = *g.as_bytes();
+        let mut bytes = [0u8; 16];
         bytes[0] = b;
-        // Gid has no public constructor from bytes: round-trip through serde.
-        let v: Vec<u8> = bytes.to_vec();
-        let arr: [u8; ros2_client::gid::GID_LENGTH] = v.try_into().unwrap();
-        serde_json::from_value(serde_json::json!(arr)).unwrap()
+        Gid::from(bytes)
     }
 
     #[test]
@@ -220,12 +203,12 @@ mod tests {
     #[test]
     fn a_credit_never_runs_past_the_window_and_ignores_strangers() {
         let c = Credit::new(8);
-        c.offer(gid(1), 20, 4, 8, String::new);
+        c.offer(gid(1), 20, 4, 8);
         assert_eq!(c.get(), 12, "capped at progress + window");
-        c.offer(gid(3), u64::MAX, u64::MAX, 8, String::new);
+        c.offer(gid(3), u64::MAX, u64::MAX, 8);
         assert_eq!(c.get(), 12, "a stranger's credit is ignored");
         assert_eq!(c.foreign.load(Ordering::SeqCst), 1);
-        c.offer(gid(1), 10, 10, 8, String::new);
+        c.offer(gid(1), 10, 10, 8);
         assert_eq!(c.get(), 12, "credit never shrinks");
         assert!(c.foreign_summary().unwrap().contains("1 samples"));
     }

@@ -60,8 +60,7 @@ enum Event {
 /// # Errors
 /// Bad parameters or middleware failure.
 pub fn run(args: RosArgs) -> Result<()> {
-    let rt = crate::ros::node::runtime()?;
-    rt.block_on(serve(args))
+    crate::ros::node::runtime()?.block_on(serve(args))
 }
 
 fn forward<M: crate::wire::msgs::SpinwaveMessage>(
@@ -186,7 +185,7 @@ async fn serve(args: RosArgs) -> Result<()> {
                 continue;
             }
             _ = param_poll.tick() => {
-                if let Some(m) = node.string_parameter("mode")
+                if let Some(ros2_client::ParameterValue::String(m)) = node.node.get_parameter("mode")
                     && m != mode.name()
                 {
                     match Mode::parse(&m) {
@@ -334,37 +333,26 @@ async fn serve(args: RosArgs) -> Result<()> {
         }
         if core.is_done() {
             publish_status(&status_pub, &core).await;
-            let mut report = serde_json::to_value(core.report()).unwrap_or_default();
-            if let Some(obj) = report.as_object_mut() {
-                obj.insert("latency_p50_s".into(), latencies.quantile(0.5).into());
-                obj.insert("latency_p99_s".into(), latencies.quantile(0.99).into());
-                obj.insert("latency_max_s".into(), latencies.max.into());
-                obj.insert("wall_s".into(), started.elapsed().as_secs_f64().into());
-                let streaming = first_encode
-                    .map(|t| t.elapsed().as_secs_f64())
-                    .unwrap_or(0.0);
-                obj.insert("streaming_s".into(), streaming.into());
-                obj.insert(
-                    "steps_per_s".into(),
-                    (core.status.received as f64 / streaming.max(1e-9)).into(),
-                );
-                obj.insert(
-                    "device".into(),
-                    devices
-                        .partner()
-                        .map(|g| gid_text(&g))
-                        .unwrap_or_default()
-                        .into(),
-                );
-                obj.insert("foreign_readouts".into(), devices.foreign_samples().into());
-                obj.insert(
-                    "second_devices".into(),
-                    serde_json::to_value(devices.foreign()).unwrap_or_default(),
-                );
+            let done = core.report();
+            let mut report = serde_json::to_value(&done).unwrap_or_default();
+            let streaming = first_encode.map_or(0.0, |t| t.elapsed().as_secs_f64());
+            let extra = serde_json::json!({
+                "latency_p50_s": latencies.quantile(0.5),
+                "latency_p99_s": latencies.quantile(0.99),
+                "latency_max_s": latencies.max,
+                "wall_s": started.elapsed().as_secs_f64(),
+                "streaming_s": streaming,
+                "steps_per_s": core.status.received as f64 / streaming.max(1e-9),
+                "device": devices.partner().map(|g| gid_text(&g)).unwrap_or_default(),
+                "foreign_readouts": devices.foreign_samples(),
+                "second_devices": devices.foreign(),
+            });
+            if let (Some(obj), serde_json::Value::Object(extra)) = (report.as_object_mut(), extra) {
+                obj.extend(extra);
             }
             let plot = params.str("plot");
             if !plot.is_empty() && task == Task::Lorenz {
-                write_plot(&core, &params.config, &plot)?;
+                crate::plot::lorenz_attractor(&done.trajectories, std::path::Path::new(&plot))?;
                 node.log(&format!("attractor written to {plot}"));
             }
             println!("{report}");
@@ -446,32 +434,6 @@ impl LatencyHistogram {
         }
         self.max
     }
-}
-
-fn write_plot(core: &ReadoutCore, cfg: &crate::config::RunConfig, path: &str) -> Result<()> {
-    let r = core.report();
-    let report = crate::tasks::lorenz::LorenzReport {
-        header: crate::tasks::experiment::header_for(
-            cfg,
-            "lorenz",
-            &crate::device::factory::DeviceInfo {
-                history_slots: 0,
-                tail_rel_l1: 0.0,
-                capped: false,
-                kernels: None,
-            },
-        ),
-        vpt_lyapunov: r.vpt_lyapunov.unwrap_or(f64::NAN),
-        vpt_each: r.vpt_each.clone(),
-        threshold: cfg.lorenz_threshold,
-        lambda_max: crate::tasks::lorenz::LAMBDA_MAX,
-        ridge: cfg.lorenz_ridge,
-        rank: r.rank.unwrap_or(0),
-        n_features: r.n_features,
-        wall_s: 0.0,
-        trajectories: r.trajectories,
-    };
-    crate::plot::lorenz_attractor(&report, std::path::Path::new(path))
 }
 
 async fn publish_status(publisher: &ros2_client::Publisher<ReadoutStatus>, core: &ReadoutCore) {

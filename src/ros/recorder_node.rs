@@ -66,8 +66,7 @@ pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
 /// # Errors
 /// Bad parameters, a file that cannot be written, middleware failure.
 pub fn run(args: RosArgs) -> Result<()> {
-    let rt = crate::ros::node::runtime()?;
-    rt.block_on(serve(args))
+    crate::ros::node::runtime()?.block_on(serve(args))
 }
 
 /// One topic to record.
@@ -319,10 +318,11 @@ async fn serve(args: RosArgs) -> Result<()> {
         .map(|s| node.resolve(&s.name))
         .collect::<Result<_>>()?;
 
-    let mut channels = Vec::with_capacity(specs.len());
-    for (s, fqn) in specs.iter().zip(&fqns) {
-        channels.push(recorder.channel(fqn, s.ty, OfferedQos::for_type(s.ty))?);
-    }
+    let channels = specs
+        .iter()
+        .zip(&fqns)
+        .map(|(s, fqn)| recorder.channel(fqn, s.ty, OfferedQos::for_type(s.ty)))
+        .collect::<Result<Vec<_>>>()?;
     let task = params.str("task");
     if !task.is_empty() {
         let mut md = BTreeMap::new();
@@ -540,19 +540,14 @@ async fn serve(args: RosArgs) -> Result<()> {
         "closed {output}: {} messages, {} bytes, {} chunks",
         summary.messages, summary.file_bytes, summary.chunks
     ));
-    let oversize: BTreeMap<&str, u64> = limits
-        .iter()
-        .filter(|(_, l)| l.rejected() > 0)
-        .map(|(name, l)| (name.as_str(), l.rejected()))
-        .collect();
-    for (name, l) in &limits {
-        if l.rejected() > 0 {
-            node.log(&format!(
-                "{name}: {} samples over {MAX_MESSAGE_BYTES} bytes refused, not recorded (last announced {} bytes)",
-                l.rejected(),
-                l.last_size()
-            ));
-        }
+    let mut oversize = BTreeMap::new();
+    for (name, l) in limits.iter().filter(|(_, l)| l.rejected() > 0) {
+        node.log(&format!(
+            "{name}: {} samples over {MAX_MESSAGE_BYTES} bytes refused, not recorded (last announced {} bytes)",
+            l.rejected(),
+            l.last_size()
+        ));
+        oversize.insert(name.as_str(), l.rejected());
     }
     let topics: BTreeMap<&str, u64> = fqns
         .iter()
@@ -589,18 +584,9 @@ mod tests {
         );
         let s = topic_spec("other:Signal").unwrap();
         assert_eq!((s.name.as_str(), s.ty), ("other", MessageType::Signal));
-        assert!(
-            topic_spec("other")
-                .unwrap_err()
-                .to_string()
-                .contains("name:Type")
-        );
-        assert!(
-            topic_spec("x:Nope")
-                .unwrap_err()
-                .to_string()
-                .contains("Nope")
-        );
+        let err = |s| topic_spec(s).unwrap_err().to_string();
+        assert!(err("other").contains("name:Type"));
+        assert!(err("x:Nope").contains("Nope"));
         assert!(topic_spec(":Signal").is_err());
     }
 

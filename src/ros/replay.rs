@@ -20,7 +20,7 @@
 
 mod plan;
 
-pub use plan::{PlannedMessage, ReplayPlan, ReplayTopic, parse_remap};
+use plan::{ReplayPlan, parse_remap};
 
 use crate::launch::ros_args::RosArgs;
 use crate::recording::{AnyMessage, MessageType, Recording};
@@ -90,7 +90,7 @@ pub fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
 }
 
 /// What `swrc replay` prints.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct ReplayReport {
     /// The recording replayed.
     pub file: String,
@@ -275,18 +275,14 @@ fn sleep_until(due: Instant, stop: &AtomicBool) -> bool {
 /// # Errors
 /// A damaged recording, bad options or middleware failure.
 pub fn run(args: &ReplayOptions) -> Result<ReplayReport> {
-    let rate = if args.max {
-        None
-    } else {
-        if !(args.rate.is_finite() && args.rate > 0.0) {
-            return Err(Error::invalid(
-                "--rate",
-                args.rate,
-                "a finite factor > 0 (1.0: the recorded pace), or --max",
-            ));
-        }
-        Some(args.rate)
-    };
+    let rate = (!args.max).then_some(args.rate);
+    if rate.is_some_and(|r| !(r.is_finite() && r > 0.0)) {
+        return Err(Error::invalid(
+            "--rate",
+            args.rate,
+            "a finite factor > 0 (1.0: the recorded pace), or --max",
+        ));
+    }
     if !(args.wait.is_finite() && (0.0..=86_400.0).contains(&args.wait)) {
         return Err(Error::invalid(
             "--wait",
@@ -302,20 +298,15 @@ pub fn run(args: &ReplayOptions) -> Result<ReplayReport> {
     let rec = Recording::open(&args.file)?;
     let plan = ReplayPlan::survey(&rec, &args.topics, &remaps)?;
     if plan.count == 0 {
+        let topics: Vec<&str> = plan.topics.iter().map(|t| t.topic.as_str()).collect();
+        let on = if topics.is_empty() {
+            "any topic".to_string()
+        } else {
+            topics.join(", ")
+        };
         return Err(Error::format(
             &format!("recording {}", args.file.display()),
-            format!(
-                "no messages to replay on {}",
-                if plan.topics.is_empty() {
-                    "any topic".to_string()
-                } else {
-                    plan.topics
-                        .iter()
-                        .map(|t| t.topic.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                }
-            ),
+            format!("no messages to replay on {on}"),
         ));
     }
     // The due time of the last message must be representable.
@@ -374,9 +365,7 @@ fn replay(
                 while let Some(item) = stream.next().await {
                     let Ok((s, info)) = item else { continue };
                     let gid = info.publisher_gid();
-                    let verdict = credit.offer(gid, s.accept_until, s.signals, FLOW_WINDOW, || {
-                        format!("accept_until {}", s.accept_until)
-                    });
+                    let verdict = credit.offer(gid, s.accept_until, s.signals, FLOW_WINDOW);
                     if let Verdict::Foreign { first: true } = verdict {
                         eprintln!(
                             "[replay] ignoring credit from another writer of {status_topic}: {} (accept_until {}); only the paired readout's counts",
@@ -433,8 +422,7 @@ fn replay(
         let missing: Vec<&str> = names
             .iter()
             .zip(&found)
-            .filter(|(_, f)| !**f)
-            .map(|(n, _)| *n)
+            .filter_map(|(n, f)| (!f).then_some(*n))
             .collect();
         if !missing.is_empty() {
             return Err(Error::middleware(
@@ -475,11 +463,8 @@ fn replay(
     ));
 
     let mut counts = vec![0u64; plan.topics.len()];
-    let mut timing = Vec::with_capacity(if rate.is_some() {
-        usize::try_from(plan.count).unwrap_or(0)
-    } else {
-        0
-    });
+    let mut timing =
+        Vec::with_capacity(rate.map_or(0, |_| usize::try_from(plan.count).unwrap_or(0)));
     let mut intervals = Vec::with_capacity(timing.capacity());
     let (mut credit_waits, mut blocked) = (0u64, 0u64);
     let mut interrupted = false;
@@ -571,7 +556,7 @@ fn replay(
     for (t, n) in plan.topics.iter().zip(&counts) {
         *topics.entry(t.topic.clone()).or_insert(0) += n;
     }
-    let report = ReplayReport {
+    Ok(ReplayReport {
         file: args.file.display().to_string(),
         messages,
         topics,
@@ -595,8 +580,7 @@ fn replay(
         interval_error_p99_s: quantile(&intervals, 0.99),
         interval_error_max_s: intervals.last().copied(),
         interrupted,
-    };
-    Ok(report)
+    })
 }
 
 /// Resolves once a shutdown was asked for.
@@ -610,24 +594,13 @@ async fn stopped(stop: &AtomicBool) {
 fn empty_report(plan: &ReplayPlan, rate: Option<f64>, args: &ReplayOptions) -> ReplayReport {
     ReplayReport {
         file: args.file.display().to_string(),
-        messages: 0,
         topics: plan.topics.iter().map(|t| (t.topic.clone(), 0)).collect(),
         remaps: plan.remaps.clone(),
-        wall_s: 0.0,
-        messages_per_s: 0.0,
         recorded_s: plan.recorded_s(),
         rate,
         max: rate.is_none(),
-        flow_control: Vec::new(),
-        credit_waits: 0,
-        blocked: 0,
-        timing_error_p50_s: None,
-        timing_error_p99_s: None,
-        timing_error_max_s: None,
-        interval_error_p50_s: None,
-        interval_error_p99_s: None,
-        interval_error_max_s: None,
         interrupted: true,
+        ..Default::default()
     }
 }
 
@@ -637,6 +610,7 @@ mod tests {
     use crate::recording::writer::OfferedQos;
     use crate::recording::{McapRecorder, RecordOptions};
     use crate::wire::msgs::{Header, Time, to_cdr};
+    use plan::PlannedMessage;
 
     fn signal(step: u64) -> Signal {
         Signal {
@@ -653,19 +627,16 @@ mod tests {
     /// written with log_times slightly out of order.
     fn write(path: &std::path::Path, n: u64) {
         let mut w = McapRecorder::create(path, &RecordOptions::default()).unwrap();
-        let sig = w
-            .channel("/a/signal", MessageType::Signal, OfferedQos::stream())
-            .unwrap();
-        let tgt = w
-            .channel("/a/target", MessageType::Signal, OfferedQos::stream())
-            .unwrap();
-        let st = w
-            .channel(
+        let [sig, tgt, st] = [
+            ("/a/signal", MessageType::Signal, OfferedQos::stream()),
+            ("/a/target", MessageType::Signal, OfferedQos::stream()),
+            (
                 "/a/readout_status",
                 MessageType::ReadoutStatus,
                 OfferedQos::status(),
-            )
-            .unwrap();
+            ),
+        ]
+        .map(|(topic, ty, qos)| w.channel(topic, ty, qos).unwrap());
         for k in 0..n {
             let lt = 1_000 + k * 1_000;
             // The target of step k is logged just before its signal, but written after it.
@@ -682,7 +653,6 @@ mod tests {
         w.finish().unwrap();
     }
 
-    /// A file in a directory of this test process (removed when the test ends).
     #[test]
     fn a_survey_holds_nothing_for_a_file_in_order_and_streams_the_same_messages() {
         let p = tmp("survey.mcap");
@@ -710,6 +680,7 @@ mod tests {
         remove(&[&p]);
     }
 
+    /// A file in a directory of this test process (each test removes its files).
     fn tmp(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("swrc-replay-unit-{}", std::process::id()));
         std::fs::create_dir_all(&d).unwrap();
@@ -795,6 +766,11 @@ mod tests {
         let p = tmp("errors.mcap");
         write(&p, 2);
         let rec = Recording::open(&p).unwrap();
+        let err = |remaps: &[(String, String)]| {
+            ReplayPlan::build(&rec, &[], remaps)
+                .unwrap_err()
+                .to_string()
+        };
         let e = ReplayPlan::build(&rec, &["/a/signals".into()], &[])
             .unwrap_err()
             .to_string();
@@ -802,9 +778,7 @@ mod tests {
             e.contains("/a/signals") && e.contains("/a/signal, /a/target"),
             "{e}"
         );
-        let e = ReplayPlan::build(&rec, &[], &[parse_remap("/x:=/y").unwrap()])
-            .unwrap_err()
-            .to_string();
+        let e = err(&[parse_remap("/x:=/y").unwrap()]);
         assert!(
             e.contains("/x:=/y") && e.contains("/a/readout_status"),
             "{e}"
@@ -813,15 +787,11 @@ mod tests {
             parse_remap("/a/signal:=/b/signal").unwrap(),
             parse_remap("/a/signal:=/c/signal").unwrap(),
         ];
-        let e = ReplayPlan::build(&rec, &[], &twice)
-            .unwrap_err()
-            .to_string();
+        let e = err(&twice);
         assert!(e.contains("twice"), "{e}");
         // Two types on one topic.
         let clash = [parse_remap("/a/readout_status:=/a/signal").unwrap()];
-        let e = ReplayPlan::build(&rec, &[], &clash)
-            .unwrap_err()
-            .to_string();
+        let e = err(&clash);
         assert!(
             e.contains("ReadoutStatus") && e.contains("/a/signal"),
             "{e}"

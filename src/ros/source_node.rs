@@ -12,7 +12,7 @@ use crate::launch::ros_args::{ParamValue, RosArgs};
 use crate::ros::node::{RosNode, shutdown_signal, status_qos, stream_qos};
 use crate::ros::pairing::{Credit, Verdict, gid_text};
 use crate::ros::params::NodeParams;
-use crate::tasks::experiment::{narma_series, uniform_series};
+use crate::tasks::experiment::{input_seed, narma_series, uniform_series};
 use crate::tasks::lorenz::{EPISODE_STEPS, lorenz_truth};
 use crate::wire::STREAM_DEPTH;
 use crate::wire::msgs::{Header, ReadoutStatus, RecorderStatus, Signal};
@@ -39,7 +39,7 @@ pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
 
 /// Steps of a source: a stored series, or the uniform input drawn as it is published (so
 /// a long run takes no memory).
-pub enum Series {
+pub(crate) enum Series {
     /// Steps read in full: input and optional target per step.
     Stored(Vec<(Vec<f64>, Option<Vec<f64>>)>),
     /// Uniform inputs in [0, 0.5) drawn from `rng` as they are published, without targets.
@@ -56,19 +56,12 @@ impl Series {
     ///
     /// # Errors
     /// Unknown task or a diverging NARMA10 series.
-    pub fn new(cfg: &RunConfig, task: &str, steps: usize) -> Result<Self> {
+    fn new(cfg: &RunConfig, task: &str, steps: usize) -> Result<Self> {
         if task == "uniform" {
             use rand::SeedableRng;
-            let n = if steps > 0 {
-                steps
-            } else {
-                cfg.burn_in + cfg.train + cfg.test
-            };
             return Ok(Series::Uniform {
-                rng: rand_chacha::ChaCha8Rng::seed_from_u64(crate::tasks::experiment::input_seed(
-                    cfg.seed, 0,
-                )),
-                left: n,
+                rng: rand_chacha::ChaCha8Rng::seed_from_u64(input_seed(cfg.seed, 0)),
+                left: if steps > 0 { steps } else { cfg.total_steps() },
             });
         }
         let mut v = task_series(cfg, task, steps)?;
@@ -79,16 +72,11 @@ impl Series {
     }
 
     /// Steps in the series.
-    pub fn len(&self) -> usize {
+    fn len(&self) -> usize {
         match self {
             Series::Stored(v) => v.len(),
             Series::Uniform { left, .. } => *left,
         }
-    }
-
-    /// Whether it has no step.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
     }
 
     /// Input and optional target of step `n` (steps are taken in order).
@@ -119,26 +107,19 @@ pub fn task_series(
     match task {
         "narma10" => {
             let (u, y, _) = narma_series(cfg)?;
-            let n = cfg.burn_in + cfg.train + cfg.test;
-            Ok((0..n).map(|i| (vec![u[i]], Some(vec![y[i + 1]]))).collect())
+            Ok((0..cfg.total_steps())
+                .map(|i| (vec![u[i]], Some(vec![y[i + 1]])))
+                .collect())
         }
-        "lorenz" => {
-            let mut out = Vec::with_capacity(EPISODE_STEPS * cfg.lorenz_trajectories);
-            for t in 0..cfg.lorenz_trajectories {
+        "lorenz" => Ok((0..cfg.lorenz_trajectories)
+            .flat_map(|t| {
                 let truth = lorenz_truth(cfg, t);
-                for s in 0..EPISODE_STEPS {
-                    out.push((truth[s].to_vec(), Some(truth[s + 1].to_vec())));
-                }
-            }
-            Ok(out)
-        }
+                (0..EPISODE_STEPS).map(move |s| (truth[s].to_vec(), Some(truth[s + 1].to_vec())))
+            })
+            .collect()),
         "uniform" => {
             let mut c = cfg.clone();
-            let n = if steps > 0 {
-                steps
-            } else {
-                cfg.burn_in + cfg.train + cfg.test
-            };
+            let n = if steps > 0 { steps } else { cfg.total_steps() };
             c.burn_in = n;
             c.train = 0;
             c.test = 0;
@@ -158,8 +139,7 @@ pub fn task_series(
 /// # Errors
 /// Bad parameters or middleware failure.
 pub fn run(args: RosArgs) -> Result<()> {
-    let rt = crate::ros::node::runtime()?;
-    rt.block_on(serve(args))
+    crate::ros::node::runtime()?.block_on(serve(args))
 }
 
 async fn serve(args: RosArgs) -> Result<()> {
@@ -191,9 +171,7 @@ async fn serve(args: RosArgs) -> Result<()> {
             while let Some(item) = stream.next().await {
                 let Ok((s, info)) = item else { continue };
                 let gid = info.publisher_gid();
-                let verdict = credit.offer(gid, s.accept_until, s.signals, window, || {
-                    format!("accept_until {}, signals {}", s.accept_until, s.signals)
-                });
+                let verdict = credit.offer(gid, s.accept_until, s.signals, window);
                 match verdict {
                     Verdict::Paired => eprintln!(
                         "[signal_source] paired with the readout writing {status_topic} as {}",
@@ -234,9 +212,7 @@ async fn serve(args: RosArgs) -> Result<()> {
                     .unwrap_or(0);
                 let gid = info.publisher_gid();
                 if let Verdict::Foreign { first: true } =
-                    credit.offer(gid, s.accept_until, written, STREAM_DEPTH as u64, || {
-                        format!("recorder of {}", s.path)
-                    })
+                    credit.offer(gid, s.accept_until, written, STREAM_DEPTH as u64)
                 {
                     eprintln!(
                         "[signal_source] ignoring credit from another recorder: {} ({})",
@@ -305,55 +281,43 @@ async fn serve(args: RosArgs) -> Result<()> {
             }
         }
         let header = Header::now("signal_source");
-        if let Some(y) = y {
-            let t = Signal {
+        // The target of a step goes out before its signal.
+        for (publisher, values, what) in [
+            (&target_pub, y, "publish target"),
+            (&signal_pub, Some(u), "publish signal"),
+        ] {
+            let Some(values) = values else { continue };
+            let m = Signal {
                 header: header.clone(),
                 step: n,
-                values: y.clone(),
+                values,
             };
             tokio::select! {
                 _ = &mut shutdown => { interrupted = true; break 'steps; }
-                r = target_pub.async_publish(t) => {
-                    r.map_err(|e| Error::middleware("publish target", format!("{e:?}")))?;
+                r = publisher.async_publish(m) => {
+                    r.map_err(|e| Error::middleware(what, format!("{e:?}")))?;
                 }
-            }
-        }
-        let s = Signal {
-            header,
-            step: n,
-            values: u.clone(),
-        };
-        tokio::select! {
-            _ = &mut shutdown => { interrupted = true; break 'steps; }
-            r = signal_pub.async_publish(s) => {
-                r.map_err(|e| Error::middleware("publish signal", format!("{e:?}")))?;
             }
         }
         published += 1;
     }
     let wall = t0.elapsed().as_secs_f64();
+    let of_total = (published < total).then(|| format!(" of {total}"));
+    let pace = (rate > 0.0).then(|| {
+        format!(
+            ", target {rate} Hz, {late} steps late (max {:.2} ms)",
+            late_max * 1e3
+        )
+    });
+    let foreign = credit
+        .foreign_summary()
+        .map(|f| format!("; credit ignored from {f}"));
     node.log(&format!(
-        "published {}{} steps in {wall:.3} s ({:.0} steps/s){}{}{}",
-        published,
-        if published < total {
-            format!(" of {total}")
-        } else {
-            String::new()
-        },
+        "published {published}{} steps in {wall:.3} s ({:.0} steps/s){}{}{}",
+        of_total.unwrap_or_default(),
         published as f64 / wall.max(1e-9),
-        if rate > 0.0 {
-            format!(
-                ", target {rate} Hz, {} steps late (max {:.2} ms)",
-                late,
-                late_max * 1e3
-            )
-        } else {
-            String::new()
-        },
-        match credit.foreign_summary() {
-            Some(f) => format!("; credit ignored from {f}"),
-            None => String::new(),
-        },
+        pace.unwrap_or_default(),
+        foreign.unwrap_or_default(),
         if interrupted {
             "; stopped by a signal"
         } else {

@@ -10,8 +10,11 @@ mod sweep;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use swrc::Result;
 use swrc::config::RunConfig;
+use swrc::launch::ros_args::ParamValue;
+use swrc::plot::{Series, line_plot};
+use swrc::validation::kernel_check::{CheckOptions, CheckSetup, kernel_check};
+use swrc::{Error, Result};
 
 #[derive(Parser)]
 #[command(
@@ -296,29 +299,23 @@ fn node(args: NodeArgs) -> Result<()> {
                 Some(s["--rate=".len()..].to_string())
             }
             _ => {
-                return Err(swrc::Error::invalid(
+                return Err(Error::invalid(
                     "node argument",
                     a,
                     "--ros-args ... (parameters are set with -p name:=value); the source also takes --rate HZ",
                 ));
             }
         };
-        let text =
-            rate.ok_or_else(|| swrc::Error::invalid("--rate", "(missing)", "a rate in Hz"))?;
+        let text = rate.ok_or_else(|| Error::invalid("--rate", "(missing)", "a rate in Hz"))?;
         let hz: f64 = text.parse().map_err(|_| {
-            swrc::Error::invalid(
+            Error::invalid(
                 "--rate",
                 &text,
                 "a rate in Hz (0: as fast as the graph takes it)",
             )
         })?;
-        ros.params.insert(
-            0,
-            (
-                "rate".into(),
-                swrc::launch::ros_args::ParamValue::Double(hz),
-            ),
-        );
+        ros.params
+            .insert(0, ("rate".into(), ParamValue::Double(hz)));
     }
     match args.kind {
         NodeKind::Device => swrc::ros::device_node::run(ros),
@@ -338,7 +335,7 @@ fn info(args: &InfoArgs) -> Result<()> {
 
 fn calibrate(args: CalibrateArgs) -> Result<()> {
     if args.output.exists() && !args.overwrite {
-        return Err(swrc::Error::invalid(
+        return Err(Error::invalid(
             "output",
             args.output.display(),
             "a path that does not exist (or pass --overwrite)",
@@ -346,7 +343,7 @@ fn calibrate(args: CalibrateArgs) -> Result<()> {
     }
     let mut device = args.device.clone();
     if device.backend.as_deref().is_some_and(|b| b != "llg") {
-        return Err(swrc::Error::invalid(
+        return Err(Error::invalid(
             "backend",
             device.backend.as_deref().unwrap_or(""),
             "llg (a calibration measures the llg film)",
@@ -429,13 +426,13 @@ fn physics(args: PhysicsArgs) -> Result<()> {
     match args.case {
         PhysicsCase::KernelCheck => {
             let setup = if args.quick {
-                swrc::validation::kernel_check::CheckSetup::quick()
+                CheckSetup::quick()
             } else {
-                swrc::validation::kernel_check::CheckSetup::full()
+                CheckSetup::full()
             };
-            let c = swrc::validation::kernel_check::kernel_check(
+            let c = kernel_check(
                 &setup,
-                &swrc::validation::kernel_check::CheckOptions {
+                &CheckOptions {
                     kernels: args.kernels.clone(),
                     bias_jc: args.bias,
                     write_kernels: args.write_kernels.clone(),
@@ -522,7 +519,7 @@ fn physics(args: PhysicsArgs) -> Result<()> {
                     .iter()
                     .map(|r| format!("{:e} {:e} {:e}\n", r[0], r[1], r[2]))
                     .collect();
-                std::fs::write(&path, text).map_err(|source| swrc::Error::Io {
+                std::fs::write(&path, text).map_err(|source| Error::Io {
                     path: path.clone().into(),
                     source,
                 })?;
@@ -582,9 +579,7 @@ fn physics(args: PhysicsArgs) -> Result<()> {
                 c.fft_vs_brute_rel,
                 n = c.film_cells
             );
-            if args.json {
-                println!("{}", serde_json::to_string(&c)?);
-            }
+            print_json(args.json, &c)?;
         }
     }
     Ok(())
@@ -608,22 +603,14 @@ fn run(args: RunArgs) -> Result<()> {
             if let Some(p) = &args.plot {
                 let n = r.test_target.len().min(300);
                 let steps: Vec<f64> = (0..n).map(|k| k as f64).collect();
-                swrc::plot::line_plot(
+                line_plot(
                     p,
                     &format!("NARMA10, first {n} test steps: NRMSE {:.3}", r.nrmse),
                     "test step",
                     "Y",
                     &[
-                        swrc::plot::Series::new(
-                            "target",
-                            steps.clone(),
-                            r.test_target[..n].to_vec(),
-                        ),
-                        swrc::plot::Series::new(
-                            "reservoir",
-                            steps,
-                            r.test_prediction[..n].to_vec(),
-                        ),
+                        Series::new("target", steps.clone(), r.test_target[..n].to_vec()),
+                        Series::new("reservoir", steps, r.test_prediction[..n].to_vec()),
                     ],
                     false,
                 )?;
@@ -645,12 +632,12 @@ fn run(args: RunArgs) -> Result<()> {
             );
             if let Some(p) = &args.plot {
                 let k: Vec<f64> = (1..r.mc_curve.len()).map(|k| k as f64).collect();
-                swrc::plot::line_plot(
+                line_plot(
                     p,
                     &format!("Memory curve, MC = {:.2}", r.mc),
                     "delay k",
                     "MC_k",
-                    &[swrc::plot::Series::new("MC_k", k, r.mc_curve[1..].to_vec())],
+                    &[Series::new("MC_k", k, r.mc_curve[1..].to_vec())],
                     false,
                 )?;
                 println!("wrote {}", p.display());
@@ -678,18 +665,14 @@ fn run(args: RunArgs) -> Result<()> {
                 let k1: Vec<f64> = (0..r.ipc1_curve.len().min(r.ipc2_by_delay.len()))
                     .map(|k| k as f64)
                     .collect();
-                swrc::plot::line_plot(
+                line_plot(
                     p,
                     &format!("Capacities by delay: IPC1 {:.1}, IPC2 {:.1}", r.ipc1, r.ipc),
                     "delay (degree 2: larger delay k2)",
                     "capacity",
                     &[
-                        swrc::plot::Series::new(
-                            "degree 1",
-                            k1.clone(),
-                            r.ipc1_curve[..k1.len()].to_vec(),
-                        ),
-                        swrc::plot::Series::new(
+                        Series::new("degree 1", k1.clone(), r.ipc1_curve[..k1.len()].to_vec()),
+                        Series::new(
                             "degree 2, summed over k1 <= k2",
                             k2,
                             r.ipc2_by_delay.clone(),
@@ -718,7 +701,7 @@ fn run(args: RunArgs) -> Result<()> {
                 r.wall_s
             );
             if let Some(p) = &args.plot {
-                swrc::plot::lorenz_attractor(&r, p)?;
+                swrc::plot::lorenz_attractor(&r.trajectories, p)?;
                 println!("wrote {}", p.display());
             }
             serde_json::to_value(&r)

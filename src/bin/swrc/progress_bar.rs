@@ -21,17 +21,15 @@ impl Observer for Renderer {
             && (!spec.quiet_when_piped || std::io::stdout().is_terminal());
         let bar = terminal.then(|| {
             let bar = ProgressBar::new(spec.total);
-            let template = if spec.as_percent {
-                format!(
-                    "{} {{elapsed_precise}} [{{bar:40}}] {{percent}}% of the {}, ETA {{eta_precise}} {{msg}}",
-                    spec.label, spec.unit
-                )
+            let (count, msg) = if spec.as_percent {
+                ("{percent}% of the", " {msg}")
             } else {
-                format!(
-                    "{} {{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} {}, ETA {{eta_precise}}",
-                    spec.label, spec.unit
-                )
+                ("{pos}/{len}", "")
             };
+            let template = format!(
+                "{} {{elapsed_precise}} [{{bar:40}}] {count} {}, ETA {{eta_precise}}{msg}",
+                spec.label, spec.unit
+            );
             if let Ok(style) = ProgressStyle::with_template(&template) {
                 bar.set_style(style.progress_chars("=> "));
             }
@@ -59,19 +57,13 @@ struct Line {
     last: Mutex<f64>,
 }
 
-impl Line {
-    fn prints_lines(&self) -> bool {
-        self.spec.lines_without_terminal
-    }
-}
-
 impl Task for Line {
     fn set_position(&self, done: u64) {
         if let Some(bar) = &self.bar {
             bar.set_position(done);
             return;
         }
-        if !self.prints_lines() {
+        if !self.spec.lines_without_terminal {
             return;
         }
         let total = self.total.lock().map_or(1, |t| (*t).max(1));
@@ -104,7 +96,7 @@ impl Task for Line {
     fn note(&self, line: &str) {
         match &self.bar {
             Some(bar) => bar.println(line),
-            None if self.prints_lines() => eprintln!("{line}"),
+            None if self.spec.lines_without_terminal => eprintln!("{line}"),
             None => {}
         }
     }

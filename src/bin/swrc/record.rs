@@ -44,28 +44,18 @@ pub fn run_cli(args: &RecordArgs) -> Result<()> {
             "-o FILE [--topics ...] [--compression zstd|lz4|none] [--chunk-size N] [--ros-args ...]",
         ));
     }
+    let p = |k: &str, v| (k.to_string(), v);
+    let chunk_size = i64::try_from(args.chunk_size).unwrap_or(i64::MAX);
     let mut given = vec![
-        (
-            "output".to_string(),
-            ParamValue::Str(args.output.display().to_string()),
-        ),
-        (
-            "compression".to_string(),
-            ParamValue::Str(args.compression.clone()),
-        ),
-        (
-            "chunk_size".to_string(),
-            ParamValue::Int(i64::try_from(args.chunk_size).unwrap_or(i64::MAX)),
-        ),
+        p("output", ParamValue::Str(args.output.display().to_string())),
+        p("compression", ParamValue::Str(args.compression.clone())),
+        p("chunk_size", ParamValue::Int(chunk_size)),
     ];
     if args.overwrite {
-        given.push(("overwrite".to_string(), ParamValue::Bool(true)));
+        given.push(p("overwrite", ParamValue::Bool(true)));
     }
     if !args.topics.is_empty() {
-        given.push((
-            "topics".to_string(),
-            ParamValue::StrArray(args.topics.clone()),
-        ));
+        given.push(p("topics", ParamValue::StrArray(args.topics.clone())));
     }
     given.append(&mut ros.params);
     ros.params = given;
@@ -112,8 +102,5 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
         wait: args.wait,
     })?;
     println!("{report}");
-    if args.json {
-        println!("{}", serde_json::to_string(&report)?);
-    }
-    Ok(())
+    crate::print_json(args.json, &report)
 }

@@ -52,7 +52,7 @@ pub const MAX_POINTS: usize = 10_000;
 const TASKS: &str = "a comma-separated list of mc, ipc, narma10";
 
 /// One grid point's figures (`None` where the task was not run or the point failed).
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct SweepPoint {
     pub x: f64,
     pub y: Option<f64>,
@@ -65,23 +65,6 @@ pub struct SweepPoint {
     pub narma10_rank: Option<usize>,
     /// Why the point failed, if it did.
     pub error: Option<String>,
-}
-
-impl SweepPoint {
-    fn empty(x: f64, y: Option<f64>) -> Self {
-        SweepPoint {
-            x,
-            y,
-            mc: None,
-            mc_rank: None,
-            ipc: None,
-            ipc_rank: None,
-            nrmse: None,
-            nrmse_paper: None,
-            narma10_rank: None,
-            error: None,
-        }
-    }
 }
 
 /// Runs the sweep and writes its files.
@@ -169,8 +152,7 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} points, {elapsed} elapsed, ETA {eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let results: Mutex<Vec<Option<Result<SweepPoint>>>> =
-        Mutex::new((0..grid.len()).map(|_| None).collect());
+    let results: Mutex<Vec<Option<SweepPoint>>> = Mutex::new(vec![None; grid.len()]);
     let next = AtomicUsize::new(0);
     let threads = args
         .threads
@@ -184,13 +166,15 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
                     let Some((x, y, cfg)) = grid.get(i) else {
                         break;
                     };
-                    let r = run_point(*x, *y, cfg, &args.task).or_else(|e| {
+                    let r = run_point(*x, *y, cfg, &args.task).unwrap_or_else(|e| {
                         // A failed point is recorded with its reason; the sweep goes on.
                         bar.println(format!("point {} = {x}, {:?}: {e}", args.param, y));
-                        Ok(SweepPoint {
+                        SweepPoint {
+                            x: *x,
+                            y: *y,
                             error: Some(e.to_string()),
-                            ..SweepPoint::empty(*x, *y)
-                        })
+                            ..Default::default()
+                        }
                     });
                     if let Ok(mut g) = results.lock() {
                         g[i] = Some(r);
@@ -205,13 +189,17 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
         .into_inner()
         .map_err(|_| Error::numerical("sweep", "a worker panicked"))?
         .into_iter()
-        .map(|r| r.unwrap_or_else(|| Err(Error::numerical("sweep", "point not run"))))
+        .map(|r| r.ok_or_else(|| Error::numerical("sweep", "point not run")))
         .collect::<Result<_>>()?;
     write_outputs(args, &points)
 }
 
 fn run_point(x: f64, y: Option<f64>, cfg: &RunConfig, tasks: &[String]) -> Result<SweepPoint> {
-    let mut p = SweepPoint::empty(x, y);
+    let mut p = SweepPoint {
+        x,
+        y,
+        ..Default::default()
+    };
     for t in tasks {
         match t.as_str() {
             "mc" => {
@@ -236,8 +224,8 @@ fn run_point(x: f64, y: Option<f64>, cfg: &RunConfig, tasks: &[String]) -> Resul
     Ok(p)
 }
 
-fn opt(v: Option<f64>) -> String {
-    v.map_or(String::new(), |v| format!("{v}"))
+fn opt(v: Option<impl std::fmt::Display>) -> String {
+    v.map_or(String::new(), |v| v.to_string())
 }
 
 fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
@@ -251,19 +239,18 @@ fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
         args.param,
         if p2.is_empty() { "-" } else { &p2 }
     );
-    let rank = |r: Option<usize>| r.map_or(String::new(), |r| r.to_string());
     for p in points {
         csv.push_str(&format!(
             "{},{},{},{},{},{},{},{},{},{}\n",
             p.x,
             opt(p.y),
             opt(p.mc),
-            rank(p.mc_rank),
+            opt(p.mc_rank),
             opt(p.ipc),
-            rank(p.ipc_rank),
+            opt(p.ipc_rank),
             opt(p.nrmse),
             opt(p.nrmse_paper),
-            rank(p.narma10_rank),
+            opt(p.narma10_rank),
             p.error
                 .as_deref()
                 .map_or(String::new(), |e| format!("\"{}\"", e.replace('"', "'")))
@@ -336,13 +323,9 @@ fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
                     overlay.as_ref(),
                 )?;
                 if let Some(r) = ridge {
-                    let lo = args.values.iter().copied().fold(f64::INFINITY, f64::min);
-                    let hi = args
-                        .values
-                        .iter()
-                        .copied()
-                        .fold(f64::NEG_INFINITY, f64::max);
-                    let at_edge = r.best_x.iter().filter(|&&x| x == lo || x == hi).count();
+                    // The values are strictly increasing: the edges are the first and last.
+                    let edges = [args.values[0], args.values[nx - 1]];
+                    let at_edge = r.best_x.iter().filter(|x| edges.contains(x)).count();
                     println!(
                         "{label}: ridge slope d log({}) / d log({}) = {:.3} (best {} per {}: {:?}; {at_edge} of {} at the grid edge{})",
                         args.param,
@@ -415,12 +398,11 @@ pub fn ridge_fit(xs: &[f64], ys: &[f64], z: &[Vec<f64>], higher_is_better: bool)
     let sxy: f64 = lx.iter().zip(&ly).map(|(a, b)| (a - mx) * (b - my)).sum();
     let slope = sxy / sxx;
     let c = my - slope * mx;
-    let line_y: Vec<f64> = ys.to_vec();
     let line_x: Vec<f64> = lx.iter().map(|a| (slope * a + c).exp()).collect();
     Some(Ridge {
         slope,
         best_x,
-        line: Series::new(format!("ridge fit, slope {slope:.2}"), line_x, line_y),
+        line: Series::new(format!("ridge fit, slope {slope:.2}"), line_x, ys.to_vec()),
     })
 }
 

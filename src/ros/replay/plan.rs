@@ -8,14 +8,12 @@ use std::collections::BTreeMap;
 
 /// One published topic of a replay.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ReplayTopic {
+pub(crate) struct ReplayTopic {
     /// The name it is published under (after remaps).
     pub topic: String,
     /// The recorded topics published on it (one, unless remaps merge topics).
     pub recorded: Vec<String>,
-    /// The message type recorded on the topic.
     pub message_type: MessageType,
-    /// Messages to publish.
     pub messages: u64,
 }
 
@@ -36,18 +34,17 @@ pub(super) fn is_data_type(t: MessageType) -> bool {
 
 /// One message to publish.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PlannedMessage {
+pub(crate) struct PlannedMessage {
     /// Index into [`ReplayPlan::topics`].
     pub topic: usize,
     /// Time the message was logged, ns since the epoch.
     pub log_time: u64,
-    /// The decoded message.
     pub message: AnyMessage,
 }
 
 /// What a replay publishes, decoded and in order.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ReplayPlan {
+#[derive(Debug, Clone, Default, PartialEq)]
+pub(crate) struct ReplayPlan {
     /// The topics published, in the order the recorded topics were picked.
     pub topics: Vec<ReplayTopic>,
     /// Messages sorted by `log_time` (stable: ties keep the file order). Empty where
@@ -67,7 +64,7 @@ pub struct ReplayPlan {
 ///
 /// # Errors
 /// [`Error::InvalidParameter`] naming the rule and what is wrong with it.
-pub fn parse_remap(rule: &str) -> Result<(String, String)> {
+pub(crate) fn parse_remap(rule: &str) -> Result<(String, String)> {
     const FORM: &str = "from:=to with absolute topic names, e.g. /spinwave/signal:=/other/signal";
     let Some((from, to)) = rule.split_once(":=") else {
         return Err(Error::invalid("--remap", format!("'{rule}'"), FORM));
@@ -104,7 +101,14 @@ impl ReplayPlan {
             Ok(())
         })?;
         messages.sort_by_key(|m| m.log_time);
-        plan.count_in(messages.iter());
+        for m in &messages {
+            plan.topics[m.topic].messages += 1;
+        }
+        plan.count = messages.len() as u64;
+        plan.log_times = messages
+            .first()
+            .zip(messages.last())
+            .map(|(a, b)| (a.log_time, b.log_time));
         plan.messages = messages;
         Ok(plan)
     }
@@ -168,18 +172,6 @@ impl ReplayPlan {
             }
         });
         Box::new(rx.into_iter())
-    }
-
-    /// Adds the messages to the topics' counts, the plan's count and its time span.
-    fn count_in<'a>(&mut self, messages: impl Iterator<Item = &'a PlannedMessage>) {
-        for m in messages {
-            self.topics[m.topic].messages += 1;
-            self.count += 1;
-            self.log_times = Some(match self.log_times {
-                Some((a, b)) => (a.min(m.log_time), b.max(m.log_time)),
-                None => (m.log_time, m.log_time),
-            });
-        }
     }
 
     /// Decodes every message of the plan's topics, in file order, into `f`.
@@ -326,20 +318,16 @@ impl ReplayPlan {
         }
         Ok(ReplayPlan {
             topics,
-            messages: Vec::new(),
             remaps: remap_of,
-            count: 0,
-            log_times: None,
             index_of,
+            ..Default::default()
         })
     }
 
     /// Recorded time from the first to the last message, in seconds.
     pub fn recorded_s(&self) -> f64 {
-        match self.log_times {
-            Some((a, b)) => b.saturating_sub(a) as f64 * 1e-9,
-            None => 0.0,
-        }
+        self.log_times
+            .map_or(0.0, |(a, b)| b.saturating_sub(a) as f64 * 1e-9)
     }
 
     /// The flow-control credits `--max` may follow: for every published `<ns>/signal` of
@@ -348,12 +336,10 @@ impl ReplayPlan {
     pub fn credit_gates(&self) -> Vec<(String, Vec<usize>)> {
         let mut gates = Vec::new();
         for t in &self.topics {
-            let Some(ns) = t.topic.strip_suffix("/signal") else {
+            let (Some(ns), MessageType::Signal) = (t.topic.strip_suffix("/signal"), t.message_type)
+            else {
                 continue;
             };
-            if t.message_type != MessageType::Signal {
-                continue;
-            }
             let status = format!("{ns}/readout_status");
             if self.topics.iter().any(|o| o.topic == status) {
                 // We would be hearing our own replayed statuses.

@@ -77,32 +77,20 @@ pub struct BenchArgs {
 /// Invalid config or run failure.
 pub fn run_bench(args: &BenchArgs) -> Result<()> {
     check_counts(args)?;
-    if let BenchTarget::Llg = args.target {
-        return bench_llg(args);
-    }
-    if let BenchTarget::Pipeline = args.target {
-        let mut extra = Vec::new();
-        if let Some(b) = &args.device.backend {
-            extra.push(("backend".to_string(), b.clone()));
+    match args.target {
+        BenchTarget::Narma10 => {}
+        BenchTarget::Llg => return bench_llg(args),
+        BenchTarget::Record => return record::run_record(args),
+        BenchTarget::Pipeline => {
+            let mut extra = Vec::new();
+            if let Some(b) = &args.device.backend {
+                extra.push(("backend".to_string(), b.clone()));
+            }
+            if let Some(k) = &args.device.kernels {
+                extra.push(("kernels".to_string(), k.clone()));
+            }
+            return pipeline::run(args.seconds.unwrap_or(60.0), args.json, &extra);
         }
-        if let Some(k) = &args.device.kernels {
-            extra.push(("kernels".to_string(), k.clone()));
-        }
-        return pipeline::run(args.seconds.unwrap_or(60.0), args.json, &extra).map(|_| ());
-    }
-    if let BenchTarget::Record = args.target {
-        let d = record::RecordBenchOptions::default();
-        let opts = record::RecordBenchOptions {
-            seconds: args.seconds.unwrap_or(d.seconds),
-            steps: args.steps,
-            pairs: args.pairs,
-            write_steps: args.write_steps,
-            write_runs: args.write_runs,
-            memory_steps: args.memory_steps,
-            compression: args.compression.clone(),
-            chunk_size: args.chunk_size,
-        };
-        return record::run_record(&opts, args.json).map(|_| ());
     }
     let cfg: RunConfig = args
         .device
@@ -156,21 +144,16 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
     if let Some(b) = baseline {
         println!("kernel / response median wall: {:.2}x", median / b);
     }
-    if args.json {
-        println!(
-            "{}",
-            serde_json::json!({
-                "bench": "narma10_protocol", "steps": steps, "runs": runs, "median_s": median,
-                "times_s": times[0], "peak_rss_mb": peak_rss_mb, "nrmse": nrmse[0],
-                "backend": cfg.backend, "kernel": cfg.kernel, "np": cfg.np, "nv": cfg.nv,
-                "threads": 1,
-                "response_median_s": baseline,
-                "response_times_s": times.get(1),
-                "ratio_to_response": baseline.map(|b| median / b),
-            })
-        );
-    }
-    Ok(())
+    let json = serde_json::json!({
+        "bench": "narma10_protocol", "steps": steps, "runs": runs, "median_s": median,
+        "times_s": times[0], "peak_rss_mb": peak_rss_mb, "nrmse": nrmse[0],
+        "backend": cfg.backend, "kernel": cfg.kernel, "np": cfg.np, "nv": cfg.nv,
+        "threads": 1,
+        "response_median_s": baseline,
+        "response_times_s": times.get(1),
+        "ratio_to_response": baseline.map(|b| median / b),
+    });
+    crate::print_json(args.json, &json)
 }
 
 /// Most repetitions of one benchmark.

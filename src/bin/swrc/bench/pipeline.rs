@@ -6,7 +6,10 @@
 
 use futures::StreamExt;
 use serde::Serialize;
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 use swrc::launch::run::run_plan;
 use swrc::launch::schema::load_launch_file;
 use swrc::ros::node::{RosNode, status_qos};
@@ -83,9 +86,9 @@ pub const RSS_POINTS: [f64; 5] = [0.1, 0.25, 0.5, 0.75, 1.0];
 /// machine's busy and total jiffies.
 struct CpuSample {
     t: f64,
-    by_kind: std::collections::BTreeMap<String, f64>,
+    by_kind: BTreeMap<String, f64>,
     /// Resident memory (VmRSS) by kind, MB.
-    rss_mb: std::collections::BTreeMap<String, f64>,
+    rss_mb: BTreeMap<String, f64>,
     machine: Option<(u64, u64)>,
 }
 
@@ -126,8 +129,8 @@ fn proc_stat_fields(pid: u32) -> Option<Vec<String>> {
 }
 
 fn cpu_sample(t: f64, tick: f64) -> CpuSample {
-    let mut by_kind = std::collections::BTreeMap::new();
-    let mut rss_mb = std::collections::BTreeMap::new();
+    let mut by_kind = BTreeMap::new();
+    let mut rss_mb = BTreeMap::new();
     for pid in children_of_self() {
         let Ok(cmd) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
             continue;
@@ -179,20 +182,26 @@ fn nearest(samples: &[CpuSample], t: f64) -> Option<&CpuSample> {
         .min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs()))
 }
 
-/// Runs the throughput launch file with `steps` steps at `rate` Hz (0: unpaced).
+/// Runs the throughput launch file with `steps` steps at `rate` Hz (0: unpaced) and the
+/// `extra` launch arguments.
 ///
 /// # Errors
 /// Launch or middleware failures, or a run that does not end with a result.
-pub fn run_once(namespace: &str, steps: u64, rate: f64, mode: &str) -> Result<PipelineRun> {
-    run_graph(namespace, steps, rate, mode, &[], false).map(|r| r.0)
+pub fn run_once(
+    namespace: &str,
+    steps: u64,
+    rate: f64,
+    mode: &str,
+    extra: &[(String, String)],
+) -> Result<PipelineRun> {
+    run_graph(namespace, steps, rate, mode, extra, false).map(|r| r.0)
 }
 
 /// [`run_graph`]'s figures, its profile and the readout's result line.
 type GraphRun = (PipelineRun, RunProfile, serde_json::Value);
 
-/// [`run_once`] with further launch arguments (`record`, `compression`, ...), and with
-/// `profile` the CPU per process and the credits while it streams; also hands back the
-/// readout's result line.
+/// [`run_once`], with `profile` the CPU per process and the credits while it streams; also
+/// hands back the readout's result line.
 ///
 /// # Errors
 /// As [`run_once`].
@@ -204,13 +213,10 @@ pub fn run_graph(
     extra: &[(String, String)],
     profile: bool,
 ) -> Result<GraphRun> {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("launch_configs/throughput.yaml");
-    let path = if path.exists() {
-        path
-    } else {
-        std::path::PathBuf::from("launch_configs/throughput.yaml")
-    };
+    const FILE: &str = "launch_configs/throughput.yaml";
+    let path = Some(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(FILE))
+        .filter(|p| p.exists())
+        .unwrap_or_else(|| FILE.into());
     let mut overrides = vec![
         ("namespace".to_string(), namespace.to_string()),
         ("steps".to_string(), steps.to_string()),
@@ -221,8 +227,8 @@ pub fn run_graph(
     let plan = load_launch_file(&path, &overrides)?;
 
     let seen = Arc::new(Mutex::new(Seen::default()));
-    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let t0 = std::time::Instant::now();
+    let stop = Arc::new(AtomicBool::new(false));
+    let t0 = Instant::now();
     let monitor = {
         let (seen, stop, ns) = (seen.clone(), stop.clone(), namespace.to_string());
         std::thread::spawn(move || -> Result<()> {
@@ -238,9 +244,8 @@ pub fn run_graph(
                     return monitor_profiled(&mut node, &sub, &seen, &stop, t0).await;
                 }
                 let mut stream = Box::pin(sub.async_stream());
-                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-                    let next =
-                        tokio::time::timeout(std::time::Duration::from_millis(100), stream.next());
+                while !stop.load(Ordering::Relaxed) {
+                    let next = tokio::time::timeout(Duration::from_millis(100), stream.next());
                     if let Ok(Some(Ok((s, _)))) = next.await
                         && let Ok(mut g) = seen.lock()
                     {
@@ -258,18 +263,18 @@ pub fn run_graph(
             let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
             let tick = 1.0 / if hz > 0 { hz as f64 } else { 100.0 };
             let mut samples = Vec::new();
-            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+            while !stop.load(Ordering::Relaxed) {
                 samples.push(cpu_sample(t0.elapsed().as_secs_f64(), tick));
-                std::thread::sleep(std::time::Duration::from_millis(100));
+                std::thread::sleep(Duration::from_millis(100));
             }
             samples
         })
     });
     // Let the monitor be discovered before the graph starts.
-    std::thread::sleep(std::time::Duration::from_millis(500));
+    std::thread::sleep(Duration::from_millis(500));
     let outcome = run_plan(&plan);
-    std::thread::sleep(std::time::Duration::from_millis(300));
-    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    std::thread::sleep(Duration::from_millis(300));
+    stop.store(true, Ordering::Relaxed);
     let _ = monitor.join();
     let samples = sampler.and_then(|s| s.join().ok()).unwrap_or_default();
     let outcome = outcome?;
@@ -348,7 +353,7 @@ pub fn run_graph(
     Ok((run, prof, r))
 }
 
-fn on_device_status(g: &mut Seen, s: DeviceStatus, t0: std::time::Instant) {
+fn on_device_status(g: &mut Seen, s: DeviceStatus, t0: Instant) {
     let t = t0.elapsed().as_secs_f64();
     if s.processed > 0 {
         g.first_processed_s.get_or_insert(t);
@@ -370,16 +375,16 @@ async fn monitor_profiled(
     node: &mut RosNode,
     device: &ros2_client::Subscription<DeviceStatus>,
     seen: &Mutex<Seen>,
-    stop: &std::sync::atomic::AtomicBool,
-    t0: std::time::Instant,
+    stop: &AtomicBool,
+    t0: Instant,
 ) -> Result<()> {
     let mut device = Box::pin(device.async_stream());
     let ro = node.subscription::<ReadoutStatus>("readout_status", status_qos())?;
     let rec = node.subscription::<RecorderStatus>("recorder_status", status_qos())?;
     let mut ro = Box::pin(ro.async_stream());
     let mut rec = Box::pin(rec.async_stream());
-    let mut tick = tokio::time::interval(std::time::Duration::from_millis(5));
-    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+    let mut tick = tokio::time::interval(Duration::from_millis(5));
+    while !stop.load(Ordering::Relaxed) {
         tokio::select! {
             Some(Ok((s, _))) = device.next() => {
                 if let Ok(mut g) = seen.lock() {
@@ -418,23 +423,13 @@ async fn monitor_profiled(
 ///
 /// # Errors
 /// As [`run_once`].
-pub fn run(seconds: f64, json: bool, extra: &[(String, String)]) -> Result<Vec<PipelineRun>> {
-    if !(seconds.is_finite() && seconds > 0.0) {
-        return Err(Error::invalid(
-            "--seconds",
-            seconds,
-            "a positive number of seconds",
-        ));
-    }
+pub fn run(seconds: f64, json: bool, extra: &[(String, String)]) -> Result<()> {
     let ns = format!("/swrc_bench_{}", std::process::id());
-    let once = |steps: u64, rate: f64, mode: &str| {
-        run_graph(&ns, steps, rate, mode, extra, false).map(|r| r.0)
-    };
-    let calib = once(20_000, 0.0, "calibration")?;
+    let calib = run_once(&ns, 20_000, 0.0, "calibration", extra)?;
     let unpaced_steps = ((seconds * calib.steps_per_s) as u64).max(2_000);
-    let runs = vec![
-        once(unpaced_steps, 0.0, "unpaced")?,
-        once((seconds * 1000.0) as u64, 1000.0, "1 kHz")?,
+    let runs = [
+        run_once(&ns, unpaced_steps, 0.0, "unpaced", extra)?,
+        run_once(&ns, (seconds * 1000.0) as u64, 1000.0, "1 kHz", extra)?,
     ];
     let backend = extra
         .iter()
@@ -463,8 +458,5 @@ pub fn run(seconds: f64, json: bool, extra: &[(String, String)]) -> Result<Vec<P
             r.peak_rss_total_mb
         );
     }
-    if json {
-        println!("{}", serde_json::to_string(&runs)?);
-    }
-    Ok(runs)
+    crate::print_json(json, &runs)
 }

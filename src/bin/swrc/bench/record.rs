@@ -3,47 +3,14 @@
 //! the graph sent, with the CPU each process used while it streamed; the MCAP writer alone;
 //! and the recorder's peak memory for a recording 10 times as long as another.
 
+use super::BenchArgs;
 use super::pipeline::{RunProfile, run_graph, run_once};
 use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+use swrc::recording::writer::{ChunkCompression, OfferedQos, WriteSummary};
 use swrc::wire::msgs::{DeviceStatus, ReadoutStatus};
 use swrc::{Error, Result};
-
-/// Sizes of `swrc bench record`.
-#[derive(Debug, Clone)]
-pub struct RecordBenchOptions {
-    /// Wall time of each throughput run without recording, s (sets the step count).
-    pub seconds: f64,
-    /// Throughput steps; `None`: `seconds` times the rate of a short calibration run.
-    pub steps: Option<u64>,
-    /// Off / on pairs of throughput runs (alternated; medians reported).
-    pub pairs: usize,
-    /// Steps of each write-rate run of the writer alone.
-    pub write_steps: u64,
-    /// Write-rate runs per compression (interleaved; medians reported).
-    pub write_runs: usize,
-    /// Steps of the short memory run; the long one records 10 times as many (the
-    /// recorder's memory keeps growing for the first ~200 000 steps before it levels off,
-    /// so a shorter one compares warm-up with steady state).
-    pub memory_steps: u64,
-    /// The recorder's chunk compression (zstd, lz4, none) and chunk size in the graph runs.
-    pub compression: String,
-    pub chunk_size: u64,
-}
-
-impl Default for RecordBenchOptions {
-    fn default() -> Self {
-        RecordBenchOptions {
-            seconds: 10.0,
-            steps: None,
-            pairs: 3,
-            write_steps: 100_000,
-            write_runs: 3,
-            memory_steps: 200_000,
-            compression: "zstd".into(),
-            chunk_size: 1 << 20,
-        }
-    }
-}
 
 /// What a recording of a graph run holds, against what the graph sent.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -142,7 +109,7 @@ fn median(v: &[f64]) -> f64 {
 }
 
 /// Opens a graph run's recording and compares its counts with what the graph sent.
-fn check_recording(path: &std::path::Path, steps: u64, predictions: u64) -> RecordingCheck {
+fn check_recording(path: &Path, steps: u64, predictions: u64) -> RecordingCheck {
     let file_bytes = std::fs::metadata(path).map_or(0, |m| m.len());
     let rec = match swrc::recording::Recording::open(path) {
         Ok(r) => r,
@@ -190,8 +157,8 @@ fn record_run(
     ns: &str,
     steps: u64,
     mode: &str,
-    record: Option<&std::path::Path>,
-    opts: &RecordBenchOptions,
+    record: Option<&Path>,
+    opts: &BenchArgs,
 ) -> Result<RecordRun> {
     let mut extra = Vec::new();
     if let Some(p) = record {
@@ -333,13 +300,12 @@ fn graph_payloads(pool: usize) -> Result<Payloads> {
 /// The writer alone: `steps` steps of the graph's mix to a new file in `dir`, as fast as
 /// it takes them; wall time from create to the finished, synced file.
 fn write_once(
-    dir: &std::path::Path,
-    compression: swrc::recording::writer::ChunkCompression,
+    dir: &Path,
+    compression: ChunkCompression,
     chunk_size: u64,
     steps: u64,
     p: &Payloads,
-) -> Result<(f64, swrc::recording::writer::WriteSummary)> {
-    use swrc::recording::writer::OfferedQos;
+) -> Result<(f64, WriteSummary)> {
     use swrc::recording::{McapRecorder, RecordOptions};
     let path = dir.join(format!("write_{compression:?}.mcap"));
     // Each run writes afresh (the writer never replaces an existing file).
@@ -348,7 +314,7 @@ fn write_once(
         compression,
         chunk_size,
     };
-    let t = std::time::Instant::now();
+    let t = Instant::now();
     let mut w = McapRecorder::create(&path, &opts)?;
     let mut ch = std::collections::BTreeMap::new();
     for (name, ty) in swrc::ros::recorder_node::GRAPH_TOPICS {
@@ -376,8 +342,7 @@ fn write_once(
 }
 
 /// The write-rate part: `runs` runs of each compression, interleaved.
-fn write_rates(dir: &std::path::Path, opts: &RecordBenchOptions) -> Result<Vec<WriteRate>> {
-    use swrc::recording::writer::ChunkCompression;
+fn write_rates(dir: &Path, opts: &BenchArgs) -> Result<Vec<WriteRate>> {
     let p = graph_payloads(4096)?;
     let kinds = [
         ("zstd", ChunkCompression::Zstd),
@@ -429,15 +394,8 @@ fn write_rates(dir: &std::path::Path, opts: &RecordBenchOptions) -> Result<Vec<W
 ///
 /// # Errors
 /// Bad sizes, launch or middleware failures, a file that cannot be written.
-pub fn run_record(opts: &RecordBenchOptions, json: bool) -> Result<RecordBench> {
-    if !(opts.seconds.is_finite() && opts.seconds > 0.0) {
-        return Err(Error::invalid(
-            "--seconds",
-            opts.seconds,
-            "a positive number of seconds",
-        ));
-    }
-    swrc::recording::writer::ChunkCompression::parse(&opts.compression)?;
+pub fn run_record(opts: &BenchArgs) -> Result<()> {
+    ChunkCompression::parse(&opts.compression)?;
     swrc::recording::RecordOptions {
         chunk_size: opts.chunk_size,
         ..Default::default()
@@ -450,7 +408,7 @@ pub fn run_record(opts: &RecordBenchOptions, json: bool) -> Result<RecordBench> 
             "write steps > 0, memory steps >= 100",
         ));
     }
-    let started = std::time::Instant::now();
+    let started = Instant::now();
     let load_start = swrc::sys::load_average();
     let dir = std::env::temp_dir().join(format!("swrc_bench_record_{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(|e| Error::Io {
@@ -461,16 +419,13 @@ pub fn run_record(opts: &RecordBenchOptions, json: bool) -> Result<RecordBench> 
     let _ = std::fs::remove_dir_all(&dir);
     let out = out?;
     print_record(&out);
-    if json {
-        println!("{}", serde_json::to_string(&out)?);
-    }
-    Ok(out)
+    crate::print_json(opts.json, &out)
 }
 
 fn record_bench_in(
-    dir: &std::path::Path,
-    opts: &RecordBenchOptions,
-    started: std::time::Instant,
+    dir: &Path,
+    opts: &BenchArgs,
+    started: Instant,
     load_start: Option<f64>,
 ) -> Result<RecordBench> {
     let write = write_rates(dir, opts)?;
@@ -483,8 +438,8 @@ fn record_bench_in(
     let steps = match opts.steps {
         Some(s) => s.max(100),
         None => {
-            let calib = run_once(&ns(), 10_000, 0.0, "calibration")?;
-            ((opts.seconds * calib.steps_per_s) as u64).max(2_000)
+            let calib = run_once(&ns(), 10_000, 0.0, "calibration", &[])?;
+            ((opts.seconds.unwrap_or(10.0) * calib.steps_per_s) as u64).max(2_000)
         }
     };
     let mut runs = Vec::new();
@@ -493,6 +448,8 @@ fn record_bench_in(
         let path = dir.join(format!("on_{i}.mcap"));
         runs.push(record_run(&ns(), steps, "on", Some(&path), opts)?);
     }
+    // The recorder's memory grows for the first ~200 000 steps before it levels off, so a
+    // shorter S compares warm-up with steady state.
     let (short, long) = (opts.memory_steps, opts.memory_steps * 10);
     let path = dir.join("memory.mcap");
     runs.push(record_run(&ns(), short, "memory S", Some(&path), opts)?);
@@ -572,8 +529,9 @@ fn print_record(b: &RecordBench) {
                 .find(|(n, _)| n == k)
                 .map_or("-".into(), |p| format!("{:.2}", p.1))
         };
+        let counts = ["signal", "current", "readout", "prediction"].map(count);
         println!(
-            "| {} | {} | {:.0} | {:.1} / {:.1} | {} | {} | {} | {} | {} | {} | {} / {} / {} / {} ({:.0} %) | {} |",
+            "| {} | {} | {:.0} | {:.1} / {:.1} | {} | {} | {} | {} | {} | {} | {} ({:.0} %) | {} |",
             r.mode,
             r.steps,
             r.steps_per_s,
@@ -581,17 +539,7 @@ fn print_record(b: &RecordBench) {
             r.latency_p99_s * 1e3,
             r.lost,
             r.rejected,
-            if c.is_some() {
-                format!(
-                    "{} / {} / {} / {}",
-                    count("signal"),
-                    count("current"),
-                    count("readout"),
-                    count("prediction")
-                )
-            } else {
-                "-".into()
-            },
+            c.map_or("-".into(), |_| counts.join(" / ")),
             c.map_or("-".into(), |c| {
                 if c.complete {
                     "yes".to_string()
@@ -601,10 +549,9 @@ fn print_record(b: &RecordBench) {
             }),
             c.map_or("-".into(), |c| format!("{:.1}", c.file_bytes as f64 / 1e6)),
             opt(r.recorder_peak_rss_mb, 1),
-            cpu("source"),
-            cpu("readout"),
-            cpu("device"),
-            cpu("recorder"),
+            ["source", "readout", "device", "recorder"]
+                .map(cpu)
+                .join(" / "),
             r.profile.machine_busy * 100.0,
             r.profile
                 .recorder_credit_tighter
@@ -648,23 +595,15 @@ fn print_record(b: &RecordBench) {
             .map_or("n/a".into(), |g| format!("{:+.1} %", g * 100.0))
     );
     for r in b.runs.iter().filter(|r| r.mode.starts_with("memory")) {
-        if !r.profile.recorder_rss_mb.is_empty() {
+        let rss = &r.profile.recorder_rss_mb;
+        let join = |f: fn(&(f64, f64)) -> String| rss.iter().map(f).collect::<Vec<_>>().join(" / ");
+        if !rss.is_empty() {
             println!(
                 "| recorder RSS in the {} run ({} steps) at {} of its streaming, MB | {} | |",
                 r.mode,
                 r.steps,
-                r.profile
-                    .recorder_rss_mb
-                    .iter()
-                    .map(|p| format!("{:.0} %", p.0 * 100.0))
-                    .collect::<Vec<_>>()
-                    .join(" / "),
-                r.profile
-                    .recorder_rss_mb
-                    .iter()
-                    .map(|p| format!("{:.1}", p.1))
-                    .collect::<Vec<_>>()
-                    .join(" / ")
+                join(|p| format!("{:.0} %", p.0 * 100.0)),
+                join(|p| format!("{:.1}", p.1))
             );
         }
     }
@@ -706,7 +645,6 @@ fn print_record(b: &RecordBench) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use swrc::recording::writer::{ChunkCompression, OfferedQos};
     use swrc::recording::{McapRecorder, MessageType, RecordOptions};
     use swrc::ros::recorder_node::GRAPH_TOPICS;
 
