@@ -15,26 +15,6 @@ pub enum Task {
 }
 
 impl Task {
-    /// Parses `narma10` or `lorenz`.
-    ///
-    /// # Errors
-    /// [`Error::InvalidParameter`] naming `task`.
-    pub fn parse(s: &str) -> Result<Self> {
-        match s {
-            "narma10" => Ok(Task::Narma10),
-            "lorenz" => Ok(Task::Lorenz),
-            _ => Err(Error::invalid("task", s, "narma10 or lorenz")),
-        }
-    }
-
-    /// The name as a parameter value.
-    pub fn name(self) -> &'static str {
-        match self {
-            Task::Narma10 => "narma10",
-            Task::Lorenz => "lorenz",
-        }
-    }
-
     /// Input (and target) dimension.
     pub fn dims(self) -> usize {
         match self {
@@ -57,36 +37,6 @@ pub enum Mode {
     ClosedLoop,
 }
 
-impl Mode {
-    /// Parses `auto`, `train`, `predict` or `closed_loop`.
-    ///
-    /// # Errors
-    /// [`Error::InvalidParameter`] naming `mode`.
-    pub fn parse(s: &str) -> Result<Self> {
-        match s {
-            "auto" => Ok(Mode::Auto),
-            "train" => Ok(Mode::Train),
-            "predict" => Ok(Mode::Predict),
-            "closed_loop" => Ok(Mode::ClosedLoop),
-            _ => Err(Error::invalid(
-                "mode",
-                s,
-                "auto, train, predict or closed_loop",
-            )),
-        }
-    }
-
-    /// The name as a parameter value.
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Auto => "auto",
-            Mode::Train => "train",
-            Mode::Predict => "predict",
-            Mode::ClosedLoop => "closed_loop",
-        }
-    }
-}
-
 /// What the run does when a step sent to the device is never answered.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum OnGap {
@@ -96,19 +46,36 @@ pub enum OnGap {
     Skip,
 }
 
-impl OnGap {
-    /// Parses `fail` or `skip`.
-    ///
-    /// # Errors
-    /// [`Error::InvalidParameter`] naming `on_gap`.
-    pub fn parse(s: &str) -> Result<Self> {
-        match s {
-            "fail" => Ok(OnGap::Fail),
-            "skip" => Ok(OnGap::Skip),
-            _ => Err(Error::invalid("on_gap", s, "fail or skip")),
+/// `parse` and `name` of an enum of parameter values; any other value is refused with
+/// the list of names.
+macro_rules! parameter_names {
+    ($ty:ident for $key:literal, $names:literal: $($variant:ident = $text:literal),+) => {
+        impl $ty {
+            #[doc = concat!("Parses ", $names, ".")]
+            ///
+            /// # Errors
+            #[doc = concat!("[`Error::InvalidParameter`] naming `", $key, "`.")]
+            pub fn parse(s: &str) -> Result<Self> {
+                match s {
+                    $($text => Ok($ty::$variant),)+
+                    _ => Err(Error::invalid($key, s, $names)),
+                }
+            }
+
+            /// The name as a parameter value.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $($ty::$variant => $text,)+
+                }
+            }
         }
-    }
+    };
 }
+
+parameter_names!(Task for "task", "narma10 or lorenz": Narma10 = "narma10", Lorenz = "lorenz");
+parameter_names!(Mode for "mode", "auto, train, predict or closed_loop":
+    Auto = "auto", Train = "train", Predict = "predict", ClosedLoop = "closed_loop");
+parameter_names!(OnGap for "on_gap", "fail or skip": Fail = "fail", Skip = "skip");
 
 /// What the protocol asks its driver to do.
 #[derive(Debug, Clone, PartialEq)]

@@ -154,20 +154,6 @@ mod tests {
     use crate::ros::source_node::task_series;
     use crate::tasks::experiment::run_narma10;
 
-    /// Runs the core against an in-process device, messages in the order a graph delivers
-    /// them (all signals and targets first, then each readout as it comes back).
-    /// The device's answer to step `step`: m at every contact after it.
-    fn readout_of(step: u64, states: &ContactStates) -> ContactReadout {
-        ContactReadout {
-            step,
-            contacts: states.n_contacts as u32,
-            m_x: states.mx.clone(),
-            m_y: states.my.clone(),
-            m_z: states.mz.clone(),
-            ..Default::default()
-        }
-    }
-
     /// Hands every input and target of `series` to `core`; returns what it sent out.
     fn feed_series(
         core: &mut ReadoutCore,
@@ -191,43 +177,28 @@ mod tests {
         queue
     }
 
-    fn drive_core(cfg: &RunConfig, task: Task, solver: ReadoutSolver) -> ReadoutCore {
+    /// Runs the core against an in-process device, messages in the order a graph delivers
+    /// them (all signals and targets first, then each readout as it comes back), with the
+    /// device's answers to the steps in `drop` lost: the next readout reveals the loss (even
+    /// steps in `drop`), or the node's deadline does (`lose_readouts` at once, odd ones).
+    fn drive_core(
+        cfg: &RunConfig,
+        task: Task,
+        solver: ReadoutSolver,
+        on_gap: OnGap,
+        drop: &[u64],
+    ) -> ReadoutCore {
         let (mut device, _) = build_device(cfg).unwrap();
         let mut core = ReadoutCore::new(cfg, task, solver, 1e-20, 64).unwrap();
-        let name = if task == Task::Narma10 {
-            "narma10"
-        } else {
-            "lorenz"
-        };
-        let series = task_series(cfg, name, 0).unwrap();
-        let mut queue = feed_series(&mut core, &series);
-        let mut states = ContactStates::new(cfg.np);
-        while let Some(o) = queue.pop_front() {
-            if let Output::Current(c) = o {
-                if c.reset {
-                    device.reset();
-                }
-                device.process(&c.current_density, &mut states).unwrap();
-                let r = readout_of(c.step, &states);
-                queue.extend(core.on_readout(&r).unwrap());
-            }
-        }
-        core
-    }
-
-    /// Like [`drive_core`] for narma10, with the device's answers to the steps in `drop`
-    /// lost: the next readout reveals the loss (even steps in `drop`), or the node's deadline
-    /// does (`lose_readouts` at once, odd ones).
-    fn drive_core_losing(cfg: &RunConfig, on_gap: OnGap, drop: &[u64]) -> ReadoutCore {
-        let (mut device, _) = build_device(cfg).unwrap();
-        let mut core =
-            ReadoutCore::new(cfg, Task::Narma10, ReadoutSolver::Lstsq, 1e-20, 64).unwrap();
         core.set_on_gap(on_gap);
-        let series = task_series(cfg, "narma10", 0).unwrap();
+        let series = task_series(cfg, task.name(), 0).unwrap();
         let mut queue = feed_series(&mut core, &series);
         let mut states = ContactStates::new(cfg.np);
         while let Some(o) = queue.pop_front() {
             let Output::Current(c) = o else { continue };
+            if c.reset {
+                device.reset();
+            }
             device.process(&c.current_density, &mut states).unwrap();
             if drop.contains(&c.step) {
                 if c.step % 2 == 1 {
@@ -235,16 +206,29 @@ mod tests {
                 }
                 continue;
             }
-            let r = readout_of(c.step, &states);
+            // The device's answer: m at every contact after the step.
+            let r = ContactReadout {
+                step: c.step,
+                contacts: states.n_contacts as u32,
+                m_x: states.mx.clone(),
+                m_y: states.my.clone(),
+                m_z: states.mz.clone(),
+                ..Default::default()
+            };
             queue.extend(core.on_readout(&r).unwrap());
         }
         core
     }
 
+    /// [`drive_core`] for narma10 with the offline solver.
+    fn drive_narma10(cfg: &RunConfig, on_gap: OnGap, drop: &[u64]) -> ReadoutCore {
+        drive_core(cfg, Task::Narma10, ReadoutSolver::Lstsq, on_gap, drop)
+    }
+
     #[test]
     fn a_lost_readout_fails_the_run_unless_skipping_is_asked_for() {
         let cfg = small();
-        let core = drive_core_losing(&cfg, OnGap::Fail, &[700]);
+        let core = drive_narma10(&cfg, OnGap::Fail, &[700]);
         assert!(core.is_done(), "a failed run ends, it does not wait");
         let e = core.failure().unwrap();
         assert!(e.contains("step 700") && e.contains("on_gap"), "{e}");
@@ -252,7 +236,7 @@ mod tests {
 
         // Two test steps lost (one seen by the next readout, one by the deadline) and one
         // training step: the run ends, scored over the test steps that remain.
-        let core = drive_core_losing(&cfg, OnGap::Skip, &[100, 700, 801]);
+        let core = drive_narma10(&cfg, OnGap::Skip, &[100, 700, 801]);
         assert!(core.is_done() && core.failure().is_none());
         let r = core.report();
         assert!(r.partial);
@@ -287,7 +271,7 @@ mod tests {
     fn streamed_narma10_equals_the_offline_run() {
         let cfg = small();
         let offline = run_narma10(&cfg).unwrap();
-        let core = drive_core(&cfg, Task::Narma10, ReadoutSolver::Lstsq);
+        let core = drive_narma10(&cfg, OnGap::Fail, &[]);
         assert!(core.is_done());
         let r = core.report();
         assert_eq!(r.predictions, cfg.test as u64);
@@ -304,7 +288,7 @@ mod tests {
     fn rls_is_close_to_the_offline_solver() {
         let cfg = small();
         let offline = run_narma10(&cfg).unwrap();
-        let live = drive_core(&cfg, Task::Narma10, ReadoutSolver::Rls)
+        let live = drive_core(&cfg, Task::Narma10, ReadoutSolver::Rls, OnGap::Fail, &[])
             .report()
             .nrmse
             .unwrap();
@@ -322,7 +306,7 @@ mod tests {
             ..Default::default()
         };
         let offline = crate::tasks::lorenz::run_lorenz(&cfg).unwrap();
-        let core = drive_core(&cfg, Task::Lorenz, ReadoutSolver::Lstsq);
+        let core = drive_core(&cfg, Task::Lorenz, ReadoutSolver::Lstsq, OnGap::Fail, &[]);
         assert!(core.is_done());
         let r = core.report();
         assert_eq!(

@@ -7,7 +7,7 @@
 //!   closed loop);
 //! * [`trainer`]: readouts fitted at once ([`trainer::Fit`]) or row by row
 //!   ([`trainer::PartialFit`]);
-//! * [`scoring`]: NRMSE, MC, IPC and the Lorenz valid prediction time;
+//! * [`scoring`]: the Lorenz valid prediction time (NRMSE, MC and IPC: [`crate::tasks`]);
 //! * [`stream`]: the state machine that runs them over a message stream ([`Protocol`]),
 //!   with its plain data in [`data`]; [`local`] runs it against an in-process device.
 //!

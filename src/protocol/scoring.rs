@@ -1,16 +1,12 @@
-//! Scores of the protocol's tasks. NRMSE, MC and IPC are in [`crate::tasks::metrics`] and
-//! [`crate::tasks::capacity`] (re-exported here); this file holds the Lorenz closed-loop
-//! score: the valid prediction time (VPT) of a free run, the bound on what is fed back,
-//! and the teacher-forced fit's figures.
+//! The Lorenz closed-loop score: the valid prediction time (VPT) of a free run, the bound
+//! on what is fed back, and the teacher-forced fit's figures. NRMSE, MC and IPC are in
+//! [`crate::tasks::metrics`] and [`crate::tasks::capacity`].
 
 use crate::Result;
 use crate::protocol::schedule::{DT, LAMBDA_MAX, PREDICT_STEPS};
 use crate::tasks::metrics;
 use nalgebra::DMatrix;
 use serde::Serialize;
-
-pub use crate::tasks::capacity::{ipc2, memory_capacity};
-pub use crate::tasks::metrics::{median, nrmse, nrmse_paper};
 
 /// Bound on each value fed back in a free run: a run that escapes stays finite (and its
 /// plot readable).

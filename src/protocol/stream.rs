@@ -186,16 +186,6 @@ impl Protocol {
         })
     }
 
-    /// The task.
-    pub fn task(&self) -> Task {
-        self.task
-    }
-
-    /// The schedule followed in `mode = auto`.
-    pub fn schedule(&self) -> Schedule {
-        self.schedule
-    }
-
     /// The scored test steps so far (blocks): predictions and targets, in step order.
     pub fn test_scores(&self) -> (&[f64], &[f64]) {
         (&self.test_pred, &self.test_truth)
@@ -240,6 +230,10 @@ impl Protocol {
             self.status.nrmse =
                 metrics::nrmse(&self.test_pred, &self.test_truth).unwrap_or(f64::NAN);
         }
+        self.end();
+    }
+
+    fn end(&mut self) {
         self.done = true;
         self.status.done = true;
     }
@@ -260,8 +254,7 @@ impl Protocol {
             self.status.last_rejection.clone_from(&reason);
             self.failure = Some(reason);
         }
-        self.done = true;
-        self.status.done = true;
+        self.end();
     }
 
     /// Why the run failed, if it did.
@@ -337,11 +330,6 @@ impl Protocol {
         self.score_narma();
     }
 
-    /// The current mode.
-    pub fn mode(&self) -> Mode {
-        self.mode
-    }
-
     /// Switches the mode (a parameter change while running).
     pub fn set_mode(&mut self, mode: Mode) {
         self.mode = mode;
@@ -370,17 +358,13 @@ impl Protocol {
             ));
             return false;
         }
-        if let Some(l) = last
-            && step <= l
-        {
-            self.reject(format!(
-                "{what} step {step} repeated or out of order (after {l})"
-            ));
-            return false;
-        }
-        if let Some(l) = last
-            && step > l + 1
-        {
+        if let Some(l) = last {
+            if step <= l {
+                self.reject(format!(
+                    "{what} step {step} repeated or out of order (after {l})"
+                ));
+                return false;
+            }
             self.status.gaps += step - l - 1;
         }
         true
@@ -503,10 +487,7 @@ impl Protocol {
     fn input_for(&self, n: u64) -> Option<Vec<f64>> {
         if self.feeds_back(n) {
             let (s, v) = self.feedback.as_ref()?;
-            if *s + 1 != n {
-                return None;
-            }
-            return Some(v.clone());
+            return (*s + 1 == n).then(|| v.clone());
         }
         self.signals.get(&n).cloned()
     }
@@ -692,10 +673,7 @@ impl Protocol {
             self.test_truth.push(y[0]);
         }
         if self.test_truth.len() + self.test_lost >= self.cfg.test {
-            self.status.nrmse =
-                metrics::nrmse(&self.test_pred, &self.test_truth).unwrap_or(f64::NAN);
-            self.done = true;
-            self.status.done = true;
+            self.finish();
         }
     }
 
@@ -757,8 +735,7 @@ impl Protocol {
         if self.episodes_done.len() == self.cfg.lorenz_trajectories {
             self.status.vpt =
                 metrics::median(self.episodes_done.iter().map(|t| t.vpt_lyapunov).collect());
-            self.done = true;
-            self.status.done = true;
+            self.end();
         }
     }
 

@@ -16,11 +16,13 @@ use crate::protocol::messages::{Output, ReadoutCore, ReadoutReport, Task};
 use crate::protocol::schedule::Schedule;
 use crate::recording::types::{AnyMessage, MessageType};
 use crate::recording::{RUN_METADATA, Recording};
-use crate::tasks::capacity::{self, MemoryCapacityOptions, StepBlock};
+use crate::tasks::capacity::MemoryCapacity;
+use crate::tasks::experiment;
 use crate::wire::msgs::{ContactReadout, CurrentWaveform, ReadoutStatus, Signal};
 use crate::{Error, Result};
 use serde::Serialize;
 use std::collections::BTreeMap;
+use std::collections::btree_map::Entry;
 use std::path::{Path, PathBuf};
 
 /// What `swrc eval` scores.
@@ -98,30 +100,24 @@ impl EvalOptions {
 
 /// The recorded streams of one namespace, by step.
 #[derive(Debug, Default)]
-pub struct Streams {
-    /// The namespace the streams were read from.
-    pub namespace: String,
-    /// Input samples by step.
-    pub signal: BTreeMap<u64, Signal>,
-    /// Target samples by step.
-    pub target: BTreeMap<u64, Signal>,
-    /// Device readouts by step.
-    pub readout: BTreeMap<u64, ContactReadout>,
-    /// Drive currents by step.
-    pub current: BTreeMap<u64, CurrentWaveform>,
-    /// Recorded predictions by step.
-    pub prediction: BTreeMap<u64, Signal>,
+struct Streams {
+    namespace: String,
+    signal: BTreeMap<u64, Signal>,
+    target: BTreeMap<u64, Signal>,
+    readout: BTreeMap<u64, ContactReadout>,
+    current: BTreeMap<u64, CurrentWaveform>,
+    prediction: BTreeMap<u64, Signal>,
     /// The last readout status the recording holds (the live run's final figures).
-    pub last_status: Option<ReadoutStatus>,
+    last_status: Option<ReadoutStatus>,
     /// Data messages whose step was already taken (kept: the first).
-    pub repeated: u64,
+    repeated: u64,
 }
 
 /// Reads the streams of `namespace` (or the only namespace with a `readout` topic).
 ///
 /// # Errors
 /// A damaged recording, no readout stream, or a payload that does not decode.
-pub fn read_streams(rec: &Recording, namespace: Option<&str>) -> Result<Streams> {
+fn read_streams(rec: &Recording, namespace: Option<&str>) -> Result<Streams> {
     let path = || rec.path.clone();
     let ns = match namespace {
         Some(n) => n.trim_end_matches('/').to_string(),
@@ -161,11 +157,13 @@ pub fn read_streams(rec: &Recording, namespace: Option<&str>) -> Result<Streams>
         namespace: ns.clone(),
         ..Default::default()
     };
-    fn put<M>(map: &mut BTreeMap<u64, M>, step: u64, m: M, repeated: &mut u64) {
+    /// Keeps the first message of each step: false for one whose step was already taken.
+    fn put<M>(map: &mut BTreeMap<u64, M>, step: u64, m: M) -> bool {
         match map.entry(step) {
-            std::collections::btree_map::Entry::Occupied(_) => *repeated += 1,
-            std::collections::btree_map::Entry::Vacant(v) => {
+            Entry::Occupied(_) => false,
+            Entry::Vacant(v) => {
                 v.insert(m);
+                true
             }
         }
     }
@@ -198,36 +196,32 @@ pub fn read_streams(rec: &Recording, namespace: Option<&str>) -> Result<Streams>
             sequence: u64::from(m.sequence),
             detail: e.to_string(),
         })?;
-        match (base, decoded) {
-            ("/signal", AnyMessage::Signal(x)) => put(&mut s.signal, x.step, x, &mut s.repeated),
-            ("/target", AnyMessage::Signal(x)) => put(&mut s.target, x.step, x, &mut s.repeated),
-            ("/prediction", AnyMessage::Signal(x)) => {
-                put(&mut s.prediction, x.step, x, &mut s.repeated)
+        let kept = match (base, decoded) {
+            ("/signal", AnyMessage::Signal(x)) => put(&mut s.signal, x.step, x),
+            ("/target", AnyMessage::Signal(x)) => put(&mut s.target, x.step, x),
+            ("/prediction", AnyMessage::Signal(x)) => put(&mut s.prediction, x.step, x),
+            ("/readout", AnyMessage::ContactReadout(x)) => put(&mut s.readout, x.step, x),
+            ("/current", AnyMessage::CurrentWaveform(x)) => put(&mut s.current, x.step, x),
+            ("/readout_status", AnyMessage::ReadoutStatus(x)) => {
+                s.last_status = Some(x);
+                true
             }
-            ("/readout", AnyMessage::ContactReadout(x)) => {
-                put(&mut s.readout, x.step, x, &mut s.repeated)
-            }
-            ("/current", AnyMessage::CurrentWaveform(x)) => {
-                put(&mut s.current, x.step, x, &mut s.repeated)
-            }
-            ("/readout_status", AnyMessage::ReadoutStatus(x)) => s.last_status = Some(x),
-            _ => {}
-        }
+            _ => true,
+        };
+        s.repeated += u64::from(!kept);
         Ok(())
     })?;
-    if s.readout.is_empty() {
-        return Err(RecordingError::NoMessages {
-            path: path(),
-            topic: format!("{ns}/readout"),
+    for (stream, empty) in [
+        ("readout", s.readout.is_empty()),
+        ("signal", s.signal.is_empty()),
+    ] {
+        if empty {
+            return Err(RecordingError::NoMessages {
+                path: path(),
+                topic: format!("{ns}/{stream}"),
+            }
+            .into());
         }
-        .into());
-    }
-    if s.signal.is_empty() {
-        return Err(RecordingError::NoMessages {
-            path: path(),
-            topic: format!("{ns}/signal"),
-        }
-        .into());
     }
     Ok(s)
 }
@@ -269,15 +263,9 @@ pub fn run_setup(rec: &Recording, args: &EvalOptions) -> Result<RunSetup> {
             .map_err(|e| metadata_error(format!("config does not parse: {e}")))?,
         (None, None) => RunConfig::default(),
     };
-    if let Some(v) = args.burn_in {
-        config.burn_in = v;
-    }
-    if let Some(v) = args.train {
-        config.train = v;
-    }
-    if let Some(v) = args.test {
-        config.test = v;
-    }
+    config.burn_in = args.burn_in.unwrap_or(config.burn_in);
+    config.train = args.train.unwrap_or(config.train);
+    config.test = args.test.unwrap_or(config.test);
     config.validate_task(args.task.kind())?;
     let get = |k: &str| md.and_then(|m| m.get(k)).cloned();
     let rls_delta = match get("rls_delta") {
@@ -547,7 +535,6 @@ pub fn describe_gaps(g: &BTreeMap<String, MissingSteps>) -> String {
     parts.join("; ")
 }
 
-/// Steps of the whole schedule of `task` under `cfg`.
 /// Scores a recording.
 ///
 /// # Errors
@@ -604,6 +591,13 @@ pub fn evaluate(path: &Path, args: &EvalOptions) -> Result<EvalReport> {
         }
         drop_incomplete_steps(&mut streams, total, args.task);
     }
+    let live = |figure: fn(&ReadoutStatus) -> f64| {
+        streams
+            .last_status
+            .as_ref()
+            .map(figure)
+            .filter(|v| v.is_finite())
+    };
     let mut report = EvalReport {
         file: path.display().to_string(),
         task: task_name.into(),
@@ -619,16 +613,8 @@ pub fn evaluate(path: &Path, args: &EvalOptions) -> Result<EvalReport> {
         mc_curve: Vec::new(),
         mc_rank: None,
         agreement: Agreement {
-            live_nrmse: streams
-                .last_status
-                .as_ref()
-                .map(|s| s.nrmse)
-                .filter(|v| v.is_finite()),
-            live_vpt: streams
-                .last_status
-                .as_ref()
-                .map(|s| s.vpt)
-                .filter(|v| v.is_finite()),
+            live_nrmse: live(|s| s.nrmse),
+            live_vpt: live(|s| s.vpt),
             ..Default::default()
         },
         wall_s: 0.0,
@@ -727,15 +713,12 @@ fn replay_core(
                 break;
             }
             if let Some(t) = s.target.get(&sig.step) {
-                let o = core.on_target(t)?;
-                check(o, &mut agree)?;
+                check(core.on_target(t)?, &mut agree)?;
             }
-            let o = core.on_signal(sig)?;
-            check(o, &mut agree)?;
+            check(core.on_signal(sig)?, &mut agree)?;
             signals.next();
         }
-        let o = core.on_readout(r)?;
-        check(o, &mut agree)?;
+        check(core.on_readout(r)?, &mut agree)?;
         if core.is_done() {
             break;
         }
@@ -789,16 +772,10 @@ fn streams_error(path: &Path, detail: impl std::fmt::Display) -> Error {
 }
 
 /// Memory capacity of the recorded features against the recorded input.
-fn memory_capacity(s: &Streams, cfg: &RunConfig, path: &Path) -> Result<capacity::MemoryCapacity> {
+fn memory_capacity(s: &Streams, cfg: &RunConfig, path: &Path) -> Result<MemoryCapacity> {
     let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
     let n = b + tr + te;
-    if b < cfg.mc_max_delay {
-        return Err(Error::invalid(
-            "burn_in",
-            b,
-            &format!("at least mc_max_delay = {}", cfg.mc_max_delay),
-        ));
-    }
+    experiment::check_mc_burn_in(cfg)?;
     let features = cfg.readout;
     let nf = features.count(cfg.np, cfg.nv);
     let mut u = Vec::with_capacity(n);
@@ -838,19 +815,8 @@ fn memory_capacity(s: &Streams, cfg: &RunConfig, path: &Path) -> Result<capacity
         features.extract(&states, &mut row)?;
         x.row_mut(k as usize - b).copy_from_slice(&row);
     }
-    let xtr = x.rows(0, tr).into_owned();
-    let xte = x.rows(tr, te).into_owned();
-    let opts = MemoryCapacityOptions {
-        k_max: cfg.mc_max_delay,
-        rcond: cfg.rcond,
-        ..Default::default()
-    };
-    capacity::memory_capacity(
-        &u,
-        StepBlock::new(&xtr, b),
-        StepBlock::new(&xte, b + tr),
-        &opts,
-    )
+    let (xtr, xte) = (x.rows(0, tr).into_owned(), x.rows(tr, te).into_owned());
+    experiment::capacity_of_blocks(cfg, &u, &xtr, &xte)
 }
 
 #[cfg(test)]

@@ -8,61 +8,75 @@ use crate::wire::msgs::{
 };
 use crate::{Error, Result};
 
-/// One of the `spinwave_msgs` types.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum MessageType {
-    /// [`CurrentWaveform`]: drive currents of one input step.
-    CurrentWaveform,
-    /// [`ContactReadout`]: m per contact at the end of every slot of one step.
-    ContactReadout,
-    /// [`Signal`]: one sample of an input, target or prediction stream.
-    Signal,
-    /// [`DeviceStatus`]: health of a device node.
-    DeviceStatus,
-    /// [`ReadoutStatus`]: progress of a readout node.
-    ReadoutStatus,
-    /// [`RecorderStatus`]: progress of a recorder node.
-    RecorderStatus,
+/// Declares [`MessageType`] and [`AnyMessage`] over the `spinwave_msgs` mirrors, with the
+/// matches that go from one to the other.
+macro_rules! message_types {
+    ($($ty:ident: $doc:literal),+ $(,)?) => {
+        /// One of the `spinwave_msgs` types.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        pub enum MessageType {
+            $(#[doc = concat!("[`", stringify!($ty), "`]: ", $doc)] $ty,)+
+        }
+
+        /// A decoded recorded message.
+        #[derive(Debug, Clone, PartialEq)]
+        pub enum AnyMessage {
+            $(#[doc = concat!("[`", stringify!($ty), "`]: ", $doc)] $ty($ty),)+
+        }
+
+        impl MessageType {
+            /// Every type, in a fixed order.
+            pub const ALL: [MessageType; [$(stringify!($ty)),+].len()] = [$(MessageType::$ty),+];
+
+            /// The type's name inside the package (`ContactReadout`).
+            pub fn short_name(self) -> &'static str {
+                match self {
+                    $(MessageType::$ty => $ty::NAME,)+
+                }
+            }
+
+            /// The `ros2msg` schema text this build writes.
+            pub fn schema_text(self) -> String {
+                match self {
+                    $(MessageType::$ty => ros2msg_schema::<$ty>(),)+
+                }
+            }
+
+            /// Decodes a CDR payload of this type.
+            ///
+            /// # Errors
+            /// [`Error::Format`] for a payload that does not decode as this type.
+            pub fn decode(self, data: &[u8]) -> Result<AnyMessage> {
+                Ok(match self {
+                    $(MessageType::$ty => AnyMessage::$ty(from_cdr(data)?),)+
+                })
+            }
+        }
+
+        impl AnyMessage {
+            /// The message's type.
+            pub fn message_type(&self) -> MessageType {
+                match self {
+                    $(AnyMessage::$ty(_) => MessageType::$ty,)+
+                }
+            }
+        }
+    };
+}
+
+message_types! {
+    CurrentWaveform: "drive currents of one input step.",
+    ContactReadout: "m per contact at the end of every slot of one step.",
+    Signal: "one sample of an input, target or prediction stream.",
+    DeviceStatus: "health of a device node.",
+    ReadoutStatus: "progress of a readout node.",
+    RecorderStatus: "progress of a recorder node.",
 }
 
 impl MessageType {
-    /// Every type, in a fixed order.
-    pub const ALL: [MessageType; 6] = [
-        MessageType::CurrentWaveform,
-        MessageType::ContactReadout,
-        MessageType::Signal,
-        MessageType::DeviceStatus,
-        MessageType::ReadoutStatus,
-        MessageType::RecorderStatus,
-    ];
-
-    /// The type's name inside the package (`ContactReadout`).
-    pub fn short_name(self) -> &'static str {
-        match self {
-            MessageType::CurrentWaveform => CurrentWaveform::NAME,
-            MessageType::ContactReadout => ContactReadout::NAME,
-            MessageType::Signal => Signal::NAME,
-            MessageType::DeviceStatus => DeviceStatus::NAME,
-            MessageType::ReadoutStatus => ReadoutStatus::NAME,
-            MessageType::RecorderStatus => RecorderStatus::NAME,
-        }
-    }
-
     /// The MCAP schema name, `spinwave_msgs/msg/ContactReadout`.
     pub fn schema_name(self) -> String {
         format!("{PACKAGE}/msg/{}", self.short_name())
-    }
-
-    /// The `ros2msg` schema text this build writes.
-    pub fn schema_text(self) -> String {
-        match self {
-            MessageType::CurrentWaveform => ros2msg_schema::<CurrentWaveform>(),
-            MessageType::ContactReadout => ros2msg_schema::<ContactReadout>(),
-            MessageType::Signal => ros2msg_schema::<Signal>(),
-            MessageType::DeviceStatus => ros2msg_schema::<DeviceStatus>(),
-            MessageType::ReadoutStatus => ros2msg_schema::<ReadoutStatus>(),
-            MessageType::RecorderStatus => ros2msg_schema::<RecorderStatus>(),
-        }
     }
 
     /// The type of a schema name (`spinwave_msgs/msg/Signal`, also `spinwave_msgs/Signal`).
@@ -72,46 +86,6 @@ impl MessageType {
             .and_then(|r| r.strip_prefix("/msg/").or_else(|| r.strip_prefix('/')))?;
         Self::ALL.into_iter().find(|t| t.short_name() == short)
     }
-
-    /// The type of a Rust mirror.
-    pub fn of<M: SpinwaveMessage>() -> Self {
-        Self::ALL
-            .into_iter()
-            .find(|t| t.short_name() == M::NAME)
-            .unwrap_or(MessageType::Signal)
-    }
-
-    /// Decodes a CDR payload of this type.
-    ///
-    /// # Errors
-    /// [`Error::Format`] for a payload that does not decode as this type.
-    pub fn decode(self, data: &[u8]) -> Result<AnyMessage> {
-        Ok(match self {
-            MessageType::CurrentWaveform => AnyMessage::CurrentWaveform(from_cdr(data)?),
-            MessageType::ContactReadout => AnyMessage::ContactReadout(from_cdr(data)?),
-            MessageType::Signal => AnyMessage::Signal(from_cdr(data)?),
-            MessageType::DeviceStatus => AnyMessage::DeviceStatus(from_cdr(data)?),
-            MessageType::ReadoutStatus => AnyMessage::ReadoutStatus(from_cdr(data)?),
-            MessageType::RecorderStatus => AnyMessage::RecorderStatus(from_cdr(data)?),
-        })
-    }
-}
-
-/// A decoded recorded message.
-#[derive(Debug, Clone, PartialEq)]
-pub enum AnyMessage {
-    /// Drive currents of one input step.
-    CurrentWaveform(CurrentWaveform),
-    /// m per contact at the end of every slot of one step.
-    ContactReadout(ContactReadout),
-    /// One sample of an input, target or prediction stream.
-    Signal(Signal),
-    /// Health of a device node.
-    DeviceStatus(DeviceStatus),
-    /// Progress of a readout node.
-    ReadoutStatus(ReadoutStatus),
-    /// Progress of a recorder node.
-    RecorderStatus(RecorderStatus),
 }
 
 impl AnyMessage {
@@ -124,18 +98,6 @@ impl AnyMessage {
             _ => None,
         }
     }
-
-    /// The message's type.
-    pub fn message_type(&self) -> MessageType {
-        match self {
-            AnyMessage::CurrentWaveform(_) => MessageType::CurrentWaveform,
-            AnyMessage::ContactReadout(_) => MessageType::ContactReadout,
-            AnyMessage::Signal(_) => MessageType::Signal,
-            AnyMessage::DeviceStatus(_) => MessageType::DeviceStatus,
-            AnyMessage::ReadoutStatus(_) => MessageType::ReadoutStatus,
-            AnyMessage::RecorderStatus(_) => MessageType::RecorderStatus,
-        }
-    }
 }
 
 /// Checks that a recorded schema is one this build can decode: a known name, encoding
@@ -144,7 +106,7 @@ impl AnyMessage {
 /// # Errors
 /// [`RecordingError::Schema`] naming the schema and what differs.
 pub fn check_schema(name: &str, encoding: &str, data: &[u8]) -> Result<MessageType> {
-    let schema_error = |name: &str, detail: String| -> Error {
+    let schema_error = |detail: String| -> Error {
         RecordingError::Schema {
             name: name.to_string(),
             detail,
@@ -152,26 +114,22 @@ pub fn check_schema(name: &str, encoding: &str, data: &[u8]) -> Result<MessageTy
         .into()
     };
     let ty = MessageType::from_schema_name(name).ok_or_else(|| {
-        schema_error(
-            name,
-            format!(
-                "'{name}' is not a {PACKAGE} type this build knows (known: {})",
-                MessageType::ALL
-                    .iter()
-                    .map(|t| t.schema_name())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
-        )
+        schema_error(format!(
+            "'{name}' is not a {PACKAGE} type this build knows (known: {})",
+            MessageType::ALL
+                .iter()
+                .map(|t| t.schema_name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ))
     })?;
     if encoding != "ros2msg" {
-        return Err(schema_error(
-            name,
-            format!("'{name}' has encoding '{encoding}', expected ros2msg"),
-        ));
+        return Err(schema_error(format!(
+            "'{name}' has encoding '{encoding}', expected ros2msg"
+        )));
     }
     let text = std::str::from_utf8(data)
-        .map_err(|e| schema_error(name, format!("'{name}' text is not UTF-8: {e}")))?;
+        .map_err(|e| schema_error(format!("'{name}' text is not UTF-8: {e}")))?;
     let (got, want) = (definition(text), definition(&ty.schema_text()));
     if got != want {
         let first = got
@@ -179,15 +137,12 @@ pub fn check_schema(name: &str, encoding: &str, data: &[u8]) -> Result<MessageTy
             .zip(&want)
             .position(|(a, b)| a != b)
             .unwrap_or(got.len().min(want.len()));
-        return Err(schema_error(
-            name,
-            format!(
-                "'{name}' does not match this build's definition: field line {} is '{}', expected '{}'",
-                first + 1,
-                got.get(first).map_or("(none)", |s| s.as_str()),
-                want.get(first).map_or("(none)", |s| s.as_str()),
-            ),
-        ));
+        return Err(schema_error(format!(
+            "'{name}' does not match this build's definition: field line {} is '{}', expected '{}'",
+            first + 1,
+            got.get(first).map_or("(none)", |s| s.as_str()),
+            want.get(first).map_or("(none)", |s| s.as_str()),
+        )));
     }
     Ok(ty)
 }

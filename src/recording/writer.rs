@@ -186,19 +186,13 @@ fn prefixed(len: usize) -> u64 {
     4 + len as u64
 }
 
-/// The OS error of an mcap write failure, if it was one.
-fn io_source(e: &mcap::McapError) -> Option<&std::io::Error> {
-    match e {
-        mcap::McapError::Io(io) => Some(io),
-        _ => None,
-    }
-}
-
 /// A write failure on `path`; a full disk (ENOSPC, EDQUOT) is called one, with the bytes
 /// the file holds.
 pub fn write_failure(path: &Path, e: &dyn std::fmt::Display, io: Option<&std::io::Error>) -> Error {
-    let full = io.and_then(std::io::Error::raw_os_error) == Some(libc::ENOSPC)
-        || io.and_then(std::io::Error::raw_os_error) == Some(libc::EDQUOT);
+    let full = matches!(
+        io.and_then(std::io::Error::raw_os_error),
+        Some(libc::ENOSPC | libc::EDQUOT)
+    );
     let (path, detail) = (path.to_path_buf(), e.to_string());
     if full {
         let written = std::fs::metadata(&path).map_or(0, |m| m.len());
@@ -212,8 +206,13 @@ pub fn write_failure(path: &Path, e: &dyn std::fmt::Display, io: Option<&std::io
     RecordingError::WriteFailed { path, detail }.into()
 }
 
-fn write_err(path: &Path, e: mcap::McapError) -> Error {
-    write_failure(path, &e, io_source(&e))
+/// [`write_failure`] of an mcap write failure.
+pub(crate) fn write_err(path: &Path, e: mcap::McapError) -> Error {
+    let io = match &e {
+        mcap::McapError::Io(io) => Some(io),
+        _ => None,
+    };
+    write_failure(path, &e, io)
 }
 
 fn io_err(path: &Path, e: std::io::Error) -> Error {
@@ -240,7 +239,10 @@ pub enum Overwrite {
 /// An existing file (without overwrite), a file locked by another writer, or an I/O error.
 pub fn open_exclusive(path: &Path, overwrite: Overwrite) -> Result<File> {
     use std::os::fd::AsRawFd;
-    let shown = path.display().to_string();
+    let io = |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     let mut o = std::fs::OpenOptions::new();
     o.write(true);
     match overwrite {
@@ -251,14 +253,11 @@ pub fn open_exclusive(path: &Path, overwrite: Overwrite) -> Result<File> {
         if e.kind() == std::io::ErrorKind::AlreadyExists {
             Error::invalid(
                 "output",
-                &shown,
+                path.display(),
                 "a file that does not exist yet: an existing recording is never replaced unless asked (--overwrite, recorder parameter overwrite:=true)",
             )
         } else {
-            Error::Io {
-                path: path.to_path_buf(),
-                source: e,
-            }
+            io(e)
         }
     })?;
     // A thread of this process that forks holds a copy of every descriptor, locks
@@ -284,10 +283,7 @@ pub fn open_exclusive(path: &Path, overwrite: Overwrite) -> Result<File> {
             }
             .into()
         } else {
-            Error::Io {
-                path: path.to_path_buf(),
-                source: e,
-            }
+            io(e)
         });
     }
     if overwrite == Overwrite::Yes && file.metadata().is_ok_and(|m| m.is_file()) {
@@ -341,11 +337,6 @@ impl McapRecorder {
         })
     }
 
-    /// The file's path.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     /// The channel of `topic` (created with its schema on first use).
     ///
     /// # Errors
@@ -378,8 +369,7 @@ impl McapRecorder {
                 s
             }
         };
-        let mut md = BTreeMap::new();
-        md.insert("offered_qos_profiles".to_string(), qos.yaml());
+        let md = BTreeMap::from([("offered_qos_profiles".to_string(), qos.yaml())]);
         let id = self
             .writer
             .add_channel(schema, topic, "cdr", &md)
@@ -495,11 +485,6 @@ impl McapRecorder {
         std::fs::metadata(&self.path).map_or(0, |m| m.len())
     }
 
-    /// Message payload bytes written so far (uncompressed).
-    pub fn payload_bytes(&self) -> u64 {
-        self.payload_bytes
-    }
-
     /// Chunks closed so far (the open one not counted).
     pub fn chunks(&self) -> u64 {
         self.chunks
@@ -512,18 +497,17 @@ impl McapRecorder {
     /// A write failure.
     pub fn finish(mut self) -> Result<WriteSummary> {
         let summary = self.writer.finish().map_err(|e| write_err(&self.path, e))?;
-        let path = self.path.clone();
-        let (messages, payload_bytes) = (self.messages, self.payload_bytes);
-        let chunks = summary.chunk_indexes.len() as u64;
         let mut sink = self.writer.into_inner();
-        sink.flush().map_err(|e| io_err(&path, e))?;
-        sink.get_ref().sync_data().map_err(|e| io_err(&path, e))?;
+        sink.flush().map_err(|e| io_err(&self.path, e))?;
+        sink.get_ref()
+            .sync_data()
+            .map_err(|e| io_err(&self.path, e))?;
         drop(sink);
         Ok(WriteSummary {
-            messages,
-            payload_bytes,
-            file_bytes: std::fs::metadata(&path).map_or(0, |m| m.len()),
-            chunks,
+            messages: self.messages,
+            payload_bytes: self.payload_bytes,
+            file_bytes: std::fs::metadata(&self.path).map_or(0, |m| m.len()),
+            chunks: summary.chunk_indexes.len() as u64,
         })
     }
 }
@@ -592,14 +576,12 @@ mod tests {
             };
             assert!(o.validate().is_err(), "{bad}");
         }
-        assert_eq!(
-            ChunkCompression::parse("zstd").unwrap(),
-            ChunkCompression::Zstd
-        );
-        assert_eq!(
-            ChunkCompression::parse("none").unwrap(),
-            ChunkCompression::None
-        );
+        for (name, c) in [
+            ("zstd", ChunkCompression::Zstd),
+            ("none", ChunkCompression::None),
+        ] {
+            assert_eq!(ChunkCompression::parse(name).unwrap(), c);
+        }
         let e = ChunkCompression::parse("gzip").unwrap_err().to_string();
         assert!(e.contains("compression") && e.contains("zstd"), "{e}");
     }

@@ -69,24 +69,6 @@ impl Reservoir {
         self.device.as_mut()
     }
 
-    /// The input encoder (masks and current scale).
-    pub fn encoder(&self) -> &Encoder {
-        &self.encoder
-    }
-
-    /// Feeds one input step (one value per mask) scaled by `scale` and writes the features
-    /// into `row`.
-    ///
-    /// # Errors
-    /// Shape errors, non-finite inputs, device failures.
-    pub fn step(&mut self, inputs: &[f64], scale: InputScale, row: &mut [f64]) -> Result<()> {
-        self.currents
-            .resize(self.encoder.n_contacts() * self.encoder.n_virtual(), 0.0);
-        self.encoder.encode(inputs, scale, &mut self.currents)?;
-        self.device.process(&self.currents, &mut self.states)?;
-        self.features.extract(&self.states, row)
-    }
-
     /// Runs a scalar input series through the first mask and returns the T x N features.
     ///
     /// The whole series goes to the device in segments of up to 16384 steps, so that
@@ -124,10 +106,7 @@ impl Reservoir {
                 step_states.my.copy_from_slice(&self.states.my[r.clone()]);
                 step_states.mz.copy_from_slice(&self.states.mz[r]);
                 self.features.extract(&step_states, &mut row)?;
-                let global = c * 16_384 + t;
-                for (j, v) in row.iter().enumerate() {
-                    x[(global, j)] = *v;
-                }
+                x.row_mut(c * 16_384 + t).copy_from_slice(&row);
             }
         }
         Ok(x)

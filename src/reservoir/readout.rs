@@ -67,12 +67,7 @@ impl RidgeStats {
     /// # Errors
     /// [`Error::InvalidParameter`] if either size is 0.
     pub fn new(n_features: usize, n_outputs: usize) -> Result<Self> {
-        if n_features == 0 {
-            return Err(Error::invalid("n_features", n_features, "at least 1"));
-        }
-        if n_outputs == 0 {
-            return Err(Error::invalid("n_outputs", n_outputs, "at least 1"));
-        }
+        check_sizes(n_features, n_outputs)?;
         Ok(Self {
             n_features,
             n_outputs,
@@ -86,29 +81,9 @@ impl RidgeStats {
         })
     }
 
-    /// Number of features N.
-    pub fn n_features(&self) -> usize {
-        self.n_features
-    }
-
-    /// Number of outputs M.
-    pub fn n_outputs(&self) -> usize {
-        self.n_outputs
-    }
-
     /// Number of rows accumulated so far.
     pub fn count(&self) -> usize {
         self.count
-    }
-
-    /// Feature means (length N).
-    pub fn mean_x(&self) -> &DVector<f64> {
-        &self.mean_x
-    }
-
-    /// Target means (length M).
-    pub fn mean_y(&self) -> &DVector<f64> {
-        &self.mean_y
     }
 
     /// Add one sample: feature row `x` (length N) and target row `y` (length M).
@@ -339,6 +314,17 @@ impl RidgeStats {
         }
         Ok(())
     }
+}
+
+/// A readout's input and output counts, each at least 1.
+pub(crate) fn check_sizes(n_features: usize, n_outputs: usize) -> Result<()> {
+    if n_features == 0 {
+        return Err(Error::invalid("n_features", n_features, "at least 1"));
+    }
+    if n_outputs == 0 {
+        return Err(Error::invalid("n_outputs", n_outputs, "at least 1"));
+    }
+    Ok(())
 }
 
 fn centre_columns(x: &DMatrix<f64>) -> (DMatrix<f64>, DVector<f64>) {

@@ -22,7 +22,6 @@ pub struct Rls {
     n_features: usize,
     n_outputs: usize,
     forgetting: f64,
-    delta: f64,
     count: usize,
     /// Inverse correlation matrix, (N + 1) x (N + 1), kept exactly symmetric.
     p: DMatrix<f64>,
@@ -47,7 +46,6 @@ impl Rls {
             n_features,
             n_outputs,
             forgetting,
-            delta,
             count: 0,
             p: DMatrix::from_diagonal_element(na, na, 1.0 / delta),
             w: DMatrix::zeros(na, n_outputs),
@@ -55,26 +53,6 @@ impl Rls {
             pa: vec![0.0; na],
             e: vec![0.0; n_outputs],
         })
-    }
-
-    /// Number of features N.
-    pub fn n_features(&self) -> usize {
-        self.n_features
-    }
-
-    /// Number of outputs M.
-    pub fn n_outputs(&self) -> usize {
-        self.n_outputs
-    }
-
-    /// The forgetting factor `lambda_f`.
-    pub fn forgetting(&self) -> f64 {
-        self.forgetting
-    }
-
-    /// The initial regularisation `delta` (`P0 = I / delta`).
-    pub fn delta(&self) -> f64 {
-        self.delta
     }
 
     /// Number of rows used so far.
@@ -182,8 +160,6 @@ impl Rls {
     }
 }
 
-/// Columns minus their means, and the means.
-
 /// Recursive least squares in square-root (QR) form: the upper-triangular factor R of the
 /// information matrix `A'A + delta I` (augmented rows `a = [x, 1]`) and the rotated targets
 /// `z = Q'y` are updated with Givens rotations, one row at a time; the weights solve
@@ -196,8 +172,6 @@ pub struct QrRls {
     n_features: usize,
     n_outputs: usize,
     forgetting: f64,
-    delta: f64,
-    count: usize,
     /// R, (N + 1) x (N + 1), row-major upper triangle.
     r: Vec<f64>,
     /// z, (N + 1) x M, row-major.
@@ -223,18 +197,11 @@ impl QrRls {
             n_features,
             n_outputs,
             forgetting,
-            delta,
-            count: 0,
             r,
             z: vec![0.0; p * n_outputs],
             a: vec![0.0; p],
             b: vec![0.0; n_outputs],
         })
-    }
-
-    /// Rows seen.
-    pub fn count(&self) -> usize {
-        self.count
     }
 
     /// Adds one row `x` (length N) with target `y` (length M).
@@ -285,7 +252,6 @@ impl QrRls {
                 self.b[j] = c * bv - s * zv;
             }
         }
-        self.count += 1;
         Ok(())
     }
 
@@ -306,11 +272,6 @@ impl QrRls {
             weights: DMatrix::from_fn(self.n_features, m, |j, c| w[j * m + c]),
             intercept: DVector::from_fn(m, |c, _| w[self.n_features * m + c]),
         }
-    }
-
-    /// Prior strength delta.
-    pub fn delta(&self) -> f64 {
-        self.delta
     }
 
     /// Minimum-norm weights with a rank cutoff: `R = U S V'`, singular values below
@@ -352,12 +313,7 @@ impl QrRls {
 
 /// The sizes and prior of an RLS readout ([`Rls`], [`QrRls`]).
 fn check_rls_args(n_features: usize, n_outputs: usize, delta: f64, forgetting: f64) -> Result<()> {
-    if n_features == 0 {
-        return Err(Error::invalid("n_features", n_features, "at least 1"));
-    }
-    if n_outputs == 0 {
-        return Err(Error::invalid("n_outputs", n_outputs, "at least 1"));
-    }
+    super::readout::check_sizes(n_features, n_outputs)?;
     if !(delta.is_finite() && delta > 0.0) {
         return Err(Error::invalid(
             "delta",

@@ -486,20 +486,18 @@ mod tests {
     #[test]
     fn ideal_delay_line_memory() {
         let u = uniform_input(42, 11_000);
-        let opts = MemoryCapacityOptions::default();
-        let (t_train, t_test) = (5000, 5000);
+        let t_test = 5000;
+        // Trained on rows 1000..6000, scored on rows 6000..11000.
+        let delay_line_mc = |delays: &[usize]| {
+            let xtr = delay_line(&u, 1000, 5000, delays);
+            let xte = delay_line(&u, 6000, t_test, delays);
+            let (train, test) = (StepBlock::new(&xtr, 1000), StepBlock::new(&xte, 6000));
+            memory_capacity(&u, train, test, &MemoryCapacityOptions::default()).unwrap()
+        };
 
         // Features U_n .. U_{n-9}: MC_0 = 1 and MC_1..9 = 1, so MC = 9.
         let d0: Vec<usize> = (0..10).collect();
-        let xtr = delay_line(&u, 1000, t_train, &d0);
-        let xte = delay_line(&u, 6000, t_test, &d0);
-        let mc = memory_capacity(
-            &u,
-            StepBlock::new(&xtr, 1000),
-            StepBlock::new(&xte, 6000),
-            &opts,
-        )
-        .unwrap();
+        let mc = delay_line_mc(&d0);
         println!(
             "delay line U_(n..n-9): MC {:.4}, thresholded {:.4}, MC_0 {:.6}",
             mc.mc, mc.mc_thresholded, mc.mc0
@@ -525,15 +523,7 @@ mod tests {
 
         // Features U_{n-1} .. U_{n-10}: MC = 10, MC_0 at chance.
         let d1: Vec<usize> = (1..=10).collect();
-        let xtr = delay_line(&u, 1000, t_train, &d1);
-        let xte = delay_line(&u, 6000, t_test, &d1);
-        let mc = memory_capacity(
-            &u,
-            StepBlock::new(&xtr, 1000),
-            StepBlock::new(&xte, 6000),
-            &opts,
-        )
-        .unwrap();
+        let mc = delay_line_mc(&d1);
         println!(
             "delay line U_(n-1..n-10): MC {:.4}, thresholded {:.4}, MC_0 {:.5}",
             mc.mc, mc.mc_thresholded, mc.mc0
@@ -617,42 +607,17 @@ mod tests {
         let u = uniform_input(3, 400);
         let x = delay_line(&u, 150, 200, &[0, 1, 2]);
         let block = StepBlock::new(&x, 150);
+        let with = |change: fn(&mut IpcOptions)| {
+            let mut o = IpcOptions::default();
+            change(&mut o);
+            o
+        };
         for (field, opts) in [
-            (
-                "k2_window",
-                IpcOptions {
-                    k2_window: 1,
-                    ..IpcOptions::default()
-                },
-            ),
-            (
-                "p",
-                IpcOptions {
-                    p: 0.0,
-                    ..IpcOptions::default()
-                },
-            ),
-            (
-                "input_range",
-                IpcOptions {
-                    input_range: (0.5, 0.0),
-                    ..IpcOptions::default()
-                },
-            ),
-            (
-                "short_window",
-                IpcOptions {
-                    short_window: 31,
-                    ..IpcOptions::default()
-                },
-            ),
-            (
-                "block.first_step",
-                IpcOptions {
-                    k1_max: 151,
-                    ..IpcOptions::default()
-                },
-            ),
+            ("k2_window", with(|o| o.k2_window = 1)),
+            ("p", with(|o| o.p = 0.0)),
+            ("input_range", with(|o| o.input_range = (0.5, 0.0))),
+            ("short_window", with(|o| o.short_window = 31)),
+            ("block.first_step", with(|o| o.k1_max = 151)),
         ] {
             match ipc2(&u, block, &opts) {
                 Err(Error::InvalidParameter { field: f, .. }) => assert_eq!(f, field),

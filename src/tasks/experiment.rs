@@ -5,11 +5,10 @@
 use crate::config::{Backend, ReadoutSolver, ResponseKernel, RunConfig};
 use crate::device::Device;
 use crate::device::factory::{DeviceInfo, KernelsRef, build_device};
-use crate::linalg::LinearReadout;
 use crate::protocol::local::run_local;
 use crate::protocol::schedule::Schedule;
 use crate::protocol::stream::task_encoder;
-use crate::protocol::trainer::{Fit, Fitted, Lstsq};
+use crate::protocol::trainer::{Fit, Lstsq};
 use crate::protocol::{Protocol, Task};
 use crate::reservoir::Reservoir;
 use crate::reservoir::features::FeatureKind;
@@ -257,15 +256,6 @@ fn narma10_on(
     })
 }
 
-/// The least-squares readout of the NARMA10 target Y_{n+1} from the training features.
-fn fit_narma10(cfg: &RunConfig, y: &[f64], xtr: &DMatrix<f64>) -> Result<Fitted> {
-    let (b, tr) = (cfg.burn_in, cfg.train);
-    Lstsq { rcond: cfg.rcond }.fit(
-        xtr,
-        &DMatrix::from_column_slice(tr, 1, &y[b + 1..b + tr + 1]),
-    )
-}
-
 /// Input, NARMA10 target and the number of redraws; inputs whose recursion diverges are
 /// redrawn (deterministically).
 ///
@@ -316,41 +306,19 @@ pub struct McReport {
 pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
     cfg.validate_task(crate::config::TaskKind::Mc)?;
     let t0 = std::time::Instant::now();
-    let (b, tr) = (cfg.burn_in, cfg.train);
-    if b < cfg.mc_max_delay {
-        return Err(Error::invalid(
-            "burn_in",
-            b,
-            &format!("at least mc_max_delay = {}", cfg.mc_max_delay),
-        ));
-    }
+    check_mc_burn_in(cfg)?;
     let u = uniform_series(cfg, 0);
-    let opts = MemoryCapacityOptions {
-        k_max: cfg.mc_max_delay,
-        rcond: cfg.rcond,
-        ..Default::default()
-    };
-    let Blocks {
-        train: xtr,
-        test: xte,
-        n_features,
-        info,
-    } = drive(cfg, &u, true, false)?;
-    let mc = capacity::memory_capacity(
-        &u,
-        StepBlock::new(&xtr, b),
-        StepBlock::new(&xte, b + tr),
-        &opts,
-    )?;
+    let x = drive(cfg, &u, true, false)?;
+    let mc = capacity_of_blocks(cfg, &u, &x.train, &x.test)?;
     Ok(McReport {
-        header: header_for(cfg, "mc", &info),
+        header: header_for(cfg, "mc", &x.info),
         mc: mc.mc,
         mc_0: mc.mc0,
         mc_thresholded: mc.mc_thresholded,
         mc_curve: mc.curve,
         rank: mc.rank,
         rcond: cfg.rcond,
-        n_features,
+        n_features: x.n_features,
         wall_s: t0.elapsed().as_secs_f64(),
     })
 }
@@ -368,7 +336,9 @@ pub fn narma10_and_mc(cfg: &RunConfig) -> Result<(f64, f64)> {
     let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
     let (u, y, _) = narma_series(cfg)?;
     let x = drive(cfg, &u, true, true)?;
-    let readout: LinearReadout = fit_narma10(cfg, &y, &x.train)?.readout;
+    // The least-squares readout of the target Y_{n+1}.
+    let target = DMatrix::from_column_slice(tr, 1, &y[b + 1..b + tr + 1]);
+    let readout = Lstsq { rcond: cfg.rcond }.fit(&x.train, &target)?.readout;
     let pred: Vec<f64> = readout
         .predict(&x.test)?
         .column(0)
@@ -376,11 +346,11 @@ pub fn narma10_and_mc(cfg: &RunConfig) -> Result<(f64, f64)> {
         .copied()
         .collect();
     let nrmse = metrics::nrmse(&pred, &y[b + tr + 1..b + tr + te + 1])?;
-    Ok((nrmse, capacity_of_blocks(cfg, &u, &x)?.mc))
+    Ok((nrmse, capacity_of_blocks(cfg, &u, &x.train, &x.test)?.mc))
 }
 
 /// MC needs `mc_max_delay` steps of history before the first training row.
-fn check_mc_burn_in(cfg: &RunConfig) -> Result<()> {
+pub(crate) fn check_mc_burn_in(cfg: &RunConfig) -> Result<()> {
     if cfg.burn_in < cfg.mc_max_delay {
         return Err(Error::invalid(
             "burn_in",
@@ -391,12 +361,19 @@ fn check_mc_burn_in(cfg: &RunConfig) -> Result<()> {
     Ok(())
 }
 
-fn capacity_of_blocks(cfg: &RunConfig, u: &[f64], x: &Blocks) -> Result<capacity::MemoryCapacity> {
+/// Memory capacity of the training and test feature blocks (their rows the states after
+/// the inputs from `burn_in` and from `burn_in + train` on) against the input `u`.
+pub(crate) fn capacity_of_blocks(
+    cfg: &RunConfig,
+    u: &[f64],
+    train: &DMatrix<f64>,
+    test: &DMatrix<f64>,
+) -> Result<capacity::MemoryCapacity> {
     let (b, tr) = (cfg.burn_in, cfg.train);
     capacity::memory_capacity(
         u,
-        StepBlock::new(&x.train, b),
-        StepBlock::new(&x.test, b + tr),
+        StepBlock::new(train, b),
+        StepBlock::new(test, b + tr),
         &MemoryCapacityOptions {
             k_max: cfg.mc_max_delay,
             rcond: cfg.rcond,
@@ -413,7 +390,7 @@ fn capacity_of_blocks(cfg: &RunConfig, u: &[f64], x: &Blocks) -> Result<capacity
 pub fn memory_capacity_for_input(cfg: &RunConfig, u: &[f64]) -> Result<capacity::MemoryCapacity> {
     check_mc_burn_in(cfg)?;
     let x = drive(cfg, u, true, true)?;
-    capacity_of_blocks(cfg, u, &x)
+    capacity_of_blocks(cfg, u, &x.train, &x.test)
 }
 
 /// IPC figures (degree 2 unless named otherwise).
@@ -473,12 +450,7 @@ pub fn run_ipc(cfg: &RunConfig) -> Result<IpcReport> {
         ));
     }
     let u = uniform_series(cfg, 0);
-    let Blocks {
-        train: xtr,
-        n_features,
-        info,
-        ..
-    } = drive(cfg, &u, false, false)?;
+    let x = drive(cfg, &u, false, false)?;
     let opts = IpcOptions {
         k1_max: cfg.mc_max_delay.min(b),
         k2_window: cfg.ipc_delays,
@@ -487,7 +459,7 @@ pub fn run_ipc(cfg: &RunConfig) -> Result<IpcReport> {
         rcond: cfg.rcond,
         ..Default::default()
     };
-    let ipc = capacity::ipc2(&u, StepBlock::new(&xtr, b), &opts)?;
+    let ipc = capacity::ipc2(&u, StepBlock::new(&x.train, b), &opts)?;
     let mut ipc2_by_delay = vec![0.0; cfg.ipc_delays];
     for t in &ipc.ipc2_terms {
         if let Some(v) = ipc2_by_delay.get_mut(t.k2) {
@@ -495,7 +467,7 @@ pub fn run_ipc(cfg: &RunConfig) -> Result<IpcReport> {
         }
     }
     Ok(IpcReport {
-        header: header_for(cfg, "ipc", &info),
+        header: header_for(cfg, "ipc", &x.info),
         ipc: ipc.ipc2,
         ipc_raw: ipc.ipc2_raw,
         ipc_threshold: ipc.threshold,
@@ -505,7 +477,7 @@ pub fn run_ipc(cfg: &RunConfig) -> Result<IpcReport> {
         ipc_delays: cfg.ipc_delays,
         rank: ipc.rank,
         rcond: cfg.rcond,
-        n_features,
+        n_features: x.n_features,
         n_samples: ipc.n_samples,
         wall_s: t0.elapsed().as_secs_f64(),
         ipc1_curve: ipc.ipc1_curve.clone(),

@@ -19,9 +19,7 @@ use crate::tasks::metrics;
 use crate::{Error, Result};
 use serde::Serialize;
 
-pub use crate::protocol::schedule::{
-    DT, EPISODE_STEPS, LAMBDA_MAX, PREDICT_STEPS, RELAX_STEPS, TEACHER_STEPS, TRAIN_STEPS,
-};
+pub use crate::protocol::schedule::{DT, EPISODE_STEPS, LAMBDA_MAX, TEACHER_STEPS};
 pub use crate::protocol::scoring::LorenzTrajectory;
 
 /// Lorenz figures.
@@ -59,24 +57,19 @@ pub struct LorenzReport {
 pub fn run_lorenz(cfg: &RunConfig) -> Result<LorenzReport> {
     cfg.validate_task(crate::config::TaskKind::Lorenz)?;
     let t0 = std::time::Instant::now();
-    let mut each = Vec::new();
     let mut trajectories = Vec::new();
-    let mut header = None;
-    let mut rank = 0;
-    let mut n_features = 0;
+    let mut last = None;
     for t in 0..cfg.lorenz_trajectories {
-        let (traj, h, r, n) = run_one(cfg, t)?;
-        each.push(traj.vpt_lyapunov);
+        let (traj, header, rank, n_features) = run_one(cfg, t)?;
         trajectories.push(traj);
-        header = Some(h);
-        rank = r;
-        n_features = n;
+        last = Some((header, rank, n_features));
     }
-    let median = metrics::median(each.clone());
-    let header = header.ok_or_else(|| Error::invalid("lorenz_trajectories", 0, "at least 1"))?;
+    let each: Vec<f64> = trajectories.iter().map(|t| t.vpt_lyapunov).collect();
+    let (header, rank, n_features) =
+        last.ok_or_else(|| Error::invalid("lorenz_trajectories", 0, "at least 1"))?;
     Ok(LorenzReport {
         header,
-        vpt_lyapunov: median,
+        vpt_lyapunov: metrics::median(each.clone()),
         vpt_each: each,
         threshold: cfg.lorenz_threshold,
         lambda_max: LAMBDA_MAX,

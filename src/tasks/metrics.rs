@@ -216,27 +216,15 @@ mod tests {
 
     #[test]
     fn nrmse_rejects_bad_input() {
-        assert!(matches!(
-            nrmse(&[1.0], &[1.0, 2.0]),
-            Err(Error::Shape { .. })
-        ));
-        assert!(matches!(nrmse(&[], &[]), Err(Error::Shape { .. })));
-        assert!(matches!(
-            nrmse(&[1.0, f64::NAN], &[1.0, 2.0]),
-            Err(Error::NonFinite { .. })
-        ));
-        assert!(matches!(
-            nrmse_paper(&[1.0, 2.0], &[1.0, f64::INFINITY]),
-            Err(Error::NonFinite { .. })
-        ));
-        assert!(matches!(
-            nrmse(&[1.0, 2.0], &[3.0, 3.0]),
-            Err(Error::Numerical { .. })
-        ));
-        assert!(matches!(
-            nrmse_paper(&[1.0, 2.0], &[0.0, 0.0]),
-            Err(Error::Numerical { .. })
-        ));
+        let shape = |r: Result<f64>| matches!(r, Err(Error::Shape { .. }));
+        let non_finite = |r: Result<f64>| matches!(r, Err(Error::NonFinite { .. }));
+        let numerical = |r: Result<f64>| matches!(r, Err(Error::Numerical { .. }));
+        assert!(shape(nrmse(&[1.0], &[1.0, 2.0])));
+        assert!(shape(nrmse(&[], &[])));
+        assert!(non_finite(nrmse(&[1.0, f64::NAN], &[1.0, 2.0])));
+        assert!(non_finite(nrmse_paper(&[1.0, 2.0], &[1.0, f64::INFINITY])));
+        assert!(numerical(nrmse(&[1.0, 2.0], &[3.0, 3.0])));
+        assert!(numerical(nrmse_paper(&[1.0, 2.0], &[0.0, 0.0])));
         // Constant nonzero truth is fine for the paper's form: sqrt(2 / 18).
         assert!(close(
             nrmse_paper(&[2.0, 4.0], &[3.0, 3.0]).unwrap(),
@@ -247,26 +235,18 @@ mod tests {
     #[test]
     fn squared_correlation_by_hand() {
         let a = [1.0, 2.0, 3.0, 4.0];
-        // Exact affine relation, either sign: r^2 = 1.
-        assert!(close(
-            squared_correlation(&a, &[3.0, 5.0, 7.0, 9.0]).unwrap(),
-            1.0
-        ));
-        assert!(close(
-            squared_correlation(&a, &[-1.0, -2.0, -3.0, -4.0]).unwrap(),
-            1.0
-        ));
-        // b = (1, 3, 2, 4): da = (-1.5, -.5, .5, 1.5), db = (-1.5, .5, -.5, 1.5),
-        // cov = 2.25 - .25 - .25 + 2.25 = 4, var = 5 each: r^2 = 16/25.
-        assert!(close(
-            squared_correlation(&a, &[1.0, 3.0, 2.0, 4.0]).unwrap(),
-            0.64
-        ));
-        // Uncorrelated: b = (1, -1, -1, 1) is orthogonal to da.
-        assert!(close(
-            squared_correlation(&a, &[1.0, -1.0, -1.0, 1.0]).unwrap(),
-            0.0
-        ));
+        for (b, want) in [
+            // Exact affine relation, either sign: r^2 = 1.
+            ([3.0, 5.0, 7.0, 9.0], 1.0),
+            ([-1.0, -2.0, -3.0, -4.0], 1.0),
+            // b = (1, 3, 2, 4): da = (-1.5, -.5, .5, 1.5), db = (-1.5, .5, -.5, 1.5),
+            // cov = 2.25 - .25 - .25 + 2.25 = 4, var = 5 each: r^2 = 16/25.
+            ([1.0, 3.0, 2.0, 4.0], 0.64),
+            // Uncorrelated: b = (1, -1, -1, 1) is orthogonal to da.
+            ([1.0, -1.0, -1.0, 1.0], 0.0),
+        ] {
+            assert!(close(squared_correlation(&a, &b).unwrap(), want), "{b:?}");
+        }
         // Zero variance gives 0, not NaN.
         assert_eq!(squared_correlation(&a, &[2.0; 4]).unwrap(), 0.0);
         assert_eq!(squared_correlation(&[7.0], &[1.0]).unwrap(), 0.0);

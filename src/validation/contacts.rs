@@ -177,13 +177,6 @@ pub struct ContactsCheck {
     pub packets: Vec<PacketFigures>,
     /// Wall time of the whole check, s.
     pub wall_s: f64,
-    /// The main drive's velocity from the envelope peaks and from the cross-correlation
-    /// (aliases, left out of the JSON).
-    #[serde(skip)]
-    pub speed_m_per_s: f64,
-    /// The main drive's velocity from the cross-correlation, m/s (as `velocity_xcorr_m_per_s`).
-    #[serde(skip)]
-    pub speed_peaks_m_per_s: f64,
     /// The main drive's `[t, envelope det 1, envelope det 2]` (left out of the JSON).
     #[serde(skip)]
     pub trace: Vec<[f64; 3]>,
@@ -274,7 +267,7 @@ fn gaussian_lowpass(x: &[C64], width: f64) -> Vec<C64> {
 }
 
 /// Offset in [-1, 1] of the vertex of the parabola through `(-1, a), (0, b), (1, c)`.
-fn parabola_vertex(a: f64, b: f64, c: f64) -> f64 {
+pub(crate) fn parabola_vertex(a: f64, b: f64, c: f64) -> f64 {
     let den = a - 2.0 * b + c;
     if den.abs() > 0.0 {
         (0.5 * (a - c) / den).clamp(-1.0, 1.0)
@@ -424,8 +417,6 @@ pub fn contacts_check(setup: &ContactsSetup) -> Result<ContactsCheck> {
         v0_extrapolated_m_per_s: v0,
         v0_extrapolated_theory_m_per_s: v0_theory,
         vg_theory_m_per_s: fvmsw_vg0(),
-        speed_m_per_s: p.velocity_m_per_s,
-        speed_peaks_m_per_s: p.velocity_xcorr_m_per_s,
         trace: p.trace.clone(),
         packets,
         wall_s: start.elapsed().as_secs_f64(),

@@ -1,5 +1,6 @@
 //! The dispersion check: the film's spin-wave spectrum against the analytic relation.
 
+use super::contacts::parabola_vertex;
 use super::film::*;
 use crate::Result;
 use crate::micromag::{Integrator, Llg, Mesh, Solver, VectorField};
@@ -200,13 +201,7 @@ pub fn dispersion_check(setup: &DispersionSetup) -> Result<DispersionCheck> {
             continue;
         };
         let (ym, y0, yp) = (power(best - 1).ln(), power(best).ln(), power(best + 1).ln());
-        let den = ym - 2.0 * y0 + yp;
-        let shift = if den.abs() > 0.0 {
-            0.5 * (ym - yp) / den
-        } else {
-            0.0
-        };
-        let f = (best as f64 + shift.clamp(-1.0, 1.0)) * df;
+        let f = (best as f64 + parabola_vertex(ym, y0, yp)) * df;
         let ft = fvmsw_frequency(k, Some(s.cell));
         points.push(DispersionPoint {
             k_per_nm: k * 1e-9,

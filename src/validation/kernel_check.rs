@@ -297,11 +297,12 @@ fn check_cache_path(path: &Path) -> Result<()> {
              is something else and would be overwritten",
         )
     };
+    let io = |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     if path.exists() {
-        let bytes = std::fs::read(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let bytes = std::fs::read(path).map_err(io)?;
         let members = npz::read(&bytes, "llg_cache").map_err(|_| not_cache())?;
         let ours = members.iter().any(|(name, a)| {
             name == "tag" && matches!(a, Array::Str(t) if t.starts_with(CACHE_FORMAT))
@@ -313,10 +314,7 @@ fn check_cache_path(path: &Path) -> Result<()> {
     // Writable where the results will go.
     let mut probe = path.as_os_str().to_owned();
     probe.push(".probe");
-    std::fs::write(&probe, b"").map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    std::fs::write(&probe, b"").map_err(io)?;
     std::fs::remove_file(&probe).ok();
     Ok(())
 }

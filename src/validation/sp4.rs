@@ -74,9 +74,6 @@ pub struct Sp4Check {
     pub rejected: u64,
     /// Wall time of the run, s.
     pub wall_s: f64,
-    /// `[t (s), <mx>, <my>, <mz>]` at the reference's times (left out of the JSON).
-    #[serde(skip)]
-    pub trace: Vec<[f64; 4]>,
 }
 
 fn sp4_field(mesh: &Mesh, b: [f64; 3]) -> Result<EffectiveField> {
@@ -149,6 +146,5 @@ pub fn sp4_check(nx: usize) -> Result<Sp4Check> {
         steps: after.accepted - before.accepted,
         rejected: after.rejected - before.rejected,
         wall_s: start.elapsed().as_secs_f64(),
-        trace,
     })
 }

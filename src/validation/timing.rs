@@ -112,9 +112,6 @@ pub fn demag_timing(n: usize, runs: usize, threads: &[usize]) -> Result<Vec<Dema
         .collect())
 }
 
-/// The OOMMF reference trace of standard problem 4, field 1 (2.5 nm cells, rkf54), embedded
-/// at compile time from `tests/data/sp4/`: rows `[t (s), <mx>, <my>, <mz>]`.
-
 /// Timing of the full device: the paper's 200 x 200 x 1 film with all field terms,
 /// absorbing edges and Slonczewski STT at 8 contacts (radius a, circle R0 = 250 nm).
 #[derive(Debug, Clone, Serialize)]

@@ -22,10 +22,6 @@ impl Recording {
                 }
             })
             .collect();
-        let stats = match &self.summary {
-            SummaryState::Present(s) => s.stats.clone(),
-            _ => None,
-        };
         RecordingInfo {
             path: self.path.display().to_string(),
             bytes: self.file.size(),
@@ -45,7 +41,10 @@ impl Recording {
                 SummaryState::Missing(w) => format!("missing: {w}"),
                 SummaryState::Corrupt(w) => format!("corrupt: {w}"),
             },
-            statistics_messages: stats.as_ref().map(|s| s.message_count),
+            statistics_messages: match &self.summary {
+                SummaryState::Present(s) => s.stats.as_ref().map(|s| s.message_count),
+                _ => None,
+            },
             metadata: self.scan.metadata.iter().map(|(n, _)| n.clone()).collect(),
             topics,
             problem: self.check().err().map(|e| e.to_string()),

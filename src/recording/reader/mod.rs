@@ -1,13 +1,10 @@
-//! Hand-written rather than the mcap crate's readers: it checks every record and CRC and
-//! reports damage by byte offset, reads on past it, recovers, and streams a file of any size
-//! a chunk at a time (the crate still parses the records, chunks and summary).
-//!
-//! Reading recordings: a record-by-record scan of the data section that stops at the first
-//! damaged record and says where, CRC checks of the chunks, the data section and the
-//! summary, schema checks against this build's messages, `swrc info`'s figures, and
+//! Reading recordings: a record-by-record scan of the data section that says where each
+//! damaged record is and reads on past it, CRC checks of the chunks, the data section and
+//! the summary, schema checks against this build's messages, `swrc info`'s figures, and
 //! `swrc recover`, which copies every message of the complete chunks of a damaged file
-//! into a new, complete one. The file is read from disk a record at a time; memory holds
-//! one chunk and what the scan found (schemas, channels, counts, the summary's indexes).
+//! into a new, complete one. Hand-written rather than the mcap crate's readers (which
+//! still parse the records, chunks and summary) for that damage reporting and to stream a
+//! file of any size: memory holds one chunk and what the scan found.
 
 mod info;
 mod recover;
@@ -57,8 +54,6 @@ pub struct Recording {
     pub scan: ScanReport,
     /// The summary section's state.
     pub summary: SummaryState,
-    /// Data section CRC mismatch, if any.
-    pub data_crc_error: Option<String>,
 }
 
 impl Recording {
@@ -103,7 +98,6 @@ impl Recording {
             file,
             scan,
             summary,
-            data_crc_error: None,
         })
     }
 

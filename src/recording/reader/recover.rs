@@ -6,7 +6,7 @@ use super::report::{ChannelInfo, DamagedRange, SummaryState};
 use super::scan::scan;
 use crate::error::RecordingError;
 use crate::recording::types::MessageType;
-use crate::recording::writer::Overwrite;
+use crate::recording::writer::{Overwrite, open_exclusive, write_err, write_failure};
 use crate::{Error, Result};
 use mcap::records::MessageHeader;
 use std::collections::BTreeMap;
@@ -122,14 +122,8 @@ pub fn recover(input: &Path, output: &Path, overwrite: Overwrite) -> Result<Reco
         }
         .into());
     }
-    let werr = |e: mcap::McapError| {
-        let io = match &e {
-            mcap::McapError::Io(io) => Some(io),
-            _ => None,
-        };
-        crate::recording::writer::write_failure(output, &e, io)
-    };
-    let file = crate::recording::writer::open_exclusive(output, overwrite)?;
+    let werr = |e| write_err(output, e);
+    let file = open_exclusive(output, overwrite)?;
     let profile = if rec.scan.profile.is_empty() {
         "ros2".to_string()
     } else {
@@ -182,8 +176,7 @@ pub fn recover(input: &Path, output: &Path, overwrite: Overwrite) -> Result<Reco
     let scan2 = scan(&rec.file, &mut cb)?;
     w.finish().map_err(werr)?;
     let mut sink = w.into_inner();
-    std::io::Write::flush(&mut sink)
-        .map_err(|e| crate::recording::writer::write_failure(output, &e, Some(&e)))?;
+    std::io::Write::flush(&mut sink).map_err(|e| write_failure(output, &e, Some(&e)))?;
     drop(sink);
     let damaged = scan2.damaged;
     let lost_messages = if damaged.iter().all(|d| d.messages.is_some()) {

@@ -44,6 +44,7 @@ impl From<Error> for Fail {
 
 /// The CRC of the bytes `0..through`, taken in as the scan reads records in file order
 /// (records read out of order are left to [`Bytes::hash_range`] at the end).
+#[derive(Default)]
 struct DataCrc {
     hasher: crc32fast::Hasher,
     through: u64,
@@ -60,10 +61,7 @@ impl DataCrc {
     /// The CRC of `0..end`, reading what was not taken in.
     fn of<B: Bytes + ?Sized>(mut self, src: &B, end: u64) -> Result<u32> {
         if self.through > end {
-            self = DataCrc {
-                hasher: crc32fast::Hasher::new(),
-                through: 0,
-            };
+            self = DataCrc::default();
         }
         src.hash_range(&mut self.hasher, self.through, end)?;
         Ok(self.hasher.finalize())
@@ -89,10 +87,7 @@ pub(super) fn scan<B: Bytes + ?Sized>(
     };
     let mut pos = MAGIC.len() as u64;
     let mut data_crc_end = None;
-    let mut crc = DataCrc {
-        hasher: crc32fast::Hasher::new(),
-        through: 0,
-    };
+    let mut crc = DataCrc::default();
     crc.take(0, &src.read_vec(0, pos)?);
     while pos < size {
         match read_record(src, pos, &mut r, on_message, &mut data_crc_end, &mut crc) {
