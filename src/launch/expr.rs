@@ -85,16 +85,9 @@ fn tokenize(e: &str) -> Result<Vec<(usize, Tok)>, usize> {
             }
         } else {
             let two: String = c[i..(i + 2).min(c.len())].iter().collect();
-            let op = match two.as_str() {
-                "==" => "==",
-                "!=" => "!=",
-                "<=" => "<=",
-                ">=" => ">=",
-                _ => match ch {
-                    '<' => "<",
-                    '>' => ">",
-                    _ => return Err(start),
-                },
+            let ops = ["==", "!=", "<=", ">=", "<", ">"];
+            let Some(op) = ops.into_iter().find(|op| two.starts_with(op)) else {
+                return Err(start);
             };
             i += op.len();
             Tok::Op(op)
@@ -115,25 +108,25 @@ impl ExprParser {
     }
 
     fn or(&mut self) -> Option<Ev> {
-        let mut left = self.and()?;
-        while self.peek() == Some(&Tok::Or) {
-            self.pos += 1;
-            let right = self.and()?;
-            left = match (left, right) {
-                (Ev::Bool(a), Ev::Bool(b)) => Ev::Bool(a || b),
-                _ => return None,
-            };
-        }
-        Some(left)
+        self.chain(Tok::Or, Self::and, |a, b| a || b)
     }
 
     fn and(&mut self) -> Option<Ev> {
-        let mut left = self.not()?;
-        while self.peek() == Some(&Tok::And) {
+        self.chain(Tok::And, Self::not, |a, b| a && b)
+    }
+
+    /// Operands parsed by `operand`, joined by the boolean operator `op`.
+    fn chain(
+        &mut self,
+        op: Tok,
+        operand: fn(&mut Self) -> Option<Ev>,
+        apply: fn(bool, bool) -> bool,
+    ) -> Option<Ev> {
+        let mut left = operand(self)?;
+        while self.peek() == Some(&op) {
             self.pos += 1;
-            let right = self.not()?;
-            left = match (left, right) {
-                (Ev::Bool(a), Ev::Bool(b)) => Ev::Bool(a && b),
+            left = match (left, operand(self)?) {
+                (Ev::Bool(a), Ev::Bool(b)) => Ev::Bool(apply(a, b)),
                 _ => return None,
             };
         }

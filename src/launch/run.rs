@@ -9,8 +9,9 @@
 use crate::error::launch::LaunchError;
 use crate::launch::schema::{LaunchPlan, NodeLaunch, load_launch_file};
 use crate::{Error, Result};
-use std::io::{BufRead, BufReader};
+use std::io::{BufRead, BufReader, Read};
 use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -55,18 +56,8 @@ pub fn node_kind(n: &NodeLaunch) -> Result<&'static str> {
         .find(|(e, _)| *e == n.exec)
         .map(|(_, k)| *k)
         .ok_or_else(|| {
-            Error::invalid(
-                "node exec",
-                &n.exec,
-                &format!(
-                    "one of {}",
-                    EXECUTABLES
-                        .iter()
-                        .map(|e| e.0)
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
-            )
+            let allowed = format!("one of {}", EXECUTABLES.map(|e| e.0).join(", "));
+            Error::invalid("node exec", &n.exec, &allowed)
         })
 }
 
@@ -146,28 +137,16 @@ fn spawn(n: &NodeLaunch, index: usize) -> Result<Running> {
     let last_line = Arc::new(Mutex::new(None));
     if let Some(out) = child.stdout.take() {
         let (label, last) = (label.clone(), last_line.clone());
-        std::thread::spawn(move || {
-            for line in BufReader::new(out)
-                .lines()
-                .map_while(std::result::Result::ok)
-            {
-                println!("[{label}] {line}");
-                if let Ok(mut l) = last.lock() {
-                    *l = Some(line);
-                }
+        forward_lines(out, move |line| {
+            println!("[{label}] {line}");
+            if let Ok(mut l) = last.lock() {
+                *l = Some(line);
             }
         });
     }
     if let Some(err) = child.stderr.take() {
         let label = label.clone();
-        std::thread::spawn(move || {
-            for line in BufReader::new(err)
-                .lines()
-                .map_while(std::result::Result::ok)
-            {
-                eprintln!("[{label}] {line}");
-            }
-        });
+        forward_lines(err, move |line| eprintln!("[{label}] {line}"));
     }
     Ok(Running {
         label,
@@ -176,6 +155,18 @@ fn spawn(n: &NodeLaunch, index: usize) -> Result<Running> {
         shutdown_on_exit: n.on_exit_shutdown,
         last_line,
     })
+}
+
+/// Hands each line of a child's output pipe to `each`, on a thread of its own.
+fn forward_lines(pipe: impl Read + Send + 'static, mut each: impl FnMut(String) + Send + 'static) {
+    std::thread::spawn(move || {
+        for line in BufReader::new(pipe)
+            .lines()
+            .map_while(std::result::Result::ok)
+        {
+            each(line);
+        }
+    });
 }
 
 /// Makes the child get SIGTERM when the launcher dies, however it dies (SIGKILL included),
@@ -217,10 +208,10 @@ fn signal(pid: u32, sig: i32) {
     }
 }
 
-static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
 extern "C" fn on_signal(_: i32) {
-    INTERRUPTED.store(true, std::sync::atomic::Ordering::SeqCst);
+    INTERRUPTED.store(true, Ordering::SeqCst);
 }
 
 /// Runs every node of `plan` and waits as described in the module docs.
@@ -269,7 +260,7 @@ pub fn run_plan(plan: &LaunchPlan) -> Result<LaunchOutcome> {
             }
         }
         let all_done = exited.iter().all(|e| *e);
-        if result.is_some() || all_done || INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst) {
+        if result.is_some() || all_done || INTERRUPTED.load(Ordering::SeqCst) {
             break;
         }
         std::thread::sleep(Duration::from_millis(20));
@@ -288,35 +279,31 @@ pub fn run_plan(plan: &LaunchPlan) -> Result<LaunchOutcome> {
             .join(", "),
         peak_rss.iter().map(|p| p.1).sum::<u64>() as f64 / 1e6
     );
-    let interrupted = INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst);
-    Ok(match result {
+    let (code, result) = match result {
         Some((label, code, how, last)) => {
             if code != 0 {
                 eprintln!("[ERROR] [launch]: {label} failed ({how})");
             }
             // A failed run's last line is still printed (the readout's JSON names the
             // reason), but not returned as a result.
-            if code != 0
-                && let Some(line) = &last
-                && line.starts_with('{')
-            {
+            if let Some(line) = last.as_ref().filter(|l| code == 0 || l.starts_with('{')) {
                 println!("{line}");
             }
-            let result = last.filter(|_| code == 0);
-            if let Some(line) = &result {
-                println!("{line}");
-            }
-            LaunchOutcome {
-                code,
-                result,
-                peak_rss,
-            }
+            (code, last.filter(|_| code == 0))
         }
-        None => LaunchOutcome {
-            code: if interrupted { 130 } else { 0 },
-            result: None,
-            peak_rss,
-        },
+        None => (
+            if INTERRUPTED.load(Ordering::SeqCst) {
+                130
+            } else {
+                0
+            },
+            None,
+        ),
+    };
+    Ok(LaunchOutcome {
+        code,
+        result,
+        peak_rss,
     })
 }
 

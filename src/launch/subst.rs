@@ -28,19 +28,6 @@ pub(crate) struct Context<'a> {
     pub loc: &'a str,
 }
 
-impl Context<'_> {
-    /// A [`LaunchError::Substitution`]: `sub` cannot be evaluated, for the reason `detail`.
-    fn error(&self, sub: String, detail: String) -> LaunchError {
-        let (file, loc) = (self.file.clone(), self.loc.to_string());
-        LaunchError::Substitution {
-            file,
-            loc,
-            sub,
-            detail,
-        }
-    }
-}
-
 const SUBSTITUTIONS: &str = "var, env, dirname, filename, anon, not, and, or, any, all, equals, \
                              not-equals, eval, find-pkg-share";
 
@@ -57,26 +44,44 @@ type Parsed<T> = std::result::Result<T, (usize, String)>;
 
 fn parse_template(text: &str) -> Parsed<Vec<Part>> {
     let chars: Vec<char> = text.chars().collect();
-    let mut parts = Vec::new();
-    let mut buf = String::new();
-    let mut i = 0;
+    let (mut parts, mut buf, mut i) = (Vec::new(), String::new(), 0);
     while i < chars.len() {
-        if chars[i] == '$' && chars.get(i + 1) == Some(&'(') {
-            if !buf.is_empty() {
-                parts.push(Part::Text(std::mem::take(&mut buf)));
-            }
-            let (p, next) = parse_sub(&chars, i + 2, 1)?;
-            parts.push(p);
-            i = next;
+        if opens_sub(&chars, i) {
+            i = sub_into(&chars, i, 1, &mut buf, &mut parts)?;
         } else {
             buf.push(chars[i]);
             i += 1;
         }
     }
-    if !buf.is_empty() {
-        parts.push(Part::Text(buf));
-    }
+    flush(&mut buf, &mut parts);
     Ok(parts)
+}
+
+/// Whether a `$(` starts at `c[i]`.
+fn opens_sub(c: &[char], i: usize) -> bool {
+    c[i] == '$' && c.get(i + 1) == Some(&'(')
+}
+
+/// Moves the literal text gathered in `buf` to `parts`.
+fn flush(buf: &mut String, parts: &mut Vec<Part>) {
+    if !buf.is_empty() {
+        parts.push(Part::Text(std::mem::take(buf)));
+    }
+}
+
+/// Parses the substitution whose `$(` is at `c[i]` into `parts`, after the text in `buf`;
+/// returns the index after its `)`.
+fn sub_into(
+    c: &[char],
+    i: usize,
+    depth: usize,
+    buf: &mut String,
+    parts: &mut Vec<Part>,
+) -> Parsed<usize> {
+    flush(buf, parts);
+    let (p, next) = parse_sub(c, i + 2, depth)?;
+    parts.push(p);
+    Ok(next)
 }
 
 /// Parses a substitution whose `$(` ends just before `i`; returns it and the index after `)`.
@@ -119,23 +124,14 @@ fn parse_sub(c: &[char], mut i: usize, depth: usize) -> Parsed<(Part, usize)> {
 }
 
 fn parse_arg(c: &[char], mut i: usize, depth: usize) -> Parsed<(Vec<Part>, usize)> {
-    let mut parts = Vec::new();
-    let mut buf = String::new();
-    let flush = |buf: &mut String, parts: &mut Vec<Part>| {
-        if !buf.is_empty() {
-            parts.push(Part::Text(std::mem::take(buf)));
-        }
-    };
+    let (mut parts, mut buf) = (Vec::new(), String::new());
     while i < c.len() {
         let ch = c[i];
         if ch.is_whitespace() || ch == ')' {
             break;
         }
-        if ch == '$' && c.get(i + 1) == Some(&'(') {
-            flush(&mut buf, &mut parts);
-            let (p, next) = parse_sub(c, i + 2, depth + 1)?;
-            parts.push(p);
-            i = next;
+        if opens_sub(c, i) {
+            i = sub_into(c, i, depth + 1, &mut buf, &mut parts)?;
             continue;
         }
         if ch == '\'' || ch == '"' {
@@ -149,11 +145,8 @@ fn parse_arg(c: &[char], mut i: usize, depth: usize) -> Parsed<(Vec<Part>, usize
                         i += 1;
                         break;
                     }
-                    Some('$') if c.get(i + 1) == Some(&'(') => {
-                        flush(&mut buf, &mut parts);
-                        let (p, next) = parse_sub(c, i + 2, depth + 1)?;
-                        parts.push(p);
-                        i = next;
+                    Some('$') if opens_sub(c, i) => {
+                        i = sub_into(c, i, depth + 1, &mut buf, &mut parts)?;
                     }
                     Some(&o) => {
                         buf.push(o);
@@ -221,20 +214,25 @@ fn eval_part(
         "$({name}{})",
         vals.iter().map(|v| format!(" {v}")).collect::<String>()
     );
-    let err = |detail: String| cx.error(shown.clone(), detail);
-    let count = |lo: usize, hi: usize| {
-        if vals.len() < lo || vals.len() > hi {
-            let want = if lo == hi {
-                format!("{lo}")
-            } else if hi == usize::MAX {
-                format!("at least {lo}")
-            } else {
-                format!("{lo} to {hi}")
-            };
-            Err(err(format!("takes {want} argument(s), got {}", vals.len())))
-        } else {
-            Ok(())
+    let err = |detail: String| {
+        let (file, loc, sub) = (cx.file.clone(), cx.loc.to_string(), shown.clone());
+        LaunchError::Substitution {
+            file,
+            loc,
+            sub,
+            detail,
         }
+    };
+    let count = |lo: usize, hi: usize| {
+        if (lo..=hi).contains(&vals.len()) {
+            return Ok(());
+        }
+        let want = match hi {
+            _ if lo == hi => lo.to_string(),
+            usize::MAX => format!("at least {lo}"),
+            _ => format!("{lo} to {hi}"),
+        };
+        Err(err(format!("takes {want} argument(s), got {}", vals.len())))
     };
     let boolean = |v: &str| {
         parse_bool(v).ok_or_else(|| {
@@ -311,10 +309,10 @@ fn eval_part(
             } else {
                 count(1, usize::MAX)?;
             }
-            let mut bools = Vec::new();
-            for v in &vals {
-                bools.push(boolean(v)?);
-            }
+            let bools = vals
+                .iter()
+                .map(|v| boolean(v))
+                .collect::<Result<Vec<_>, _>>()?;
             Ok(bool_text(if name == "and" || name == "all" {
                 bools.iter().all(|b| *b)
             } else {

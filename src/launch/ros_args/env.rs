@@ -19,11 +19,6 @@ pub fn domain_id_from(value: Option<&str>) -> Result<u16> {
     }
 }
 
-/// [`domain_id_from`] applied to this process's `ROS_DOMAIN_ID`.
-pub fn domain_id_from_env() -> Result<u16> {
-    domain_id_from(env_var("ROS_DOMAIN_ID").as_deref())
-}
-
 /// How far DDS discovery reaches.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum DiscoveryRange {
@@ -76,20 +71,6 @@ pub fn discovery_range_from(
     }
 }
 
-/// [`discovery_range_from`] applied to this process's environment.
-pub fn discovery_range_from_env() -> Result<DiscoveryRange> {
-    discovery_range_from(
-        env_var("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref(),
-        env_var("ROS_LOCALHOST_ONLY").as_deref(),
-    )
-}
-
-/// An environment variable; a value that is not UTF-8 is passed on lossily so that the
-/// parser rejects it with the variable's name.
-fn env_var(name: &str) -> Option<String> {
-    std::env::var_os(name).map(|v| v.to_string_lossy().into_owned())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -113,30 +94,20 @@ mod tests {
     #[test]
     fn discovery_range_parsing() {
         use DiscoveryRange::*;
-        assert_eq!(discovery_range_from(None, None).unwrap(), Localhost);
-        assert_eq!(discovery_range_from(Some(""), Some("")).unwrap(), Localhost);
-        assert_eq!(discovery_range_from(Some("SUBNET"), None).unwrap(), Subnet);
-        assert_eq!(
-            discovery_range_from(Some("subnet"), Some("0")).unwrap(),
-            Subnet
-        );
-        assert_eq!(
-            discovery_range_from(Some("LOCALHOST"), None).unwrap(),
-            Localhost
-        );
-        assert_eq!(discovery_range_from(Some("OFF"), None).unwrap(), Off);
-        assert_eq!(
-            discovery_range_from(Some("SYSTEM_DEFAULT"), None).unwrap(),
-            Localhost
-        );
-        assert_eq!(
-            discovery_range_from(Some("SUBNET"), Some("1")).unwrap(),
-            Localhost
-        );
-        assert_eq!(
-            discovery_range_from(Some("OFF"), Some("1")).unwrap(),
-            Localhost
-        );
+        for (range, localhost_only, want) in [
+            (None, None, Localhost),
+            (Some(""), Some(""), Localhost),
+            (Some("SUBNET"), None, Subnet),
+            (Some("subnet"), Some("0"), Subnet),
+            (Some("LOCALHOST"), None, Localhost),
+            (Some("OFF"), None, Off),
+            (Some("SYSTEM_DEFAULT"), None, Localhost),
+            (Some("SUBNET"), Some("1"), Localhost),
+            (Some("OFF"), Some("1"), Localhost),
+        ] {
+            let got = discovery_range_from(range, localhost_only).unwrap();
+            assert_eq!(got, want, "{range:?} {localhost_only:?}");
+        }
         assert_eq!(DiscoveryRange::default(), Localhost);
         let e = err_text(discovery_range_from(Some("WAN"), None));
         assert!(

@@ -16,21 +16,20 @@ mod env;
 mod names;
 mod params_file;
 #[cfg(test)]
-mod testing;
+pub(crate) mod testing;
 mod value;
 
 use std::path::PathBuf;
 
-pub use env::{
-    DiscoveryRange, discovery_range_from, discovery_range_from_env, domain_id_from,
-    domain_id_from_env,
-};
+pub use env::{DiscoveryRange, discovery_range_from, domain_id_from};
 use names::{default_namespace, expand_topic, node_prefix};
 pub(crate) use names::{join_name, validate_param_name};
 pub use names::{validate_namespace, validate_node_name, validate_topic_name};
 pub use params_file::read_params_file;
+pub(crate) use value::{
+    NESTED, homogeneous, param_from_yaml, parse_value_text, yaml_kind, yaml_text,
+};
 pub use value::{ParamValue, parse_param_value};
-pub(crate) use value::{homogeneous, param_from_yaml, parse_value_text, yaml_kind, yaml_text};
 
 use crate::error::launch::LaunchError;
 use crate::{Error, Result};
@@ -155,25 +154,24 @@ pub fn split_ros_args_for(
     let mut rest = Vec::new();
     let mut items: Vec<(&str, &str)> = Vec::new();
     let mut in_ros = false;
-    let mut i = 0;
-    while i < argv.len() {
-        let a = argv[i].as_str();
+    let mut args = argv.iter();
+    while let Some(a) = args.next() {
+        let a = a.as_str();
         if !in_ros {
             if a == "--ros-args" {
                 in_ros = true;
             } else {
-                rest.push(argv[i].clone());
+                rest.push(a.to_string());
             }
         } else if a == "--" {
             in_ros = false;
         } else if a == "--ros-args" {
             // A repeated marker inside a section changes nothing.
         } else if VALUE_FLAGS.contains(&a) {
-            let Some(v) = argv.get(i + 1) else {
+            let Some(v) = args.next() else {
                 return Err(malformed(a, None, "a value after the flag"));
             };
             items.push((a, v.as_str()));
-            i += 1;
         } else if !BARE_FLAGS.contains(&a) {
             let flags: Vec<&str> = VALUE_FLAGS.iter().chain(BARE_FLAGS).copied().collect();
             let allowed = format!(
@@ -182,7 +180,6 @@ pub fn split_ros_args_for(
             );
             return Err(malformed("argument", Some(a), &allowed));
         }
-        i += 1;
     }
 
     let mut ros = RosArgs::default();
@@ -226,11 +223,7 @@ pub fn split_ros_args_for(
                 let (node, pname) = node_prefix(lhs);
                 validate_param_name(pname).map_err(|d| bad_rule("-p", value, d))?;
                 let v = parse_value_text(text).map_err(|d| bad_rule("-p", value, d))?;
-                let matches = node.is_none_or(|n| {
-                    (!default_name.is_empty() && n == default_name)
-                        || ros.node_name.as_deref() == Some(n)
-                });
-                if matches {
+                if applies(node) || node == ros.node_name.as_deref() {
                     ros.params.push((pname.to_string(), v));
                 }
             }
@@ -319,35 +312,20 @@ mod tests {
     use super::*;
     use crate::launch::ros_args::testing::{err_text, temp_file};
 
-    fn argv(items: &[&str]) -> Vec<String> {
-        items.iter().map(|s| s.to_string()).collect()
+    /// The shell words of `line`.
+    fn argv(line: &str) -> Vec<String> {
+        shlex::split(line).unwrap()
     }
 
     #[test]
     fn splits_the_argv_that_ros2_launch_passes() {
-        let a = argv(&[
-            "--seed",
-            "42",
-            "--ros-args",
-            "-r",
-            "__node:=device",
-            "-r",
-            "__ns:=/spinwave",
-            "-p",
-            "n_contacts:=4",
-            "-p",
-            "leak_rate:=0.3",
-            "-p",
-            "solver.dt:=1e-12",
-            "-p",
-            "mode:=train",
-            "-p",
-            "x:=[1.0, 2.0]",
-            "-r",
-            "m_x:=/spinwave/readout/m_x",
-        ]);
+        let a = argv(
+            "--seed 42 --ros-args -r __node:=device -r __ns:=/spinwave -p n_contacts:=4 \
+             -p leak_rate:=0.3 -p solver.dt:=1e-12 -p mode:=train -p 'x:=[1.0, 2.0]' \
+             -r m_x:=/spinwave/readout/m_x",
+        );
         let (rest, ros) = split_ros_args(&a).unwrap();
-        assert_eq!(rest, argv(&["--seed", "42"]));
+        assert_eq!(rest, argv("--seed 42"));
         assert_eq!(ros.node_name.as_deref(), Some("device"));
         assert_eq!(ros.namespace.as_deref(), Some("/spinwave"));
         assert_eq!(
@@ -375,50 +353,28 @@ mod tests {
 
     #[test]
     fn sections_end_at_double_dash_and_may_repeat() {
-        let a = argv(&[
-            "a",
-            "--ros-args",
-            "-p",
-            "x:=1",
-            "--",
-            "b",
-            "--ros-args",
-            "-p",
-            "x:=2",
-            "--ros-args",
-        ]);
+        let a = argv("a --ros-args -p x:=1 -- b --ros-args -p x:=2 --ros-args");
         let (rest, ros) = split_ros_args(&a).unwrap();
-        assert_eq!(rest, argv(&["a", "b"]));
+        assert_eq!(rest, argv("a b"));
         assert_eq!(ros.params.len(), 2);
         assert_eq!(ros.param("x"), Some(&ParamValue::Int(2)));
 
-        let (rest, ros) = split_ros_args(&argv(&["--ros-args"])).unwrap();
+        let (rest, ros) = split_ros_args(&argv("--ros-args")).unwrap();
         assert!(rest.is_empty());
         assert_eq!(ros, RosArgs::default());
 
-        let (rest, ros) = split_ros_args(&argv(&["--seed", "1", "--", "x"])).unwrap();
-        assert_eq!(rest, argv(&["--seed", "1", "--", "x"]));
+        let (rest, ros) = split_ros_args(&argv("--seed 1 -- x")).unwrap();
+        assert_eq!(rest, argv("--seed 1 -- x"));
         assert_eq!(ros, RosArgs::default());
     }
 
     #[test]
     fn accepts_long_forms_aliases_and_logging_flags() {
-        let a = argv(&[
-            "--ros-args",
-            "--remap",
-            "__name:=dev",
-            "--remap",
-            "__ns:=/spinwave/",
-            "--param",
-            "g:=2",
-            "--log-level",
-            "DEBUG",
-            "--enclave",
-            "/spinwave",
-            "--disable-rosout-logs",
-            "--log-config-file",
-            "cfg.txt",
-        ]);
+        let a = argv(
+            "--ros-args --remap __name:=dev --remap __ns:=/spinwave/ --param g:=2 \
+             --log-level DEBUG --enclave /spinwave --disable-rosout-logs \
+             --log-config-file cfg.txt",
+        );
         let (rest, ros) = split_ros_args(&a).unwrap();
         assert!(rest.is_empty());
         assert_eq!(ros.node_name.as_deref(), Some("dev"));
@@ -427,32 +383,15 @@ mod tests {
         assert_eq!(ros.log_level.as_deref(), Some("DEBUG"));
         assert_eq!(ros.enclave.as_deref(), Some("/spinwave"));
 
-        let (_, ros) = split_ros_args(&argv(&[
-            "--ros-args",
-            "--log-level",
-            "device:=warn",
-            "-e",
-            "/",
-        ]))
-        .unwrap();
+        let (_, ros) = split_ros_args(&argv("--ros-args --log-level device:=warn -e /")).unwrap();
         assert_eq!(ros.log_level.as_deref(), Some("device:=warn"));
-        let (_, ros) = split_ros_args(&argv(&["--ros-args", "-r", "__ns:=/"])).unwrap();
+        let (_, ros) = split_ros_args(&argv("--ros-args -r __ns:=/")).unwrap();
         assert_eq!(ros.namespace.as_deref(), Some("/"));
     }
 
     #[test]
     fn the_first_name_rule_wins_as_in_rcl() {
-        let a = argv(&[
-            "--ros-args",
-            "-r",
-            "__node:=first",
-            "-r",
-            "__node:=second",
-            "-r",
-            "__ns:=/a",
-            "-r",
-            "__ns:=/b",
-        ]);
+        let a = argv("--ros-args -r __node:=first -r __node:=second -r __ns:=/a -r __ns:=/b");
         let (_, ros) = split_ros_args(&a).unwrap();
         assert_eq!(ros.node_name.as_deref(), Some("first"));
         assert_eq!(ros.namespace.as_deref(), Some("/a"));
@@ -460,37 +399,21 @@ mod tests {
 
     #[test]
     fn node_specific_rules_apply_to_their_node_only() {
-        let a = argv(&[
-            "--ros-args",
-            "-r",
-            "other:__node:=nope",
-            "-r",
-            "device:__ns:=/spinwave",
-            "-p",
-            "device:gain:=2",
-            "-p",
-            "other:gain:=3",
-            "-r",
-            "device:current:=/drive/current",
-            "-r",
-            "other:current:=/wrong",
-        ]);
+        let a = argv(
+            "--ros-args -r other:__node:=nope -r device:__ns:=/spinwave -p device:gain:=2 \
+             -p other:gain:=3 -r device:current:=/drive/current -r other:current:=/wrong",
+        );
         let (_, ros) = split_ros_args_for(&a, "/", "device").unwrap();
         assert_eq!(ros.node_name, None);
         assert_eq!(ros.namespace.as_deref(), Some("/spinwave"));
         assert_eq!(ros.params, vec![("gain".to_string(), ParamValue::Int(2))]);
-        assert_eq!(
-            ros.resolve_topic("/", "device", "current").unwrap(),
-            "/drive/current"
-        );
-        assert_eq!(
-            ros.resolve_topic("/", "other", "current").unwrap(),
-            "/wrong"
-        );
-        assert_eq!(
-            ros.resolve_topic("/", "third", "current").unwrap(),
-            "/spinwave/current"
-        );
+        for (node, want) in [
+            ("device", "/drive/current"),
+            ("other", "/wrong"),
+            ("third", "/spinwave/current"),
+        ] {
+            assert_eq!(ros.resolve_topic("/", node, "current").unwrap(), want);
+        }
         // Without a code name, node-specific name and parameter rules cannot match.
         let (_, ros) = split_ros_args(&a).unwrap();
         assert_eq!(ros.namespace, None);
@@ -499,43 +422,25 @@ mod tests {
 
     #[test]
     fn argv_errors_name_the_argument_and_the_allowed_forms() {
-        let cases: &[(&[&str], &[&str])] = &[
-            (
-                &["--ros-args", "--bogus"],
-                &["--bogus", "-r", "--params-file"],
-            ),
-            (&["--ros-args", "-r"], &["-r", "a value"]),
-            (&["--ros-args", "-p"], &["-p", "a value"]),
-            (&["--ros-args", "-r", "foo"], &["'foo'", "from:=to"]),
-            (
-                &["--ros-args", "-r", "__ns:=spinwave"],
-                &["__ns", "'spinwave'", "absolute"],
-            ),
-            (
-                &["--ros-args", "-r", "__node:=1dev"],
-                &["__node", "'1dev'", "digit"],
-            ),
-            (&["--ros-args", "-r", "a b:=c"], &["a b", "character ' '"]),
-            (&["--ros-args", "-r", "x:=y__z"], &["y__z", "'__'"]),
-            (&["--ros-args", "-p", "x=1"], &["'x=1'", "name:=value"]),
-            (
-                &["--ros-args", "-p", "x:=[1, a]"],
-                &["x:=[1, a]", "one type"],
-            ),
-            (
-                &["--ros-args", "-p", "bad name:=1"],
-                &["bad name", "allowed"],
-            ),
-            (
-                &["--ros-args", "--log-level", "loud"],
-                &["--log-level", "'loud'", "debug"],
-            ),
-            (&["--ros-args", "-e", "enc"], &["-e enc", "absolute"]),
+        let cases: &[(&str, &[&str])] = &[
+            ("--bogus", &["--bogus", "-r", "--params-file"]),
+            ("-r", &["-r", "a value"]),
+            ("-p", &["-p", "a value"]),
+            ("-r foo", &["'foo'", "from:=to"]),
+            ("-r __ns:=spinwave", &["__ns", "'spinwave'", "absolute"]),
+            ("-r __node:=1dev", &["__node", "'1dev'", "digit"]),
+            ("-r 'a b:=c'", &["a b", "character ' '"]),
+            ("-r x:=y__z", &["y__z", "'__'"]),
+            ("-p x=1", &["'x=1'", "name:=value"]),
+            ("-p 'x:=[1, a]'", &["x:=[1, a]", "one type"]),
+            ("-p 'bad name:=1'", &["bad name", "allowed"]),
+            ("--log-level loud", &["--log-level", "'loud'", "debug"]),
+            ("-e enc", &["-e enc", "absolute"]),
         ];
-        for (a, needles) in cases {
-            let e = err_text(split_ros_args(&argv(a)));
+        for (args, needles) in cases {
+            let e = err_text(split_ros_args(&argv(&format!("--ros-args {args}"))));
             for n in *needles {
-                assert!(e.contains(n), "{a:?}: '{e}' lacks '{n}'");
+                assert!(e.contains(n), "{args}: '{e}' lacks '{n}'");
             }
         }
     }
@@ -543,40 +448,20 @@ mod tests {
     #[test]
     fn resolves_relative_absolute_and_private_names() {
         let none = RosArgs::default();
-        assert_eq!(
-            none.resolve_topic("/spinwave", "device", "current")
-                .unwrap(),
-            "/spinwave/current"
-        );
-        assert_eq!(
-            none.resolve_topic("/", "device", "current").unwrap(),
-            "/current"
-        );
-        assert_eq!(none.resolve_topic("", "device", "a/b").unwrap(), "/a/b");
-        assert_eq!(
-            none.resolve_topic("spinwave", "device", "a").unwrap(),
-            "/spinwave/a"
-        );
-        assert_eq!(
-            none.resolve_topic("/spinwave", "device", "/x").unwrap(),
-            "/x"
-        );
-        assert_eq!(
-            none.resolve_topic("/spinwave", "device", "~/state")
-                .unwrap(),
-            "/spinwave/device/state"
-        );
-        assert_eq!(none.resolve_topic("/", "device", "~").unwrap(), "/device");
+        for (ns, topic, want) in [
+            ("/spinwave", "current", "/spinwave/current"),
+            ("/", "current", "/current"),
+            ("", "a/b", "/a/b"),
+            ("spinwave", "a", "/spinwave/a"),
+            ("/spinwave", "/x", "/x"),
+            ("/spinwave", "~/state", "/spinwave/device/state"),
+            ("/", "~", "/device"),
+        ] {
+            assert_eq!(none.resolve_topic(ns, "device", topic).unwrap(), want);
+        }
 
         // __ns and __node replace the code's namespace and name.
-        let (_, ros) = split_ros_args(&argv(&[
-            "--ros-args",
-            "-r",
-            "__ns:=/lab",
-            "-r",
-            "__node:=dev",
-        ]))
-        .unwrap();
+        let (_, ros) = split_ros_args(&argv("--ros-args -r __ns:=/lab -r __node:=dev")).unwrap();
         assert_eq!(
             ros.resolve_topic("/spinwave", "device", "current").unwrap(),
             "/lab/current"
@@ -586,38 +471,17 @@ mod tests {
             "/lab/dev/state"
         );
 
-        assert!(
-            none.resolve_topic("/", "device", "1bad")
-                .unwrap_err()
-                .to_string()
-                .contains("'1bad'")
-        );
-        assert!(
-            none.resolve_topic("/", "9node", "x")
-                .unwrap_err()
-                .to_string()
-                .contains("'9node'")
-        );
+        assert!(err_text(none.resolve_topic("/", "device", "1bad")).contains("'1bad'"));
+        assert!(err_text(none.resolve_topic("/", "9node", "x")).contains("'9node'"));
         assert!(none.resolve_topic("rel//x", "device", "x").is_err());
     }
 
     #[test]
     fn remaps_compare_expanded_names_and_the_first_match_wins() {
-        let (_, ros) = split_ros_args(&argv(&[
-            "--ros-args",
-            "-r",
-            "__ns:=/spinwave",
-            "-r",
-            "current:=/drive/current",
-            "-r",
-            "current:=/never",
-            "-r",
-            "/spinwave/input:=feed",
-            "-r",
-            "~/state:=status",
-            "-r",
-            "/abs:=~/private",
-        ]))
+        let (_, ros) = split_ros_args(&argv(
+            "--ros-args -r __ns:=/spinwave -r current:=/drive/current -r current:=/never \
+             -r /spinwave/input:=feed -r ~/state:=status -r /abs:=~/private",
+        ))
         .unwrap();
         let r = |t: &str| ros.resolve_topic("/", "device", t).unwrap();
         assert_eq!(r("current"), "/drive/current");
@@ -634,18 +498,9 @@ mod tests {
             "argv",
             "/spinwave/device:\n  ros__parameters:\n    gain: 5\n    seed: 1\n",
         );
-        let p = path.display().to_string();
-        let a = argv(&[
-            "--ros-args",
-            "-p",
-            "gain:=1",
-            "--params-file",
-            &p,
-            "-p",
-            "seed:=7",
-            "-r",
-            "__ns:=/spinwave",
-        ]);
+        let mut a = argv("--ros-args -p gain:=1 --params-file");
+        a.push(path.display().to_string());
+        a.extend(argv("-p seed:=7 -r __ns:=/spinwave"));
         let (_, ros) = split_ros_args_for(&a, "/", "device").unwrap();
         assert_eq!(ros.param("gain"), Some(&ParamValue::Int(5)));
         assert_eq!(ros.param("seed"), Some(&ParamValue::Int(7)));
@@ -653,7 +508,7 @@ mod tests {
         // Unknown node name: entries keyed by a name cannot match.
         let (_, ros) = split_ros_args(&a).unwrap();
         assert_eq!(ros.param("gain"), Some(&ParamValue::Int(1)));
-        let bad = argv(&["--ros-args", "--params-file", "/nonexistent/swrc.yaml"]);
+        let bad = argv("--ros-args --params-file /nonexistent/swrc.yaml");
         assert!(err_text(split_ros_args(&bad)).contains("/nonexistent/swrc.yaml"));
         std::fs::remove_file(path).unwrap();
     }

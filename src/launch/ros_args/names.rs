@@ -132,9 +132,7 @@ pub(super) fn node_prefix(rule: &str) -> (Option<&str>, &str) {
 
 /// A namespace given by the node's code: "" means the root, a relative one is made absolute.
 pub(super) fn default_namespace(default_ns: &str) -> Result<String> {
-    if default_ns.is_empty() {
-        Ok("/".to_string())
-    } else if default_ns.starts_with('/') {
+    if default_ns.starts_with('/') {
         validate_namespace(default_ns)
     } else {
         validate_namespace(&format!("/{default_ns}"))
@@ -148,15 +146,7 @@ mod tests {
 
     #[test]
     fn validates_topic_names() {
-        for ok in [
-            "a",
-            "/a/b",
-            "~/a",
-            "~",
-            "_hidden",
-            "a1/b_2",
-            "/spinwave/readout/m_x",
-        ] {
+        for ok in "a /a/b ~/a ~ _hidden a1/b_2 /spinwave/readout/m_x".split_whitespace() {
             validate_topic_name(ok).unwrap();
         }
         for (bad, why) in [

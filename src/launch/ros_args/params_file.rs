@@ -198,24 +198,9 @@ device:
         );
         let got = read_params_file(&path, "/spinwave/device").unwrap();
         let names: Vec<&str> = got.iter().map(|(n, _)| n.as_str()).collect();
-        assert_eq!(
-            names,
-            [
-                "use_sim_time",
-                "gain",
-                "n_contacts",
-                "solver.dt",
-                "solver.method",
-                "solver.tol",
-                "names",
-                "flags",
-                "ids",
-                "gain",
-                "bare",
-                "nested_ns",
-                "star"
-            ]
-        );
+        let want = "use_sim_time gain n_contacts solver.dt solver.method solver.tol names flags \
+                    ids gain bare nested_ns star";
+        assert_eq!(names, want.split_whitespace().collect::<Vec<_>>());
         let find = |n: &str| {
             got.iter()
                 .rev()
@@ -254,30 +239,30 @@ device:
 
     #[test]
     fn params_file_errors_name_the_file_key_and_value() {
-        let cases = [
-            ("- a\n- b\n", vec!["root must be a map"]),
+        let cases: &[(&str, &[&str])] = &[
+            ("- a\n- b\n", &["root must be a map"]),
             (
                 "/n:\n  ros__parameters:\n    x: [1, a]\n",
-                vec!["'x'", "[1, a]", "one type"],
+                &["'x'", "[1, a]", "one type"],
             ),
-            ("/n:\n  ros__parameters:\n    x:\n", vec!["'x'", "null"]),
+            ("/n:\n  ros__parameters:\n    x:\n", &["'x'", "null"]),
             (
                 "/n:\n  ros__parameters:\n    x: [[1]]\n",
-                vec!["'x'", "nested"],
+                &["'x'", "nested"],
             ),
-            ("/n: 5\n", vec!["'/n'", "5", "ros__parameters"]),
+            ("/n: 5\n", &["'/n'", "5", "ros__parameters"]),
             (
                 "/n:\n  ros__parameters: {x: 1}\n  extra: 2\n",
-                vec!["extra", "ros__parameters"],
+                &["extra", "ros__parameters"],
             ),
-            ("/n:\n  ros__parameters: 7\n", vec!["ros__parameters", "7"]),
-            ("/n: {ros__parameters: {a: 1}\n", vec!["not valid YAML"]),
+            ("/n:\n  ros__parameters: 7\n", &["ros__parameters", "7"]),
+            ("/n: {ros__parameters: {a: 1}\n", &["not valid YAML"]),
         ];
         for (text, needles) in cases {
             let path = temp_file("err", text);
             let e = err_text(read_params_file(&path, "/n"));
             assert!(e.contains(&path.display().to_string()), "{e}");
-            for n in needles {
+            for n in *needles {
                 assert!(e.contains(n), "{text:?}: '{e}' lacks '{n}'");
             }
             std::fs::remove_file(path).unwrap();

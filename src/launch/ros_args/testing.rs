@@ -1,4 +1,4 @@
-//! Helpers shared by the `ros_args` tests.
+//! Helpers shared by the launch tests.
 
 use std::path::PathBuf;
 
@@ -18,6 +18,6 @@ pub(super) fn temp_file(tag: &str, text: &str) -> PathBuf {
 }
 
 /// The message of an error result.
-pub(super) fn err_text<T: std::fmt::Debug>(r: Result<T>) -> String {
+pub(crate) fn err_text<T: std::fmt::Debug>(r: Result<T>) -> String {
     r.unwrap_err().to_string()
 }

@@ -151,6 +151,12 @@ fn yaml_str(s: &str) -> String {
 // ---------------------------------------------------------------------------------------------
 // YAML value text (the `-p` value and re-parsed launch strings)
 
+/// Why a list or map inside a list is no parameter value.
+pub(crate) const NESTED: &str =
+    "nested lists or maps are not parameter values (lists must be flat)";
+/// Why an empty or null value is no parameter value.
+const NULL: &str = "an empty or null value has no parameter type (write '' for an empty string)";
+
 /// One YAML scalar as written: a quoted scalar is always a string.
 enum Scalar {
     Quoted(String),
@@ -161,10 +167,7 @@ enum Scalar {
 /// with `.` or exponent); `Err` is the reason it is not a parameter value.
 fn plain_value(s: &str) -> std::result::Result<ParamValue, String> {
     match s {
-        "" | "~" | "null" | "Null" | "NULL" => Err(
-            "an empty or null value has no parameter type (write '' for an empty string)"
-                .to_string(),
-        ),
+        "" | "~" | "null" | "Null" | "NULL" => Err(NULL.to_string()),
         "true" | "True" | "TRUE" | "yes" | "Yes" | "YES" | "on" | "On" | "ON" => {
             Ok(ParamValue::Bool(true))
         }
@@ -211,41 +214,23 @@ fn parse_yaml_float(s: &str) -> Option<f64> {
             f64::INFINITY
         });
     }
-    let b = body.as_bytes();
-    let mut i = 0;
-    let mut digits = 0;
-    while i < b.len() && b[i].is_ascii_digit() {
-        i += 1;
-        digits += 1;
-    }
-    let mut dot = false;
-    if i < b.len() && b[i] == b'.' {
-        dot = true;
-        i += 1;
-        while i < b.len() && b[i].is_ascii_digit() {
-            i += 1;
-            digits += 1;
-        }
-    }
-    if digits == 0 {
-        return None;
-    }
-    let mut exponent = false;
-    if i < b.len() && (b[i] == b'e' || b[i] == b'E') {
-        i += 1;
-        if i < b.len() && (b[i] == b'+' || b[i] == b'-') {
-            i += 1;
-        }
-        let start = i;
-        while i < b.len() && b[i].is_ascii_digit() {
-            i += 1;
-        }
-        if i == start {
-            return None;
-        }
-        exponent = true;
-    }
-    if i != b.len() || !(dot || exponent) {
+    let (mantissa, exponent) = match body.find(['e', 'E']) {
+        Some(k) => (&body[..k], Some(&body[k + 1..])),
+        None => (body, None),
+    };
+    let (int, frac) = mantissa
+        .split_once('.')
+        .map_or((mantissa, None), |(i, f)| (i, Some(f)));
+    let digits = |t: &str| t.bytes().all(|c| c.is_ascii_digit());
+    let fits = digits(int)
+        && frac.is_none_or(digits)
+        && int.len() + frac.map_or(0, str::len) > 0
+        && exponent.is_none_or(|e| {
+            let e = e.strip_prefix(['+', '-']).unwrap_or(e);
+            !e.is_empty() && digits(e)
+        })
+        && (frac.is_some() || exponent.is_some());
+    if !fits {
         return None;
     }
     s.parse::<f64>().ok()
@@ -275,11 +260,7 @@ fn read_quoted(chars: &[char], start: usize) -> std::result::Result<(String, usi
             };
             i += 2;
             match e {
-                '\\' => out.push('\\'),
-                '"' => out.push('"'),
-                '/' => out.push('/'),
-                '\'' => out.push('\''),
-                ' ' => out.push(' '),
+                '\\' | '"' | '/' | '\'' | ' ' => out.push(e),
                 'n' => out.push('\n'),
                 't' => out.push('\t'),
                 'r' => out.push('\r'),
@@ -337,10 +318,7 @@ fn flow_items(inner: &str) -> std::result::Result<Vec<Scalar>, String> {
             let mut s = String::new();
             while i < chars.len() && chars[i] != ',' {
                 if matches!(chars[i], '[' | ']' | '{' | '}') {
-                    return Err(
-                        "nested lists or maps are not parameter values (lists must be flat)"
-                            .to_string(),
-                    );
+                    return Err(NESTED.to_string());
                 }
                 s.push(chars[i]);
                 i += 1;
@@ -358,34 +336,22 @@ pub(crate) fn homogeneous(items: Vec<ParamValue>) -> std::result::Result<ParamVa
     if items.is_empty() {
         return Err("an empty list has no element type (give at least one element)".to_string());
     }
-    if items.iter().all(|v| matches!(v, ParamValue::Bool(_))) {
-        return Ok(ParamValue::BoolArray(
-            items.iter().filter_map(ParamValue::as_bool).collect(),
-        ));
+    // An array type fits when every element converts; `as_f64` converts integers too.
+    if let Some(b) = items.iter().map(ParamValue::as_bool).collect() {
+        return Ok(ParamValue::BoolArray(b));
     }
-    if items.iter().all(|v| matches!(v, ParamValue::Int(_))) {
-        return Ok(ParamValue::IntArray(
-            items.iter().filter_map(ParamValue::as_i64).collect(),
-        ));
+    if let Some(i) = items.iter().map(ParamValue::as_i64).collect() {
+        return Ok(ParamValue::IntArray(i));
     }
-    if items
+    if let Some(x) = items.iter().map(ParamValue::as_f64).collect() {
+        return Ok(ParamValue::DoubleArray(x));
+    }
+    if let Some(s) = items
         .iter()
-        .all(|v| matches!(v, ParamValue::Int(_) | ParamValue::Double(_)))
+        .map(|v| v.as_str().map(str::to_string))
+        .collect()
     {
-        return Ok(ParamValue::DoubleArray(
-            items.iter().filter_map(ParamValue::as_f64).collect(),
-        ));
-    }
-    if items.iter().all(|v| matches!(v, ParamValue::Str(_))) {
-        return Ok(ParamValue::StrArray(
-            items
-                .into_iter()
-                .filter_map(|v| match v {
-                    ParamValue::Str(s) => Some(s),
-                    _ => None,
-                })
-                .collect(),
-        ));
+        return Ok(ParamValue::StrArray(s));
     }
     if items.iter().any(|v| v.type_name().ends_with("_array")) {
         return Err("lists of lists are not parameter values (lists must be flat)".to_string());
@@ -459,27 +425,18 @@ pub(crate) fn param_from_yaml(v: &Value) -> std::result::Result<ParamValue, Stri
             let mut values = Vec::new();
             for item in items {
                 match item {
-                    Value::Sequence(_) | Value::Mapping(_) => {
-                        return Err(
-                            "nested lists or maps are not parameter values (lists must be flat)"
-                                .to_string(),
-                        );
-                    }
+                    Value::Sequence(_) | Value::Mapping(_) => return Err(NESTED.to_string()),
                     other => values.push(param_from_yaml(other)?),
                 }
             }
             homogeneous(values)
         }
-        Value::Null => Err(
-            "an empty or null value has no parameter type (write '' for an empty string)"
-                .to_string(),
-        ),
+        Value::Null => Err(NULL.to_string()),
         Value::Mapping(_) => Err("a map is not a parameter value here".to_string()),
         Value::Tagged(t) => Err(format!("YAML tag {} is not supported", t.tag)),
     }
 }
 
-/// Short one-line YAML (flow style) of a value, for messages.
 /// A YAML value as written, for an error message: cut to [`ECHO_CHARS`] characters of
 /// its first line (with its full size), so that an error never echoes a file.
 pub(crate) fn yaml_text(v: &Value) -> String {

@@ -112,16 +112,6 @@ pub fn load_launch_file(path: &Path, overrides: &[(String, String)]) -> Result<L
     parse_impl(&text, Some(path), &dir, overrides, &process_env)
 }
 
-/// Parses and evaluates launch YAML held in memory; `base_dir` stands for the file's
-/// directory (for `$(dirname)` and relative includes), and `$(filename)` is an error.
-pub fn parse_launch_str(
-    text: &str,
-    base_dir: &Path,
-    overrides: &[(String, String)],
-) -> Result<LaunchPlan> {
-    parse_impl(text, None, base_dir, overrides, &process_env)
-}
-
 fn process_env(name: &str) -> Option<String> {
     std::env::var_os(name).map(|v| v.to_string_lossy().into_owned())
 }
@@ -145,13 +135,18 @@ fn parse_impl(
         dir: base_dir.to_path_buf(),
         depth: 0,
     };
-    let root: Value =
-        serde_norway::from_str(text).map_err(|e| LaunchError::yaml(file.input.clone(), &e))?;
-    let list = root_list(&file, &root)?;
+    let list = root_list(&file, text)?;
     let mut declared = BTreeSet::new();
-    prescan_args(list, &mut declared);
+    prescan_args(&list, &mut declared);
 
-    let mut scope = Scope::default();
+    let mut scope = Scope {
+        file: &file,
+        vars: BTreeMap::new(),
+        ns: None,
+        remaps: Vec::new(),
+        params: Vec::new(),
+        env: Vec::new(),
+    };
     for (name, value) in overrides {
         if name.is_empty() {
             let arg = format!(":={value}");
@@ -168,7 +163,7 @@ fn parse_impl(
         includes: 0,
         bytes: text.len() as u64,
     };
-    loader.run_list(&file, &mut scope, list, "launch")?;
+    loader.run_list(&mut scope, &list, "launch")?;
     declared.extend(loader.declared);
     for (name, value) in overrides {
         if !declared.contains(name) {
@@ -187,23 +182,26 @@ fn parse_impl(
     })
 }
 
-/// The `launch:` list of a parsed file.
-fn root_list<'v>(file: &FileCtx, root: &'v Value) -> Result<&'v Value> {
+/// The `launch:` list of the launch YAML `text` of `file`.
+fn root_list(file: &FileCtx, text: &str) -> Result<Value> {
+    let root: Value =
+        serde_norway::from_str(text).map_err(|e| LaunchError::yaml(file.input.clone(), &e))?;
     let shape = "the root must be a map with exactly one key, launch:, holding a list of entities";
-    let Value::Mapping(m) = root else {
+    let mut m = match root {
+        Value::Mapping(m) => m,
         // The kind only: the text of a file that is not a launch file is not echoed.
-        return Err(file.err(
-            "",
-            format!("line 1, column 1: {shape}; got {}", yaml_kind(root)),
-        ));
+        other => {
+            let got = yaml_kind(&other);
+            return Err(file.err("", format!("line 1, column 1: {shape}; got {got}")));
+        }
     };
     const SHOWN: usize = 5;
     let mut keys: Vec<String> = m.keys().take(SHOWN).map(yaml_text).collect();
     if m.len() > SHOWN {
         keys.push(format!("... {} keys in all", m.len()));
     }
-    match m.get("launch") {
-        Some(list) if m.len() == 1 => Ok(list),
+    match m.remove("launch") {
+        Some(list) if m.is_empty() => Ok(list),
         _ => Err(file.err("", format!("{shape}; got keys [{}]", keys.join(", ")))),
     }
 }
@@ -212,22 +210,11 @@ fn root_list<'v>(file: &FileCtx, root: &'v Value) -> Result<&'v Value> {
 /// name args whose `if:` is false.
 fn prescan_args(list: &Value, out: &mut BTreeSet<String>) {
     let Value::Sequence(items) = list else { return };
-    for item in items {
-        let Value::Mapping(m) = item else { continue };
-        for (k, body) in m {
-            match k.as_str() {
-                Some("arg") => {
-                    if let Some(name) = body.get("name").and_then(Value::as_str) {
-                        out.insert(name.to_string());
-                    }
-                }
-                Some("group") => {
-                    if let Some(children) = body.get("children") {
-                        prescan_args(children, out);
-                    }
-                }
-                _ => {}
-            }
+    for (k, body) in items.iter().filter_map(Value::as_mapping).flatten() {
+        match k.as_str() {
+            Some("arg") => out.extend(body.get("name").and_then(Value::as_str).map(str::to_string)),
+            Some("group") => prescan_args(body.get("children").unwrap_or(&Value::Null), out),
+            _ => {}
         }
     }
 }
@@ -263,14 +250,23 @@ impl FileCtx {
     }
 }
 
-/// What a `group` scopes: launch configurations and the ROS state of launch_ros.
-#[derive(Clone, Default)]
-struct Scope {
+/// Where an entity is evaluated: its file, and what a `group` scopes (launch configurations
+/// and the ROS state of launch_ros).
+#[derive(Clone)]
+struct Scope<'f> {
+    file: &'f FileCtx,
     vars: BTreeMap<String, String>,
     ns: Option<String>,
     remaps: Vec<(String, String)>,
     params: Vec<(String, ParamValue)>,
     env: Vec<(String, String)>,
+}
+
+impl Scope<'_> {
+    /// [`FileCtx::err`] in the file of this scope.
+    fn err(&self, loc: &str, detail: impl Display) -> Error {
+        self.file.err(loc, detail)
+    }
 }
 
 struct Loader<'e> {
@@ -296,20 +292,20 @@ pub const MAX_LAUNCH_TOTAL_BYTES: u64 = 16 << 20;
 /// Most nodes one launch starts.
 pub const MAX_NODES: usize = 64;
 
-const ENTITIES: &[&str] = &[
-    "arg",
-    "let",
-    "node",
-    "group",
-    "push_ros_namespace",
-    "push-ros-namespace",
-    "set_remap",
-    "set_parameter",
-    "set_env",
-    "log",
-    "include",
+/// Each entity and the keys it takes besides `if` and `unless`.
+const ENTITIES: &[(&str, &[&str])] = &[
+    ("arg", &["name", "default", "description", "choice"]),
+    ("let", NAME_VALUE_KEYS),
+    ("node", NODE_KEYS),
+    ("group", &["children", "scoped", "forwarding", "keep"]),
+    ("push_ros_namespace", &["namespace"]),
+    ("push-ros-namespace", &["namespace"]),
+    ("set_remap", FROM_TO_KEYS),
+    ("set_parameter", NAME_VALUE_KEYS),
+    ("set_env", NAME_VALUE_KEYS),
+    ("log", &["message"]),
+    ("include", &["file", "arg"]),
 ];
-const ARG_KEYS: &[&str] = &["name", "default", "description", "choice"];
 const NODE_KEYS: &[&str] = &[
     "pkg",
     "exec",
@@ -330,12 +326,8 @@ const NODE_KEYS: &[&str] = &[
     "sigterm_timeout",
     "sigkill_timeout",
 ];
-const GROUP_KEYS: &[&str] = &["children", "scoped", "forwarding", "keep"];
-const PUSH_NS_KEYS: &[&str] = &["namespace"];
 const FROM_TO_KEYS: &[&str] = &["from", "to"];
 const NAME_VALUE_KEYS: &[&str] = &["name", "value"];
-const LOG_KEYS: &[&str] = &["message"];
-const INCLUDE_KEYS: &[&str] = &["file", "arg"];
 const PARAM_KEYS: &[&str] = &["name", "value", "type", "param", "from"];
 const PARAM_TYPES: &[&str] = &[
     "yaml",
@@ -349,49 +341,32 @@ const PARAM_TYPES: &[&str] = &[
     "list_of_float",
 ];
 
-fn check_keys(file: &FileCtx, loc: &str, what: &str, m: &Mapping, allowed: &[&str]) -> Result<()> {
-    for k in m.keys() {
-        let Some(k) = k.as_str() else {
-            return Err(file.err(
-                loc,
-                format!("{what} keys must be strings, got {}", yaml_text(k)),
-            ));
-        };
-        if !allowed.contains(&k) && k != "if" && k != "unless" {
-            return Err(file.err(
-                loc,
-                format!(
-                    "unknown key '{k}' in {what} (allowed: {}, if, unless)",
-                    allowed.join(", ")
-                ),
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// Like [`check_keys`] for the maps of a list (`param`, `remap`, …), which take no condition.
-fn check_item_keys(
+/// Checks that `m` has only `allowed` keys; an entity (`conditional`) also takes `if` and
+/// `unless`, the maps of a list (`param`, `remap`, …) do not.
+fn check_keys(
     file: &FileCtx,
     loc: &str,
     what: &str,
     m: &Mapping,
     allowed: &[&str],
+    conditional: bool,
 ) -> Result<()> {
+    let conditions: &[&str] = if conditional { &["if", "unless"] } else { &[] };
     for k in m.keys() {
-        match k.as_str() {
-            Some(k) if allowed.contains(&k) => {}
-            _ => {
-                return Err(file.err(
-                    loc,
-                    format!(
-                        "unknown key '{}' in {what} (allowed: {})",
-                        yaml_text(k),
-                        allowed.join(", ")
-                    ),
-                ));
+        let shown = match k.as_str() {
+            Some(k) if allowed.contains(&k) || conditions.contains(&k) => continue,
+            Some(k) if conditional => k.to_string(),
+            None if conditional => {
+                let detail = format!("{what} keys must be strings, got {}", yaml_text(k));
+                return Err(file.err(loc, detail));
             }
-        }
+            _ => yaml_text(k),
+        };
+        let all = [allowed, conditions].concat().join(", ");
+        return Err(file.err(
+            loc,
+            format!("unknown key '{shown}' in {what} (allowed: {all})"),
+        ));
     }
     Ok(())
 }
@@ -431,7 +406,7 @@ fn list_of_maps<'v>(
                 ),
             ));
         };
-        check_item_keys(file, &iloc, key, m, allowed)?;
+        check_keys(file, &iloc, key, m, allowed, false)?;
         out.push((iloc, m));
     }
     Ok(out)
@@ -456,12 +431,12 @@ fn scalar_text(v: &Value) -> Option<String> {
 // Entities
 
 impl Loader<'_> {
-    fn run_list(&mut self, f: &FileCtx, s: &mut Scope, list: &Value, loc: &str) -> Result<()> {
+    fn run_list(&mut self, s: &mut Scope, list: &Value, loc: &str) -> Result<()> {
         let items = match list {
             Value::Sequence(items) => items,
             Value::Null => return Ok(()),
             other => {
-                return Err(f.err(
+                return Err(s.err(
                     loc,
                     format!("must be a list of entities, got {}", yaml_text(other)),
                 ));
@@ -471,18 +446,18 @@ impl Loader<'_> {
             let iloc = format!("{loc}[{i}]");
             let one = "each entity must be a map with exactly one key, the entity type";
             let Value::Mapping(m) = item else {
-                return Err(f.err(&iloc, format!("{one}; got {}", yaml_text(item))));
+                return Err(s.err(&iloc, format!("{one}; got {}", yaml_text(item))));
             };
             let mut entries = m.iter();
             let (Some((k, body)), None) = (entries.next(), entries.next()) else {
                 let keys: Vec<String> = m.keys().map(yaml_text).collect();
-                return Err(f.err(
+                return Err(s.err(
                     &iloc,
                     format!("{one}; got {} keys [{}]", m.len(), keys.join(", ")),
                 ));
             };
             let Some(kind) = k.as_str() else {
-                return Err(f.err(&iloc, format!("{one}; got key {}", yaml_text(k))));
+                return Err(s.err(&iloc, format!("{one}; got key {}", yaml_text(k))));
             };
             let loc = format!("{iloc}.{kind}");
             let empty = Mapping::new();
@@ -490,7 +465,7 @@ impl Loader<'_> {
                 Value::Mapping(b) => b,
                 Value::Null => &empty,
                 other => {
-                    return Err(f.err(
+                    return Err(s.err(
                         &loc,
                         format!(
                             "the body of '{kind}' must be a map, got {}",
@@ -499,82 +474,65 @@ impl Loader<'_> {
                     ));
                 }
             };
-            let allowed = match kind {
-                "arg" => ARG_KEYS,
-                "let" | "set_parameter" | "set_env" => NAME_VALUE_KEYS,
-                "node" => NODE_KEYS,
-                "group" => GROUP_KEYS,
-                "push_ros_namespace" | "push-ros-namespace" => PUSH_NS_KEYS,
-                "set_remap" => FROM_TO_KEYS,
-                "log" => LOG_KEYS,
-                "include" => INCLUDE_KEYS,
-                other => {
-                    return Err(f.err(
-                        &iloc,
-                        format!(
-                            "unknown entity '{other}' (allowed: {})",
-                            ENTITIES.join(", ")
-                        ),
-                    ));
-                }
+            let Some(&(_, allowed)) = ENTITIES.iter().find(|(e, _)| *e == kind) else {
+                let all: Vec<&str> = ENTITIES.iter().map(|(e, _)| *e).collect();
+                let detail = format!("unknown entity '{kind}' (allowed: {})", all.join(", "));
+                return Err(s.err(&iloc, detail));
             };
-            check_keys(f, &loc, kind, body, allowed)?;
-            if !self.condition(f, s, &loc, body)? {
+            check_keys(s.file, &loc, kind, body, allowed, true)?;
+            if !self.condition(s, &loc, body)? {
                 continue;
             }
             match kind {
-                "arg" => self.arg(f, s, &loc, body)?,
+                "arg" => self.arg(s, &loc, body)?,
                 "let" => {
-                    let name = self.req_str(f, s, &loc, body, "name")?;
-                    let value = self.req_str(f, s, &loc, body, "value")?;
+                    let (name, value) = self.name_value(s, &loc, body)?;
                     s.vars.insert(name, value);
                 }
                 "node" => {
                     if self.nodes.len() >= MAX_NODES {
-                        return Err(f.err(
+                        return Err(s.err(
                             &loc,
                             format!("expected at most {MAX_NODES} nodes in one launch"),
                         ));
                     }
-                    let node = self.node(f, s, &loc, body)?;
+                    let node = self.node(s, &loc, body)?;
                     self.nodes.push(node);
                 }
-                "group" => self.group(f, s, &loc, body)?,
+                "group" => self.group(s, &loc, body)?,
                 "push_ros_namespace" | "push-ros-namespace" => {
-                    let ns = self.req_str(f, s, &loc, body, "namespace")?;
-                    s.ns = Some(compose_namespace(f, &loc, s.ns.as_deref(), &ns)?);
+                    let ns = self.req_str(s, &loc, body, "namespace")?;
+                    s.ns = Some(compose_namespace(s, &loc, &ns)?);
                 }
                 "set_remap" => {
-                    let from = self.topic(f, s, &loc, body, "from")?;
-                    let to = self.topic(f, s, &loc, body, "to")?;
-                    s.remaps.push((from, to));
+                    let remap = self.remap(s, &loc, body)?;
+                    s.remaps.push(remap);
                 }
                 "set_parameter" => {
-                    let name = self.param_name(f, s, &loc, body)?;
+                    let name = self.param_name(s, &loc, body)?;
                     let Some(v) = body.get("value") else {
-                        return Err(f.err(&loc, "missing required key 'value' in set_parameter"));
+                        return Err(s.err(&loc, "missing required key 'value' in set_parameter"));
                     };
-                    let value = self.param_value(f, s, &loc, &name, v, None)?;
+                    let value = self.param_value(s, &loc, &name, v, None)?;
                     s.params.push((name, value));
                 }
                 "set_env" => {
-                    let name = self.env_name(f, s, &loc, body)?;
-                    let value = self.req_str(f, s, &loc, body, "value")?;
-                    s.env.push((name, value));
+                    let var = self.env_var(s, &loc, body)?;
+                    s.env.push(var);
                 }
                 "log" => {
-                    let message = self.req_str(f, s, &loc, body, "message")?;
+                    let message = self.req_str(s, &loc, body, "message")?;
                     eprintln!("[INFO] [launch.user]: {message}");
                 }
-                _ => self.include(f, s, &loc, body)?,
+                _ => self.include(s, &loc, body)?,
             }
         }
         Ok(())
     }
 
-    fn condition(&mut self, f: &FileCtx, s: &Scope, loc: &str, body: &Mapping) -> Result<bool> {
+    fn condition(&mut self, s: &Scope, loc: &str, body: &Mapping) -> Result<bool> {
         match (body.get("if"), body.get("unless")) {
-            (Some(a), Some(b)) => Err(f.err(
+            (Some(a), Some(b)) => Err(s.err(
                 loc,
                 format!(
                     "both 'if' ({}) and 'unless' ({}) given (allowed: one of them)",
@@ -582,51 +540,41 @@ impl Loader<'_> {
                     yaml_text(b)
                 ),
             )),
-            (Some(v), None) => self.bool_value(f, s, loc, "if", v),
-            (None, Some(v)) => Ok(!self.bool_value(f, s, loc, "unless", v)?),
+            (Some(v), None) => self.bool_value(s, loc, "if", v),
+            (None, Some(v)) => Ok(!self.bool_value(s, loc, "unless", v)?),
             (None, None) => Ok(true),
         }
     }
 
-    fn bool_value(
-        &mut self,
-        f: &FileCtx,
-        s: &Scope,
-        loc: &str,
-        key: &'static str,
-        v: &Value,
-    ) -> Result<bool> {
-        let text = self.str_of(f, s, loc, key, v)?;
-        parse_bool(&text)
-            .ok_or_else(|| f.invalid(loc, key, text, "true, false, 1 or 0 (after substitution)"))
+    fn bool_value(&mut self, s: &Scope, loc: &str, key: &'static str, v: &Value) -> Result<bool> {
+        let text = self.str_of(s, loc, key, v)?;
+        parse_bool(&text).ok_or_else(|| {
+            s.file
+                .invalid(loc, key, text, "true, false, 1 or 0 (after substitution)")
+        })
     }
 
-    fn arg(&mut self, f: &FileCtx, s: &mut Scope, loc: &str, body: &Mapping) -> Result<()> {
-        let name = self.req_str(f, s, loc, body, "name")?;
+    fn arg(&mut self, s: &mut Scope, loc: &str, body: &Mapping) -> Result<()> {
+        let name = self.req_str(s, loc, body, "name")?;
         self.declared.insert(name.clone());
-        let value = match s.vars.get(&name) {
-            Some(v) => v.clone(),
-            None => match self.opt_str(f, s, loc, body, "default")? {
-                Some(d) => d,
-                None => {
-                    return Err(f.err(
-                        loc,
-                        format!(
-                            "launch argument '{name}' has no default and was not given \
-                             (give it as {name}:=VALUE)"
-                        ),
-                    ));
-                }
-            },
+        let value = match s.vars.get(&name).cloned() {
+            Some(v) => v,
+            None => self.opt_str(s, loc, body, "default")?.ok_or_else(|| {
+                let why = "has no default and was not given";
+                s.err(
+                    loc,
+                    format!("launch argument '{name}' {why} (give it as {name}:=VALUE)"),
+                )
+            })?,
         };
         if let Some(c) = body.get("choice") {
             let mut choices = Vec::new();
-            for (iloc, m) in list_of_maps(f, loc, "choice", c, &["value"])? {
-                choices.push(self.req_str(f, s, &iloc, m, "value")?);
+            for (iloc, m) in list_of_maps(s.file, loc, "choice", c, &["value"])? {
+                choices.push(self.req_str(s, &iloc, m, "value")?);
             }
             if !choices.contains(&value) {
                 return Err(Error::invalid(
-                    &format!("{}: {loc}: launch argument {name}", f.input),
+                    &format!("{}: {loc}: launch argument {name}", s.file.input),
                     format!("'{value}'"),
                     &format!("one of the choices {}", choices.join(", ")),
                 ));
@@ -634,7 +582,7 @@ impl Loader<'_> {
         }
         if let Some(d) = body.get("description").filter(|d| scalar_text(d).is_none()) {
             // Shown by tools only, so not substituted; it must still be text.
-            return Err(f.err(
+            return Err(s.err(
                 loc,
                 format!("key 'description' = {} must be a string", yaml_text(d)),
             ));
@@ -643,23 +591,16 @@ impl Loader<'_> {
         Ok(())
     }
 
-    fn group(&mut self, f: &FileCtx, s: &mut Scope, loc: &str, body: &Mapping) -> Result<()> {
+    fn group(&mut self, s: &mut Scope, loc: &str, body: &Mapping) -> Result<()> {
         let scoped = match body.get("scoped") {
-            Some(v) => self.bool_value(f, s, loc, "scoped", v)?,
+            Some(v) => self.bool_value(s, loc, "scoped", v)?,
             None => true,
         };
         let forwarding = match body.get("forwarding") {
-            Some(v) => self.bool_value(f, s, loc, "forwarding", v)?,
+            Some(v) => self.bool_value(s, loc, "forwarding", v)?,
             None => true,
         };
-        let mut keep = Vec::new();
-        if let Some(k) = body.get("keep") {
-            for (iloc, m) in list_of_maps(f, loc, "keep", k, NAME_VALUE_KEYS)? {
-                let name = self.req_str(f, s, &iloc, m, "name")?;
-                let value = self.req_str(f, s, &iloc, m, "value")?;
-                keep.push((name, value));
-            }
-        }
+        let keep = self.map_list(s, loc, body, "keep", NAME_VALUE_KEYS, Self::name_value)?;
         let children = body.get("children").unwrap_or(&Value::Null);
         let cloc = format!("{loc}.children");
         if scoped {
@@ -668,24 +609,24 @@ impl Loader<'_> {
                 child.vars.clear();
             }
             child.vars.extend(keep);
-            self.run_list(f, &mut child, children, &cloc)
+            self.run_list(&mut child, children, &cloc)
         } else if !forwarding {
-            Err(f.err(
+            Err(s.err(
                 loc,
                 "forwarding: false needs scoped: true (allowed: scoped true with any forwarding, \
                  or scoped false with forwarding true)",
             ))
         } else {
             s.vars.extend(keep);
-            self.run_list(f, s, children, &cloc)
+            self.run_list(s, children, &cloc)
         }
     }
 
-    fn include(&mut self, f: &FileCtx, s: &Scope, loc: &str, body: &Mapping) -> Result<()> {
-        let file = self.req_str(f, s, loc, body, "file")?;
-        let path = f.dir.join(&file);
-        if f.depth >= MAX_INCLUDE_DEPTH {
-            return Err(f.err(
+    fn include(&mut self, s: &Scope, loc: &str, body: &Mapping) -> Result<()> {
+        let file = self.req_str(s, loc, body, "file")?;
+        let path = s.file.dir.join(&file);
+        if s.file.depth >= MAX_INCLUDE_DEPTH {
+            return Err(s.err(
                 loc,
                 format!(
                     "include of '{}' nests deeper than {MAX_INCLUDE_DEPTH} files (recursive \
@@ -694,16 +635,9 @@ impl Loader<'_> {
                 ),
             ));
         }
-        let mut child = s.clone();
-        if let Some(a) = body.get("arg") {
-            for (iloc, m) in list_of_maps(f, loc, "arg", a, NAME_VALUE_KEYS)? {
-                let name = self.req_str(f, s, &iloc, m, "name")?;
-                let value = self.req_str(f, s, &iloc, m, "value")?;
-                child.vars.insert(name, value);
-            }
-        }
+        let args = self.map_list(s, loc, body, "arg", NAME_VALUE_KEYS, Self::name_value)?;
         if self.includes >= MAX_INCLUDES {
-            return Err(f.err(
+            return Err(s.err(
                 loc,
                 format!(
                     "include of '{}' would be include number {}: expected at most \
@@ -715,10 +649,10 @@ impl Loader<'_> {
         }
         self.includes += 1;
         let text = crate::input_file::read_text(&path, "launch file", MAX_LAUNCH_FILE_BYTES)
-            .map_err(|e| f.err(loc, e))?;
+            .map_err(|e| s.err(loc, e))?;
         self.bytes += text.len() as u64;
         if self.bytes > MAX_LAUNCH_TOTAL_BYTES {
-            return Err(f.err(
+            return Err(s.err(
                 loc,
                 format!(
                     "include of '{}' brings the launch text read to {} bytes: expected at \
@@ -731,25 +665,21 @@ impl Loader<'_> {
         let cf = FileCtx {
             dir: parent_dir(&path),
             input: Input::LaunchFile(path),
-            depth: f.depth + 1,
+            depth: s.file.depth + 1,
         };
-        let root: Value =
-            serde_norway::from_str(&text).map_err(|e| LaunchError::yaml(cf.input.clone(), &e))?;
-        let list = root_list(&cf, &root)?;
-        self.run_list(&cf, &mut child, list, "launch")
+        let list = root_list(&cf, &text)?;
+        let mut child = Scope {
+            file: &cf,
+            ..s.clone()
+        };
+        child.vars.extend(args);
+        self.run_list(&mut child, &list, "launch")
     }
 
     /// A key's scalar as a substituted string.
-    fn str_of(
-        &mut self,
-        f: &FileCtx,
-        s: &Scope,
-        loc: &str,
-        key: &str,
-        v: &Value,
-    ) -> Result<String> {
+    fn str_of(&mut self, s: &Scope, loc: &str, key: &str, v: &Value) -> Result<String> {
         let Some(text) = scalar_text(v) else {
-            return Err(f.err(
+            return Err(s.err(
                 loc,
                 format!(
                     "key '{key}' = {} must be a string, number or boolean",
@@ -758,60 +688,70 @@ impl Loader<'_> {
             ));
         };
         if matches!(v, Value::String(_)) {
-            self.subst(f, s, &format!("{loc}.{key}"), &text)
+            self.subst(s, &format!("{loc}.{key}"), &text)
         } else {
             Ok(text)
         }
     }
 
-    fn opt_str(
-        &mut self,
-        f: &FileCtx,
-        s: &Scope,
-        loc: &str,
-        m: &Mapping,
-        key: &str,
-    ) -> Result<Option<String>> {
+    fn opt_str(&mut self, s: &Scope, loc: &str, m: &Mapping, key: &str) -> Result<Option<String>> {
         match m.get(key) {
             None => Ok(None),
-            Some(v) => self.str_of(f, s, loc, key, v).map(Some),
+            Some(v) => self.str_of(s, loc, key, v).map(Some),
         }
     }
 
-    fn req_str(
+    fn req_str(&mut self, s: &Scope, loc: &str, m: &Mapping, key: &str) -> Result<String> {
+        self.opt_str(s, loc, m, key)?
+            .ok_or_else(|| s.err(loc, format!("missing required key '{key}'")))
+    }
+
+    /// The `name` and `value` of `m`, both required.
+    fn name_value(&mut self, s: &Scope, loc: &str, m: &Mapping) -> Result<(String, String)> {
+        Ok((
+            self.req_str(s, loc, m, "name")?,
+            self.req_str(s, loc, m, "value")?,
+        ))
+    }
+
+    /// `each` of the maps in the list at `key` of `body` (none if absent), each checked
+    /// against `allowed`.
+    fn map_list<T>(
         &mut self,
-        f: &FileCtx,
         s: &Scope,
         loc: &str,
-        m: &Mapping,
+        body: &Mapping,
         key: &str,
-    ) -> Result<String> {
-        match m.get(key) {
-            Some(v) => self.str_of(f, s, loc, key, v),
-            None => Err(f.err(loc, format!("missing required key '{key}'"))),
-        }
+        allowed: &[&str],
+        mut each: impl FnMut(&mut Self, &Scope, &str, &Mapping) -> Result<T>,
+    ) -> Result<Vec<T>> {
+        let list = body.get(key).unwrap_or(&Value::Null);
+        list_of_maps(s.file, loc, key, list, allowed)?
+            .into_iter()
+            .map(|(iloc, m)| each(self, s, &iloc, m))
+            .collect()
     }
 
-    /// Expands every `$(…)` in `text`, evaluated in scope `s` of file `f`.
-    fn subst(&mut self, f: &FileCtx, s: &Scope, loc: &str, text: &str) -> Result<String> {
+    /// Expands every `$(…)` in `text`, evaluated in scope `s`.
+    fn subst(&mut self, s: &Scope, loc: &str, text: &str) -> Result<String> {
         let cx = subst::Context {
             vars: &s.vars,
             set_env: &s.env,
             env: self.env,
-            dir: &f.dir,
-            file: &f.input,
+            dir: &s.file.dir,
+            file: &s.file.input,
             loc,
         };
         subst::expand(text, &cx, &mut self.anon)
     }
 }
 
-/// A namespace pushed under `pushed`: absolute replaces, relative appends.
-fn compose_namespace(f: &FileCtx, loc: &str, pushed: Option<&str>, ns: &str) -> Result<String> {
+/// A namespace pushed under the one of `s`: absolute replaces, relative appends.
+fn compose_namespace(s: &Scope, loc: &str, ns: &str) -> Result<String> {
     let full = if ns.starts_with('/') {
         ns.to_string()
     } else {
-        join_name(pushed.unwrap_or("/"), ns)
+        join_name(s.ns.as_deref().unwrap_or("/"), ns)
     };
-    validate_namespace(&full).map_err(|e| f.err(loc, format!("namespace '{ns}': {e}")))
+    validate_namespace(&full).map_err(|e| s.err(loc, format!("namespace '{ns}': {e}")))
 }

@@ -5,71 +5,53 @@
 use serde_norway::{Mapping, Value};
 
 use super::{
-    FROM_TO_KEYS, FileCtx, Loader, NAME_VALUE_KEYS, NodeLaunch, PARAM_KEYS, PARAM_TYPES, Scope,
+    FROM_TO_KEYS, Loader, NAME_VALUE_KEYS, NodeLaunch, PARAM_KEYS, PARAM_TYPES, Scope,
     compose_namespace, list_of_maps, scalar_text,
 };
 use crate::launch::ros_args::{
-    ParamValue, homogeneous, join_name, param_from_yaml, parse_value_text, read_params_file,
-    validate_node_name, validate_param_name, validate_topic_name, yaml_text,
+    NESTED, ParamValue, homogeneous, join_name, param_from_yaml, parse_value_text,
+    read_params_file, validate_node_name, validate_param_name, validate_topic_name, yaml_text,
 };
 use crate::{Error, Result};
 
 impl Loader<'_> {
-    pub(super) fn node(
-        &mut self,
-        f: &FileCtx,
-        s: &Scope,
-        loc: &str,
-        body: &Mapping,
-    ) -> Result<NodeLaunch> {
-        let exec = self.req_str(f, s, loc, body, "exec")?;
+    pub(super) fn node(&mut self, s: &Scope, loc: &str, body: &Mapping) -> Result<NodeLaunch> {
+        let exec = self.req_str(s, loc, body, "exec")?;
         if exec.trim().is_empty() {
-            return Err(f.err(loc, "key 'exec' = '': expected an executable name or path"));
+            return Err(s.err(loc, "key 'exec' = '': expected an executable name or path"));
         }
-        let pkg = self.opt_str(f, s, loc, body, "pkg")?;
-        let name = self.opt_str(f, s, loc, body, "name")?;
+        let pkg = self.opt_str(s, loc, body, "pkg")?;
+        let name = self.opt_str(s, loc, body, "name")?;
         if let Some(n) = &name {
-            validate_node_name(n).map_err(|e| f.err(loc, format!("key 'name': {e}")))?;
+            validate_node_name(n).map_err(|e| s.err(loc, format!("key 'name': {e}")))?;
         }
         let own_ns = self
-            .opt_str(f, s, loc, body, "namespace")?
+            .opt_str(s, loc, body, "namespace")?
             .filter(|n| !n.is_empty());
-        let namespace = match (own_ns, &s.ns) {
-            (Some(n), pushed) => Some(compose_namespace(f, loc, pushed.as_deref(), &n)?),
-            (None, pushed) => pushed.clone(),
+        let namespace = match own_ns {
+            Some(n) => Some(compose_namespace(s, loc, &n)?),
+            None => s.ns.clone(),
         };
-        let args = self.shell_words(f, s, loc, body, "args")?;
-        let ros_args = self.shell_words(f, s, loc, body, "ros_args")?;
+        let args = self.shell_words(s, loc, body, "args")?;
+        let ros_args = self.shell_words(s, loc, body, "ros_args")?;
 
         let mut params = s.params.clone();
         if let Some(list) = body.get("param") {
             let fqn = name
                 .as_ref()
                 .map(|n| join_name(namespace.as_deref().unwrap_or("/"), n));
-            self.node_params(f, s, loc, list, "", fqn.as_deref(), &mut params)?;
+            self.node_params(s, loc, list, "", fqn.as_deref(), &mut params)?;
         }
         let mut remaps = s.remaps.clone();
-        if let Some(list) = body.get("remap") {
-            for (iloc, m) in list_of_maps(f, loc, "remap", list, FROM_TO_KEYS)? {
-                let from = self.topic(f, s, &iloc, m, "from")?;
-                let to = self.topic(f, s, &iloc, m, "to")?;
-                remaps.push((from, to));
-            }
-        }
+        remaps.extend(self.map_list(s, loc, body, "remap", FROM_TO_KEYS, Self::remap)?);
         let mut env = s.env.clone();
-        if let Some(list) = body.get("env") {
-            for (iloc, m) in list_of_maps(f, loc, "env", list, NAME_VALUE_KEYS)? {
-                let n = self.env_name(f, s, &iloc, m)?;
-                let v = self.req_str(f, s, &iloc, m, "value")?;
-                env.push((n, v));
-            }
-        }
-        let output = self.opt_str(f, s, loc, body, "output")?;
-        let cwd = self.opt_str(f, s, loc, body, "cwd")?;
-        let on_exit_shutdown = match self.opt_str(f, s, loc, body, "on_exit")? {
+        env.extend(self.map_list(s, loc, body, "env", NAME_VALUE_KEYS, Self::env_var)?);
+        let output = self.opt_str(s, loc, body, "output")?;
+        let cwd = self.opt_str(s, loc, body, "cwd")?;
+        let on_exit_shutdown = match self.opt_str(s, loc, body, "on_exit")? {
             None => false,
             Some(v) if v == "shutdown" => true,
-            Some(v) => return Err(f.invalid(loc, "on_exit", v, "shutdown")),
+            Some(v) => return Err(s.file.invalid(loc, "on_exit", v, "shutdown")),
         };
         Ok(NodeLaunch {
             pkg,
@@ -87,10 +69,8 @@ impl Loader<'_> {
         })
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn node_params(
         &mut self,
-        f: &FileCtx,
         s: &Scope,
         loc: &str,
         list: &Value,
@@ -98,26 +78,26 @@ impl Loader<'_> {
         fqn: Option<&str>,
         out: &mut Vec<(String, ParamValue)>,
     ) -> Result<()> {
-        for (iloc, m) in list_of_maps(f, loc, "param", list, PARAM_KEYS)? {
+        for (iloc, m) in list_of_maps(s.file, loc, "param", list, PARAM_KEYS)? {
             let has = |k: &str| m.contains_key(k);
             if has("from") {
                 if let Some(other) = ["name", "value", "type", "param"].iter().find(|k| has(k)) {
-                    return Err(f.err(
+                    return Err(s.err(
                         &iloc,
                         format!(
                             "key 'from' cannot be combined with '{other}' (allowed: from alone)"
                         ),
                     ));
                 }
-                let file = self.req_str(f, s, &iloc, m, "from")?;
+                let file = self.req_str(s, &iloc, m, "from")?;
                 if !prefix.is_empty() {
-                    return Err(f.err(
+                    return Err(s.err(
                         &iloc,
                         format!("param from: '{file}' is not allowed inside a nested param list"),
                     ));
                 }
                 let Some(fqn) = fqn else {
-                    return Err(f.err(
+                    return Err(s.err(
                         &iloc,
                         format!(
                             "param from: '{file}' needs the node's 'name:' to pick the file's \
@@ -125,23 +105,23 @@ impl Loader<'_> {
                         ),
                     ));
                 };
-                let path = f.dir.join(&file);
+                let path = s.file.dir.join(&file);
                 out.extend(read_params_file(&path, fqn)?);
                 continue;
             }
-            let local = self.param_name(f, s, &iloc, m)?;
+            let local = self.param_name(s, &iloc, m)?;
             let full = format!("{prefix}{local}");
             match (m.get("value"), m.get("param")) {
                 (Some(v), None) => {
-                    let ty = self.opt_str(f, s, &iloc, m, "type")?;
-                    let value = self.param_value(f, s, &iloc, &full, v, ty.as_deref())?;
+                    let ty = self.opt_str(s, &iloc, m, "type")?;
+                    let value = self.param_value(s, &iloc, &full, v, ty.as_deref())?;
                     out.push((full, value));
                 }
                 (None, Some(nested)) if !has("type") => {
-                    self.node_params(f, s, &iloc, nested, &format!("{full}."), fqn, out)?;
+                    self.node_params(s, &iloc, nested, &format!("{full}."), fqn, out)?;
                 }
                 _ => {
-                    return Err(f.err(
+                    return Err(s.err(
                         &iloc,
                         format!(
                             "param '{full}' needs exactly one of 'value' (with optional 'type') \
@@ -158,7 +138,6 @@ impl Loader<'_> {
     /// substituted and then re-read as YAML (so "5" is an integer), as launch_ros does.
     pub(super) fn param_value(
         &mut self,
-        f: &FileCtx,
         s: &Scope,
         loc: &str,
         name: &str,
@@ -167,7 +146,7 @@ impl Loader<'_> {
     ) -> Result<ParamValue> {
         let ty = ty.unwrap_or("yaml");
         let bad = |detail: String| {
-            f.err(
+            s.err(
                 loc,
                 format!("parameter '{name}' = {}: {detail}", yaml_text(v)),
             )
@@ -196,12 +175,9 @@ impl Loader<'_> {
                 let mut values = Vec::new();
                 for item in items {
                     if matches!(item, Value::Sequence(_) | Value::Mapping(_)) {
-                        return Err(bad(
-                            "nested lists or maps are not parameter values (lists must be flat)"
-                                .to_string(),
-                        ));
+                        return Err(bad(NESTED.to_string()));
                     }
-                    let value = self.param_scalar(f, s, loc, item, elem, &bad)?;
+                    let value = self.param_scalar(s, loc, item, elem, &bad)?;
                     if value.type_name().ends_with("_array") {
                         return Err(bad(
                             "nested lists are not parameter values (lists must be flat)"
@@ -217,7 +193,7 @@ impl Loader<'_> {
                     .to_string(),
             )),
             _ if ty.starts_with("list_of_") => Err(bad(format!("type '{ty}' needs a list value"))),
-            _ => self.param_scalar(f, s, loc, v, ty, &bad),
+            _ => self.param_scalar(s, loc, v, ty, &bad),
         }
     }
 
@@ -225,7 +201,6 @@ impl Loader<'_> {
     /// fit (substitution errors pass as they are).
     fn param_scalar(
         &mut self,
-        f: &FileCtx,
         s: &Scope,
         loc: &str,
         v: &Value,
@@ -234,7 +209,7 @@ impl Loader<'_> {
     ) -> Result<ParamValue> {
         let base = match v {
             Value::String(t) => {
-                let t = self.subst(f, s, loc, t)?;
+                let t = self.subst(s, loc, t)?;
                 if ty == "str" {
                     return Ok(ParamValue::Str(t));
                 }
@@ -254,49 +229,39 @@ impl Loader<'_> {
         }
     }
 
-    pub(super) fn param_name(
-        &mut self,
-        f: &FileCtx,
-        s: &Scope,
-        loc: &str,
-        m: &Mapping,
-    ) -> Result<String> {
-        let name = self.req_str(f, s, loc, m, "name")?;
-        validate_param_name(&name).map_err(|d| f.err(loc, format!("key 'name': {d}")))?;
+    pub(super) fn param_name(&mut self, s: &Scope, loc: &str, m: &Mapping) -> Result<String> {
+        let name = self.req_str(s, loc, m, "name")?;
+        validate_param_name(&name).map_err(|d| s.err(loc, format!("key 'name': {d}")))?;
         Ok(name)
     }
 
-    pub(super) fn env_name(
+    /// The environment variable `name` = `value` of `m`.
+    pub(super) fn env_var(
         &mut self,
-        f: &FileCtx,
         s: &Scope,
         loc: &str,
         m: &Mapping,
-    ) -> Result<String> {
-        let name = self.req_str(f, s, loc, m, "name")?;
+    ) -> Result<(String, String)> {
+        let name = self.req_str(s, loc, m, "name")?;
         if name.is_empty() || name.contains(['=', '\0']) {
             let allowed = "a non-empty environment variable name without '='";
-            return Err(f.invalid(loc, "name", name, allowed));
+            return Err(s.file.invalid(loc, "name", name, allowed));
         }
-        Ok(name)
+        Ok((name, self.req_str(s, loc, m, "value")?))
     }
 
-    pub(super) fn topic(
-        &mut self,
-        f: &FileCtx,
-        s: &Scope,
-        loc: &str,
-        m: &Mapping,
-        key: &str,
-    ) -> Result<String> {
-        let t = self.req_str(f, s, loc, m, key)?;
-        validate_topic_name(&t).map_err(|e| f.err(loc, format!("key '{key}': {e}")))?;
-        Ok(t)
+    /// The topic remap `from` → `to` of `m`.
+    pub(super) fn remap(&mut self, s: &Scope, loc: &str, m: &Mapping) -> Result<(String, String)> {
+        let mut topic = |key| -> Result<String> {
+            let t = self.req_str(s, loc, m, key)?;
+            validate_topic_name(&t).map_err(|e| s.err(loc, format!("key '{key}': {e}")))?;
+            Ok(t)
+        };
+        Ok((topic("from")?, topic("to")?))
     }
 
     fn shell_words(
         &mut self,
-        f: &FileCtx,
         s: &Scope,
         loc: &str,
         body: &Mapping,
@@ -304,17 +269,14 @@ impl Loader<'_> {
     ) -> Result<Vec<String>> {
         match body.get(key) {
             None | Some(Value::Null) => Ok(Vec::new()),
-            Some(Value::Sequence(items)) => {
-                let mut out = Vec::new();
-                for item in items {
-                    out.push(self.str_of(f, s, loc, key, item)?);
-                }
-                Ok(out)
-            }
+            Some(Value::Sequence(items)) => items
+                .iter()
+                .map(|item| self.str_of(s, loc, key, item))
+                .collect(),
             Some(v) => {
-                let text = self.str_of(f, s, loc, key, v)?;
+                let text = self.str_of(s, loc, key, v)?;
                 shell_split(&text).map_err(|d| {
-                    f.err(
+                    s.err(
                         loc,
                         format!("key '{key}' = '{text}': {d} (allowed: shell words)"),
                     )

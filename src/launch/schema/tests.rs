@@ -3,36 +3,52 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use super::node::shell_split;
 use super::*;
 use crate::launch::ros_args::split_ros_args;
+use crate::launch::ros_args::testing::err_text;
 
 fn no_env(_: &str) -> Option<String> {
     None
 }
 
-fn parse(text: &str) -> Result<LaunchPlan> {
-    parse_impl(text, None, Path::new("/base"), &[], &no_env)
+fn pairs(overrides: &[(&str, &str)]) -> Vec<(String, String)> {
+    overrides
+        .iter()
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .collect()
 }
 
 fn parse_with(text: &str, overrides: &[(&str, &str)]) -> Result<LaunchPlan> {
-    let o: Vec<(String, String)> = overrides
-        .iter()
-        .map(|(a, b)| (a.to_string(), b.to_string()))
-        .collect();
-    parse_impl(text, None, Path::new("/base"), &o, &no_env)
+    parse_impl(text, None, Path::new("/base"), &pairs(overrides), &no_env)
 }
 
-fn err_of(text: &str) -> String {
-    parse(text).unwrap_err().to_string()
+fn parse(text: &str) -> Result<LaunchPlan> {
+    parse_with(text, &[])
+}
+
+/// Asserts that the error `e` of `case` holds every one of `needles`.
+fn assert_mentions(e: &str, needles: &[&str], case: &str) {
+    for n in needles {
+        assert!(e.contains(n), "{case}: '{e}' lacks '{n}'");
+    }
 }
 
 fn assert_err(text: &str, needles: &[&str]) {
-    let e = err_of(text);
-    for n in needles {
-        assert!(e.contains(n), "'{e}' lacks '{n}'\n{text}");
+    assert_mentions(&err_text(parse(text)), needles, text);
+}
+
+/// [`assert_err`] for each `(entity, needles)`, the entity alone in a launch list.
+fn assert_entity_errs(cases: &[(&str, &[&str])]) {
+    for (entity, needles) in cases {
+        assert_err(&format!("launch:\n- {entity}\n"), needles);
     }
 }
 
 fn strings(items: &[&str]) -> Vec<String> {
     items.iter().map(|s| s.to_string()).collect()
+}
+
+/// The whitespace-separated words of `text`.
+fn words(text: &str) -> Vec<String> {
+    text.split_whitespace().map(str::to_string).collect()
 }
 
 /// A fresh directory under the system temp dir, removed on drop.
@@ -95,9 +111,19 @@ fn example_env(name: &str) -> Option<String> {
     (name == "HOME").then(|| "/home/op".to_string())
 }
 
+fn example(overrides: &[(&str, &str)]) -> Result<LaunchPlan> {
+    parse_impl(
+        EXAMPLE,
+        None,
+        Path::new("/base"),
+        &pairs(overrides),
+        &example_env,
+    )
+}
+
 #[test]
 fn findings_example_gives_the_exact_argv() {
-    let plan = parse_impl(EXAMPLE, None, Path::new("/base"), &[], &example_env).unwrap();
+    let plan = example(&[]).unwrap();
     assert_eq!(plan.nodes.len(), 2);
     let device = &plan.nodes[0];
     assert_eq!(device.pkg.as_deref(), Some("spinwave_device"));
@@ -106,44 +132,17 @@ fn findings_example_gives_the_exact_argv() {
     assert!(!device.on_exit_shutdown);
     assert_eq!(
         device.argv(),
-        strings(&[
-            "--seed",
-            "42",
-            "--log",
-            "/home/op/runs/device.txt",
-            "--ros-args",
-            "-r",
-            "__node:=device",
-            "-r",
-            "__ns:=/spinwave",
-            "-p",
-            "use_sim_time:=false",
-            "-p",
-            "n_contacts:=4",
-            "-p",
-            "leak_rate:=0.3",
-            "-p",
-            "solver.dt:=1e-12",
-            "-p",
-            "solver.method:=rk45",
-            "-p",
-            "seed_text:=5",
-            "-r",
-            "input:=/drive/current",
-            "-r",
-            "m_x:=/spinwave/readout/m_x",
-        ])
+        words(
+            "--seed 42 --log /home/op/runs/device.txt --ros-args -r __node:=device \
+             -r __ns:=/spinwave -p use_sim_time:=false -p n_contacts:=4 -p leak_rate:=0.3 \
+             -p solver.dt:=1e-12 -p solver.method:=rk45 -p seed_text:=5 \
+             -r input:=/drive/current -r m_x:=/spinwave/readout/m_x"
+        )
     );
     let readout = &plan.nodes[1];
     assert_eq!(
         readout.argv(),
-        strings(&[
-            "--ros-args",
-            "-r",
-            "__node:=readout",
-            "-r",
-            "__ns:=/spinwave"
-        ])
+        words("--ros-args -r __node:=readout -r __ns:=/spinwave")
     );
     assert!(readout.on_exit_shutdown);
     assert!(readout.params.is_empty() && readout.remaps.is_empty());
@@ -151,7 +150,7 @@ fn findings_example_gives_the_exact_argv() {
 
 #[test]
 fn argv_round_trips_through_the_ros_args_parser() {
-    let plan = parse_impl(EXAMPLE, None, Path::new("/base"), &[], &example_env).unwrap();
+    let plan = example(&[]).unwrap();
     let device = &plan.nodes[0];
     let (rest, ros) = split_ros_args(&device.argv()).unwrap();
     assert_eq!(rest, device.args);
@@ -168,32 +167,25 @@ fn argv_round_trips_through_the_ros_args_parser() {
 
 #[test]
 fn arg_overrides_and_choices() {
-    let o = vec![("device_ns".to_string(), "/lab".to_string())];
-    let plan = parse_impl(EXAMPLE, None, Path::new("/b"), &o, &example_env).unwrap();
+    let plan = example(&[("device_ns", "/lab")]).unwrap();
     assert_eq!(plan.nodes[0].namespace.as_deref(), Some("/lab"));
     assert_eq!(plan.nodes[1].namespace.as_deref(), Some("/lab"));
 
-    let o = vec![("device_ns".to_string(), "/elsewhere".to_string())];
-    let e = parse_impl(EXAMPLE, None, Path::new("/b"), &o, &example_env)
-        .unwrap_err()
-        .to_string();
-    for n in ["device_ns", "/elsewhere", "/spinwave, /lab"] {
-        assert!(e.contains(n), "{e}");
+    for (overrides, needles) in [
+        (
+            [("device_ns", "/elsewhere")],
+            &["device_ns", "/elsewhere", "/spinwave, /lab"][..],
+        ),
+        (
+            [("devce_ns", "/lab")],
+            &["devce_ns:=/lab", "declared arguments: device_ns"],
+        ),
+    ] {
+        let case = format!("{overrides:?}");
+        assert_mentions(&err_text(example(&overrides)), needles, &case);
     }
-
-    let o = vec![("devce_ns".to_string(), "/lab".to_string())];
-    let e = parse_impl(EXAMPLE, None, Path::new("/b"), &o, &example_env)
-        .unwrap_err()
-        .to_string();
-    assert!(
-        e.contains("devce_ns:=/lab") && e.contains("declared arguments: device_ns"),
-        "{e}"
-    );
-
-    let e = parse_with("launch:\n- log: {message: hi}\n", &[("x", "1")])
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("x:=1") && e.contains("declares no arg"), "{e}");
+    let e = err_text(parse_with("launch:\n- log: {message: hi}\n", &[("x", "1")]));
+    assert_mentions(&e, &["x:=1", "declares no arg"], "x:=1");
 
     // A required argument.
     let text = "launch:\n- arg: {name: topic}\n- node: {exec: n, args: \"$(var topic)\"}\n";
@@ -205,10 +197,10 @@ fn arg_overrides_and_choices() {
     assert!(parse_with(text, &[("a", "y")]).is_ok());
     // Descriptions are not substituted, but must be text.
     assert!(parse("launch:\n- arg: {name: a, default: x, description: \"$(var nope)\"}\n").is_ok());
-    assert_err(
-        "launch:\n- arg: {name: a, default: x, description: [d]}\n",
+    assert_entity_errs(&[(
+        "arg: {name: a, default: x, description: [d]}",
         &["'description'", "[d]"],
-    );
+    )]);
     // Native YAML defaults become text.
     let plan = parse("launch:\n- arg: {name: n, default: 3}\n- arg: {name: b, default: true}\n- node: {exec: e, args: \"$(var n) $(var b)\"}\n").unwrap();
     assert_eq!(plan.nodes[0].args, strings(&["3", "true"]));
@@ -273,10 +265,10 @@ launch:
         &text.replace("$(var a)\"}\n", "$(var b)\"}\n"),
         &["'b'", "undefined"],
     );
-    assert_err(
-        "launch:\n- group: {scoped: false, forwarding: false, children: []}\n",
+    assert_entity_errs(&[(
+        "group: {scoped: false, forwarding: false, children: []}",
         &["forwarding: false", "scoped: true"],
-    );
+    )]);
 }
 
 #[test]
@@ -299,19 +291,18 @@ launch:
         .map(|n| n.namespace)
         .collect();
     let want = ["/a/b", "/a/b/dev", "/abs", "/a/b", "/root"];
-    assert_eq!(
-        ns,
-        want.iter().map(|s| Some(s.to_string())).collect::<Vec<_>>()
-    );
+    assert_eq!(ns, want.map(|s| Some(s.to_string())));
     assert_eq!(
         parse("launch:\n- node: {exec: n}\n").unwrap().nodes[0].namespace,
         None
     );
-    assert_err(
-        "launch:\n- push_ros_namespace: {namespace: 'a b'}\n",
-        &["namespace 'a b'"],
-    );
-    assert_err("launch:\n- node: {exec: n, namespace: '1x'}\n", &["'1x'"]);
+    assert_entity_errs(&[
+        (
+            "push_ros_namespace: {namespace: 'a b'}",
+            &["namespace 'a b'"],
+        ),
+        ("node: {exec: n, namespace: '1x'}", &["'1x'"]),
+    ]);
 }
 
 #[test]
@@ -351,8 +342,8 @@ launch:
 - node: {exec: last, args: "$(var only_here)"}
 "#,
     );
-    let e = load_launch_file(&main, &[]).unwrap_err().to_string();
-    assert!(e.contains("'only_here'") && e.contains("undefined"), "{e}");
+    let e = err_text(load_launch_file(&main, &[]));
+    assert_mentions(&e, &["'only_here'", "undefined"], "main.launch.yaml");
 
     let main2 = dir.write(
         "main2.launch.yaml",
@@ -387,38 +378,31 @@ launch:
     assert_eq!(plan.nodes[4].args, strings(&[&main2.display().to_string()]));
 
     // An override may name an arg declared only in an included file.
-    let o = vec![("level".to_string(), "warn".to_string())];
-    let plan = load_launch_file(&main2, &o).unwrap();
+    let plan = load_launch_file(&main2, &pairs(&[("level", "warn")])).unwrap();
     assert_eq!(plan.nodes[1].args[3], "warn");
 
-    let missing = dir.write(
-        "missing.launch.yaml",
-        "launch:\n- include: {file: nope.yaml}\n",
-    );
-    let e = load_launch_file(&missing, &[]).unwrap_err().to_string();
-    assert!(e.contains("nope.yaml") && e.contains("include"), "{e}");
-
-    let cycle = dir.write(
-        "cycle.launch.yaml",
-        "launch:\n- include: {file: cycle.launch.yaml}\n",
-    );
-    let e = load_launch_file(&cycle, &[]).unwrap_err().to_string();
-    assert!(
-        e.contains("cycle.launch.yaml") && e.contains("deeper than 32"),
-        "{e}"
-    );
-
-    let bad = dir.write(
-        "bad.launch.yaml",
-        "launch:\n- include: {file: sub/params.yaml}\n",
-    );
-    let e = load_launch_file(&bad, &[]).unwrap_err().to_string();
-    assert!(e.contains("params.yaml") && e.contains("launch:"), "{e}");
-
-    let e = load_launch_file(&dir.0.join("absent.yaml"), &[])
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("absent.yaml"), "{e}");
+    for (name, text, needles) in [
+        (
+            "missing.launch.yaml",
+            "launch:\n- include: {file: nope.yaml}\n",
+            &["nope.yaml", "include"][..],
+        ),
+        (
+            "cycle.launch.yaml",
+            "launch:\n- include: {file: cycle.launch.yaml}\n",
+            &["cycle.launch.yaml", "deeper than 32"],
+        ),
+        (
+            "bad.launch.yaml",
+            "launch:\n- include: {file: sub/params.yaml}\n",
+            &["params.yaml", "launch:"],
+        ),
+    ] {
+        let e = err_text(load_launch_file(&dir.write(name, text), &[]));
+        assert_mentions(&e, needles, name);
+    }
+    let e = err_text(load_launch_file(&dir.0.join("absent.yaml"), &[]));
+    assert_mentions(&e, &["absent.yaml"], "absent.yaml");
 }
 
 #[test]
@@ -451,30 +435,23 @@ launch:
             .map(|n| n.exec)
             .collect()
     };
-    assert_eq!(
-        run(&[]),
-        strings(&["a", "c", "e", "g", "h", "i", "k", "l", "m", "n"])
-    );
-    assert_eq!(
-        run(&[("on", "0")]),
-        strings(&["b", "c", "e", "f", "m", "n"])
-    );
-    assert_err(
-        "launch:\n- node: {exec: a, if: maybe}\n",
-        &[".if", "'maybe'", "true, false, 1 or 0"],
-    );
-    assert_err(
-        "launch:\n- node: {exec: a, unless: '2'}\n",
-        &[".unless", "'2'"],
-    );
-    assert_err(
-        "launch:\n- node: {exec: a, if: 'true', unless: 'false'}\n",
-        &["'if'", "'unless'", "one of them"],
-    );
-    assert_err(
-        "launch:\n- node: {exec: a, if: '$(not maybe)'}\n",
-        &["$(not maybe)", "'maybe'", "boolean"],
-    );
+    assert_eq!(run(&[]), words("a c e g h i k l m n"));
+    assert_eq!(run(&[("on", "0")]), words("b c e f m n"));
+    assert_entity_errs(&[
+        (
+            "node: {exec: a, if: maybe}",
+            &[".if", "'maybe'", "true, false, 1 or 0"],
+        ),
+        ("node: {exec: a, unless: '2'}", &[".unless", "'2'"]),
+        (
+            "node: {exec: a, if: 'true', unless: 'false'}",
+            &["'if'", "'unless'", "one of them"],
+        ),
+        (
+            "node: {exec: a, if: '$(not maybe)'}",
+            &["$(not maybe)", "'maybe'", "boolean"],
+        ),
+    ]);
 }
 
 #[test]
@@ -503,19 +480,9 @@ launch:
     let n = &plan.nodes[0];
     assert_eq!(
         n.args,
-        strings(&[
-            "/home/op",
-            "fallback",
-            "r7",
-            "two",
-            "words",
-            "from-set-env",
-            "/base",
-            "/opt/swrc/launch",
-            "42",
-            "abc",
-            "preRUNpost",
-        ])
+        words(
+            "/home/op fallback r7 two words from-set-env /base /opt/swrc/launch 42 abc preRUNpost"
+        )
     );
     let anon = n.name.clone().unwrap();
     assert!(anon.starts_with("worker_"), "{anon}");
@@ -529,29 +496,30 @@ launch:
     let cwd = std::env::current_dir().unwrap();
     assert_eq!(plan.nodes[0].exec, format!("{}/bin", cwd.display()));
 
-    for (text, needles) in [
-        ("$(var nope)", vec!["$(var nope)", "'nope'", "undefined"]),
-        ("$(env NOPE_UNSET_VAR)", vec!["NOPE_UNSET_VAR", "not set"]),
-        ("$(filename)", vec!["$(filename)", "launch text"]),
-        ("$(bogus a)", vec!["'bogus'", "var, env"]),
-        ("$(var a b)", vec!["$(var a b)", "takes 1 argument"]),
-        ("$(var x", vec!["$(var x", "unclosed"]),
-        ("$( )", vec!["substitution name"]),
-        ("$(var 'x)", vec!["unclosed ' quote"]),
-        ("$(eval 1 + 2)", vec!["eval not supported: '1 + 2'"]),
-        ("$(eval 'abc')", vec!["eval not supported: 'abc'"]),
-        ("$(eval __import__('os'))", vec!["eval not supported"]),
-        ("$(eval 'a' < 1)", vec!["eval not supported"]),
-        ("$(eval not 5)", vec!["eval not supported"]),
-        ("$(and true)", vec!["takes 2 argument"]),
-        ("$(not ".repeat(100).as_str(), vec!["deeper than 64"]),
-    ] {
-        let yaml = format!("launch:\n- node: {{exec: n, args: \"{text}\"}}\n");
-        let e = err_of(&yaml);
-        for n in needles {
-            assert!(e.contains(n), "{text}: '{e}' lacks '{n}'");
-        }
-        assert!(e.contains("launch[0].node.args"), "{e}");
+    let deep = "$(not ".repeat(100);
+    let cases: &[(&str, &[&str])] = &[
+        ("$(var nope)", &["$(var nope)", "'nope'", "undefined"]),
+        ("$(env NOPE_UNSET_VAR)", &["NOPE_UNSET_VAR", "not set"]),
+        ("$(filename)", &["$(filename)", "launch text"]),
+        ("$(bogus a)", &["'bogus'", "var, env"]),
+        ("$(var a b)", &["$(var a b)", "takes 1 argument"]),
+        ("$(var x", &["$(var x", "unclosed"]),
+        ("$( )", &["substitution name"]),
+        ("$(var 'x)", &["unclosed ' quote"]),
+        ("$(eval 1 + 2)", &["eval not supported: '1 + 2'"]),
+        ("$(eval 'abc')", &["eval not supported: 'abc'"]),
+        ("$(eval __import__('os'))", &["eval not supported"]),
+        ("$(eval 'a' < 1)", &["eval not supported"]),
+        ("$(eval not 5)", &["eval not supported"]),
+        ("$(and true)", &["takes 2 argument"]),
+        (&deep, &["deeper than 64"]),
+    ];
+    for (text, needles) in cases {
+        let e = err_text(parse(&format!(
+            "launch:\n- node: {{exec: n, args: \"{text}\"}}\n"
+        )));
+        assert_mentions(&e, needles, text);
+        assert_mentions(&e, &["launch[0].node.args"], text);
     }
 }
 
@@ -619,63 +587,56 @@ launch:
     let (_, ros) = split_ros_args(&plan.nodes[0].argv()).unwrap();
     assert_eq!(&ros.params, p);
 
-    for (param, needles) in [
-        ("{name: x, value: [1, a]}", vec!["'x'", "one type"]),
+    let cases: &[(&str, &[&str])] = &[
+        ("{name: x, value: [1, a]}", &["'x'", "one type"]),
         (
             "{name: x, value: \"[1, a]\"}",
-            vec!["'x'", "[1, a]", "one type"],
+            &["'x'", "[1, a]", "one type"],
         ),
-        ("{name: x, value: {a: 1}}", vec!["'x'", "map"]),
-        ("{name: x, value: [[1]]}", vec!["'x'", "nested"]),
-        ("{name: x, value: []}", vec!["'x'", "empty list"]),
-        ("{name: x, value: ~}", vec!["'x'", "null"]),
+        ("{name: x, value: {a: 1}}", &["'x'", "map"]),
+        ("{name: x, value: [[1]]}", &["'x'", "nested"]),
+        ("{name: x, value: []}", &["'x'", "empty list"]),
+        ("{name: x, value: ~}", &["'x'", "null"]),
         (
             "{name: x, value: 1.5, type: int}",
-            vec!["'x'", "1.5", "type 'int'"],
+            &["'x'", "1.5", "type 'int'"],
         ),
         (
             "{name: x, value: 1, type: complex}",
-            vec!["'x'", "'complex'", "list_of_float"],
+            &["'x'", "'complex'", "list_of_float"],
         ),
         (
             "{name: x, value: 1, type: list_of_int}",
-            vec!["'x'", "needs a list"],
+            &["'x'", "needs a list"],
         ),
         (
             "{name: x, value: 1, colour: red}",
-            vec!["'colour'", "name, value, type, param, from"],
+            &["'colour'", "name, value, type, param, from"],
         ),
-        ("{name: x}", vec!["'x'", "exactly one of 'value'"]),
-        (
-            "{name: x, value: 1, param: []}",
-            vec!["'x'", "exactly one of"],
-        ),
-        ("{value: 1}", vec!["missing required key 'name'"]),
-        ("{name: 'a b', value: 1}", vec!["'a b'", "allowed"]),
-        ("{from: f.yaml, name: x}", vec!["'from'", "'name'"]),
-        (
-            "{name: s, param: [{from: f.yaml}]}",
-            vec!["f.yaml", "nested"],
-        ),
-    ] {
-        let yaml = format!("launch:\n- node: {{exec: n, name: d, param: [{param}]}}\n");
-        let e = err_of(&yaml);
-        for n in needles {
-            assert!(e.contains(n), "{param}: '{e}' lacks '{n}'");
-        }
+        ("{name: x}", &["'x'", "exactly one of 'value'"]),
+        ("{name: x, value: 1, param: []}", &["'x'", "exactly one of"]),
+        ("{value: 1}", &["missing required key 'name'"]),
+        ("{name: 'a b', value: 1}", &["'a b'", "allowed"]),
+        ("{from: f.yaml, name: x}", &["'from'", "'name'"]),
+        ("{name: s, param: [{from: f.yaml}]}", &["f.yaml", "nested"]),
+    ];
+    for (param, needles) in cases {
+        let e = err_text(parse(&format!(
+            "launch:\n- node: {{exec: n, name: d, param: [{param}]}}\n"
+        )));
+        assert_mentions(&e, needles, param);
     }
-    assert_err(
-        "launch:\n- node: {exec: n, param: [{from: dev.yaml}]}\n",
-        &["dev.yaml", "needs the node's 'name:'"],
-    );
-    assert_err(
-        "launch:\n- node: {exec: n, name: d, param: [{from: /nonexistent/p.yaml}]}\n",
-        &["/nonexistent/p.yaml"],
-    );
-    assert_err(
-        "launch:\n- set_parameter: {name: x}\n",
-        &["'value'", "set_parameter"],
-    );
+    assert_entity_errs(&[
+        (
+            "node: {exec: n, param: [{from: dev.yaml}]}",
+            &["dev.yaml", "needs the node's 'name:'"],
+        ),
+        (
+            "node: {exec: n, name: d, param: [{from: /nonexistent/p.yaml}]}",
+            &["/nonexistent/p.yaml"],
+        ),
+        ("set_parameter: {name: x}", &["'value'", "set_parameter"]),
+    ]);
 }
 
 #[test]
@@ -704,14 +665,7 @@ launch:
         n.ros_args,
         strings(&["--log-level", "debug", "-p", "msg:=hello world"])
     );
-    assert_eq!(
-        n.env,
-        vec![
-            ("A".to_string(), "1".to_string()),
-            ("B".to_string(), "2".to_string()),
-            ("A".to_string(), "3".to_string())
-        ]
-    );
+    assert_eq!(n.env, pairs(&[("A", "1"), ("B", "2"), ("A", "3")]));
     assert_eq!(n.cwd.as_deref(), Some("/tmp"));
     assert_eq!(
         n.argv(),
@@ -740,14 +694,16 @@ fn shell_splitting() {
         strings(&["a", "b c", "d \"e\" $f", "g h", "", "xyz"])
     );
     assert_eq!(shell_split("  ").unwrap(), Vec::<String>::new());
-    assert_err(
-        "launch:\n- node: {exec: n, args: \"a 'b\"}\n",
-        &["'args'", "a 'b", "unclosed"],
-    );
-    assert_err(
-        "launch:\n- node: {exec: n, ros_args: 'x \"y'}\n",
-        &["'ros_args'", "unclosed"],
-    );
+    assert_entity_errs(&[
+        (
+            "node: {exec: n, args: \"a 'b\"}",
+            &["'args'", "a 'b", "unclosed"],
+        ),
+        (
+            "node: {exec: n, ros_args: 'x \"y'}",
+            &["'ros_args'", "unclosed"],
+        ),
+    ]);
 }
 
 #[test]
@@ -755,7 +711,7 @@ fn shell_words_keep_hashes_and_name_what_is_left_open() {
     // `shlex.split` in ros2 launch has no comments: a word may start with '#'.
     assert_eq!(
         shell_split("--tag #1 'a#b' x#y #").unwrap(),
-        strings(&["--tag", "#1", "a#b", "x#y", "#"])
+        words("--tag #1 a#b x#y #")
     );
     assert_eq!(shell_split("\"é ü\" 'ß'").unwrap(), strings(&["é ü", "ß"]));
     for (text, why) in [
@@ -774,73 +730,71 @@ fn shell_words_keep_hashes_and_name_what_is_left_open() {
 
 #[test]
 fn schema_errors_name_what_is_wrong() {
-    assert_err("nodes: []\n", &["launch:", "nodes"]);
-    assert_err("launch: []\nextra: 1\n", &["launch:", "extra"]);
-    assert_err("- node: {exec: a}\n", &["root must be a map"]);
-    assert_err("launch: {node: {exec: a}}\n", &["list of entities"]);
-    assert_err(
-        "launch:\n- node: {exec: a}\n  log: {message: b}\n",
-        &["exactly one key", "node, log"],
-    );
-    assert_err("launch:\n- just text\n", &["exactly one key", "just text"]);
-    assert_err(
-        "launch:\n- executable: {cmd: x}\n",
-        &["'executable'", "arg, let, node, group"],
-    );
-    assert_err(
-        "launch:\n- node: {exec: a, colour: red}\n",
-        &["'colour'", "pkg, exec", "if, unless"],
-    );
-    assert_err("launch:\n- node: {pkg: p}\n", &["launch[0].node", "'exec'"]);
-    assert_err("launch:\n- node: {exec: ''}\n", &["'exec'", "''"]);
-    assert_err(
-        "launch:\n- node: {exec: a, name: 'bad-name'}\n",
-        &["'name'", "'bad-name'"],
-    );
-    assert_err(
-        "launch:\n- node: {exec: a, on_exit: restart}\n",
-        &["on_exit", "'restart'", "shutdown"],
-    );
-    assert_err(
-        "launch:\n- node: {exec: a, remap: [{from: x}]}\n",
-        &["remap[0]", "'to'"],
-    );
-    assert_err(
-        "launch:\n- node: {exec: a, remap: [{from: x, to: '1y'}]}\n",
-        &["'to'", "'1y'"],
-    );
-    assert_err(
-        "launch:\n- node: {exec: a, remap: {from: x, to: y}}\n",
-        &["'remap'", "list of maps"],
-    );
-    assert_err(
-        "launch:\n- node: {exec: a, env: [{name: 'A=B', value: x}]}\n",
-        &["'A=B'", "without '='"],
-    );
-    assert_err(
-        "launch:\n- node: {exec: [a]}\n",
-        &["'exec'", "[a]", "string"],
-    );
-    assert_err("launch:\n- node: 5\n", &["'node'", "must be a map", "5"]);
-    assert_err(
-        "launch:\n- group: {children: [{bogus: {}}]}\n",
-        &["children[0]", "'bogus'"],
-    );
-    assert_err(
-        "launch:\n- group: {scoped: perhaps}\n",
-        &["scoped", "'perhaps'"],
-    );
-    assert_err(
-        "launch:\n- arg: {name: a, default: x, choice: [{val: x}]}\n",
-        &["'val'", "value"],
-    );
-    assert_err("launch:\n- set_remap: {from: a}\n", &["set_remap", "'to'"]);
-    assert_err(
-        "launch:\n- include: {file: x.yaml, arg: [{name: a}]}\n",
-        &["arg[0]", "'value'"],
-    );
-    assert_err("launch:\n- log: {msg: hi}\n", &["'msg'", "message"]);
-    assert_err("launch: [\n", &["not valid YAML"]);
+    let documents: &[(&str, &[&str])] = &[
+        ("nodes: []\n", &["launch:", "nodes"]),
+        ("launch: []\nextra: 1\n", &["launch:", "extra"]),
+        ("- node: {exec: a}\n", &["root must be a map"]),
+        ("launch: {node: {exec: a}}\n", &["list of entities"]),
+        ("launch: [\n", &["not valid YAML"]),
+    ];
+    for (text, needles) in documents {
+        assert_err(text, needles);
+    }
+    assert_entity_errs(&[
+        (
+            "node: {exec: a}\n  log: {message: b}",
+            &["exactly one key", "node, log"],
+        ),
+        ("just text", &["exactly one key", "just text"]),
+        (
+            "executable: {cmd: x}",
+            &["'executable'", "arg, let, node, group"],
+        ),
+        (
+            "node: {exec: a, colour: red}",
+            &["'colour'", "pkg, exec", "if, unless"],
+        ),
+        ("node: {pkg: p}", &["launch[0].node", "'exec'"]),
+        ("node: {exec: ''}", &["'exec'", "''"]),
+        (
+            "node: {exec: a, name: 'bad-name'}",
+            &["'name'", "'bad-name'"],
+        ),
+        (
+            "node: {exec: a, on_exit: restart}",
+            &["on_exit", "'restart'", "shutdown"],
+        ),
+        ("node: {exec: a, remap: [{from: x}]}", &["remap[0]", "'to'"]),
+        (
+            "node: {exec: a, remap: [{from: x, to: '1y'}]}",
+            &["'to'", "'1y'"],
+        ),
+        (
+            "node: {exec: a, remap: {from: x, to: y}}",
+            &["'remap'", "list of maps"],
+        ),
+        (
+            "node: {exec: a, env: [{name: 'A=B', value: x}]}",
+            &["'A=B'", "without '='"],
+        ),
+        ("node: {exec: [a]}", &["'exec'", "[a]", "string"]),
+        ("node: 5", &["'node'", "must be a map", "5"]),
+        (
+            "group: {children: [{bogus: {}}]}",
+            &["children[0]", "'bogus'"],
+        ),
+        ("group: {scoped: perhaps}", &["scoped", "'perhaps'"]),
+        (
+            "arg: {name: a, default: x, choice: [{val: x}]}",
+            &["'val'", "value"],
+        ),
+        ("set_remap: {from: a}", &["set_remap", "'to'"]),
+        (
+            "include: {file: x.yaml, arg: [{name: a}]}",
+            &["arg[0]", "'value'"],
+        ),
+        ("log: {msg: hi}", &["'msg'", "message"]),
+    ]);
     // An empty launch list and a log entity are fine.
     assert!(parse("launch:\n").unwrap().nodes.is_empty());
     assert!(
