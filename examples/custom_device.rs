@@ -95,7 +95,8 @@ fn main() -> swrc::Result<()> {
         train: 2000,
         test: 1000,
         ..Default::default()
-    };
+    }
+    .validated()?;
     // A masked input of 1 (the largest NARMA10 input is 0.5) drives a node by 2 units.
     let j_ref = cfg.current_per_input() / 2.0;
     let mut device = LeakyRing::new(cfg.np, cfg.theta, j_ref);

@@ -169,11 +169,12 @@ fn isolation(out: &std::path::Path) -> swrc::Result<()> {
                                 ..RunConfig::default()
                             };
                             cfg.apply_kernel_film_default(false, false);
-                            match task {
-                                "mc" => run_mc(&cfg).map(|r| r.mc),
-                                _ => run_ipc(&cfg).map(|r| r.ipc),
-                            }
-                            .unwrap_or(f64::NAN)
+                            cfg.validated()
+                                .and_then(|cfg| match task {
+                                    "mc" => run_mc(&cfg).map(|r| r.mc),
+                                    _ => run_ipc(&cfg).map(|r| r.ipc),
+                                })
+                                .unwrap_or(f64::NAN)
                         })
                         .collect();
                     let mean = vals.iter().sum::<f64>() / vals.len() as f64;

@@ -49,7 +49,7 @@ fn py_read(file: &Path) -> serde_json::Value {
 fn narma10_recording_evaluates_to_the_offline_nrmse() {
     let file = recording("narma10.mcap");
     let cfg = recorded_config(&file);
-    let offline = swrc::tasks::experiment::run_narma10(&cfg).unwrap();
+    let offline = swrc::tasks::experiment::run_narma10(&cfg.clone().validated().unwrap()).unwrap();
     let e = evaluate(&file, &args(&file, EvalTask::Narma10)).unwrap();
     let r = e.readout.as_ref().unwrap();
     let nrmse = r.nrmse.unwrap();
@@ -89,7 +89,11 @@ fn narma10_recording_evaluates_to_the_offline_nrmse() {
         mc_max_delay: 50,
         ..cfg.clone()
     };
-    let want = swrc::tasks::experiment::memory_capacity_for_input(&mc_cfg, &rec_u).unwrap();
+    let want = swrc::tasks::experiment::memory_capacity_for_input(
+        &mc_cfg.clone().validated().unwrap(),
+        &rec_u,
+    )
+    .unwrap();
     let toml = std::env::temp_dir().join(format!("swrc-mc-{}.toml", std::process::id()));
     std::fs::write(&toml, toml::to_string(&mc_cfg).unwrap()).unwrap();
     let mut a = args(&file, EvalTask::Mc);
@@ -109,7 +113,7 @@ fn narma10_recording_evaluates_to_the_offline_nrmse() {
 fn lorenz_recording_evaluates_to_the_offline_vpt() {
     let file = recording("lorenz.mcap");
     let cfg = recorded_config(&file);
-    let offline = swrc::tasks::lorenz::run_lorenz(&cfg).unwrap();
+    let offline = swrc::tasks::lorenz::run_lorenz(&cfg.clone().validated().unwrap()).unwrap();
     let e = evaluate(&file, &args(&file, EvalTask::Lorenz)).unwrap();
     let r = e.readout.as_ref().unwrap();
     assert_eq!(r.vpt_each, offline.vpt_each, "per-trajectory VPT");

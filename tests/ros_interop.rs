@@ -145,7 +145,7 @@ fn cyclone_peer_drives_device_node() {
     let ctx = || format!("{}\n{}", summarize(&res), node.report());
 
     // Offline: the same device, the same good steps, in order.
-    let (mut dev, _) = build_device(&cfg).unwrap();
+    let (mut dev, _) = build_device(&cfg.clone().validated().unwrap()).unwrap();
     let mut states = ContactStates::new(np);
     let readouts = res["readouts"].as_object().unwrap();
     assert!(
@@ -320,7 +320,7 @@ fn cyclone_peer_gets_predictions_from_readout_node() {
         ctx()
     );
     // For reference only: the offline protocol on the same series.
-    if let Ok(rep) = swrc::tasks::experiment::run_narma10(&cfg) {
+    if let Ok(rep) = swrc::tasks::experiment::run_narma10(&cfg.clone().validated().unwrap()) {
         eprintln!(
             "readout node nrmse {:?}, offline run_narma10 nrmse {}",
             nrmse, rep.nrmse

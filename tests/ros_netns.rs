@@ -684,7 +684,9 @@ fn split_graph(
 }
 
 fn assert_offline(test: &str, live: &Value, cfg: &RunConfig) {
-    let offline = run_narma10(cfg).unwrap().nrmse;
+    let offline = run_narma10(&cfg.clone().validated().unwrap())
+        .unwrap()
+        .nrmse;
     let nrmse = live["nrmse"].as_f64().unwrap();
     eprintln!("{test}: split graph nrmse {nrmse:.12}, offline {offline:.12}");
     assert!(

@@ -52,7 +52,9 @@ fn narma_args(cfg: &RunConfig, ns: &str, solver: &str) -> Vec<String> {
 #[test]
 fn narma10_launch_prints_the_offline_nrmse() {
     let cfg = small_narma();
-    let offline = run_narma10(&cfg).unwrap().nrmse;
+    let offline = run_narma10(&cfg.clone().validated().unwrap())
+        .unwrap()
+        .nrmse;
     let ns = format!("/t_narma_{}", std::process::id());
     let live = launch("narma10.yaml", 41, &narma_args(&cfg, &ns, "lstsq"));
     let nrmse = live["nrmse"].as_f64().unwrap();
@@ -74,7 +76,7 @@ fn narma10_launch_on_the_kernel_backend_prints_the_offline_nrmse() {
         ..small_narma()
     };
     cfg.apply_kernel_film_default(false, false);
-    let offline = run_narma10(&cfg).unwrap();
+    let offline = run_narma10(&cfg.clone().validated().unwrap()).unwrap();
     assert!(offline.header.kernels.is_some());
     let ns = format!("/t_kernel_{}", std::process::id());
     let mut args = narma_args(&cfg, &ns, "lstsq");
@@ -92,7 +94,9 @@ fn narma10_launch_on_the_kernel_backend_prints_the_offline_nrmse() {
 #[test]
 fn narma10_launch_with_rls_is_within_one_percent() {
     let cfg = small_narma();
-    let offline = run_narma10(&cfg).unwrap().nrmse;
+    let offline = run_narma10(&cfg.clone().validated().unwrap())
+        .unwrap()
+        .nrmse;
     let ns = format!("/t_rls_{}", std::process::id());
     let live = launch("narma10.yaml", 42, &narma_args(&cfg, &ns, "rls"));
     let nrmse = live["nrmse"].as_f64().unwrap();
@@ -108,7 +112,7 @@ fn lorenz_launch_prints_the_offline_vpt_and_the_attractor() {
         lorenz_trajectories: 2,
         ..Default::default()
     };
-    let offline = run_lorenz(&cfg).unwrap();
+    let offline = run_lorenz(&cfg.clone().validated().unwrap()).unwrap();
     let png = std::env::temp_dir().join(format!("swrc-lorenz-launch-{}.png", std::process::id()));
     let live = launch(
         "lorenz_closed_loop.yaml",

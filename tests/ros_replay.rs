@@ -616,7 +616,9 @@ fn replayed_narma10_series_scores_the_offline_nrmse() {
     let dir = work_dir("ros_replay", "narma");
     let domain = domain_id(200, 15, 3);
     let cfg = small_narma();
-    let offline = swrc::tasks::experiment::run_narma10(&cfg).unwrap().nrmse;
+    let offline = swrc::tasks::experiment::run_narma10(&cfg.clone().validated().unwrap())
+        .unwrap()
+        .nrmse;
     // The source's series, recorded on /rp as the source would publish it (target first).
     let series = swrc::ros::source_node::task_series(&cfg, "narma10", 0).unwrap();
     let stamp = |k: usize| Header {
@@ -688,7 +690,9 @@ fn recorded_live_run_replays_to_the_same_nrmse() {
     let dir = work_dir("ros_replay", "live");
     let domain = domain_id(200, 15, 4);
     let cfg = small_narma();
-    let offline = swrc::tasks::experiment::run_narma10(&cfg).unwrap().nrmse;
+    let offline = swrc::tasks::experiment::run_narma10(&cfg.clone().validated().unwrap())
+        .unwrap()
+        .nrmse;
     let pid = std::process::id();
     let (live_ns, rep_ns) = (format!("/rp_live_{pid}"), format!("/rp_rep_{pid}"));
     let file = dir.join("live.mcap");

@@ -2,8 +2,8 @@
 //! command-line flags, ROS 2 parameters, TOML config files, recorded configs and sweeps,
 //! so that a bad value reads the same wherever it was given.
 
-use super::RunConfig;
 use super::names::{Backend, IntegratorKind, ResponseKernel};
+use super::{RunConfig, ValidConfig};
 use crate::reservoir::features::FeatureKind;
 use crate::{Error, Result};
 use std::collections::BTreeSet;
@@ -215,10 +215,8 @@ impl RunConfig {
     /// # Errors
     /// [`Error::Io`], [`Error::Config`] (the place of a syntax error, or the key and value
     /// [`RunConfig::set_key`] refused) or the first invalid field.
-    pub fn from_toml_file(path: &Path) -> Result<Self> {
-        let (cfg, _) = Self::parse_toml_file(path)?;
-        cfg.validate()?;
-        Ok(cfg)
+    pub fn from_toml_file(path: &Path) -> Result<ValidConfig> {
+        Self::parse_toml_file(path)?.0.validated()
     }
 
     /// Reads a TOML file without validating it; returns the config and the keys the file

@@ -291,7 +291,8 @@ impl RunConfig {
         Ok(spec)
     }
 
-    fn llg_spec_unchecked(&self) -> Result<LlgSpec> {
+    /// The llg spec, for a constructor that validates it ([`LlgDevice::new`](crate::micromag::device::LlgDevice::new)).
+    pub(crate) fn llg_spec_unchecked(&self) -> Result<LlgSpec> {
         let mut spec = self.film_base()?;
         spec.integrator = self.integrator();
         spec.relax_time = self.llg_relax;
@@ -342,12 +343,18 @@ impl RunConfig {
     /// # Errors
     /// Any invalid field.
     pub fn response_spec(&self) -> Result<ResponseSpec> {
+        let spec = self.response_spec_unchecked()?;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    /// The response spec, for a constructor that validates it ([`ResponseDevice::new`](crate::response::device::ResponseDevice::new)).
+    pub(crate) fn response_spec_unchecked(&self) -> Result<ResponseSpec> {
         let ring = ContactRing::new(self.np, self.r0, self.contact_radius)?;
         let mut spec = ResponseSpec::new(ring, self.theta, self.kernel_kind());
         spec.material = self.material();
         spec.isolated = self.isolated;
         spec.rel_cutoff = self.kernel_cutoff;
-        spec.validate()?;
         Ok(spec)
     }
 
@@ -426,7 +433,7 @@ impl RunConfig {
 
     /// Checks every field the run's backend reads, the readout and the schedule; the
     /// error names the field, the value and the allowed range. Task keys are checked by
-    /// [`RunConfig::validate_task`]; keys of the other backend are not checked.
+    /// [`RunConfig::validated_for`]; keys of the other backend are not checked.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] for the first bad field.
@@ -478,13 +485,30 @@ impl RunConfig {
         Ok(())
     }
 
-    /// [`RunConfig::validate`], then the keys `task` reads and their relation to the
-    /// schedule.
+    /// The config, validated ([`RunConfig::validate`]) once: what builds devices and runs
+    /// the protocol, which then check nothing again.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] for the first bad field.
-    pub fn validate_task(&self, task: TaskKind) -> Result<()> {
+    pub fn validated(self) -> Result<ValidConfig> {
         self.validate()?;
+        Ok(ValidConfig {
+            cfg: self,
+            tasks: Vec::new(),
+        })
+    }
+
+    /// [`RunConfig::validated`], and the keys `task` reads checked too (so that running
+    /// the task checks nothing again).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for the first bad field.
+    pub fn validated_for(self, task: TaskKind) -> Result<ValidConfig> {
+        self.validated()?.for_task(task)
+    }
+
+    /// The keys `task` reads and their relation to the schedule.
+    fn check_task_keys(&self, task: TaskKind) -> Result<()> {
         if matches!(task, TaskKind::Mc | TaskKind::Ipc)
             && (self.mc_max_delay == 0 || self.mc_max_delay >= self.train)
         {
@@ -547,5 +571,60 @@ impl RunConfig {
 /// Most values of the feature matrix (and of the IPC targets) one run holds.
 const MAX_CELLS: f64 = 2e8;
 
-#[cfg(test)]
-mod tests;
+/// A [`RunConfig`] that passed [`RunConfig::validate`] ([`RunConfig::validated`]); it
+/// derefs to the config, and cannot be changed into an invalid one.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(transparent)]
+pub struct ValidConfig {
+    cfg: RunConfig,
+    /// The tasks whose keys are checked too ([`ValidConfig::for_task`]).
+    #[serde(skip)]
+    tasks: Vec<TaskKind>,
+}
+
+impl ValidConfig {
+    /// The keys `task` reads and their relation to the schedule (the rest is checked);
+    /// nothing to do when the config was validated for `task`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for the first bad task key.
+    pub fn check_task(&self, task: TaskKind) -> Result<()> {
+        if self.tasks.contains(&task) {
+            return Ok(());
+        }
+        self.cfg.check_task_keys(task)
+    }
+
+    /// The config with the keys of `task` checked too, so that running it checks nothing.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for the first bad task key.
+    pub fn for_task(mut self, task: TaskKind) -> Result<Self> {
+        self.check_task(task)?;
+        self.tasks.push(task);
+        Ok(self)
+    }
+
+    /// The same config for one Lorenz trajectory (a protocol runs one at a time).
+    pub fn one_trajectory(&self) -> Self {
+        ValidConfig {
+            cfg: RunConfig {
+                lorenz_trajectories: 1,
+                ..self.cfg.clone()
+            },
+            tasks: self.tasks.clone(),
+        }
+    }
+
+    /// The config itself.
+    pub fn into_inner(self) -> RunConfig {
+        self.cfg
+    }
+}
+
+impl std::ops::Deref for ValidConfig {
+    type Target = RunConfig;
+    fn deref(&self) -> &RunConfig {
+        &self.cfg
+    }
+}

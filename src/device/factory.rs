@@ -2,7 +2,7 @@
 //! or the film's measured kernels ([`build_device`]).
 
 use crate::Result;
-use crate::config::{Backend, RunConfig};
+use crate::config::{Backend, ValidConfig};
 use crate::device::Device;
 use crate::kernel::device::{KernelDevice, KernelSpec};
 use crate::micromag::LlgDevice;
@@ -40,11 +40,10 @@ pub struct DeviceInfo {
 ///
 /// # Errors
 /// Invalid config or kernel quadrature failure.
-pub fn build_device(cfg: &RunConfig) -> Result<(Box<dyn Device>, DeviceInfo)> {
-    cfg.validate()?;
+pub fn build_device(cfg: &ValidConfig) -> Result<(Box<dyn Device>, DeviceInfo)> {
     match cfg.backend {
         Backend::Llg => {
-            let dev = LlgDevice::new(cfg.llg_spec()?)?;
+            let dev = LlgDevice::new(cfg.llg_spec_unchecked()?)?;
             let info = DeviceInfo {
                 history_slots: 0,
                 tail_rel_l1: 0.0,
@@ -77,7 +76,7 @@ pub fn build_device(cfg: &RunConfig) -> Result<(Box<dyn Device>, DeviceInfo)> {
             Ok((Box::new(dev), info))
         }
         Backend::Response => {
-            let dev = ResponseDevice::new(cfg.response_spec()?)?;
+            let dev = ResponseDevice::new(cfg.response_spec_unchecked()?)?;
             let info = DeviceInfo {
                 history_slots: dev.history_slots(),
                 tail_rel_l1: dev.tail_rel_l1(),

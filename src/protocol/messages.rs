@@ -7,7 +7,7 @@
 //! [`ReadoutCore`] dereferences to it.
 
 use crate::Result;
-use crate::config::{ReadoutSolver, RunConfig};
+use crate::config::{ReadoutSolver, ValidConfig};
 use crate::protocol::{self, Protocol};
 use crate::wire::msgs::{ContactReadout, CurrentWaveform, Header, ReadoutStatus, Signal};
 
@@ -50,7 +50,7 @@ impl ReadoutCore {
     /// # Errors
     /// Invalid task settings, or RLS for the Lorenz task.
     pub fn new(
-        cfg: &RunConfig,
+        cfg: &ValidConfig,
         task: Task,
         solver: ReadoutSolver,
         rls_delta: f64,
@@ -149,6 +149,7 @@ impl ReadoutCore {
 #[cfg(all(test, feature = "ros"))]
 mod tests {
     use super::*;
+    use crate::config::RunConfig;
     use crate::device::ContactStates;
     use crate::device::factory::build_device;
     use crate::ros::source_node::task_series;
@@ -182,7 +183,7 @@ mod tests {
     /// device's answers to the steps in `drop` lost: the next readout reveals the loss (even
     /// steps in `drop`), or the node's deadline does (`lose_readouts` at once, odd ones).
     fn drive_core(
-        cfg: &RunConfig,
+        cfg: &ValidConfig,
         task: Task,
         solver: ReadoutSolver,
         on_gap: OnGap,
@@ -221,7 +222,7 @@ mod tests {
     }
 
     /// [`drive_core`] for narma10 with the offline solver.
-    fn drive_narma10(cfg: &RunConfig, on_gap: OnGap, drop: &[u64]) -> ReadoutCore {
+    fn drive_narma10(cfg: &ValidConfig, on_gap: OnGap, drop: &[u64]) -> ReadoutCore {
         drive_core(cfg, Task::Narma10, ReadoutSolver::Lstsq, on_gap, drop)
     }
 
@@ -258,13 +259,15 @@ mod tests {
         assert!(core.failure().unwrap().contains("closed loop"));
     }
 
-    fn small() -> RunConfig {
+    fn small() -> ValidConfig {
         RunConfig {
             burn_in: 50,
             train: 600,
             test: 300,
             ..Default::default()
         }
+        .validated()
+        .unwrap()
     }
 
     #[test]
@@ -304,7 +307,9 @@ mod tests {
         let cfg = RunConfig {
             lorenz_trajectories: 2,
             ..Default::default()
-        };
+        }
+        .validated()
+        .unwrap();
         let offline = crate::tasks::lorenz::run_lorenz(&cfg).unwrap();
         let core = drive_core(&cfg, Task::Lorenz, ReadoutSolver::Lstsq, OnGap::Fail, &[]);
         assert!(core.is_done());

@@ -6,7 +6,7 @@
 //!
 //! `mode = train | predict | closed_loop` overrides the schedule while running.
 
-use crate::config::{ReadoutSolver, RunConfig};
+use crate::config::{ReadoutSolver, RunConfig, ValidConfig};
 use crate::device::ContactStates;
 use crate::linalg::LinearReadout;
 use crate::protocol::data::{Mode, OnGap, Output, ReadoutReport, Status, Task};
@@ -106,13 +106,12 @@ impl Protocol {
     /// # Errors
     /// Invalid task settings, or RLS for the Lorenz task.
     pub fn new(
-        cfg: &RunConfig,
+        cfg: &ValidConfig,
         task: Task,
         solver: ReadoutSolver,
         rls_delta: f64,
         window: u64,
     ) -> Result<Self> {
-        cfg.validate()?;
         let (encoder, schedule) = match task {
             Task::Narma10 => (
                 task_encoder(cfg, MaskValues::ZeroOne, 1)?,
@@ -142,7 +141,7 @@ impl Protocol {
             return Err(Error::invalid("window", window, "at least 1 step"));
         }
         Ok(Protocol {
-            cfg: cfg.clone(),
+            cfg: (**cfg).clone(),
             task,
             mode: Mode::Auto,
             schedule,

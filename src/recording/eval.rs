@@ -9,7 +9,7 @@
 //! with other settings than the ones given is reported, not scored silently.
 //! mc computes the memory capacity of the recorded features against the recorded input.
 
-use crate::config::{ReadoutSolver, RunConfig, TaskKind};
+use crate::config::{ReadoutSolver, RunConfig, TaskKind, ValidConfig};
 use crate::device::ContactStates;
 use crate::error::RecordingError;
 use crate::protocol::messages::{Output, ReadoutCore, ReadoutReport, Task};
@@ -230,7 +230,7 @@ fn read_streams(rec: &Recording, namespace: Option<&str>) -> Result<Streams> {
 #[derive(Debug, Clone)]
 pub struct RunSetup {
     /// The run config: recorded or `--config`, with the schedule flags applied.
-    pub config: RunConfig,
+    pub config: ValidConfig,
     /// The recorded run's task, if its metadata names one.
     pub task: Option<String>,
     /// Readout training: `--solver`, else the recorded one, else `lstsq`.
@@ -258,7 +258,7 @@ pub fn run_setup(rec: &Recording, args: &EvalOptions) -> Result<RunSetup> {
         .into()
     };
     let mut config = match (&args.config, md.and_then(|m| m.get("config"))) {
-        (Some(p), _) => RunConfig::from_toml_file(p)?,
+        (Some(p), _) => RunConfig::parse_toml_file(p)?.0,
         (None, Some(json)) => RunConfig::from_json(json)
             .map_err(|e| metadata_error(format!("config does not parse: {e}")))?,
         (None, None) => RunConfig::default(),
@@ -266,7 +266,7 @@ pub fn run_setup(rec: &Recording, args: &EvalOptions) -> Result<RunSetup> {
     config.burn_in = args.burn_in.unwrap_or(config.burn_in);
     config.train = args.train.unwrap_or(config.train);
     config.test = args.test.unwrap_or(config.test);
-    config.validate_task(args.task.kind())?;
+    let config = config.validated_for(args.task.kind())?;
     let get = |k: &str| md.and_then(|m| m.get(k)).cloned();
     let rls_delta = match get("rls_delta") {
         Some(v) => v

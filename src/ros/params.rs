@@ -3,7 +3,7 @@
 //! node adds a few keys of its own. Unknown names are errors that list what is allowed.
 
 use crate::config::keys::did_you_mean;
-use crate::config::{KEYS, KeyValue, RunConfig, TaskKind};
+use crate::config::{KEYS, KeyValue, RunConfig, TaskKind, ValidConfig};
 use crate::launch::ros_args::ParamValue;
 use crate::{Error, Result};
 use std::collections::BTreeMap;
@@ -11,8 +11,8 @@ use std::collections::BTreeMap;
 /// Parameters split into the run config and the node's own keys.
 #[derive(Debug, Clone)]
 pub struct NodeParams {
-    /// The run config with the given parameters applied.
-    pub config: RunConfig,
+    /// The run config with the given parameters applied, validated.
+    pub config: ValidConfig,
     /// The node's own keys with their effective values.
     pub own: BTreeMap<String, ParamValue>,
     /// Every parameter with its effective value, for declaring on the node.
@@ -38,7 +38,7 @@ impl NodeParams {
                 let path = v
                     .as_str()
                     .ok_or_else(|| Error::invalid("config", v, "a path to a TOML run config"))?;
-                RunConfig::from_toml_file(std::path::Path::new(path))?
+                RunConfig::parse_toml_file(std::path::Path::new(path))?.0
             }
             None => RunConfig::default(),
         };
@@ -71,14 +71,14 @@ impl NodeParams {
         );
         // A node with a `task` key checks that task's keys too (the source's lorenz series
         // is sized by lorenz_trajectories); other tasks (uniform) read none.
-        match own
+        let config = match own
             .get("task")
             .and_then(|t| t.as_str())
             .map(TaskKind::parse)
         {
-            Some(Ok(task)) => config.validate_task(task)?,
-            _ => config.validate()?,
-        }
+            Some(Ok(task)) => config.validated_for(task)?,
+            _ => config.validated()?,
+        };
         let backend_keys: Vec<&str> = given
             .iter()
             .map(|(k, _)| k.as_str())

@@ -2,7 +2,7 @@
 //! drive it with the seeded input through seeded masks, train the readout and score.
 //! Each task returns its figures as a struct that serialises to the CLI's JSON.
 
-use crate::config::{Backend, ReadoutSolver, ResponseKernel, RunConfig};
+use crate::config::{Backend, ReadoutSolver, ResponseKernel, RunConfig, ValidConfig};
 use crate::device::Device;
 use crate::device::factory::{DeviceInfo, KernelsRef, build_device};
 use crate::protocol::local::run_local;
@@ -97,7 +97,7 @@ pub fn input_seed(seed: u64, redraw: u64) -> u64 {
 /// # Errors
 /// Invalid config or device construction failure.
 pub fn build_reservoir(
-    cfg: &RunConfig,
+    cfg: &ValidConfig,
     values: MaskValues,
     n_masks: usize,
 ) -> Result<(Reservoir, DeviceInfo)> {
@@ -130,7 +130,7 @@ struct Blocks {
 ///
 /// With `exact_streaming` the device takes no open-loop fast path, so the features equal a
 /// live run streamed one step per message bit for bit (the NARMA10 pipeline's check).
-fn drive(cfg: &RunConfig, u: &[f64], with_test: bool, exact_streaming: bool) -> Result<Blocks> {
+fn drive(cfg: &ValidConfig, u: &[f64], with_test: bool, exact_streaming: bool) -> Result<Blocks> {
     let (mut res, info) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
     res.device_mut().set_fast_paths(!exact_streaming);
     let schedule = Schedule::blocks(cfg);
@@ -183,8 +183,8 @@ pub struct NarmaReport {
 ///
 /// # Errors
 /// Invalid config, device or solver failure.
-pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
-    cfg.validate_task(crate::config::TaskKind::Narma10)?;
+pub fn run_narma10(cfg: &ValidConfig) -> Result<NarmaReport> {
+    cfg.check_task(crate::config::TaskKind::Narma10)?;
     let t0 = std::time::Instant::now();
     let (u, y, redraws) = narma_series(cfg)?;
     let (mut device, info) = build_device(cfg)?;
@@ -199,8 +199,8 @@ pub fn run_narma10(cfg: &RunConfig) -> Result<NarmaReport> {
 /// # Errors
 /// [`Error::Shape`] when the device does not have `cfg.np` contacts; invalid config,
 /// device or solver failure.
-pub fn run_narma10_with(cfg: &RunConfig, device: &mut dyn Device) -> Result<NarmaReport> {
-    cfg.validate_task(crate::config::TaskKind::Narma10)?;
+pub fn run_narma10_with(cfg: &ValidConfig, device: &mut dyn Device) -> Result<NarmaReport> {
+    cfg.check_task(crate::config::TaskKind::Narma10)?;
     if device.n_contacts() != cfg.np {
         return Err(Error::shape(
             "device",
@@ -221,7 +221,7 @@ pub fn run_narma10_with(cfg: &RunConfig, device: &mut dyn Device) -> Result<Narm
 
 /// The NARMA10 run itself: input `u`, target `y` and the number of redraws on `device`.
 fn narma10_on(
-    cfg: &RunConfig,
+    cfg: &ValidConfig,
     device: &mut dyn Device,
     info: &DeviceInfo,
     (u, y, redraws): (&[f64], &[f64], u64),
@@ -303,8 +303,8 @@ pub struct McReport {
 ///
 /// # Errors
 /// Invalid config, device or solver failure.
-pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
-    cfg.validate_task(crate::config::TaskKind::Mc)?;
+pub fn run_mc(cfg: &ValidConfig) -> Result<McReport> {
+    cfg.check_task(crate::config::TaskKind::Mc)?;
     let t0 = std::time::Instant::now();
     check_mc_burn_in(cfg)?;
     let u = uniform_series(cfg, 0);
@@ -330,8 +330,8 @@ pub fn run_mc(cfg: &RunConfig) -> Result<McReport> {
 ///
 /// # Errors
 /// Invalid config (including `burn_in < mc_max_delay`), device or fit failures.
-pub fn narma10_and_mc(cfg: &RunConfig) -> Result<(f64, f64)> {
-    cfg.validate_task(crate::config::TaskKind::Mc)?;
+pub fn narma10_and_mc(cfg: &ValidConfig) -> Result<(f64, f64)> {
+    cfg.check_task(crate::config::TaskKind::Mc)?;
     check_mc_burn_in(cfg)?;
     let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
     let (u, y, _) = narma_series(cfg)?;
@@ -387,7 +387,7 @@ pub(crate) fn capacity_of_blocks(
 ///
 /// # Errors
 /// Invalid config, a short input or a failed fit.
-pub fn memory_capacity_for_input(cfg: &RunConfig, u: &[f64]) -> Result<capacity::MemoryCapacity> {
+pub fn memory_capacity_for_input(cfg: &ValidConfig, u: &[f64]) -> Result<capacity::MemoryCapacity> {
     check_mc_burn_in(cfg)?;
     let x = drive(cfg, u, true, true)?;
     capacity_of_blocks(cfg, u, &x.train, &x.test)
@@ -435,8 +435,8 @@ pub struct IpcReport {
 ///
 /// # Errors
 /// Invalid config, device or solver failure.
-pub fn run_ipc(cfg: &RunConfig) -> Result<IpcReport> {
-    cfg.validate_task(crate::config::TaskKind::Ipc)?;
+pub fn run_ipc(cfg: &ValidConfig) -> Result<IpcReport> {
+    cfg.check_task(crate::config::TaskKind::Ipc)?;
     let t0 = std::time::Instant::now();
     let b = cfg.burn_in;
     if b + 1 < cfg.ipc_delays {

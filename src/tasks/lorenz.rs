@@ -8,7 +8,7 @@
 //! sqrt(mean_i (err_i / sigma_i)^2) exceeds the threshold (0.4), sigma_i the std of A_i over
 //! the training window, in Lyapunov times (lambda_max = 0.9056).
 
-use crate::config::{ReadoutSolver, RunConfig};
+use crate::config::{ReadoutSolver, RunConfig, ValidConfig};
 use crate::device::factory::build_device;
 use crate::protocol::local::run_local;
 use crate::protocol::stream::LORENZ_INPUT_WIDTH;
@@ -54,8 +54,8 @@ pub struct LorenzReport {
 ///
 /// # Errors
 /// Invalid config, device or solver failure.
-pub fn run_lorenz(cfg: &RunConfig) -> Result<LorenzReport> {
-    cfg.validate_task(crate::config::TaskKind::Lorenz)?;
+pub fn run_lorenz(cfg: &ValidConfig) -> Result<LorenzReport> {
+    cfg.check_task(crate::config::TaskKind::Lorenz)?;
     let t0 = std::time::Instant::now();
     let mut trajectories = Vec::new();
     let mut last = None;
@@ -94,13 +94,10 @@ pub fn lorenz_truth(cfg: &RunConfig, t: usize) -> Vec<[f64; 3]> {
 
 /// One trajectory through the streaming protocol (the readout node's) on a fresh device:
 /// every input and target first, then each current the protocol asks for, answered at once.
-fn run_one(cfg: &RunConfig, t: usize) -> Result<(LorenzTrajectory, RunHeader, usize, usize)> {
+fn run_one(cfg: &ValidConfig, t: usize) -> Result<(LorenzTrajectory, RunHeader, usize, usize)> {
     let (mut device, info) = build_device(cfg)?;
     let truth = lorenz_truth(cfg, t);
-    let one = RunConfig {
-        lorenz_trajectories: 1,
-        ..cfg.clone()
-    };
+    let one = cfg.one_trajectory();
     let mut run = Protocol::new(&one, Task::Lorenz, ReadoutSolver::Lstsq, 0.0, 1)?;
     let window = truth[..TEACHER_STEPS + 1].iter().map(|a| a.as_slice());
     if !run

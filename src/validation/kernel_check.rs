@@ -10,7 +10,7 @@
 //! setting they depend on, so other calibrations of the same film (another operating
 //! point, sampling or amplitude) are compared without rerunning them.
 
-use crate::config::{Backend, RunConfig};
+use crate::config::{Backend, RunConfig, ValidConfig};
 use crate::device::{ContactStates, Device};
 use crate::kernel::calibrate::{CalibrateOptions, calibrate};
 use crate::kernel::file::FilmSpec;
@@ -345,7 +345,7 @@ fn save_cache(path: &Path, tag: &str, runs: &DirectRuns) -> Result<()> {
 fn direct_runs(
     setup: &CheckSetup,
     spec: &crate::micromag::device::LlgSpec,
-    llg_cfg: &RunConfig,
+    llg_cfg: &ValidConfig,
     u_trace: &[f64],
     scales: &[f64],
 ) -> Result<DirectRuns> {
@@ -421,9 +421,9 @@ fn direct_runs(
 /// # Errors
 /// Solver, calibration or file errors.
 pub fn kernel_check(setup: &CheckSetup, o: &CheckOptions) -> Result<KernelCheck> {
-    let llg_cfg = setup.config(Backend::Llg);
+    let llg_cfg = setup.config(Backend::Llg).validated()?;
     // Every setting is checked before the first costly run.
-    llg_cfg.validate_task(crate::config::TaskKind::Mc)?;
+    llg_cfg.check_task(crate::config::TaskKind::Mc)?;
     let spec = llg_cfg.llg_spec()?;
     if let Some(p) = &o.llg_cache {
         check_cache_path(p)?;
@@ -454,6 +454,7 @@ pub fn kernel_check(setup: &CheckSetup, o: &CheckOptions) -> Result<KernelCheck>
     let calibration_wall_s = t0.elapsed().as_secs_f64();
     let mut kernel_cfg = setup.config(Backend::Kernel);
     kernel_cfg.kernels = Some(path.display().to_string());
+    let kernel_cfg = kernel_cfg.validated()?;
     let film = FilmSpec::of(&kernel_cfg.film_llg_spec()?);
     let (_, file) = crate::kernel::resolve(&film, kernel_cfg.kernels.as_deref())?;
     // The relaxed film's m_x: the rest the errors are measured against, whatever the

@@ -4,7 +4,7 @@
 use clap::builder::PossibleValuesParser;
 use std::path::PathBuf;
 use swrc::Result;
-use swrc::config::{Backend, ResponseKernel, RunConfig, TaskKind};
+use swrc::config::{Backend, ResponseKernel, RunConfig, TaskKind, ValidConfig};
 use swrc::reservoir::features::FeatureKind;
 
 /// Device and protocol flags (DESIGN §2, §3); unset flags keep the config's value. Each
@@ -68,7 +68,7 @@ impl DeviceArgs {
     ///
     /// # Errors
     /// Config file errors and the first invalid field.
-    pub fn resolve(&self) -> Result<RunConfig> {
+    pub fn resolve(&self) -> Result<ValidConfig> {
         self.resolve_for(None)
     }
 
@@ -78,7 +78,7 @@ impl DeviceArgs {
     ///
     /// # Errors
     /// Config file errors and the first invalid field.
-    pub fn resolve_for(&self, task: Option<TaskKind>) -> Result<RunConfig> {
+    pub fn resolve_for(&self, task: Option<TaskKind>) -> Result<ValidConfig> {
         let (mut c, keys) = match &self.config {
             Some(p) => RunConfig::parse_toml_file(p)?,
             None => (RunConfig::default(), Default::default()),
@@ -120,9 +120,8 @@ impl DeviceArgs {
             eprintln!("{note}");
         }
         match task {
-            Some(t) => c.validate_task(t)?,
-            None => c.validate()?,
+            Some(t) => c.validated_for(t),
+            None => c.validated(),
         }
-        Ok(c)
     }
 }

@@ -10,7 +10,6 @@ mod sweep;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use swrc::config::RunConfig;
 use swrc::launch::ros_args::ParamValue;
 use swrc::plot::{Series, line_plot};
 use swrc::validation::kernel_check::{CheckOptions, CheckSetup, kernel_check};
@@ -350,7 +349,7 @@ fn calibrate(args: CalibrateArgs) -> Result<()> {
         ));
     }
     device.backend = Some("llg".into());
-    let mut cfg = device.resolve()?;
+    let mut cfg = device.resolve()?.into_inner();
     cfg.llg_max_err = args.max_err;
     let mut opts = swrc::kernel::calibrate::CalibrateOptions::new(cfg.llg_spec()?);
     opts.sample_dt = args.sample_dt;
@@ -592,7 +591,7 @@ fn run(args: RunArgs) -> Result<()> {
         Task::Ipc => swrc::config::TaskKind::Ipc,
         Task::Lorenz => swrc::config::TaskKind::Lorenz,
     };
-    let cfg: RunConfig = args.device.resolve_for(Some(kind))?;
+    let cfg = args.device.resolve_for(Some(kind))?;
     let json = match args.task {
         Task::Narma10 => {
             let r = swrc::tasks::experiment::run_narma10(&cfg)?;

@@ -9,7 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use swrc::config::{RunConfig, TaskKind};
+use swrc::config::{TaskKind, ValidConfig};
 use swrc::plot::{Series, heat_map, line_plot};
 use swrc::tasks::experiment::{run_ipc, run_mc, run_narma10};
 use swrc::{Error, Result};
@@ -72,7 +72,7 @@ pub struct SweepPoint {
 /// # Errors
 /// Invalid flags (named), run failures, I/O and plot errors.
 pub fn run_sweep(args: &SweepArgs) -> Result<()> {
-    let base = args.device.resolve()?;
+    let base = args.device.resolve()?.into_inner();
     for t in &args.task {
         if !["mc", "ipc", "narma10"].contains(&t.as_str()) {
             return Err(Error::invalid("task", t, TASKS));
@@ -137,8 +137,9 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
             if let (Some(p2), Some(y)) = (&args.param2, y) {
                 cfg.set_key(p2, &y.to_string())?;
             }
+            let mut cfg = cfg.validated()?;
             for t in &args.task {
-                cfg.validate_task(TaskKind::parse(t)?)?;
+                cfg = cfg.for_task(TaskKind::parse(t)?)?;
             }
             grid.push((x, *y, cfg));
         }
@@ -194,7 +195,7 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
     write_outputs(args, &points)
 }
 
-fn run_point(x: f64, y: Option<f64>, cfg: &RunConfig, tasks: &[String]) -> Result<SweepPoint> {
+fn run_point(x: f64, y: Option<f64>, cfg: &ValidConfig, tasks: &[String]) -> Result<SweepPoint> {
     let mut p = SweepPoint {
         x,
         y,
@@ -425,7 +426,7 @@ mod tests {
 
     #[test]
     fn unknown_parameters_are_named() {
-        let mut c = RunConfig::default();
+        let mut c = swrc::config::RunConfig::default();
         let e = |r: Result<()>| r.unwrap_err().to_string();
         assert!(e(c.set_key("beta", &1.0.to_string())).contains("beta"));
         assert!(e(c.set_key("np", &2.5.to_string())).contains("np = 2.5"));

@@ -92,18 +92,18 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
             return pipeline::run(args.seconds.unwrap_or(60.0), args.json, &extra);
         }
     }
-    let cfg: RunConfig = args
-        .device
-        .resolve_for(Some(swrc::config::TaskKind::Narma10))?;
+    let narma10 = swrc::config::TaskKind::Narma10;
+    let cfg = args.device.resolve_for(Some(narma10))?;
     let runs = checked_runs(args.runs)?;
     // The kernel backend is timed against the response backend in the same process, runs
     // interleaved, so that the ratio is not skewed by load that comes and goes.
     let mut configs = vec![cfg.clone()];
     if cfg.backend == Backend::Kernel {
-        configs.push(RunConfig {
+        let response = RunConfig {
             backend: Backend::Response,
-            ..cfg.clone()
-        });
+            ..(*cfg).clone()
+        };
+        configs.push(response.validated_for(narma10)?);
     }
     let mut times = vec![Vec::with_capacity(runs); configs.len()];
     let mut nrmse = vec![0.0; configs.len()];

@@ -212,7 +212,7 @@ const STATUS_EVERY: u64 = 1000;
 fn graph_payloads(pool: usize) -> Result<Payloads> {
     use rand::{RngExt, SeedableRng};
     use swrc::wire::msgs::{ContactReadout, CurrentWaveform, Header, Signal, Time, to_cdr};
-    let cfg = swrc::config::RunConfig::default();
+    let cfg = swrc::config::RunConfig::default().validated()?;
     let (np, nv) = (cfg.np, cfg.nv);
     let (mut device, _) = swrc::device::factory::build_device(&cfg)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);

@@ -1,4 +1,8 @@
-use super::*;
+//! The run config through its public API: every refusal names its field and range, task
+//! keys are checked for their task only, TOML errors and the reduced llg film's scaling.
+
+use swrc::config::{Backend, IntegratorKind, ResponseKernel, RunConfig, TaskKind};
+use swrc::micromag::device::PAPER_MESH;
 
 fn err(f: impl FnOnce(&mut RunConfig)) -> String {
     let mut c = RunConfig::default();
@@ -10,7 +14,7 @@ fn err(f: impl FnOnce(&mut RunConfig)) -> String {
         TaskKind::Lorenz,
     ]
     .into_iter()
-    .find_map(|t| c.validate_task(t).err());
+    .find_map(|t| c.clone().validated_for(t).err());
     e.expect("some task refuses the config").to_string()
 }
 
@@ -144,13 +148,21 @@ fn task_keys_are_checked_only_for_their_task() {
         lorenz_trajectories: 0,
         ..RunConfig::default()
     };
-    c.validate_task(TaskKind::Narma10).unwrap();
-    let e = c.validate_task(TaskKind::Mc).unwrap_err().to_string();
+    c.clone().validated_for(TaskKind::Narma10).unwrap();
+    let e = c
+        .clone()
+        .validated_for(TaskKind::Mc)
+        .unwrap_err()
+        .to_string();
     assert!(
         e.contains("mc_max_delay = 100") && e.contains("< train"),
         "{e}"
     );
-    let e = c.validate_task(TaskKind::Lorenz).unwrap_err().to_string();
+    let e = c
+        .clone()
+        .validated_for(TaskKind::Lorenz)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("lorenz_trajectories = 0"), "{e}");
     let unused = c.unused_keys(["mc_max_delay", "ipc_p", "theta"], Some(TaskKind::Mc));
     assert_eq!(unused, vec!["ipc_p"]);
@@ -269,4 +281,30 @@ fn toml_unknown_keys_and_bad_values_are_rejected() {
     assert_eq!(c.kernel, ResponseKernel::Exchange);
     assert!(RunConfig::from_toml_file(&dir.join("missing.toml")).is_err());
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_valid_config_is_checked_once_per_task() {
+    let bad = RunConfig {
+        np: 0,
+        ..RunConfig::default()
+    };
+    assert!(bad.validated().unwrap_err().to_string().contains("np"));
+    // Valid as a whole, but too short a training block for MC's delays.
+    let short = RunConfig {
+        train: 50,
+        lorenz_trajectories: 0,
+        ..RunConfig::default()
+    };
+    let v = short.clone().validated().unwrap();
+    let e = v.check_task(TaskKind::Mc).unwrap_err().to_string();
+    assert!(e.contains("mc_max_delay = 100"), "{e}");
+    v.check_task(TaskKind::Narma10).unwrap();
+    let n = v.for_task(TaskKind::Narma10).unwrap();
+    n.check_task(TaskKind::Narma10).unwrap();
+    // Checked for one task, still checked for another; the value derefs to the config.
+    let e = n.check_task(TaskKind::Lorenz).unwrap_err().to_string();
+    assert!(e.contains("lorenz_trajectories = 0"), "{e}");
+    assert_eq!(n.train, 50);
+    assert_eq!(n.into_inner(), short);
 }
