@@ -271,9 +271,15 @@ impl RunConfig {
     /// # Errors
     /// Any invalid film field.
     pub fn film_llg_spec(&self) -> Result<LlgSpec> {
+        let spec = self.film_llg_spec_unchecked()?;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    /// The film's llg spec of a config already validated ([`ValidConfig`]).
+    pub(crate) fn film_llg_spec_unchecked(&self) -> Result<LlgSpec> {
         let mut spec = self.film_base()?;
         spec.max_memory = u64::MAX;
-        spec.validate()?;
         Ok(spec)
     }
 

@@ -53,7 +53,7 @@ pub fn build_device(cfg: &ValidConfig) -> Result<(Box<dyn Device>, DeviceInfo)> 
             Ok((Box::new(dev), info))
         }
         Backend::Kernel => {
-            let film = crate::kernel::file::FilmSpec::of(&cfg.film_llg_spec()?);
+            let film = crate::kernel::file::FilmSpec::of(&cfg.film_llg_spec_unchecked()?);
             let (path, file) = crate::kernel::resolve(&film, cfg.kernels.as_deref())?;
             let kernels = KernelsRef {
                 file: path.display().to_string(),

@@ -91,7 +91,6 @@ pub struct Protocol {
     /// Running counts; drivers may add the gaps and rejections they find themselves.
     pub status: Status,
     states: ContactStates,
-    done: bool,
     on_gap: OnGap,
     /// Test steps that will never be scored (lost readouts or inputs).
     test_lost: usize,
@@ -177,7 +176,6 @@ impl Protocol {
                 ..Default::default()
             },
             states: ContactStates::new(cfg.np),
-            done: false,
             on_gap: OnGap::Fail,
             test_lost: 0,
             lost_ranges: Vec::new(),
@@ -207,7 +205,7 @@ impl Protocol {
 
     /// Whether the schedule has finished.
     pub fn is_done(&self) -> bool {
-        self.done
+        self.status.done
     }
 
     /// The flow-control credit: a source may publish input steps below this. It keeps at
@@ -233,7 +231,6 @@ impl Protocol {
     }
 
     fn end(&mut self) {
-        self.done = true;
         self.status.done = true;
     }
 
@@ -300,8 +297,9 @@ impl Protocol {
             ));
             return Ok(Vec::new());
         }
-        crate::progress::notice(&format!("[reservoir_readout] gap: {what} skipped ({why})"));
-        self.status.last_rejection = format!("gap: {what} skipped ({why})");
+        let gap = format!("gap: {what} skipped ({why})");
+        crate::progress::notice(&format!("[reservoir_readout] {gap}"));
+        self.status.last_rejection = gap;
         self.record_lost(from, to);
         self.next_readout = to;
         self.pump()
@@ -494,7 +492,7 @@ impl Protocol {
     fn encode(&mut self, out: &mut Vec<Output>) -> Result<bool> {
         let mut progressed = false;
         let episodes = matches!(self.schedule, Schedule::Episodes { .. });
-        while !self.done && self.next_encode - self.next_readout < self.window {
+        while !self.status.done && self.next_encode - self.next_readout < self.window {
             let n = self.next_encode;
             if self.mode == Mode::Auto && n >= self.total_steps() {
                 break;

@@ -424,7 +424,7 @@ pub fn kernel_check(setup: &CheckSetup, o: &CheckOptions) -> Result<KernelCheck>
     let llg_cfg = setup.config(Backend::Llg).validated()?;
     // Every setting is checked before the first costly run.
     llg_cfg.check_task(crate::config::TaskKind::Mc)?;
-    let spec = llg_cfg.llg_spec()?;
+    let spec = llg_cfg.llg_spec_unchecked()?;
     if let Some(p) = &o.llg_cache {
         check_cache_path(p)?;
     }
@@ -455,7 +455,7 @@ pub fn kernel_check(setup: &CheckSetup, o: &CheckOptions) -> Result<KernelCheck>
     let mut kernel_cfg = setup.config(Backend::Kernel);
     kernel_cfg.kernels = Some(path.display().to_string());
     let kernel_cfg = kernel_cfg.validated()?;
-    let film = FilmSpec::of(&kernel_cfg.film_llg_spec()?);
+    let film = FilmSpec::of(&kernel_cfg.film_llg_spec_unchecked()?);
     let (_, file) = crate::kernel::resolve(&film, kernel_cfg.kernels.as_deref())?;
     // The relaxed film's m_x: the rest the errors are measured against, whatever the
     // kernels' operating point.
