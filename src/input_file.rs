@@ -41,27 +41,22 @@ pub fn read_bytes(path: &Path, what: &str, cap: u64) -> Result<Vec<u8>> {
         path: path.to_path_buf(),
         source,
     };
+    let regular = |meta: std::fs::Metadata| {
+        if meta.is_file() {
+            return Ok(meta);
+        }
+        let detail = format!("is {}: expected a regular file", kind_of(&meta));
+        Err(Error::format(&label, detail))
+    };
     // Checked before opening: opening a FIFO for reading would block until a writer comes.
-    let meta = std::fs::metadata(path).map_err(io)?;
-    if !meta.is_file() {
-        return Err(Error::format(
-            &label,
-            format!("is {}: expected a regular file", kind_of(&meta)),
-        ));
-    }
+    regular(std::fs::metadata(path).map_err(io)?)?;
     // O_NONBLOCK in case the path was swapped for a FIFO since; fstat checks it again.
     let file = std::fs::OpenOptions::new()
         .read(true)
         .custom_flags(libc::O_NONBLOCK)
         .open(path)
         .map_err(io)?;
-    let meta = file.metadata().map_err(io)?;
-    if !meta.is_file() {
-        return Err(Error::format(
-            &label,
-            format!("is {}: expected a regular file", kind_of(&meta)),
-        ));
-    }
+    let meta = regular(file.metadata().map_err(io)?)?;
     let too_large = |size: u64| {
         Error::format(
             &label,
@@ -83,7 +78,7 @@ pub fn read_bytes(path: &Path, what: &str, cap: u64) -> Result<Vec<u8>> {
 }
 
 /// 1-based line and column (in bytes) of byte offset `at` of `text`.
-pub fn line_column(text: &[u8], at: usize) -> (usize, usize) {
+pub(crate) fn line_column(text: &[u8], at: usize) -> (usize, usize) {
     let before = &text[..at.min(text.len())];
     let line = 1 + before.iter().filter(|&&b| b == b'\n').count();
     let column = 1 + before.iter().rev().take_while(|&&b| b != b'\n').count();
@@ -93,19 +88,16 @@ pub fn line_column(text: &[u8], at: usize) -> (usize, usize) {
 fn kind_of(meta: &std::fs::Metadata) -> &'static str {
     use std::os::unix::fs::FileTypeExt;
     let t = meta.file_type();
-    if t.is_dir() {
-        "a directory"
-    } else if t.is_fifo() {
-        "a FIFO"
-    } else if t.is_char_device() {
-        "a character device"
-    } else if t.is_block_device() {
-        "a block device"
-    } else if t.is_socket() {
-        "a socket"
-    } else {
-        "not a regular file"
-    }
+    [
+        (t.is_dir(), "a directory"),
+        (t.is_fifo(), "a FIFO"),
+        (t.is_char_device(), "a character device"),
+        (t.is_block_device(), "a block device"),
+        (t.is_socket(), "a socket"),
+    ]
+    .into_iter()
+    .find_map(|(is, kind)| is.then_some(kind))
+    .unwrap_or("not a regular file")
 }
 
 #[cfg(test)]

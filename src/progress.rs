@@ -24,6 +24,7 @@
 //! swrc::progress::set_observer(None);
 //! ```
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, RwLock};
 
 /// What a task is: who reports it (`"llg"`, `"calibrate"`), the unit of its count and
@@ -98,7 +99,7 @@ pub fn set_observer(observer: Option<Arc<dyn Observer>>) {
 /// A task of the installed observer; counts are kept here so callers can add to them.
 pub struct Handle {
     task: Option<Box<dyn Task>>,
-    done: std::sync::atomic::AtomicU64,
+    done: AtomicU64,
 }
 
 impl Handle {
@@ -112,60 +113,48 @@ impl Handle {
 
     /// Adds `n` finished items.
     pub fn inc(&self, n: u64) {
-        let done = self.done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
-        if let Some(t) = &self.task {
-            t.set_position(done);
-        }
+        let done = self.done.fetch_add(n, Ordering::Relaxed) + n;
+        self.task.iter().for_each(|t| t.set_position(done));
     }
 
     /// Sets the finished count.
     pub fn set_position(&self, done: u64) {
-        self.done.store(done, std::sync::atomic::Ordering::Relaxed);
-        if let Some(t) = &self.task {
-            t.set_position(done);
-        }
+        self.done.store(done, Ordering::Relaxed);
+        self.task.iter().for_each(|t| t.set_position(done));
     }
 
     /// The planned total changed.
     pub fn set_total(&self, total: u64) {
-        if let Some(t) = &self.task {
-            t.set_total(total);
-        }
+        self.task.iter().for_each(|t| t.set_total(total));
     }
 
     /// Passes a line to the observer.
     pub fn note(&self, line: &str) {
-        if let Some(t) = &self.task {
-            t.note(line);
-        }
+        self.task.iter().for_each(|t| t.note(line));
     }
 }
 
 impl Drop for Handle {
     fn drop(&mut self) {
-        if let Some(t) = &self.task {
-            t.finish();
-        }
+        self.task.iter().for_each(|t| t.finish());
     }
+}
+
+fn observer() -> Option<Arc<dyn Observer>> {
+    OBSERVER.read().ok().and_then(|o| o.clone())
 }
 
 /// Passes a notice to the installed observer (nothing without one: the library does not
 /// print).
 pub fn notice(line: &str) {
-    if let Some(o) = OBSERVER.read().ok().and_then(|o| o.clone()) {
-        o.notice(line);
-    }
+    observer().iter().for_each(|o| o.notice(line));
 }
 
 /// Starts a task on the installed observer (a hidden handle without one).
 pub fn start(spec: TaskSpec) -> Handle {
-    let observer = OBSERVER.read().ok().and_then(|o| o.clone());
-    match observer {
-        Some(o) => Handle {
-            task: Some(o.start(&spec)),
-            done: Default::default(),
-        },
-        None => Handle::hidden(),
+    Handle {
+        task: observer().map(|o| o.start(&spec)),
+        done: Default::default(),
     }
 }
 

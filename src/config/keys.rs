@@ -23,7 +23,7 @@ pub enum KeyValue {
 }
 
 /// The type of a config field: parsed from text, shown as a [`KeyValue`].
-pub trait KeyType: Sized {
+pub(crate) trait KeyType: Sized {
     /// Parses `text` given for `key`.
     ///
     /// # Errors
@@ -331,22 +331,17 @@ mod tests {
     #[test]
     fn bad_values_and_unknown_keys_name_themselves() {
         let mut c = RunConfig::default();
-        let e = |r: Result<()>| r.unwrap_err().to_string();
-        let np = e(c.set_key("np", "-3"));
-        assert!(
-            np.contains("np = -3") && np.contains("whole number"),
-            "{np}"
-        );
-        let b = e(c.set_key("backend", "spice"));
-        assert!(b.contains("one of response, llg, kernel"), "{b}");
-        let t = e(c.set_key("theta", "fast"));
-        assert!(t.contains("theta = fast") && t.contains("a number"), "{t}");
-        let k = e(c.set_key("thetta", "1"));
-        assert!(
-            k.contains("thetta") && k.contains("did you mean theta?"),
-            "{k}"
-        );
-        assert!(!e(c.set_key("zzzzzzzz", "1")).contains("did you mean"));
+        for (key, text, needles) in [
+            ("np", "-3", &["np = -3", "whole number"][..]),
+            ("backend", "spice", &["one of response, llg, kernel"]),
+            ("theta", "fast", &["theta = fast", "a number"]),
+            ("thetta", "1", &["thetta", "did you mean theta?"]),
+        ] {
+            let e = c.set_key(key, text).unwrap_err().to_string();
+            assert!(needles.iter().all(|n| e.contains(n)), "{e}");
+        }
+        let e = c.set_key("zzzzzzzz", "1").unwrap_err().to_string();
+        assert!(!e.contains("did you mean"), "{e}");
         assert_eq!(c, RunConfig::default());
     }
 

@@ -261,8 +261,7 @@ impl RunConfig {
     /// Any invalid field ([`LlgSpec::validate`]).
     pub fn llg_spec(&self) -> Result<LlgSpec> {
         let spec = self.llg_spec_unchecked()?;
-        spec.validate()?;
-        Ok(spec)
+        spec.validate().map(|()| spec)
     }
 
     /// The llg spec of the film a kernel file must match (theta, integrator and the
@@ -272,8 +271,7 @@ impl RunConfig {
     /// Any invalid film field.
     pub fn film_llg_spec(&self) -> Result<LlgSpec> {
         let spec = self.film_llg_spec_unchecked()?;
-        spec.validate()?;
-        Ok(spec)
+        spec.validate().map(|()| spec)
     }
 
     /// The film's llg spec of a config already validated ([`ValidConfig`]).
@@ -350,8 +348,7 @@ impl RunConfig {
     /// Any invalid field.
     pub fn response_spec(&self) -> Result<ResponseSpec> {
         let spec = self.response_spec_unchecked()?;
-        spec.validate()?;
-        Ok(spec)
+        spec.validate().map(|()| spec)
     }
 
     /// The response spec, for a constructor that validates it ([`ResponseDevice::new`](crate::response::device::ResponseDevice::new)).
@@ -445,15 +442,10 @@ impl RunConfig {
     /// [`Error::InvalidParameter`] for the first bad field.
     pub fn validate(&self) -> Result<()> {
         ContactRing::new(self.np, self.r0, self.contact_radius)?;
-        if self.nv == 0 || self.nv > 256 {
-            return Err(Error::invalid("nv", self.nv, "1 <= nv <= 256"));
-        }
-        if self.train < 10 {
-            return Err(Error::invalid("train", self.train, "at least 10 steps"));
-        }
-        if self.test < 10 {
-            return Err(Error::invalid("test", self.test, "at least 10 steps"));
-        }
+        let (nv, train, test, rcond) = (self.nv, self.train, self.test, self.rcond);
+        ensure((1..=256).contains(&nv), "nv", nv, "1 <= nv <= 256")?;
+        ensure(train >= 10, "train", train, "at least 10 steps")?;
+        ensure(test >= 10, "test", test, "at least 10 steps")?;
         let rows = self.schedule_steps()?;
         // Feature matrix and IPC targets are held in memory: keep each under ~1.6 GB.
         let n_features = self.readout.count(self.np, self.nv) as f64;
@@ -464,9 +456,7 @@ impl RunConfig {
                 "at most 2e8 feature values (about 1.6 GB)",
             ));
         }
-        if !(self.rcond > 0.0 && self.rcond < 1.0) {
-            return Err(Error::invalid("rcond", self.rcond, "0 < rcond < 1"));
-        }
+        ensure(rcond > 0.0 && rcond < 1.0, "rcond", rcond, "0 < rcond < 1")?;
         match self.backend {
             Backend::Llg => {
                 self.llg_spec()?;
@@ -476,14 +466,11 @@ impl RunConfig {
                 self.film_llg_spec()?;
             }
             Backend::Response => {
-                if let Some(v) = self.speed
-                    && !(v.is_finite() && v > 0.0)
-                {
-                    return Err(Error::invalid("speed", v, "a finite speed > 0 m/s"));
+                if let Some(v) = self.speed {
+                    ensure(positive(v), "speed", v, "a finite speed > 0 m/s")?;
                 }
-                if !(self.width.is_finite() && self.width > 0.0) {
-                    return Err(Error::invalid("width", self.width, "a finite width > 0 s"));
-                }
+                let width = self.width;
+                ensure(positive(width), "width", width, "a finite width > 0 s")?;
                 // Ring, theta, material, kernel, cut-off.
                 self.response_spec()?;
             }
@@ -515,63 +502,54 @@ impl RunConfig {
 
     /// The keys `task` reads and their relation to the schedule.
     fn check_task_keys(&self, task: TaskKind) -> Result<()> {
-        if matches!(task, TaskKind::Mc | TaskKind::Ipc)
-            && (self.mc_max_delay == 0 || self.mc_max_delay >= self.train)
-        {
-            return Err(Error::invalid(
-                "mc_max_delay",
-                self.mc_max_delay,
-                "1 <= mc_max_delay < train",
-            ));
+        if matches!(task, TaskKind::Mc | TaskKind::Ipc) {
+            let (d, train) = (self.mc_max_delay, self.train);
+            let allowed = "1 <= mc_max_delay < train";
+            ensure(d > 0 && d < train, "mc_max_delay", d, allowed)?;
         }
         if task == TaskKind::Ipc {
-            if self.ipc_delays < 2 || self.ipc_delays > 200 {
-                return Err(Error::invalid(
-                    "ipc_delays",
-                    self.ipc_delays,
-                    "2 <= ipc_delays <= 200",
-                ));
-            }
-            let k = self.ipc_delays as f64;
+            let (d, p) = (self.ipc_delays, self.ipc_p);
+            let allowed = "2 <= ipc_delays <= 200";
+            ensure((2..=200).contains(&d), "ipc_delays", d, allowed)?;
+            let k = d as f64;
             if (k + k * (k - 1.0) / 2.0 + 101.0) * self.train as f64 > MAX_CELLS {
                 return Err(Error::invalid(
                     "ipc_delays",
-                    self.ipc_delays,
+                    d,
                     &format!(
                         "a window whose IPC targets x train = {} steps stay under 2e8 values",
                         self.train
                     ),
                 ));
             }
-            if !(self.ipc_p > 0.0 && self.ipc_p < 1.0) {
-                return Err(Error::invalid("ipc_p", self.ipc_p, "0 < ipc_p < 1"));
-            }
+            ensure(p > 0.0 && p < 1.0, "ipc_p", p, "0 < ipc_p < 1")?;
         }
         if task == TaskKind::Lorenz {
-            if self.lorenz_trajectories == 0 || self.lorenz_trajectories > 100 {
-                return Err(Error::invalid(
-                    "lorenz_trajectories",
-                    self.lorenz_trajectories,
-                    "1 <= lorenz_trajectories <= 100",
-                ));
-            }
-            if !(self.lorenz_ridge.is_finite() && self.lorenz_ridge >= 0.0) {
-                return Err(Error::invalid(
-                    "lorenz_ridge",
-                    self.lorenz_ridge,
-                    "a finite value >= 0",
-                ));
-            }
-            if !(self.lorenz_threshold.is_finite() && self.lorenz_threshold > 0.0) {
-                return Err(Error::invalid(
-                    "lorenz_threshold",
-                    self.lorenz_threshold,
-                    "a finite value > 0",
-                ));
-            }
+            let n = self.lorenz_trajectories;
+            let allowed = "1 <= lorenz_trajectories <= 100";
+            ensure((1..=100).contains(&n), "lorenz_trajectories", n, allowed)?;
+            let (ridge, threshold) = (self.lorenz_ridge, self.lorenz_threshold);
+            let ok = ridge.is_finite() && ridge >= 0.0;
+            ensure(ok, "lorenz_ridge", ridge, "a finite value >= 0")?;
+            let ok = positive(threshold);
+            ensure(ok, "lorenz_threshold", threshold, "a finite value > 0")?;
         }
         Ok(())
     }
+}
+
+/// `Ok` when `ok`, else [`Error::InvalidParameter`] for `field` = `value`.
+fn ensure(ok: bool, field: &str, value: impl std::fmt::Display, allowed: &str) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::invalid(field, value, allowed))
+    }
+}
+
+/// A finite value > 0.
+fn positive(x: f64) -> bool {
+    x.is_finite() && x > 0.0
 }
 
 /// Most values of the feature matrix (and of the IPC targets) one run holds.

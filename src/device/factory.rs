@@ -23,7 +23,7 @@ pub struct KernelsRef {
 }
 
 /// What a run reports about the device it built.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct DeviceInfo {
     /// Kernel history kept, in slots.
     pub history_slots: usize,
@@ -44,13 +44,7 @@ pub fn build_device(cfg: &ValidConfig) -> Result<(Box<dyn Device>, DeviceInfo)> 
     match cfg.backend {
         Backend::Llg => {
             let dev = LlgDevice::new(cfg.llg_spec_unchecked()?)?;
-            let info = DeviceInfo {
-                history_slots: 0,
-                tail_rel_l1: 0.0,
-                capped: false,
-                kernels: None,
-            };
-            Ok((Box::new(dev), info))
+            Ok((Box::new(dev), DeviceInfo::default()))
         }
         Backend::Kernel => {
             let film = crate::kernel::file::FilmSpec::of(&cfg.film_llg_spec_unchecked()?);

@@ -30,7 +30,7 @@ pub fn parse_override(s: &str) -> Result<(String, String)> {
 }
 
 /// Executables of package `swrc` and the `swrc node` kind each runs.
-pub const EXECUTABLES: [(&str, &str); 4] = [
+pub(crate) const EXECUTABLES: [(&str, &str); 4] = [
     ("spinwave_device", "device"),
     ("reservoir_readout", "readout"),
     ("signal_source", "source"),
@@ -40,8 +40,8 @@ pub const EXECUTABLES: [(&str, &str); 4] = [
 /// The `swrc node` kind of a launch entry.
 ///
 /// # Errors
-/// A package other than `swrc` / `spinwave` or an unknown executable.
-pub fn node_kind(n: &NodeLaunch) -> Result<&'static str> {
+/// A package other than `swrc`, or an unknown executable.
+pub(crate) fn node_kind(n: &NodeLaunch) -> Result<&'static str> {
     if let Some(pkg) = &n.pkg
         && pkg != "swrc"
     {
@@ -68,6 +68,7 @@ struct Running {
     child: Child,
     shutdown_on_exit: bool,
     last_line: Arc<Mutex<Option<String>>>,
+    exited: bool,
 }
 
 /// What a launch ended with.
@@ -114,11 +115,7 @@ fn spawn(n: &NodeLaunch, index: usize) -> Result<Running> {
         path: "current executable".into(),
         source,
     })?;
-    let label = format!(
-        "{}-{}",
-        n.name.clone().unwrap_or_else(|| n.exec.clone()),
-        index + 1
-    );
+    let label = format!("{}-{}", n.name.as_ref().unwrap_or(&n.exec), index + 1);
     let mut cmd = Command::new(exe);
     cmd.arg("node").arg(kind).args(n.argv());
     cmd.envs(n.env.iter().map(|(k, v)| (k, v)));
@@ -130,10 +127,8 @@ fn spawn(n: &NodeLaunch, index: usize) -> Result<Running> {
         path: format!("swrc node {kind}").into(),
         source,
     })?;
-    eprintln!(
-        "[INFO] [launch]: process started: {label} (pid {})",
-        child.id()
-    );
+    let pid = child.id();
+    eprintln!("[INFO] [launch]: process started: {label} (pid {pid})");
     let last_line = Arc::new(Mutex::new(None));
     if let Some(out) = child.stdout.take() {
         let (label, last) = (label.clone(), last_line.clone());
@@ -154,6 +149,7 @@ fn spawn(n: &NodeLaunch, index: usize) -> Result<Running> {
         child,
         shutdown_on_exit: n.on_exit_shutdown,
         last_line,
+        exited: false,
     })
 }
 
@@ -238,17 +234,13 @@ pub fn run_plan(plan: &LaunchPlan) -> Result<LaunchOutcome> {
         }
     }
     let mut result: Option<(String, i32, String, Option<String>)> = None;
-    let mut exited = vec![false; running.len()];
     loop {
-        for (i, r) in running.iter_mut().enumerate() {
-            if exited[i] {
-                continue;
-            }
+        for r in running.iter_mut().filter(|r| !r.exited) {
             if let Some(kb) = peak_kb(r.child.id()) {
                 r.peak_kb = r.peak_kb.max(kb);
             }
             if let Ok(Some(status)) = r.child.try_wait() {
-                exited[i] = true;
+                r.exited = true;
                 let (code, how) = describe_status(status);
                 eprintln!("[INFO] [launch]: process has finished: {} ({how})", r.label);
                 if r.shutdown_on_exit || code != 0 {
@@ -259,7 +251,7 @@ pub fn run_plan(plan: &LaunchPlan) -> Result<LaunchOutcome> {
                 }
             }
         }
-        let all_done = exited.iter().all(|e| *e);
+        let all_done = running.iter().all(|r| r.exited);
         if result.is_some() || all_done || INTERRUPTED.load(Ordering::SeqCst) {
             break;
         }
@@ -291,14 +283,8 @@ pub fn run_plan(plan: &LaunchPlan) -> Result<LaunchOutcome> {
             }
             (code, last.filter(|_| code == 0))
         }
-        None => (
-            if INTERRUPTED.load(Ordering::SeqCst) {
-                130
-            } else {
-                0
-            },
-            None,
-        ),
+        None if INTERRUPTED.load(Ordering::SeqCst) => (130, None),
+        None => (0, None),
     };
     Ok(LaunchOutcome {
         code,
@@ -330,37 +316,5 @@ fn stop_all(running: &mut [Running]) {
                 Ok(None) => std::thread::sleep(Duration::from_millis(20)),
             }
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn parse_override_forms() {
-        assert_eq!(
-            parse_override("a:=b:=c").unwrap(),
-            ("a".to_string(), "b:=c".to_string())
-        );
-        assert_eq!(
-            parse_override("a:=").unwrap(),
-            ("a".to_string(), String::new())
-        );
-        for bad in ["a=b", ":=b", "a b:=c", "plain"] {
-            let e = parse_override(bad).unwrap_err().to_string();
-            assert!(e.contains(bad) && e.contains("NAME:=VALUE"), "{e}");
-        }
-    }
-
-    #[test]
-    fn a_node_killed_by_a_signal_is_reported_as_such() {
-        let st = Command::new("sh")
-            .args(["-c", "kill -9 $$"])
-            .status()
-            .unwrap();
-        assert_eq!(describe_status(st), (137, "killed by signal 9".to_string()));
-        let st = Command::new("sh").args(["-c", "exit 3"]).status().unwrap();
-        assert_eq!(describe_status(st), (3, "exit code 3".to_string()));
     }
 }

@@ -186,11 +186,9 @@ pub(crate) fn expand(
             detail,
         }
     })?;
-    let mut out = String::new();
-    for p in &parts {
-        out.push_str(&eval_part(cx, anon, p)?);
-    }
-    Ok(out)
+    let text: std::result::Result<String, _> =
+        parts.iter().map(|p| eval_part(cx, anon, p)).collect();
+    Ok(text?)
 }
 
 fn eval_part(
@@ -202,14 +200,11 @@ fn eval_part(
         Part::Text(t) => return Ok(t.clone()),
         Part::Sub(name, args) => (name, args),
     };
-    let mut vals = Vec::new();
-    for a in args {
-        let mut v = String::new();
-        for q in a {
-            v.push_str(&eval_part(cx, anon, q)?);
-        }
-        vals.push(v);
-    }
+    // Each argument is a template of its own: its parts evaluated and joined.
+    let vals = args
+        .iter()
+        .map(|a| a.iter().map(|q| eval_part(cx, anon, q)).collect())
+        .collect::<std::result::Result<Vec<String>, _>>()?;
     let shown = format!(
         "$({name}{})",
         vals.iter().map(|v| format!(" {v}")).collect::<String>()

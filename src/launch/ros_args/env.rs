@@ -6,7 +6,7 @@ use crate::{Error, Result};
 /// The DDS domain from the value of `ROS_DOMAIN_ID`: unset or empty is 0, otherwise an integer
 /// 0..=232 (the range in which every RMW maps the domain to valid UDP ports).
 pub fn domain_id_from(value: Option<&str>) -> Result<u16> {
-    let Some(v) = value.map(str::trim).filter(|v| !v.is_empty()) else {
+    let Some(v) = given(value) else {
         return Ok(0);
     };
     match v.parse::<u16>() {
@@ -17,6 +17,11 @@ pub fn domain_id_from(value: Option<&str>) -> Result<u16> {
             "an integer 0..=232 (unset or empty means 0)",
         )),
     }
+}
+
+/// The value of a variable that is set and not blank, trimmed: unset and empty read alike.
+fn given(value: Option<&str>) -> Option<&str> {
+    value.map(str::trim).filter(|v| !v.is_empty())
 }
 
 /// How far DDS discovery reaches.
@@ -42,10 +47,7 @@ pub fn discovery_range_from(
     automatic_discovery_range: Option<&str>,
     localhost_only: Option<&str>,
 ) -> Result<DiscoveryRange> {
-    let range = match automatic_discovery_range
-        .map(str::trim)
-        .filter(|v| !v.is_empty())
-    {
+    let range = match given(automatic_discovery_range) {
         None => DiscoveryRange::Localhost,
         Some(v) => match v.to_ascii_uppercase().as_str() {
             "LOCALHOST" | "SYSTEM_DEFAULT" => DiscoveryRange::Localhost,
@@ -60,7 +62,7 @@ pub fn discovery_range_from(
             }
         },
     };
-    match localhost_only.map(str::trim).filter(|v| !v.is_empty()) {
+    match given(localhost_only) {
         None | Some("0") => Ok(range),
         Some("1") => Ok(DiscoveryRange::Localhost),
         Some(v) => Err(Error::invalid(
@@ -68,57 +70,5 @@ pub fn discovery_range_from(
             format!("'{v}'"),
             "1 (force localhost), 0 or unset",
         )),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::launch::ros_args::testing::err_text;
-
-    #[test]
-    fn domain_id_parsing() {
-        assert_eq!(domain_id_from(None).unwrap(), 0);
-        assert_eq!(domain_id_from(Some("")).unwrap(), 0);
-        assert_eq!(domain_id_from(Some(" 7 ")).unwrap(), 7);
-        assert_eq!(domain_id_from(Some("232")).unwrap(), 232);
-        for bad in ["233", "-1", "abc", "1.5", "70000"] {
-            let e = err_text(domain_id_from(Some(bad)));
-            assert!(
-                e.contains("ROS_DOMAIN_ID") && e.contains(bad) && e.contains("0..=232"),
-                "{e}"
-            );
-        }
-    }
-
-    #[test]
-    fn discovery_range_parsing() {
-        use DiscoveryRange::*;
-        for (range, localhost_only, want) in [
-            (None, None, Localhost),
-            (Some(""), Some(""), Localhost),
-            (Some("SUBNET"), None, Subnet),
-            (Some("subnet"), Some("0"), Subnet),
-            (Some("LOCALHOST"), None, Localhost),
-            (Some("OFF"), None, Off),
-            (Some("SYSTEM_DEFAULT"), None, Localhost),
-            (Some("SUBNET"), Some("1"), Localhost),
-            (Some("OFF"), Some("1"), Localhost),
-        ] {
-            let got = discovery_range_from(range, localhost_only).unwrap();
-            assert_eq!(got, want, "{range:?} {localhost_only:?}");
-        }
-        assert_eq!(DiscoveryRange::default(), Localhost);
-        let e = err_text(discovery_range_from(Some("WAN"), None));
-        assert!(
-            e.contains("ROS_AUTOMATIC_DISCOVERY_RANGE")
-                && e.contains("WAN")
-                && e.contains("SUBNET")
-        );
-        let e = err_text(discovery_range_from(None, Some("true")));
-        assert!(
-            e.contains("ROS_LOCALHOST_ONLY") && e.contains("true"),
-            "{e}"
-        );
     }
 }

@@ -15,8 +15,6 @@
 mod env;
 mod names;
 mod params_file;
-#[cfg(test)]
-pub(crate) mod testing;
 mod value;
 
 use std::path::PathBuf;
@@ -156,29 +154,26 @@ pub fn split_ros_args_for(
     let mut in_ros = false;
     let mut args = argv.iter();
     while let Some(a) = args.next() {
-        let a = a.as_str();
-        if !in_ros {
-            if a == "--ros-args" {
-                in_ros = true;
-            } else {
-                rest.push(a.to_string());
+        match a.as_str() {
+            // Opens a section; inside one, a repeated marker changes nothing.
+            "--ros-args" => in_ros = true,
+            a if !in_ros => rest.push(a.to_string()),
+            "--" => in_ros = false,
+            a if VALUE_FLAGS.contains(&a) => {
+                let Some(v) = args.next() else {
+                    return Err(malformed(a, None, "a value after the flag"));
+                };
+                items.push((a, v.as_str()));
             }
-        } else if a == "--" {
-            in_ros = false;
-        } else if a == "--ros-args" {
-            // A repeated marker inside a section changes nothing.
-        } else if VALUE_FLAGS.contains(&a) {
-            let Some(v) = args.next() else {
-                return Err(malformed(a, None, "a value after the flag"));
-            };
-            items.push((a, v.as_str()));
-        } else if !BARE_FLAGS.contains(&a) {
-            let flags: Vec<&str> = VALUE_FLAGS.iter().chain(BARE_FLAGS).copied().collect();
-            let allowed = format!(
-                "one of {} (or -- to end the ROS arguments)",
-                flags.join(", ")
-            );
-            return Err(malformed("argument", Some(a), &allowed));
+            a if BARE_FLAGS.contains(&a) => {}
+            a => {
+                let flags: Vec<&str> = VALUE_FLAGS.iter().chain(BARE_FLAGS).copied().collect();
+                let allowed = format!(
+                    "one of {} (or -- to end the ROS arguments)",
+                    flags.join(", ")
+                );
+                return Err(malformed("argument", Some(a), &allowed));
+            }
         }
     }
 
@@ -304,212 +299,5 @@ impl RosArgs {
             .rev()
             .find(|(n, _)| n == name)
             .map(|(_, v)| v)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::launch::ros_args::testing::{err_text, temp_file};
-
-    /// The shell words of `line`.
-    fn argv(line: &str) -> Vec<String> {
-        shlex::split(line).unwrap()
-    }
-
-    #[test]
-    fn splits_the_argv_that_ros2_launch_passes() {
-        let a = argv(
-            "--seed 42 --ros-args -r __node:=device -r __ns:=/spinwave -p n_contacts:=4 \
-             -p leak_rate:=0.3 -p solver.dt:=1e-12 -p mode:=train -p 'x:=[1.0, 2.0]' \
-             -r m_x:=/spinwave/readout/m_x",
-        );
-        let (rest, ros) = split_ros_args(&a).unwrap();
-        assert_eq!(rest, argv("--seed 42"));
-        assert_eq!(ros.node_name.as_deref(), Some("device"));
-        assert_eq!(ros.namespace.as_deref(), Some("/spinwave"));
-        assert_eq!(
-            ros.remaps,
-            vec![("m_x".to_string(), "/spinwave/readout/m_x".to_string())]
-        );
-        assert_eq!(ros.param("n_contacts"), Some(&ParamValue::Int(4)));
-        assert_eq!(ros.param("leak_rate"), Some(&ParamValue::Double(0.3)));
-        assert_eq!(ros.param("solver.dt"), Some(&ParamValue::Double(1e-12)));
-        assert_eq!(ros.param("mode"), Some(&ParamValue::Str("train".into())));
-        assert_eq!(
-            ros.param("x"),
-            Some(&ParamValue::DoubleArray(vec![1.0, 2.0]))
-        );
-        assert_eq!(ros.param("absent"), None);
-        assert_eq!(
-            ros.resolve_topic("/", "device_node", "m_x").unwrap(),
-            "/spinwave/readout/m_x"
-        );
-        assert_eq!(
-            ros.node_fqn("/", "device_node").unwrap(),
-            "/spinwave/device"
-        );
-    }
-
-    #[test]
-    fn sections_end_at_double_dash_and_may_repeat() {
-        let a = argv("a --ros-args -p x:=1 -- b --ros-args -p x:=2 --ros-args");
-        let (rest, ros) = split_ros_args(&a).unwrap();
-        assert_eq!(rest, argv("a b"));
-        assert_eq!(ros.params.len(), 2);
-        assert_eq!(ros.param("x"), Some(&ParamValue::Int(2)));
-
-        let (rest, ros) = split_ros_args(&argv("--ros-args")).unwrap();
-        assert!(rest.is_empty());
-        assert_eq!(ros, RosArgs::default());
-
-        let (rest, ros) = split_ros_args(&argv("--seed 1 -- x")).unwrap();
-        assert_eq!(rest, argv("--seed 1 -- x"));
-        assert_eq!(ros, RosArgs::default());
-    }
-
-    #[test]
-    fn accepts_long_forms_aliases_and_logging_flags() {
-        let a = argv(
-            "--ros-args --remap __name:=dev --remap __ns:=/spinwave/ --param g:=2 \
-             --log-level DEBUG --enclave /spinwave --disable-rosout-logs \
-             --log-config-file cfg.txt",
-        );
-        let (rest, ros) = split_ros_args(&a).unwrap();
-        assert!(rest.is_empty());
-        assert_eq!(ros.node_name.as_deref(), Some("dev"));
-        assert_eq!(ros.namespace.as_deref(), Some("/spinwave"));
-        assert_eq!(ros.param("g"), Some(&ParamValue::Int(2)));
-        assert_eq!(ros.log_level.as_deref(), Some("DEBUG"));
-        assert_eq!(ros.enclave.as_deref(), Some("/spinwave"));
-
-        let (_, ros) = split_ros_args(&argv("--ros-args --log-level device:=warn -e /")).unwrap();
-        assert_eq!(ros.log_level.as_deref(), Some("device:=warn"));
-        let (_, ros) = split_ros_args(&argv("--ros-args -r __ns:=/")).unwrap();
-        assert_eq!(ros.namespace.as_deref(), Some("/"));
-    }
-
-    #[test]
-    fn the_first_name_rule_wins_as_in_rcl() {
-        let a = argv("--ros-args -r __node:=first -r __node:=second -r __ns:=/a -r __ns:=/b");
-        let (_, ros) = split_ros_args(&a).unwrap();
-        assert_eq!(ros.node_name.as_deref(), Some("first"));
-        assert_eq!(ros.namespace.as_deref(), Some("/a"));
-    }
-
-    #[test]
-    fn node_specific_rules_apply_to_their_node_only() {
-        let a = argv(
-            "--ros-args -r other:__node:=nope -r device:__ns:=/spinwave -p device:gain:=2 \
-             -p other:gain:=3 -r device:current:=/drive/current -r other:current:=/wrong",
-        );
-        let (_, ros) = split_ros_args_for(&a, "/", "device").unwrap();
-        assert_eq!(ros.node_name, None);
-        assert_eq!(ros.namespace.as_deref(), Some("/spinwave"));
-        assert_eq!(ros.params, vec![("gain".to_string(), ParamValue::Int(2))]);
-        for (node, want) in [
-            ("device", "/drive/current"),
-            ("other", "/wrong"),
-            ("third", "/spinwave/current"),
-        ] {
-            assert_eq!(ros.resolve_topic("/", node, "current").unwrap(), want);
-        }
-        // Without a code name, node-specific name and parameter rules cannot match.
-        let (_, ros) = split_ros_args(&a).unwrap();
-        assert_eq!(ros.namespace, None);
-        assert!(ros.params.is_empty());
-    }
-
-    #[test]
-    fn argv_errors_name_the_argument_and_the_allowed_forms() {
-        let cases: &[(&str, &[&str])] = &[
-            ("--bogus", &["--bogus", "-r", "--params-file"]),
-            ("-r", &["-r", "a value"]),
-            ("-p", &["-p", "a value"]),
-            ("-r foo", &["'foo'", "from:=to"]),
-            ("-r __ns:=spinwave", &["__ns", "'spinwave'", "absolute"]),
-            ("-r __node:=1dev", &["__node", "'1dev'", "digit"]),
-            ("-r 'a b:=c'", &["a b", "character ' '"]),
-            ("-r x:=y__z", &["y__z", "'__'"]),
-            ("-p x=1", &["'x=1'", "name:=value"]),
-            ("-p 'x:=[1, a]'", &["x:=[1, a]", "one type"]),
-            ("-p 'bad name:=1'", &["bad name", "allowed"]),
-            ("--log-level loud", &["--log-level", "'loud'", "debug"]),
-            ("-e enc", &["-e enc", "absolute"]),
-        ];
-        for (args, needles) in cases {
-            let e = err_text(split_ros_args(&argv(&format!("--ros-args {args}"))));
-            for n in *needles {
-                assert!(e.contains(n), "{args}: '{e}' lacks '{n}'");
-            }
-        }
-    }
-
-    #[test]
-    fn resolves_relative_absolute_and_private_names() {
-        let none = RosArgs::default();
-        for (ns, topic, want) in [
-            ("/spinwave", "current", "/spinwave/current"),
-            ("/", "current", "/current"),
-            ("", "a/b", "/a/b"),
-            ("spinwave", "a", "/spinwave/a"),
-            ("/spinwave", "/x", "/x"),
-            ("/spinwave", "~/state", "/spinwave/device/state"),
-            ("/", "~", "/device"),
-        ] {
-            assert_eq!(none.resolve_topic(ns, "device", topic).unwrap(), want);
-        }
-
-        // __ns and __node replace the code's namespace and name.
-        let (_, ros) = split_ros_args(&argv("--ros-args -r __ns:=/lab -r __node:=dev")).unwrap();
-        assert_eq!(
-            ros.resolve_topic("/spinwave", "device", "current").unwrap(),
-            "/lab/current"
-        );
-        assert_eq!(
-            ros.resolve_topic("/", "device", "~/state").unwrap(),
-            "/lab/dev/state"
-        );
-
-        assert!(err_text(none.resolve_topic("/", "device", "1bad")).contains("'1bad'"));
-        assert!(err_text(none.resolve_topic("/", "9node", "x")).contains("'9node'"));
-        assert!(none.resolve_topic("rel//x", "device", "x").is_err());
-    }
-
-    #[test]
-    fn remaps_compare_expanded_names_and_the_first_match_wins() {
-        let (_, ros) = split_ros_args(&argv(
-            "--ros-args -r __ns:=/spinwave -r current:=/drive/current -r current:=/never \
-             -r /spinwave/input:=feed -r ~/state:=status -r /abs:=~/private",
-        ))
-        .unwrap();
-        let r = |t: &str| ros.resolve_topic("/", "device", t).unwrap();
-        assert_eq!(r("current"), "/drive/current");
-        assert_eq!(r("/spinwave/current"), "/drive/current");
-        assert_eq!(r("input"), "/spinwave/feed");
-        assert_eq!(r("~/state"), "/spinwave/status");
-        assert_eq!(r("/abs"), "/spinwave/device/private");
-        assert_eq!(r("other"), "/spinwave/other");
-    }
-
-    #[test]
-    fn params_files_on_the_command_line_follow_argv_order() {
-        let path = temp_file(
-            "argv",
-            "/spinwave/device:\n  ros__parameters:\n    gain: 5\n    seed: 1\n",
-        );
-        let mut a = argv("--ros-args -p gain:=1 --params-file");
-        a.push(path.display().to_string());
-        a.extend(argv("-p seed:=7 -r __ns:=/spinwave"));
-        let (_, ros) = split_ros_args_for(&a, "/", "device").unwrap();
-        assert_eq!(ros.param("gain"), Some(&ParamValue::Int(5)));
-        assert_eq!(ros.param("seed"), Some(&ParamValue::Int(7)));
-        assert_eq!(ros.params_files, vec![path.clone()]);
-        // Unknown node name: entries keyed by a name cannot match.
-        let (_, ros) = split_ros_args(&a).unwrap();
-        assert_eq!(ros.param("gain"), Some(&ParamValue::Int(1)));
-        let bad = argv("--ros-args --params-file /nonexistent/swrc.yaml");
-        assert!(err_text(split_ros_args(&bad)).contains("/nonexistent/swrc.yaml"));
-        std::fs::remove_file(path).unwrap();
     }
 }

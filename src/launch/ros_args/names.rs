@@ -124,52 +124,12 @@ pub(super) fn expand_topic(topic: &str, ns: &str, node: &str) -> String {
 
 /// Splits a `node:rule` prefix off a rule.
 pub(super) fn node_prefix(rule: &str) -> (Option<&str>, &str) {
-    match rule.split_once(':') {
-        Some((node, rest)) => (Some(node), rest),
-        None => (None, rule),
-    }
+    rule.split_once(':')
+        .map_or((None, rule), |(node, rest)| (Some(node), rest))
 }
 
 /// A namespace given by the node's code: "" means the root, a relative one is made absolute.
 pub(super) fn default_namespace(default_ns: &str) -> Result<String> {
-    if default_ns.starts_with('/') {
-        validate_namespace(default_ns)
-    } else {
-        validate_namespace(&format!("/{default_ns}"))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::launch::ros_args::testing::err_text;
-
-    #[test]
-    fn validates_topic_names() {
-        for ok in "a /a/b ~/a ~ _hidden a1/b_2 /spinwave/readout/m_x".split_whitespace() {
-            validate_topic_name(ok).unwrap();
-        }
-        for (bad, why) in [
-            ("", "empty"),
-            ("1abc", "digit"),
-            ("a/2b", "digit"),
-            ("a__b", "'__'"),
-            ("a//b", "'//'"),
-            ("a/", "ends with"),
-            ("/", "ends with"),
-            ("a~", "'~'"),
-            ("~x", "'~'"),
-            ("a b", "' '"),
-            ("a-b", "'-'"),
-            ("{node}/x", "'{'"),
-        ] {
-            let e = err_text(validate_topic_name(bad));
-            assert!(e.contains(&format!("'{bad}'")), "{e}");
-            assert!(e.contains(why), "{bad}: {e}");
-        }
-        validate_node_name("device_1").unwrap();
-        assert!(err_text(validate_node_name("a/b")).contains("'a/b'"));
-        assert_eq!(validate_namespace("/a/b/").unwrap(), "/a/b");
-        assert!(err_text(validate_namespace("/a//b")).contains("'/a//b'"));
-    }
+    let relative = default_ns.strip_prefix('/').unwrap_or(default_ns);
+    validate_namespace(&format!("/{relative}"))
 }

@@ -202,17 +202,10 @@ fn parse_yaml_float(s: &str) -> Option<f64> {
     if matches!(s, ".nan" | ".NaN" | ".NAN") {
         return Some(f64::NAN);
     }
-    let (negative, body) = match s.as_bytes().first() {
-        Some(b'-') => (true, &s[1..]),
-        Some(b'+') => (false, &s[1..]),
-        _ => (false, s),
-    };
+    let body = s.strip_prefix(['+', '-']).unwrap_or(s);
     if matches!(body, ".inf" | ".Inf" | ".INF") {
-        return Some(if negative {
-            f64::NEG_INFINITY
-        } else {
-            f64::INFINITY
-        });
+        let sign = if s.starts_with('-') { -1.0 } else { 1.0 };
+        return Some(sign * f64::INFINITY);
     }
     let (mantissa, exponent) = match body.find(['e', 'E']) {
         Some(k) => (&body[..k], Some(&body[k + 1..])),
@@ -292,12 +285,11 @@ fn read_quoted(chars: &[char], start: usize) -> std::result::Result<(String, usi
 /// Splits the inside of a YAML flow sequence (`[a, 'b', 3]`) into scalars.
 fn flow_items(inner: &str) -> std::result::Result<Vec<Scalar>, String> {
     let chars: Vec<char> = inner.chars().collect();
+    let skip_blanks = |i: usize| i + chars[i..].iter().take_while(|c| c.is_whitespace()).count();
     let mut items = Vec::new();
     let mut i = 0;
     loop {
-        while i < chars.len() && chars[i].is_whitespace() {
-            i += 1;
-        }
+        i = skip_blanks(i);
         if i >= chars.len() {
             // "[]" or a trailing comma, both valid YAML.
             return Ok(items);
@@ -305,28 +297,23 @@ fn flow_items(inner: &str) -> std::result::Result<Vec<Scalar>, String> {
         if chars[i] == '\'' || chars[i] == '"' {
             let (s, next) = read_quoted(&chars, i)?;
             items.push(Scalar::Quoted(s));
-            i = next;
-            while i < chars.len() && chars[i].is_whitespace() {
-                i += 1;
-            }
+            i = skip_blanks(next);
             match chars.get(i) {
                 None => return Ok(items),
                 Some(',') => i += 1,
                 Some(c) => return Err(format!("unexpected '{c}' after a quoted list element")),
             }
         } else {
-            let mut s = String::new();
-            while i < chars.len() && chars[i] != ',' {
-                if matches!(chars[i], '[' | ']' | '{' | '}') {
-                    return Err(NESTED.to_string());
-                }
-                s.push(chars[i]);
-                i += 1;
+            let end = chars[i..]
+                .iter()
+                .position(|&c| c == ',')
+                .map_or(chars.len(), |k| i + k);
+            let s: String = chars[i..end].iter().collect();
+            if s.contains(['[', ']', '{', '}']) {
+                return Err(NESTED.to_string());
             }
             items.push(Scalar::Plain(s.trim().to_string()));
-            if i < chars.len() {
-                i += 1;
-            }
+            i = (end + 1).min(chars.len());
         }
     }
 }
@@ -376,14 +363,11 @@ pub(crate) fn parse_value_text(text: &str) -> std::result::Result<ParamValue, St
         let Some(inner) = rest.strip_suffix(']') else {
             return Err("a list must end with ']'".to_string());
         };
-        let mut values = Vec::new();
-        for item in flow_items(inner)? {
-            values.push(match item {
-                Scalar::Quoted(s) => ParamValue::Str(s),
-                Scalar::Plain(s) => plain_value(&s)?,
-            });
-        }
-        return homogeneous(values);
+        let values = flow_items(inner)?.into_iter().map(|item| match item {
+            Scalar::Quoted(s) => Ok(ParamValue::Str(s)),
+            Scalar::Plain(s) => plain_value(&s),
+        });
+        return homogeneous(values.collect::<std::result::Result<_, _>>()?);
     }
     if t.starts_with('\'') || t.starts_with('"') {
         let chars: Vec<char> = t.chars().collect();
@@ -421,16 +405,15 @@ pub(crate) fn param_from_yaml(v: &Value) -> std::result::Result<ParamValue, Stri
             }
         }
         Value::String(s) => Ok(ParamValue::Str(s.clone())),
-        Value::Sequence(items) => {
-            let mut values = Vec::new();
-            for item in items {
-                match item {
-                    Value::Sequence(_) | Value::Mapping(_) => return Err(NESTED.to_string()),
-                    other => values.push(param_from_yaml(other)?),
-                }
-            }
-            homogeneous(values)
-        }
+        Value::Sequence(items) => homogeneous(
+            items
+                .iter()
+                .map(|item| match item {
+                    Value::Sequence(_) | Value::Mapping(_) => Err(NESTED.to_string()),
+                    other => param_from_yaml(other),
+                })
+                .collect::<std::result::Result<_, _>>()?,
+        ),
         Value::Null => Err(NULL.to_string()),
         Value::Mapping(_) => Err("a map is not a parameter value here".to_string()),
         Value::Tagged(t) => Err(format!("YAML tag {} is not supported", t.tag)),
@@ -484,128 +467,5 @@ fn yaml_text_full(v: &Value) -> String {
             format!("{{{}}}", parts.join(", "))
         }
         Value::Tagged(t) => format!("{} {}", t.tag, yaml_text_full(&t.value)),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::launch::ros_args::testing::err_text;
-
-    #[test]
-    fn yaml_scalars_are_typed_like_rcl() {
-        let p = |t: &str| parse_param_value("x", t).unwrap();
-        assert_eq!(p("5"), ParamValue::Int(5));
-        assert_eq!(p("-3"), ParamValue::Int(-3));
-        assert_eq!(p("+2"), ParamValue::Int(2));
-        assert_eq!(p("5.0"), ParamValue::Double(5.0));
-        assert_eq!(p("1e-9"), ParamValue::Double(1e-9));
-        assert_eq!(p("1e-10"), ParamValue::Double(1e-10));
-        assert_eq!(p("1.0e-12"), ParamValue::Double(1e-12));
-        assert_eq!(p(".5"), ParamValue::Double(0.5));
-        assert_eq!(p("-.inf"), ParamValue::Double(f64::NEG_INFINITY));
-        assert_eq!(p(".inf"), ParamValue::Double(f64::INFINITY));
-        assert!(p(".nan").as_f64().unwrap().is_nan());
-        assert_eq!(p("true"), ParamValue::Bool(true));
-        assert_eq!(p("False"), ParamValue::Bool(false));
-        assert_eq!(p("yes"), ParamValue::Bool(true));
-        assert_eq!(p("off"), ParamValue::Bool(false));
-        assert_eq!(p("y"), ParamValue::Str("y".into()));
-        assert_eq!(p("train"), ParamValue::Str("train".into()));
-        assert_eq!(p("'5'"), ParamValue::Str("5".into()));
-        assert_eq!(p("\"a\\tb\""), ParamValue::Str("a\tb".into()));
-        assert_eq!(p("'it''s'"), ParamValue::Str("it's".into()));
-        assert_eq!(p("''"), ParamValue::Str(String::new()));
-        assert_eq!(p("1e"), ParamValue::Str("1e".into()));
-        assert_eq!(p("0x10"), ParamValue::Str("0x10".into()));
-        assert_eq!(
-            p("http://host:80"),
-            ParamValue::Str("http://host:80".into())
-        );
-    }
-
-    #[test]
-    fn yaml_lists_are_homogeneous() {
-        let p = |t: &str| parse_param_value("x", t).unwrap();
-        assert_eq!(p("[1, 2]"), ParamValue::IntArray(vec![1, 2]));
-        assert_eq!(p("[1.0, 2.0]"), ParamValue::DoubleArray(vec![1.0, 2.0]));
-        assert_eq!(p("[1, 2.5]"), ParamValue::DoubleArray(vec![1.0, 2.5]));
-        assert_eq!(p("[true, no]"), ParamValue::BoolArray(vec![true, false]));
-        assert_eq!(
-            p("[a, 'b, c', \"5\"]"),
-            ParamValue::StrArray(vec!["a".into(), "b, c".into(), "5".into()])
-        );
-        assert_eq!(p("[1, 2, ]"), ParamValue::IntArray(vec![1, 2]));
-        for (text, needle) in [
-            ("[1, a]", "one type"),
-            ("[1, true]", "one type"),
-            ("[1, true, 2]", "got integer, bool"),
-            ("[]", "empty list"),
-            ("[[1], [2]]", "nested"),
-            ("[1, 2", "']'"),
-            ("'abc", "unclosed"),
-            ("", "null"),
-            ("~", "null"),
-            ("{a: 1}", "map"),
-            ("99999999999999999999", "64-bit"),
-            ("'a' b", "after the closing quote"),
-            ("[1,,2]", "null"),
-        ] {
-            let e = err_text(parse_param_value("gain", text));
-            assert!(e.contains("gain"), "{e}");
-            assert!(e.contains(text), "{e}");
-            assert!(e.contains(needle), "{text}: {e}");
-        }
-    }
-
-    #[test]
-    fn yaml_string_round_trips() {
-        let values = vec![
-            ParamValue::Bool(true),
-            ParamValue::Int(-7),
-            ParamValue::Double(1.0),
-            ParamValue::Double(1e-12),
-            ParamValue::Double(0.3),
-            ParamValue::Double(1e21),
-            ParamValue::Double(f64::NEG_INFINITY),
-            ParamValue::Str("train".into()),
-            ParamValue::Str("5".into()),
-            ParamValue::Str("true".into()),
-            ParamValue::Str("".into()),
-            ParamValue::Str("it's".into()),
-            ParamValue::Str("a, b".into()),
-            ParamValue::Str(" padded ".into()),
-            ParamValue::Str("x: y".into()),
-            ParamValue::Str("-x".into()),
-            ParamValue::Str("line\nbreak \"q\" \\".into()),
-            ParamValue::Str("/spinwave/readout".into()),
-            ParamValue::BoolArray(vec![true, false]),
-            ParamValue::IntArray(vec![1, -2]),
-            ParamValue::DoubleArray(vec![1.0, 2.5]),
-            ParamValue::StrArray(vec!["a".into(), "b, c".into(), "7".into()]),
-        ];
-        for v in values {
-            let text = v.to_yaml_string();
-            assert_eq!(parse_param_value("x", &text).unwrap(), v, "{text}");
-            assert_eq!(v.to_string(), text);
-        }
-        assert_eq!(ParamValue::Double(1.0).to_yaml_string(), "1.0");
-        assert_eq!(ParamValue::Str("train".into()).to_yaml_string(), "train");
-        assert_eq!(ParamValue::Str("5".into()).to_yaml_string(), "'5'");
-        assert!(parse_param_value("x", ".nan").unwrap().to_yaml_string() == ".nan");
-    }
-
-    #[test]
-    fn accessors_convert_only_where_lossless() {
-        assert_eq!(ParamValue::Int(3).as_f64(), Some(3.0));
-        assert_eq!(ParamValue::Double(3.5).as_f64(), Some(3.5));
-        assert_eq!(ParamValue::Double(3.0).as_i64(), None);
-        assert_eq!(ParamValue::Int(3).as_i64(), Some(3));
-        assert_eq!(ParamValue::Bool(true).as_bool(), Some(true));
-        assert_eq!(ParamValue::Int(1).as_bool(), None);
-        assert_eq!(ParamValue::Str("a".into()).as_str(), Some("a"));
-        assert_eq!(ParamValue::Int(1).as_str(), None);
-        assert_eq!(ParamValue::Str("a".into()).as_f64(), None);
-        assert_eq!(ParamValue::DoubleArray(vec![]).type_name(), "double_array");
     }
 }

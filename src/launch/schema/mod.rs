@@ -504,10 +504,7 @@ impl Loader<'_> {
                     let ns = self.req_str(s, &loc, body, "namespace")?;
                     s.ns = Some(compose_namespace(s, &loc, &ns)?);
                 }
-                "set_remap" => {
-                    let remap = self.remap(s, &loc, body)?;
-                    s.remaps.push(remap);
-                }
+                "set_remap" => s.remaps.push(self.remap(s, &loc, body)?),
                 "set_parameter" => {
                     let name = self.param_name(s, &loc, body)?;
                     let Some(v) = body.get("value") else {
@@ -516,10 +513,7 @@ impl Loader<'_> {
                     let value = self.param_value(s, &loc, &name, v, None)?;
                     s.params.push((name, value));
                 }
-                "set_env" => {
-                    let var = self.env_var(s, &loc, body)?;
-                    s.env.push(var);
-                }
+                "set_env" => s.env.push(self.env_var(s, &loc, body)?),
                 "log" => {
                     let message = self.req_str(s, &loc, body, "message")?;
                     eprintln!("[INFO] [launch.user]: {message}");
@@ -592,14 +586,11 @@ impl Loader<'_> {
     }
 
     fn group(&mut self, s: &mut Scope, loc: &str, body: &Mapping) -> Result<()> {
-        let scoped = match body.get("scoped") {
-            Some(v) => self.bool_value(s, loc, "scoped", v)?,
-            None => true,
+        let mut flag = |key| match body.get(key) {
+            Some(v) => self.bool_value(s, loc, key, v),
+            None => Ok(true),
         };
-        let forwarding = match body.get("forwarding") {
-            Some(v) => self.bool_value(s, loc, "forwarding", v)?,
-            None => true,
-        };
+        let (scoped, forwarding) = (flag("scoped")?, flag("forwarding")?);
         let keep = self.map_list(s, loc, body, "keep", NAME_VALUE_KEYS, Self::name_value)?;
         let children = body.get("children").unwrap_or(&Value::Null);
         let cloc = format!("{loc}.children");

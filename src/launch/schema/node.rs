@@ -159,18 +159,13 @@ impl Loader<'_> {
         }
         match v {
             Value::Sequence(items) => {
-                let elem = match ty {
-                    "yaml" => "yaml",
-                    "list_of_str" => "str",
-                    "list_of_bool" => "bool",
-                    "list_of_int" => "int",
-                    "list_of_float" => "float",
-                    other => {
-                        return Err(bad(format!(
-                            "type '{other}' does not fit a list (allowed: yaml, list_of_str, \
-                             list_of_bool, list_of_int, list_of_float)"
-                        )));
-                    }
+                // `ty` is one of PARAM_TYPES: `list_of_X` leaves the element type X.
+                let Some(elem) = ty.strip_prefix("list_of_").or((ty == "yaml").then_some(ty))
+                else {
+                    return Err(bad(format!(
+                        "type '{ty}' does not fit a list (allowed: yaml, list_of_str, \
+                         list_of_bool, list_of_int, list_of_float)"
+                    )));
                 };
                 let mut values = Vec::new();
                 for item in items {

@@ -3,7 +3,11 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use super::node::shell_split;
 use super::*;
 use crate::launch::ros_args::split_ros_args;
-use crate::launch::ros_args::testing::err_text;
+
+/// The message of an error result.
+fn err_text<T: std::fmt::Debug>(r: Result<T>) -> String {
+    r.unwrap_err().to_string()
+}
 
 fn no_env(_: &str) -> Option<String> {
     None
