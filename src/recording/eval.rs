@@ -22,7 +22,6 @@ use crate::wire::msgs::{ContactReadout, CurrentWaveform, ReadoutStatus, Signal};
 use crate::{Error, Result};
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::collections::btree_map::Entry;
 use std::path::{Path, PathBuf};
 
 /// What `swrc eval` scores.
@@ -159,13 +158,9 @@ fn read_streams(rec: &Recording, namespace: Option<&str>) -> Result<Streams> {
     };
     /// Keeps the first message of each step: false for one whose step was already taken.
     fn put<M>(map: &mut BTreeMap<u64, M>, step: u64, m: M) -> bool {
-        match map.entry(step) {
-            Entry::Occupied(_) => false,
-            Entry::Vacant(v) => {
-                v.insert(m);
-                true
-            }
-        }
+        let new = !map.contains_key(&step);
+        map.entry(step).or_insert(m);
+        new
     }
     rec.for_each(|m| {
         let Some(base) = m.channel.topic.strip_prefix(&ns) else {
@@ -308,7 +303,7 @@ pub struct Agreement {
 }
 
 /// What `swrc eval` prints; [`EvalReport::to_json`] gives its JSON object.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct EvalReport {
     /// The recording.
     pub file: String,
@@ -607,17 +602,12 @@ pub fn evaluate(path: &Path, args: &EvalOptions) -> Result<EvalReport> {
         repeated_messages: streams.repeated,
         partial: !gaps.is_empty(),
         missing_steps: gaps,
-        readout: None,
-        mc: None,
-        mc_0: None,
-        mc_curve: Vec::new(),
-        mc_rank: None,
         agreement: Agreement {
             live_nrmse: live(|s| s.nrmse),
             live_vpt: live(|s| s.vpt),
             ..Default::default()
         },
-        wall_s: 0.0,
+        ..Default::default()
     };
     match args.task {
         EvalTask::Mc => {

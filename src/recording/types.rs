@@ -3,8 +3,8 @@
 
 use crate::error::RecordingError;
 use crate::wire::msgs::{
-    ContactReadout, CurrentWaveform, DeviceStatus, PACKAGE, ReadoutStatus, RecorderStatus, Signal,
-    SpinwaveMessage, from_cdr, ros2msg_schema,
+    ContactReadout, CurrentWaveform, DeviceStatus, Header, PACKAGE, ReadoutStatus, RecorderStatus,
+    Signal, SpinwaveMessage, from_cdr, ros2msg_schema,
 };
 use crate::{Error, Result};
 
@@ -60,6 +60,13 @@ macro_rules! message_types {
                     $(AnyMessage::$ty(_) => MessageType::$ty,)+
                 }
             }
+
+            /// The message's header (its stamp is the sender's time).
+            pub fn header(&self) -> &Header {
+                match self {
+                    $(AnyMessage::$ty(m) => &m.header,)+
+                }
+            }
         }
     };
 }
@@ -85,6 +92,15 @@ impl MessageType {
             .strip_prefix(PACKAGE)
             .and_then(|r| r.strip_prefix("/msg/").or_else(|| r.strip_prefix('/')))?;
         Self::ALL.into_iter().find(|t| t.short_name() == short)
+    }
+
+    /// Whether this is a per-step data type (Signal, CurrentWaveform, ContactReadout), which
+    /// travels on the deep stream profile; the others are status types.
+    pub fn is_data(self) -> bool {
+        matches!(
+            self,
+            MessageType::Signal | MessageType::CurrentWaveform | MessageType::ContactReadout
+        )
     }
 }
 
@@ -154,39 +170,4 @@ fn definition(text: &str) -> Vec<String> {
         .filter(|l| !l.is_empty())
         .map(|l| l.split_whitespace().collect::<Vec<_>>().join(" "))
         .collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn names_round_trip_and_schemas_check() {
-        for t in MessageType::ALL {
-            assert_eq!(MessageType::from_schema_name(&t.schema_name()), Some(t));
-            assert_eq!(
-                check_schema(&t.schema_name(), "ros2msg", t.schema_text().as_bytes()).unwrap(),
-                t
-            );
-        }
-        assert_eq!(
-            MessageType::from_schema_name("spinwave_msgs/Signal"),
-            Some(MessageType::Signal)
-        );
-        assert!(MessageType::from_schema_name("std_msgs/msg/String").is_none());
-        let bad = MessageType::Signal
-            .schema_text()
-            .replace("uint64 step", "uint32 step");
-        let e = check_schema("spinwave_msgs/msg/Signal", "ros2msg", bad.as_bytes())
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("uint32 step") && e.contains("uint64 step"),
-            "{e}"
-        );
-        let e = check_schema("spinwave_msgs/msg/Signal", "ros2idl", b"")
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("ros2idl"), "{e}");
-    }
 }

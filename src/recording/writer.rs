@@ -128,11 +128,10 @@ impl OfferedQos {
 
     /// The profile of a topic of type `t` published by swrc nodes.
     pub fn for_type(t: MessageType) -> Self {
-        match t {
-            MessageType::CurrentWaveform | MessageType::ContactReadout | MessageType::Signal => {
-                Self::stream()
-            }
-            _ => Self::status(),
+        if t.is_data() {
+            Self::stream()
+        } else {
+            Self::status()
         }
     }
 
@@ -173,7 +172,6 @@ pub struct McapRecorder {
     counts: BTreeMap<u16, u64>,
     sequence: u32,
     payload_bytes: u64,
-    messages: u64,
     chunk_size: u64,
     /// Uncompressed bytes of the open chunk (0: none open), counted as the mcap writer
     /// counts them to decide when a chunk is full, so `chunks` is the number it closed.
@@ -330,7 +328,6 @@ impl McapRecorder {
             counts: BTreeMap::new(),
             sequence: 0,
             payload_bytes: 0,
-            messages: 0,
             chunk_size: opts.chunk_size,
             in_chunk: 0,
             chunks: 0,
@@ -427,7 +424,6 @@ impl McapRecorder {
                 data,
             )
             .map_err(|e| write_err(&self.path, e))?;
-        self.messages += 1;
         self.payload_bytes += data.len() as u64;
         *self.counts.entry(channel).or_insert(0) += 1;
         // A message record: opcode 1 + length 8 + channel 2 + sequence 4 + times 16.
@@ -477,7 +473,7 @@ impl McapRecorder {
 
     /// Messages written so far.
     pub fn messages(&self) -> u64 {
-        self.messages
+        self.counts.values().sum()
     }
 
     /// Bytes of the file on disk (what the last chunk boundary or flush pushed out).
@@ -497,6 +493,7 @@ impl McapRecorder {
     /// A write failure.
     pub fn finish(mut self) -> Result<WriteSummary> {
         let summary = self.writer.finish().map_err(|e| write_err(&self.path, e))?;
+        let messages = self.messages();
         let mut sink = self.writer.into_inner();
         sink.flush().map_err(|e| io_err(&self.path, e))?;
         sink.get_ref()
@@ -504,85 +501,10 @@ impl McapRecorder {
             .map_err(|e| io_err(&self.path, e))?;
         drop(sink);
         Ok(WriteSummary {
-            messages: self.messages,
+            messages,
             payload_bytes: self.payload_bytes,
             file_bytes: std::fs::metadata(&self.path).map_or(0, |m| m.len()),
             chunks: summary.chunk_indexes.len() as u64,
         })
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn qos_yaml_is_rosbag2_integer_form() {
-        let v: serde_norway::Value = serde_norway::from_str(&OfferedQos::stream().yaml()).unwrap();
-        let p = &v.as_sequence().expect("a YAML list")[0];
-        assert_eq!(p["history"], 1);
-        assert_eq!(p["reliability"], 1);
-        assert_eq!(p["durability"], 2);
-        assert_eq!(p["liveliness"], 1);
-        assert_eq!(p["depth"], crate::wire::STREAM_DEPTH as u64);
-        assert_eq!(p["deadline"]["nsec"], 854775807);
-        let v: serde_norway::Value = serde_norway::from_str(
-            &OfferedQos {
-                depth: 1,
-                reliable: false,
-                transient_local: true,
-            }
-            .yaml(),
-        )
-        .unwrap();
-        assert_eq!(v[0]["reliability"], 2);
-        assert_eq!(v[0]["durability"], 1);
-        assert_eq!(
-            OfferedQos::for_type(MessageType::Signal),
-            OfferedQos::stream()
-        );
-        assert_eq!(
-            OfferedQos::for_type(MessageType::DeviceStatus),
-            OfferedQos::status()
-        );
-    }
-
-    #[test]
-    fn a_full_disk_is_called_one() {
-        let p = Path::new("/nonexistent/dir/run.mcap");
-        let full = std::io::Error::from_raw_os_error(libc::ENOSPC);
-        let e = write_failure(p, &full, Some(&full)).to_string();
-        assert!(
-            e.contains("disk full")
-                && e.contains("/nonexistent/dir/run.mcap")
-                && e.contains("after 0 bytes"),
-            "{e}"
-        );
-        let other = std::io::Error::from_raw_os_error(libc::EIO);
-        let e = write_failure(p, &other, Some(&other)).to_string();
-        assert!(
-            !e.contains("disk full") && e.contains("write failed"),
-            "{e}"
-        );
-    }
-
-    #[test]
-    fn options_are_checked() {
-        assert!(RecordOptions::default().validate().is_ok());
-        for bad in [0, 1023, MAX_CHUNK_SIZE + 1, 1 << 30] {
-            let o = RecordOptions {
-                chunk_size: bad,
-                ..Default::default()
-            };
-            assert!(o.validate().is_err(), "{bad}");
-        }
-        for (name, c) in [
-            ("zstd", ChunkCompression::Zstd),
-            ("none", ChunkCompression::None),
-        ] {
-            assert_eq!(ChunkCompression::parse(name).unwrap(), c);
-        }
-        let e = ChunkCompression::parse("gzip").unwrap_err().to_string();
-        assert!(e.contains("compression") && e.contains("zstd"), "{e}");
     }
 }

@@ -14,7 +14,7 @@
 
 use crate::launch::ros_args::{ParamValue, RosArgs};
 use crate::recording::writer::{ChunkCompression, MAX_MESSAGE_BYTES, OfferedQos, Overwrite};
-use crate::recording::{McapRecorder, MessageType, RUN_METADATA, RecordOptions};
+use crate::recording::{AnyMessage, McapRecorder, MessageType, RUN_METADATA, RecordOptions};
 use crate::ros::node::{RosNode, now_ns, shutdown_signal, status_qos, stream_qos};
 use crate::ros::params::NodeParams;
 use crate::wire::FLOW_WINDOW;
@@ -199,53 +199,27 @@ impl Progress {
     }
 }
 
-/// What the recorder reads off a message besides its payload.
-trait Stamped: SpinwaveMessage {
-    /// The step index of a data message (`None` for status messages).
-    fn step(&self) -> Option<u64>;
-    /// The header stamp, ns (the publish time when DDS gives no source timestamp).
-    fn stamp_ns(&self) -> u64;
-}
-
-macro_rules! stamped {
-    ($($t:ident: $step:expr),*) => {
-        $(impl Stamped for $t {
-            fn step(&self) -> Option<u64> {
-                let f: fn(&$t) -> Option<u64> = $step;
-                f(self)
-            }
-            fn stamp_ns(&self) -> u64 {
-                self.header.stamp.as_nanos()
-            }
-        })*
-    };
-}
-stamped!(
-    Signal: |m| Some(m.step),
-    CurrentWaveform: |m| Some(m.step),
-    ContactReadout: |m| Some(m.step),
-    DeviceStatus: |_| None,
-    ReadoutStatus: |_| None,
-    RecorderStatus: |_| None
-);
-
-fn spawn_topic<M: Stamped>(
+/// Forwards each message of `sub` to the writer thread; `wrap` makes it an [`AnyMessage`]
+/// for its step and header stamp (the publish time when DDS gives no source timestamp).
+fn spawn_topic<M: SpinwaveMessage>(
     sub: ros2_client::Subscription<M>,
     index: usize,
     tx: tokio::sync::mpsc::Sender<Item>,
+    wrap: fn(M) -> AnyMessage,
 ) -> tokio::task::JoinHandle<()> {
     tokio::spawn(async move {
         let mut stream = Box::pin(sub.async_stream());
         while let Some(item) = stream.next().await {
             let Ok((m, info)) = item else { continue };
             let log_time = now_ns();
+            let Ok(data) = to_cdr(&m) else { continue };
+            let m = wrap(m);
             let publish_time = info
                 .source_timestamp()
                 .map(|t| t.to_nanos())
                 .and_then(|t| u64::try_from(t).ok())
                 .filter(|&t| t > 0)
-                .unwrap_or_else(|| m.stamp_ns());
-            let Ok(data) = to_cdr(&m) else { continue };
+                .unwrap_or_else(|| m.header().stamp.as_nanos());
             let it = Item::Message {
                 topic: index,
                 log_time,
@@ -348,9 +322,7 @@ async fn serve(args: RosArgs) -> Result<()> {
             _ if is_input(s) => Role::Input,
             // Without the graph's input topics, every Signal topic is an input.
             MessageType::Signal if !any_input => Role::Input,
-            MessageType::Signal | MessageType::CurrentWaveform | MessageType::ContactReadout => {
-                Role::Downstream
-            }
+            ty if ty.is_data() => Role::Downstream,
             _ => Role::Status,
         })
         .collect();
@@ -422,7 +394,7 @@ async fn serve(args: RosArgs) -> Result<()> {
                             MAX_MESSAGE_BYTES as usize,
                         )?;
                         limits.push((fqns[i].clone(), limit));
-                        spawn_topic::<$t>(sub, i, tx)
+                        spawn_topic::<$t>(sub, i, tx, AnyMessage::$t)
                     })*
                 }
             };

@@ -32,7 +32,6 @@ use crate::wire::msgs::{
 };
 use crate::{Error, Result};
 use futures::StreamExt;
-use plan::is_data_type;
 use ros2_client::qos::WhenFull;
 use ros2_client::{Publisher, QosProfile, WriteError};
 use serde::Serialize;
@@ -184,7 +183,7 @@ impl std::fmt::Display for ReplayReport {
 
 /// Stream topics block a little at a time so a shutdown is noticed; the rest as the graph.
 fn qos_for(ty: MessageType) -> QosProfile {
-    if is_data_type(ty) {
+    if ty.is_data() {
         stream_qos().reliability_reliable(WhenFull::Wait(PUBLISH_BLOCK))
     } else {
         status_qos()
@@ -385,12 +384,13 @@ fn replay(
         }
     }
 
-    // Subscribers of every data topic with messages, within --wait.
+    // Subscribers of every data topic with messages, within --wait (the stream profile is
+    // volatile: what goes out before a subscriber matches is lost).
     let waiting: Vec<usize> = plan
         .topics
         .iter()
         .enumerate()
-        .filter(|(_, t)| t.is_data() && t.messages > 0)
+        .filter(|(_, t)| t.message_type.is_data() && t.messages > 0)
         .map(|(i, _)| i)
         .collect();
     if args.wait > 0.0 && !waiting.is_empty() {
@@ -469,7 +469,6 @@ fn replay(
     let (mut credit_waits, mut blocked) = (0u64, 0u64);
     let mut interrupted = false;
     let lt0 = plan.log_times.map_or(0, |(a, _)| a);
-    let recorded_s = plan.recorded_s();
     let mut previous: Option<(Instant, u64)> = None;
     let t0 = Instant::now();
     let mut t_end = t0;
@@ -552,24 +551,14 @@ fn replay(
     timing.sort_by(f64::total_cmp);
     intervals.sort_by(f64::total_cmp);
     let messages: u64 = counts.iter().sum();
-    let mut topics = BTreeMap::new();
-    for (t, n) in plan.topics.iter().zip(&counts) {
-        *topics.entry(t.topic.clone()).or_insert(0) += n;
-    }
-    Ok(ReplayReport {
-        file: args.file.display().to_string(),
+    let mut report = ReplayReport {
         messages,
-        topics,
-        remaps: plan.remaps.clone(),
         wall_s: wall,
         messages_per_s: if wall > 0.0 {
             messages as f64 / wall
         } else {
             0.0
         },
-        recorded_s,
-        rate,
-        max: rate.is_none(),
         flow_control,
         credit_waits,
         blocked,
@@ -580,7 +569,13 @@ fn replay(
         interval_error_p99_s: quantile(&intervals, 0.99),
         interval_error_max_s: intervals.last().copied(),
         interrupted,
-    })
+        ..empty_report(&plan, rate, args)
+    };
+    // Remaps may merge recorded topics into one published topic.
+    for (t, n) in plan.topics.iter().zip(&counts) {
+        *report.topics.entry(t.topic.clone()).or_insert(0) += n;
+    }
+    Ok(report)
 }
 
 /// Resolves once a shutdown was asked for.
@@ -590,7 +585,8 @@ async fn stopped(stop: &AtomicBool) {
     }
 }
 
-/// The report of a replay stopped before it published anything.
+/// The report of a replay stopped before it published anything (what a finished one
+/// starts from).
 fn empty_report(plan: &ReplayPlan, rate: Option<f64>, args: &ReplayOptions) -> ReplayReport {
     ReplayReport {
         file: args.file.display().to_string(),
@@ -766,39 +762,35 @@ mod tests {
         let p = tmp("errors.mcap");
         write(&p, 2);
         let rec = Recording::open(&p).unwrap();
-        let err = |remaps: &[(String, String)]| {
-            ReplayPlan::build(&rec, &[], remaps)
+        let remaps =
+            |rules: &[&str]| -> Vec<_> { rules.iter().map(|r| parse_remap(r).unwrap()).collect() };
+        for (selected, rules, fragments) in [
+            (
+                &["/a/signals"][..],
+                &[][..],
+                &["/a/signals", "/a/signal, /a/target"][..],
+            ),
+            (&[], &["/x:=/y"], &["/x:=/y", "/a/readout_status"]),
+            (
+                &[],
+                &["/a/signal:=/b/signal", "/a/signal:=/c/signal"],
+                &["twice"],
+            ),
+            // Two types on one topic.
+            (
+                &[],
+                &["/a/readout_status:=/a/signal"],
+                &["ReadoutStatus", "/a/signal"],
+            ),
+        ] {
+            let selected: Vec<String> = selected.iter().map(|t| t.to_string()).collect();
+            let e = ReplayPlan::build(&rec, &selected, &remaps(rules))
                 .unwrap_err()
-                .to_string()
-        };
-        let e = ReplayPlan::build(&rec, &["/a/signals".into()], &[])
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("/a/signals") && e.contains("/a/signal, /a/target"),
-            "{e}"
-        );
-        let e = err(&[parse_remap("/x:=/y").unwrap()]);
-        assert!(
-            e.contains("/x:=/y") && e.contains("/a/readout_status"),
-            "{e}"
-        );
-        let twice = [
-            parse_remap("/a/signal:=/b/signal").unwrap(),
-            parse_remap("/a/signal:=/c/signal").unwrap(),
-        ];
-        let e = err(&twice);
-        assert!(e.contains("twice"), "{e}");
-        // Two types on one topic.
-        let clash = [parse_remap("/a/readout_status:=/a/signal").unwrap()];
-        let e = err(&clash);
-        assert!(
-            e.contains("ReadoutStatus") && e.contains("/a/signal"),
-            "{e}"
-        );
+                .to_string();
+            assert!(fragments.iter().all(|f| e.contains(f)), "{e}");
+        }
         // Two topics of one type may merge.
-        let merge = [parse_remap("/a/target:=/a/signal").unwrap()];
-        let plan = ReplayPlan::build(&rec, &[], &merge).unwrap();
+        let plan = ReplayPlan::build(&rec, &[], &remaps(&["/a/target:=/a/signal"])).unwrap();
         let sig = plan.topics.iter().find(|t| t.topic == "/a/signal").unwrap();
         assert_eq!(sig.recorded, ["/a/signal", "/a/target"]);
         assert_eq!(sig.messages, 4);

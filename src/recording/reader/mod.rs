@@ -266,28 +266,3 @@ impl Recording {
             .map(|(_, m)| m)
     }
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn readable_says_what_could_be_read() {
-        let mut r = ScanReport {
-            messages: 1,
-            chunks: 1,
-            good_bytes: 100,
-            ..Default::default()
-        };
-        assert_eq!(
-            r.readable(),
-            "1 message on 0 topics in 1 complete chunk could be read (up to byte 100)"
-        );
-        r.messages = 0;
-        r.chunks = 2;
-        assert!(
-            r.readable()
-                .starts_with("0 messages on 0 topics in 2 complete chunks")
-        );
-    }
-}

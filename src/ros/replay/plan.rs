@@ -17,21 +17,6 @@ pub(crate) struct ReplayTopic {
     pub messages: u64,
 }
 
-impl ReplayTopic {
-    /// Data topics (Signal, CurrentWaveform, ContactReadout) travel on the deep, reliable
-    /// stream profile and must have a subscriber before the replay starts.
-    pub fn is_data(&self) -> bool {
-        is_data_type(self.message_type)
-    }
-}
-
-pub(super) fn is_data_type(t: MessageType) -> bool {
-    matches!(
-        t,
-        MessageType::Signal | MessageType::CurrentWaveform | MessageType::ContactReadout
-    )
-}
-
 /// One message to publish.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct PlannedMessage {
@@ -94,23 +79,7 @@ impl ReplayPlan {
         selected: &[String],
         remaps: &[(String, String)],
     ) -> Result<Self> {
-        let mut plan = Self::topics_of(rec, selected, remaps)?;
-        let mut messages = Vec::new();
-        plan.each_message(rec, |pm| {
-            messages.push(pm);
-            Ok(())
-        })?;
-        messages.sort_by_key(|m| m.log_time);
-        for m in &messages {
-            plan.topics[m.topic].messages += 1;
-        }
-        plan.count = messages.len() as u64;
-        plan.log_times = messages
-            .first()
-            .zip(messages.last())
-            .map(|(a, b)| (a.log_time, b.log_time));
-        plan.messages = messages;
-        Ok(plan)
+        Self::read(rec, selected, remaps, true)
     }
 
     /// As [`ReplayPlan::build`], holding no message where the file has them in `log_time`
@@ -124,25 +93,41 @@ impl ReplayPlan {
         selected: &[String],
         remaps: &[(String, String)],
     ) -> Result<Self> {
+        Self::read(rec, selected, remaps, false)
+    }
+
+    /// Decodes and counts the messages of the picked topics, holding them (sorted) when
+    /// `hold` is set or the file has them out of `log_time` order.
+    fn read(
+        rec: &Recording,
+        selected: &[String],
+        remaps: &[(String, String)],
+        hold: bool,
+    ) -> Result<Self> {
         let mut plan = Self::topics_of(rec, selected, remaps)?;
-        let (mut counts, mut previous, mut in_order) = (vec![0u64; plan.topics.len()], None, true);
-        let mut log_times = None;
+        let mut counts = vec![0u64; plan.topics.len()];
+        let (mut messages, mut log_times, mut in_order) = (Vec::new(), None::<(u64, u64)>, true);
         plan.each_message(rec, |pm| {
+            let t = pm.log_time;
             counts[pm.topic] += 1;
-            in_order &= previous.is_none_or(|p| p <= pm.log_time);
-            previous = Some(pm.log_time);
-            let first = log_times.map_or(pm.log_time, |(a, _)| a);
-            log_times = Some((first, pm.log_time));
+            // While the file is in order, the latest time so far is the previous one.
+            in_order &= log_times.is_none_or(|(_, last)| last <= t);
+            log_times = Some(log_times.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+            if hold {
+                messages.push(pm);
+            }
             Ok(())
         })?;
-        if !in_order {
+        if !(hold || in_order) {
             return Self::build(rec, selected, remaps);
         }
+        messages.sort_by_key(|m| m.log_time);
         for (t, n) in plan.topics.iter_mut().zip(counts) {
             t.messages = n;
         }
         plan.count = plan.topics.iter().map(|t| t.messages).sum();
         plan.log_times = log_times;
+        plan.messages = messages;
         Ok(plan)
     }
 
