@@ -151,9 +151,10 @@ pub fn panel_plot(path: &Path, title: &str, panels: &[Panel], columns: usize) ->
     })
 }
 
-type Runs = Vec<Vec<Vec<(f64, f64)>>>;
+/// The runs of consecutive drawable points of one series.
+type Runs = Vec<Vec<(f64, f64)>>;
 
-fn panel_runs(panel: &Panel) -> Result<Runs> {
+fn panel_runs(panel: &Panel) -> Result<Vec<Runs>> {
     if panel.series.is_empty() {
         return Err(Error::invalid("series", 0, "at least one series"));
     }
@@ -170,7 +171,7 @@ const MARKER_MAX_POINTS: usize = 60;
 fn draw_panel(
     root: &DrawingArea<BitMapBackend<'_>, Shift>,
     panel: &Panel,
-    runs_per_series: &Runs,
+    runs_per_series: &[Runs],
     title_size: u32,
 ) -> DrawResult {
     let all = || runs_per_series.iter().flatten().flatten();
@@ -188,13 +189,22 @@ fn draw_panel(
         draw_runs(&mut chart, runs, &s.label, palette(i), 2, markers)?;
     }
     let corner = emptiest_corner(&x_axis, &y_axis, all().copied());
+    draw_legend(&mut chart, corner, 12, 0.9)
+}
+
+fn draw_legend<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    position: SeriesLabelPosition,
+    margin: u32,
+    opacity: f64,
+) -> DrawResult {
     chart
         .configure_series_labels()
-        .position(corner)
-        .margin(12)
+        .position(position)
+        .margin(margin)
         .legend_area_size(30)
         .label_font((FONT, LEGEND_SIZE))
-        .background_style(WHITE.mix(0.9))
+        .background_style(WHITE.mix(opacity))
         .border_style(BLACK.mix(0.6))
         .draw()?;
     Ok(())
@@ -278,33 +288,30 @@ pub fn heat_map(
             z.len(),
         ));
     }
-    for (iy, row) in z.iter().enumerate() {
-        if row.len() != x_values.len() {
-            return Err(Error::shape(
-                &format!("z[{iy}]"),
-                format!("{} (one per x value)", x_values.len()),
-                row.len(),
-            ));
-        }
+    if let Some((iy, row)) = z.iter().enumerate().find(|r| r.1.len() != x_values.len()) {
+        return Err(Error::shape(
+            &format!("z[{iy}]"),
+            format!("{} (one per x value)", x_values.len()),
+            row.len(),
+        ));
     }
     let (z_min, z_max) = finite_range(z.iter().flatten().copied())
         .ok_or_else(|| Error::invalid("z", "no finite value", "at least one finite value"))?;
-    let overlay_runs = match overlay {
-        Some(s) => Some((s, drawable_runs(s, log_x, log_y)?)),
-        None => None,
-    };
+    let overlay_runs = overlay
+        .map(|s| drawable_runs(s, log_x, log_y).map(|runs| (s, runs)))
+        .transpose()?;
     let x_edges = cell_edges(x_values, log_x);
     let y_edges = cell_edges(y_values, log_y);
     let annotate =
         x_values.len() <= HEAT_MAP_ANNOTATE_MAX && y_values.len() <= HEAT_MAP_ANNOTATE_MAX;
     let mut x_axis = Axis::new(x_edges[0], x_edges[x_values.len()], log_x);
     let mut y_axis = Axis::new(y_edges[0], y_edges[y_values.len()], log_y);
-    if annotate {
-        x_axis.fixed_ticks = Some(x_values.to_vec());
-        y_axis.fixed_ticks = Some(y_values.to_vec());
-    }
+    x_axis.fixed_ticks = annotate.then(|| x_values.to_vec());
+    y_axis.fixed_ticks = annotate.then(|| y_values.to_vec());
     let bar_axis = Axis::fit([z_min, z_max].into_iter(), false, 0.0);
     let (bar_lo, bar_hi) = (bar_axis.lo, bar_axis.hi);
+    // Non-finite cells have no colour of the scale.
+    let cell_colour = |v: f64| v.is_finite().then(|| viridis(normalise(v, bar_lo, bar_hi)));
     let top_margin = 20;
     let x_area = 65;
 
@@ -324,11 +331,7 @@ pub fn heat_map(
         chart.draw_series(z.iter().enumerate().flat_map(|(iy, row)| {
             let (y0, y1) = (y_edges[iy], y_edges[iy + 1]);
             row.iter().enumerate().map(move |(ix, &v)| {
-                let color = if v.is_finite() {
-                    viridis(normalise(v, bar_lo, bar_hi))
-                } else {
-                    RGBColor(190, 190, 190)
-                };
+                let color = cell_colour(v).unwrap_or(RGBColor(190, 190, 190));
                 Rectangle::new([(xe[ix], y0), (xe[ix + 1], y1)], color.filled())
             })
         }))?;
@@ -338,11 +341,10 @@ pub fn heat_map(
                 let yc = y_axis.centre(y_edges[iy], y_edges[iy + 1]);
                 for (ix, &v) in row.iter().enumerate() {
                     let xc = x_axis.centre(x_edges[ix], x_edges[ix + 1]);
-                    let (text, color) = if v.is_finite() {
-                        let bright = luminance(viridis(normalise(v, bar_lo, bar_hi))) > 0.5;
-                        (format_sig(v, 3), if bright { BLACK } else { WHITE })
-                    } else {
-                        ("n/a".to_string(), BLACK)
+                    let (text, color) = match cell_colour(v) {
+                        Some(c) if luminance(c) > 0.5 => (format_sig(v, 3), BLACK),
+                        Some(_) => (format_sig(v, 3), WHITE),
+                        None => ("n/a".to_string(), BLACK),
                     };
                     let style = TextStyle::from((FONT, CELL_TEXT_SIZE))
                         .color(&color)
@@ -353,15 +355,7 @@ pub fn heat_map(
         }
         if let Some((s, runs)) = &overlay_runs {
             draw_runs(&mut chart, runs, &s.label, RGBColor(230, 30, 30), 3, true)?;
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
-                .margin(10)
-                .legend_area_size(30)
-                .label_font((FONT, LEGEND_SIZE))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.6))
-                .draw()?;
+            draw_legend(&mut chart, SeriesLabelPosition::LowerRight, 10, 0.85)?;
         }
 
         // Colour bar: same vertical extent as the plotting area on the left.
@@ -419,14 +413,14 @@ pub fn attractor_plot(
     y_label: &str,
 ) -> Result<()> {
     check_png_path(path)?;
-    let truth_runs = point_runs("truth", truth)?;
-    let free_runs = point_runs("free_run", free_run)?;
-    let truth_pts = || truth_runs.iter().flatten();
-    let free_pts = || free_runs.iter().flatten();
+    let finite = |p: &(f64, f64)| p.0.is_finite() && p.1.is_finite();
+    let runs = |what, pts| runs_of(what, pts, finite, "no finite point", ONE_FINITE);
+    let truth_runs = runs("truth", truth)?;
+    let free_runs = runs("free_run", free_run)?;
     let capped = |sel: fn(&(f64, f64)) -> f64| {
         // finite_range is Some: both trajectories have a finite point.
-        let (lo, hi) = finite_range(truth_pts().map(sel)).unwrap_or((0.0, 1.0));
-        let (flo, fhi) = finite_range(free_pts().map(sel)).unwrap_or((lo, hi));
+        let (lo, hi) = finite_range(truth_runs.iter().flatten().map(sel)).unwrap_or((0.0, 1.0));
+        let (flo, fhi) = finite_range(free_runs.iter().flatten().map(sel)).unwrap_or((lo, hi));
         let width = (hi - lo).max(f64::MIN_POSITIVE);
         let (cap_lo, cap_hi) = (lo - width, hi + width);
         let clipped = flo < cap_lo || fhi > cap_hi;
@@ -543,7 +537,7 @@ fn check_png_path(path: &Path) -> Result<()> {
 
 /// Splits a series into runs of consecutive drawable points (finite, and positive
 /// on log axes).
-fn drawable_runs(s: &Series, log_x: bool, log_y: bool) -> Result<Vec<Vec<(f64, f64)>>> {
+fn drawable_runs(s: &Series, log_x: bool, log_y: bool) -> Result<Runs> {
     let what = format!("series '{}'", s.label);
     if s.x.len() != s.y.len() {
         return Err(Error::shape(
@@ -552,49 +546,40 @@ fn drawable_runs(s: &Series, log_x: bool, log_y: bool) -> Result<Vec<Vec<(f64, f
             s.y.len(),
         ));
     }
-    if s.x.is_empty() {
-        return Err(Error::shape(&what, "at least 1 point", 0));
-    }
     let ok = |v: f64, log: bool| v.is_finite() && (!log || v > 0.0);
-    let runs = split_runs(s.x.iter().zip(&s.y).map(|(&x, &y)| (x, y)), |p| {
-        ok(p.0, log_x) && ok(p.1, log_y)
-    });
-    if runs.is_empty() {
-        let allowed = if log_x || log_y {
-            "at least one finite point, positive on log axes"
-        } else {
-            "at least one finite point"
-        };
-        return Err(Error::invalid(&what, "no drawable point", allowed));
-    }
-    Ok(runs)
+    let allowed = if log_x || log_y {
+        "at least one finite point, positive on log axes"
+    } else {
+        ONE_FINITE
+    };
+    let pts: Vec<_> = s.x.iter().copied().zip(s.y.iter().copied()).collect();
+    let keep = |p: &(f64, f64)| ok(p.0, log_x) && ok(p.1, log_y);
+    runs_of(&what, &pts, keep, "no drawable point", allowed)
 }
 
-fn point_runs(what: &str, pts: &[(f64, f64)]) -> Result<Vec<Vec<(f64, f64)>>> {
+const ONE_FINITE: &str = "at least one finite point";
+
+/// The non-empty runs of consecutive points that `keep` accepts; `what` names the points
+/// and `none` the value when there are points but none is kept.
+fn runs_of(
+    what: &str,
+    pts: &[(f64, f64)],
+    keep: impl Fn(&(f64, f64)) -> bool,
+    none: &str,
+    allowed: &str,
+) -> Result<Runs> {
     if pts.is_empty() {
         return Err(Error::shape(what, "at least 1 point", 0));
     }
-    let runs = split_runs(pts.iter().copied(), |p| p.0.is_finite() && p.1.is_finite());
-    if runs.is_empty() {
-        return Err(Error::invalid(
-            what,
-            "no finite point",
-            "at least one finite point",
-        ));
-    }
-    Ok(runs)
-}
-
-/// The non-empty runs of consecutive points that `keep` accepts.
-fn split_runs(
-    pts: impl Iterator<Item = (f64, f64)>,
-    keep: impl Fn(&(f64, f64)) -> bool,
-) -> Vec<Vec<(f64, f64)>> {
-    let pts: Vec<_> = pts.collect();
-    pts.split(|p| !keep(p))
+    let runs: Runs = pts
+        .split(|p| !keep(p))
         .filter(|run| !run.is_empty())
         .map(<[_]>::to_vec)
-        .collect()
+        .collect();
+    if runs.is_empty() {
+        return Err(Error::invalid(what, none, allowed));
+    }
+    Ok(runs)
 }
 
 fn check_grid(what: &str, v: &[f64], log: bool) -> Result<()> {
@@ -665,14 +650,11 @@ fn emptiest_corner(
     let mut counts = [0usize; 4];
     for (px, py) in pts {
         let (u, v) = (x.fraction(px), y.fraction(py));
-        let right = u > 0.55;
-        let left = u < 0.45;
-        let upper = v > 0.6;
-        let lower = v < 0.4;
-        counts[0] += usize::from(right && upper);
-        counts[1] += usize::from(left && upper);
-        counts[2] += usize::from(right && lower);
-        counts[3] += usize::from(left && lower);
+        let column = [u > 0.55, u < 0.45].iter().position(|&c| c);
+        let row = [v > 0.6, v < 0.4].iter().position(|&c| c);
+        if let (Some(c), Some(r)) = (column, row) {
+            counts[2 * r + c] += 1;
+        }
     }
     let best = (0..4).min_by_key(|&i| counts[i]).unwrap_or(0);
     [
@@ -762,5 +744,43 @@ pub fn lorenz_attractor(trajectories: &[LorenzTrajectory], path: &Path) -> Resul
 }
 
 mod axis;
+
 #[cfg(test)]
-mod tests;
+mod tests {
+    use super::axis::{format_tick, linear_ticks};
+    use super::*;
+
+    #[test]
+    fn ticks_and_labels() {
+        assert_eq!(
+            linear_ticks(0.0, 1.0, 5),
+            vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]
+        );
+        assert_eq!(format_tick(0.6000000000000001), "0.6");
+        assert_eq!(format_tick(3.0000000000000004e-11), "3e-11");
+        assert_eq!(format_tick(100.0), "100");
+        assert_eq!(format_tick(0.0), "0");
+        assert_eq!(format_sig(0.123456, 3), "0.123");
+        assert_eq!(format_sig(59.87, 3), "59.9");
+        assert_eq!(format_sig(1.5e-6, 3), "1.50e-6");
+        // Decade ticks over many decades, 1-2-5 within one.
+        let a = Axis::new(1e-3, 1e2, true);
+        assert_eq!(a.ticks(10).len(), 6);
+        let b = Axis::new(0.15, 0.9, true);
+        let t = b.ticks(10);
+        let want = [0.2, 0.3, 0.4, 0.5, 0.6, 0.8];
+        assert_eq!(t.len(), want.len());
+        assert!(
+            t.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12),
+            "{t:?}"
+        );
+        assert_eq!(b.ticks(3), vec![0.25, 0.5, 0.75]);
+        // Cell edges: geometric midpoints on a log axis.
+        let e = cell_edges(&[1.0, 100.0], true);
+        assert!((e[1] - 10.0).abs() < 1e-12 && (e[0] - 0.1).abs() < 1e-12);
+        assert_eq!(
+            cell_edges(&[0.0, 1.0, 3.0], false),
+            vec![-0.5, 0.5, 2.0, 4.0]
+        );
+    }
+}

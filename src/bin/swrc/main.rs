@@ -7,9 +7,11 @@ mod progress_bar;
 mod record;
 mod sweep;
 
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use swrc::config::TaskKind;
 use swrc::launch::ros_args::ParamValue;
 use swrc::plot::{Series, line_plot};
 use swrc::validation::kernel_check::{CheckOptions, CheckSetup, kernel_check};
@@ -209,19 +211,11 @@ struct PhysicsArgs {
     json: bool,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum Task {
-    Narma10,
-    Mc,
-    Ipc,
-    Lorenz,
-}
-
 #[derive(Args)]
 struct RunArgs {
     /// Task to run.
-    #[arg(value_enum)]
-    task: Task,
+    #[arg(value_parser = PossibleValuesParser::new(TaskKind::NAMES).try_map(|s| TaskKind::parse(&s)))]
+    task: TaskKind,
     #[command(flatten)]
     device: cli::DeviceArgs,
     /// Print the figures as one JSON object on the last line of stdout.
@@ -585,15 +579,9 @@ fn physics(args: PhysicsArgs) -> Result<()> {
 }
 
 fn run(args: RunArgs) -> Result<()> {
-    let kind = match args.task {
-        Task::Narma10 => swrc::config::TaskKind::Narma10,
-        Task::Mc => swrc::config::TaskKind::Mc,
-        Task::Ipc => swrc::config::TaskKind::Ipc,
-        Task::Lorenz => swrc::config::TaskKind::Lorenz,
-    };
-    let cfg = args.device.resolve_for(Some(kind))?;
+    let cfg = args.device.resolve_for(Some(args.task))?;
     let json = match args.task {
-        Task::Narma10 => {
+        TaskKind::Narma10 => {
             let r = swrc::tasks::experiment::run_narma10(&cfg)?;
             println!(
                 "narma10: NRMSE {:.4} (std-normalised), {:.4} (paper's printed form, sqrt(sum err^2 / sum y^2)); rank {} of {} features (cut-off {:e}); {:.3} s",
@@ -613,11 +601,10 @@ fn run(args: RunArgs) -> Result<()> {
                     ],
                     false,
                 )?;
-                println!("wrote {}", p.display());
             }
             serde_json::to_value(&r)
         }
-        Task::Mc => {
+        TaskKind::Mc => {
             let r = swrc::tasks::experiment::run_mc(&cfg)?;
             println!(
                 "mc: MC {:.3} (k = 1..{}), MC_0 {:.3}; rank {} of {} features (cut-off {:e}); {:.3} s",
@@ -639,11 +626,10 @@ fn run(args: RunArgs) -> Result<()> {
                     &[Series::new("MC_k", k, r.mc_curve[1..].to_vec())],
                     false,
                 )?;
-                println!("wrote {}", p.display());
             }
             serde_json::to_value(&r)
         }
-        Task::Ipc => {
+        TaskKind::Ipc => {
             let r = swrc::tasks::experiment::run_ipc(&cfg)?;
             println!(
                 "ipc: IPC2 {:.3} (delays < {}, capacities < {:.4} set to 0, p = {:e}), raw {:.3}, delays < 20: {:.3}; IPC1 {:.3}; rank {} of {} features (cut-off {:e}); {:.3} s",
@@ -679,11 +665,10 @@ fn run(args: RunArgs) -> Result<()> {
                     ],
                     false,
                 )?;
-                println!("wrote {}", p.display());
             }
             serde_json::to_value(&r)
         }
-        Task::Lorenz => {
+        TaskKind::Lorenz => {
             let r = swrc::tasks::lorenz::run_lorenz(&cfg)?;
             println!(
                 "lorenz: median VPT {:.3} Lyapunov times over {} trajectories ({}), threshold {}; rank {} of {} features; {:.3} s",
@@ -701,11 +686,13 @@ fn run(args: RunArgs) -> Result<()> {
             );
             if let Some(p) = &args.plot {
                 swrc::plot::lorenz_attractor(&r.trajectories, p)?;
-                println!("wrote {}", p.display());
             }
             serde_json::to_value(&r)
         }
     }?;
+    if let Some(p) = &args.plot {
+        println!("wrote {}", p.display());
+    }
     if args.json {
         println!("{json}");
     }

@@ -38,9 +38,8 @@ impl Observer for Renderer {
         Box::new(Line {
             spec: spec.clone(),
             bar,
-            total: Mutex::new(spec.total),
+            progress: Mutex::new((spec.total, 0.0)),
             started: Instant::now(),
-            last: Mutex::new(0.0),
         })
     }
 
@@ -52,9 +51,9 @@ impl Observer for Renderer {
 struct Line {
     spec: TaskSpec,
     bar: Option<ProgressBar>,
-    total: Mutex<u64>,
+    /// The plan's total, and the fraction done when the last line was printed.
+    progress: Mutex<(u64, f64)>,
     started: Instant,
-    last: Mutex<f64>,
 }
 
 impl Task for Line {
@@ -66,11 +65,11 @@ impl Task for Line {
         if !self.spec.lines_without_terminal {
             return;
         }
-        let total = self.total.lock().map_or(1, |t| (*t).max(1));
-        let frac = done as f64 / total as f64;
-        let Ok(mut last) = self.last.lock() else {
+        let Ok(mut progress) = self.progress.lock() else {
             return;
         };
+        let (total, last) = &mut *progress;
+        let frac = done as f64 / (*total).max(1) as f64;
         if frac - *last >= 0.05 {
             *last = frac;
             let el = self.started.elapsed().as_secs_f64();
@@ -85,8 +84,8 @@ impl Task for Line {
     }
 
     fn set_total(&self, total: u64) {
-        if let Ok(mut t) = self.total.lock() {
-            *t = total;
+        if let Ok(mut p) = self.progress.lock() {
+            p.0 = total;
         }
         if let Some(bar) = &self.bar {
             bar.set_length(total);

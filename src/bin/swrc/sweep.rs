@@ -7,7 +7,6 @@
 
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use swrc::config::{TaskKind, ValidConfig};
 use swrc::plot::{Series, heat_map, line_plot};
@@ -153,46 +152,43 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} points, {elapsed} elapsed, ETA {eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let results: Mutex<Vec<Option<SweepPoint>>> = Mutex::new(vec![None; grid.len()]);
     let next = AtomicUsize::new(0);
     let threads = args
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .clamp(1, 64);
-    std::thread::scope(|s| {
-        for _ in 0..threads {
-            s.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some((x, y, cfg)) = grid.get(i) else {
-                        break;
-                    };
-                    let r = run_point(*x, *y, cfg, &args.task).unwrap_or_else(|e| {
-                        // A failed point is recorded with its reason; the sweep goes on.
-                        bar.println(format!("point {} = {x}, {:?}: {e}", args.param, y));
-                        SweepPoint {
-                            x: *x,
-                            y: *y,
-                            error: Some(e.to_string()),
-                            ..Default::default()
-                        }
-                    });
-                    if let Ok(mut g) = results.lock() {
-                        g[i] = Some(r);
-                    }
-                    bar.inc(1);
+    let worker = || {
+        let mut done = Vec::new();
+        loop {
+            let i = next.fetch_add(1, Ordering::Relaxed);
+            let Some((x, y, cfg)) = grid.get(i) else {
+                return done;
+            };
+            let r = run_point(*x, *y, cfg, &args.task).unwrap_or_else(|e| {
+                // A failed point is recorded with its reason; the sweep goes on.
+                bar.println(format!("point {} = {x}, {:?}: {e}", args.param, y));
+                SweepPoint {
+                    x: *x,
+                    y: *y,
+                    error: Some(e.to_string()),
+                    ..Default::default()
                 }
             });
+            done.push((i, r));
+            bar.inc(1);
         }
+    };
+    let mut points: Vec<(usize, SweepPoint)> = std::thread::scope(|s| {
+        let workers: Vec<_> = (0..threads).map(|_| s.spawn(worker)).collect();
+        workers
+            .into_iter()
+            .flat_map(|w| w.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect()
     });
     bar.finish_and_clear();
-    let points: Vec<SweepPoint> = results
-        .into_inner()
-        .map_err(|_| Error::numerical("sweep", "a worker panicked"))?
-        .into_iter()
-        .map(|r| r.ok_or_else(|| Error::numerical("sweep", "point not run")))
-        .collect::<Result<_>>()?;
-    write_outputs(args, &points)
+    // Workers finish points in any order; the files list them as the grid does.
+    points.sort_by_key(|p| p.0);
+    write_outputs(args, &points.into_iter().map(|p| p.1).collect::<Vec<_>>())
 }
 
 fn run_point(x: f64, y: Option<f64>, cfg: &ValidConfig, tasks: &[String]) -> Result<SweepPoint> {
@@ -230,15 +226,17 @@ fn opt(v: Option<impl std::fmt::Display>) -> String {
 }
 
 fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
-    let io = |path: &std::path::Path| {
-        let path = path.to_path_buf();
-        move |source| Error::Io { path, source }
+    let write = |path: &std::path::Path, text: String| {
+        std::fs::write(path, text).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })
     };
-    let p2 = args.param2.clone().unwrap_or_default();
+    let p2 = args.param2.as_deref().filter(|p| !p.is_empty());
     let mut csv = format!(
         "{},{},mc,mc_rank,ipc,ipc_rank,nrmse,nrmse_paper,narma10_rank,error\n",
         args.param,
-        if p2.is_empty() { "-" } else { &p2 }
+        p2.unwrap_or("-")
     );
     for p in points {
         csv.push_str(&format!(
@@ -258,12 +256,12 @@ fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
         ));
     }
     let csv_path = args.out.join("sweep.csv");
-    std::fs::write(&csv_path, csv).map_err(io(&csv_path))?;
+    write(&csv_path, csv)?;
     let mut summary = serde_json::json!({
         "param": args.param, "values": args.values, "param2": args.param2, "values2": args.values2,
         "tasks": args.task, "base": args.device.resolve()?, "points": points,
     });
-    let figures: Vec<(&str, &str, fn(&SweepPoint) -> Option<f64>, bool)> = vec![
+    let figures: [(&str, &str, fn(&SweepPoint) -> Option<f64>, bool); 3] = [
         ("mc", "MC", |p| p.mc, true),
         ("ipc", "IPC2", |p| p.ipc, true),
         ("narma10", "NARMA10 NRMSE", |p| p.nrmse, false),
@@ -347,8 +345,7 @@ fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
         files.push(png.display().to_string());
     }
     let json_path = args.out.join("sweep.json");
-    let text = serde_json::to_string_pretty(&summary)?;
-    std::fs::write(&json_path, text).map_err(io(&json_path))?;
+    write(&json_path, serde_json::to_string_pretty(&summary)?)?;
     println!(
         "wrote {}, {} and {}",
         csv_path.display(),
@@ -370,20 +367,13 @@ pub fn ridge_fit(xs: &[f64], ys: &[f64], z: &[Vec<f64>], higher_is_better: bool)
     if ys.len() < 2 || xs.len() < 2 || xs.iter().chain(ys).any(|&v| !(v > 0.0)) {
         return None;
     }
+    let better = |v: f64, b: f64| {
+        v.is_finite() && (!b.is_finite() || if higher_is_better { v > b } else { v < b })
+    };
     let best_x: Vec<f64> = z
         .iter()
         .map(|row| {
-            let mut best = 0;
-            for (i, v) in row.iter().enumerate() {
-                let b = row[best];
-                if v.is_finite()
-                    && (!b.is_finite()
-                        || (higher_is_better && *v > b)
-                        || (!higher_is_better && *v < b))
-                {
-                    best = i;
-                }
-            }
+            let best = (0..row.len()).fold(0, |b, i| if better(row[i], row[b]) { i } else { b });
             xs[best]
         })
         .collect();

@@ -82,13 +82,11 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         BenchTarget::Llg => return bench_llg(args),
         BenchTarget::Record => return record::run_record(args),
         BenchTarget::Pipeline => {
-            let mut extra = Vec::new();
-            if let Some(b) = &args.device.backend {
-                extra.push(("backend".to_string(), b.clone()));
-            }
-            if let Some(k) = &args.device.kernels {
-                extra.push(("kernels".to_string(), k.clone()));
-            }
+            let d = &args.device;
+            let extra: Vec<_> = [("backend", &d.backend), ("kernels", &d.kernels)]
+                .into_iter()
+                .filter_map(|(k, v)| Some((k.to_string(), v.clone()?)))
+                .collect();
             return pipeline::run(args.seconds.unwrap_or(60.0), args.json, &extra);
         }
     }

@@ -94,26 +94,21 @@ struct CpuSample {
 
 fn children_of_self() -> Vec<u32> {
     let me = std::process::id();
-    let mut out = Vec::new();
-    if let Ok(tasks) = std::fs::read_dir("/proc/self/task") {
-        for t in tasks.flatten() {
-            if let Ok(c) = std::fs::read_to_string(t.path().join("children")) {
-                out.extend(c.split_whitespace().filter_map(|p| p.parse::<u32>().ok()));
-            }
-        }
-    }
+    let dir = |p: &str| std::fs::read_dir(p).into_iter().flatten().flatten();
+    let mut out: Vec<u32> = dir("/proc/self/task")
+        .filter_map(|t| std::fs::read_to_string(t.path().join("children")).ok())
+        .flat_map(|c| {
+            let pids = c.split_whitespace().filter_map(|p| p.parse::<u32>().ok());
+            pids.collect::<Vec<_>>()
+        })
+        .collect();
     if out.is_empty() {
         // Kernels without the `children` file: scan for processes whose parent is this one.
-        if let Ok(procs) = std::fs::read_dir("/proc") {
-            for p in procs.flatten() {
-                let Some(pid) = p.file_name().to_str().and_then(|n| n.parse::<u32>().ok()) else {
-                    continue;
-                };
-                if proc_stat_fields(pid).and_then(|f| f.get(1)?.parse::<u32>().ok()) == Some(me) {
-                    out.push(pid);
-                }
-            }
-        }
+        let parent = |pid| proc_stat_fields(pid).and_then(|f| f.get(1)?.parse::<u32>().ok());
+        out = dir("/proc")
+            .filter_map(|p| p.file_name().to_str()?.parse::<u32>().ok())
+            .filter(|&pid| parent(pid) == Some(me))
+            .collect();
     }
     out.sort_unstable();
     out.dedup();
@@ -183,28 +178,11 @@ fn nearest(samples: &[CpuSample], t: f64) -> Option<&CpuSample> {
 }
 
 /// Runs the throughput launch file with `steps` steps at `rate` Hz (0: unpaced) and the
-/// `extra` launch arguments.
+/// `extra` launch arguments, with `profile` also the CPU per process and the credits while
+/// it streams; hands back its figures, its profile and the readout's result line.
 ///
 /// # Errors
 /// Launch or middleware failures, or a run that does not end with a result.
-pub fn run_once(
-    namespace: &str,
-    steps: u64,
-    rate: f64,
-    mode: &str,
-    extra: &[(String, String)],
-) -> Result<PipelineRun> {
-    run_graph(namespace, steps, rate, mode, extra, false).map(|r| r.0)
-}
-
-/// [`run_graph`]'s figures, its profile and the readout's result line.
-type GraphRun = (PipelineRun, RunProfile, serde_json::Value);
-
-/// [`run_once`], with `profile` the CPU per process and the credits while it streams; also
-/// hands back the readout's result line.
-///
-/// # Errors
-/// As [`run_once`].
 pub fn run_graph(
     namespace: &str,
     steps: u64,
@@ -212,7 +190,7 @@ pub fn run_graph(
     mode: &str,
     extra: &[(String, String)],
     profile: bool,
-) -> Result<GraphRun> {
+) -> Result<(PipelineRun, RunProfile, serde_json::Value)> {
     const FILE: &str = "launch_configs/throughput.yaml";
     let path = Some(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(FILE))
         .filter(|p| p.exists())
@@ -369,7 +347,7 @@ fn on_device_status(g: &mut Seen, s: DeviceStatus, t0: Instant) {
     g.last = Some(s);
 }
 
-/// The monitor of a profiled run: `device_status` as in [`run_once`], and the credits of
+/// The monitor of a profiled run: `device_status` as in [`run_graph`], and the credits of
 /// `readout_status` and `recorder_status`, compared every 5 ms while steps flow.
 async fn monitor_profiled(
     node: &mut RosNode,
@@ -422,14 +400,15 @@ async fn monitor_profiled(
 /// `extra` launch arguments pick the device (`backend`, `kernels`).
 ///
 /// # Errors
-/// As [`run_once`].
+/// As [`run_graph`].
 pub fn run(seconds: f64, json: bool, extra: &[(String, String)]) -> Result<()> {
     let ns = format!("/swrc_bench_{}", std::process::id());
-    let calib = run_once(&ns, 20_000, 0.0, "calibration", extra)?;
+    let run = |steps, rate, mode| run_graph(&ns, steps, rate, mode, extra, false).map(|r| r.0);
+    let calib = run(20_000, 0.0, "calibration")?;
     let unpaced_steps = ((seconds * calib.steps_per_s) as u64).max(2_000);
     let runs = [
-        run_once(&ns, unpaced_steps, 0.0, "unpaced", extra)?,
-        run_once(&ns, (seconds * 1000.0) as u64, 1000.0, "1 kHz", extra)?,
+        run(unpaced_steps, 0.0, "unpaced")?,
+        run((seconds * 1000.0) as u64, 1000.0, "1 kHz")?,
     ];
     let backend = extra
         .iter()

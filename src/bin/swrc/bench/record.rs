@@ -4,7 +4,7 @@
 //! and the recorder's peak memory for a recording 10 times as long as another.
 
 use super::BenchArgs;
-use super::pipeline::{RunProfile, run_graph, run_once};
+use super::pipeline::{RunProfile, run_graph};
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
@@ -438,7 +438,7 @@ fn record_bench_in(
     let steps = match opts.steps {
         Some(s) => s.max(100),
         None => {
-            let calib = run_once(&ns(), 10_000, 0.0, "calibration", &[])?;
+            let (calib, ..) = run_graph(&ns(), 10_000, 0.0, "calibration", &[], false)?;
             ((opts.seconds.unwrap_or(10.0) * calib.steps_per_s) as u64).max(2_000)
         }
     };
@@ -561,16 +561,13 @@ fn print_record(b: &RecordBench) {
     println!();
     println!("| figure | value | goal |");
     println!("|---|---|---|");
-    println!(
-        "| steps/s, recording off (median of {}) | {:.0} | |",
-        b.runs.iter().filter(|r| r.mode == "off").count(),
-        b.off_steps_per_s_median
-    );
-    println!(
-        "| steps/s, recording on (median of {}) | {:.0} | |",
-        b.runs.iter().filter(|r| r.mode == "on").count(),
-        b.on_steps_per_s_median
-    );
+    for (mode, median) in [
+        ("off", b.off_steps_per_s_median),
+        ("on", b.on_steps_per_s_median),
+    ] {
+        let n = b.runs.iter().filter(|r| r.mode == mode).count();
+        println!("| steps/s, recording {mode} (median of {n}) | {median:.0} | |");
+    }
     println!(
         "| on / off | {:.3} | >= {:.2}{} |",
         b.ratio,

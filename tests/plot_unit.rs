@@ -1,6 +1,14 @@
-use super::axis::{format_tick, linear_ticks};
-use super::*;
-use std::path::PathBuf;
+//! PNG figures through the public plotting API: each writes a valid PNG of its size with
+//! more drawn on it than a blank image, and bad inputs are errors, not panics.
+#![cfg(feature = "plot")]
+
+use plotters::prelude::{BitMapBackend, DrawingBackend};
+use std::path::{Path, PathBuf};
+use swrc::plot::{
+    ATTRACTOR_PLOT_SIZE, HEAT_MAP_SIZE, LINE_PLOT_SIZE, Series, attractor_plot, heat_map, line_plot,
+};
+use swrc::tasks::lorenz_system::{DT, LorenzParams, integrate};
+use swrc::{Error, Result};
 
 /// A fresh temporary directory, removed when dropped.
 struct TempDir(PathBuf);
@@ -33,14 +41,15 @@ fn check_png(path: &Path, (w, h): (u32, u32)) -> usize {
     bytes.len()
 }
 
-/// Size of an all-white PNG of the same dimensions, the "blank" baseline.
+/// Size of an all-white PNG of the same dimensions, the "blank" baseline, written as the
+/// figures are: a white buffer blitted into plotters' bitmap backend.
 fn blank_size(dir: &TempDir, size: (u32, u32)) -> usize {
     let p = dir.file("blank.png");
-    render(&p, size, |root| {
-        root.fill(&WHITE)?;
-        Ok(())
-    })
-    .expect("blank render");
+    let white = vec![255u8; 3 * size.0 as usize * size.1 as usize];
+    let mut file = BitMapBackend::new(&p, size);
+    file.blit_bitmap((0, 0), size, &white).expect("blank blit");
+    file.present().expect("blank write");
+    drop(file);
     check_png(&p, size)
 }
 
@@ -160,7 +169,6 @@ fn heat_map_writes_png() {
 
 #[test]
 fn attractor_plot_writes_png() {
-    use crate::tasks::lorenz_system::{DT, LorenzParams, integrate};
     let dir = TempDir::new("attractor");
     let p = dir.file("attractor.png");
     let params = LorenzParams::default();
@@ -252,38 +260,4 @@ fn bad_inputs_are_errors_not_panics() {
         |truth: &[(f64, f64)], free: &[(f64, f64)]| attractor_plot(&p, "t", truth, free, "x", "y");
     assert!(shape(attractor(&[], &[(0.0, 0.0)])));
     assert!(invalid(attractor(&[(0.0, 0.0)], &[(f64::NAN, 0.0)])));
-}
-
-#[test]
-fn ticks_and_labels() {
-    assert_eq!(
-        linear_ticks(0.0, 1.0, 5),
-        vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]
-    );
-    assert_eq!(format_tick(0.6000000000000001), "0.6");
-    assert_eq!(format_tick(3.0000000000000004e-11), "3e-11");
-    assert_eq!(format_tick(100.0), "100");
-    assert_eq!(format_tick(0.0), "0");
-    assert_eq!(format_sig(0.123456, 3), "0.123");
-    assert_eq!(format_sig(59.87, 3), "59.9");
-    assert_eq!(format_sig(1.5e-6, 3), "1.50e-6");
-    // Decade ticks over many decades, 1-2-5 within one.
-    let a = Axis::new(1e-3, 1e2, true);
-    assert_eq!(a.ticks(10).len(), 6);
-    let b = Axis::new(0.15, 0.9, true);
-    let t = b.ticks(10);
-    let want = [0.2, 0.3, 0.4, 0.5, 0.6, 0.8];
-    assert_eq!(t.len(), want.len());
-    assert!(
-        t.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12),
-        "{t:?}"
-    );
-    assert_eq!(b.ticks(3), vec![0.25, 0.5, 0.75]);
-    // Cell edges: geometric midpoints on a log axis.
-    let e = cell_edges(&[1.0, 100.0], true);
-    assert!((e[1] - 10.0).abs() < 1e-12 && (e[0] - 0.1).abs() < 1e-12);
-    assert_eq!(
-        cell_edges(&[0.0, 1.0, 3.0], false),
-        vec![-0.5, 0.5, 2.0, 4.0]
-    );
 }
