@@ -24,7 +24,7 @@
 use super::file::{
     Calibration, FilmSpec, KernelFile, LinearityPoint, SymmetryCheck, integrator_fields,
 };
-use super::npz::{self, Array};
+use super::npz;
 use crate::device::{ContactStates, Device};
 use crate::error::KernelError;
 use crate::micromag::device::{LlgDevice, LlgSpec};
@@ -32,7 +32,7 @@ use crate::physics::reference_current_density;
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Settings of a calibration.
@@ -199,26 +199,10 @@ fn part_tag(opts: &CalibrateOptions, job: &Job) -> String {
 }
 
 fn load_part(path: &Path, tag: &str, np: usize) -> Option<JobResult> {
-    let bytes = std::fs::read(path).ok()?;
-    let members = npz::read(&bytes, "part").ok()?;
-    let mut got_tag = None;
-    let mut m0 = None;
-    let mut delta = None;
-    let mut tail = None;
-    for (name, a) in members {
-        match (name.as_str(), a) {
-            ("tag", Array::Str(s)) => got_tag = Some(s),
-            ("m0", Array::F64 { data, .. }) => m0 = Some(data),
-            ("delta", Array::F64 { data, shape }) => delta = Some((data, shape)),
-            ("tail", Array::F64 { data, .. }) => tail = data.first().copied(),
-            _ => {}
-        }
-    }
-    if got_tag.as_deref() != Some(tag) {
-        return None;
-    }
-    let (delta, shape) = delta?;
-    let m0 = m0?;
+    let mut arrays = npz::load_tagged(path, tag)?;
+    let (shape, delta) = arrays.remove("delta")?;
+    let (_, m0) = arrays.remove("m0")?;
+    let tail = arrays.remove("tail").and_then(|(_, d)| d.first().copied());
     (shape.len() == 3 && shape[0] == 3 && shape[1] == np && m0.len() == 3 * np).then(|| JobResult {
         m0,
         samples: shape[2],
@@ -228,31 +212,15 @@ fn load_part(path: &Path, tag: &str, np: usize) -> Option<JobResult> {
 }
 
 fn save_part(path: &Path, tag: &str, np: usize, r: &JobResult) -> Result<()> {
-    let bytes = npz::write(&[
-        ("tag", &Array::Str(tag.into())),
-        (
-            "m0",
-            &Array::F64 {
-                shape: vec![3, np],
-                data: r.m0.clone(),
-            },
-        ),
-        (
-            "delta",
-            &Array::F64 {
-                shape: vec![3, np, r.samples],
-                data: r.delta.clone(),
-            },
-        ),
-        (
-            "tail",
-            &Array::F64 {
-                shape: vec![1],
-                data: vec![r.tail_rel_l1],
-            },
-        ),
-    ]);
-    npz::write_file(path, &bytes)
+    npz::save_tagged(
+        path,
+        tag,
+        vec![
+            ("m0", vec![3, np], r.m0.clone()),
+            ("delta", vec![3, np, r.samples], r.delta.clone()),
+            ("tail", vec![1], vec![r.tail_rel_l1]),
+        ],
+    )
 }
 
 /// Progress shared by the workers: simulated samples done out of the planned total,
@@ -278,33 +246,22 @@ impl Progress {
         }
     }
 
-    fn add(&self, n: u64) {
-        self.handle.inc(n);
-    }
-
     /// A job settled early: its unrun samples leave the plan.
     fn shrink(&self, n: u64) {
         let total = self.total.fetch_sub(n, Ordering::Relaxed).saturating_sub(n);
         self.handle.set_total(total);
     }
-
-    fn note(&self, line: &str) {
-        self.handle.note(line);
-    }
 }
 
-/// L1 mass of the kernel in samples `[a, b)` of a `[3][np][n]` delta array (x and y).
-fn window_mass(delta: &[f64], np: usize, n: usize, a: usize, b: usize) -> f64 {
+/// L1 mass of the kernel in samples `[a, b)` of the step-response `rows`.
+fn window_mass(rows: &[Vec<f64>], a: usize, b: usize) -> f64 {
     let mut s = 0.0;
-    for c in 0..2 {
-        for i in 0..np {
-            let row = &delta[(c * np + i) * n..(c * np + i + 1) * n];
-            for k in a.max(1)..b.min(n) {
-                s += (row[k] - row[k - 1]).abs();
-            }
-            if a == 0 && n > 0 {
-                s += row[0].abs();
-            }
+    for row in rows {
+        for k in a.max(1)..b.min(row.len()) {
+            s += (row[k] - row[k - 1]).abs();
+        }
+        if a == 0 && !row.is_empty() {
+            s += row[0].abs();
         }
     }
     s
@@ -322,33 +279,20 @@ fn run_job(opts: &CalibrateOptions, job: &Job, progress: &Progress) -> Result<Jo
     if opts.bias_jc != 0.0 {
         dev.settle_under(&vec![bias; np])?;
     }
-    let mut m0 = vec![0.0; 3 * np];
-    for (i, v) in dev.contact_means().iter().enumerate() {
-        for c in 0..3 {
-            m0[c * np + i] = v[c];
-        }
-    }
+    let means = dev.contact_means();
+    let m0: Vec<f64> = (0..3)
+        .flat_map(|c| means.iter().map(move |v| v[c]))
+        .collect();
     let window = ((opts.window / opts.sample_dt).round() as usize).max(2);
     let chunk = window.min(job.max_samples);
     let mut row = vec![bias; np];
     row[job.source] += job.amplitude_jc * jc;
     let currents: Vec<f64> = row.iter().copied().cycle().take(chunk * np).collect();
     let mut out = ContactStates::new(np);
-    let mut series: Vec<[Vec<f64>; 3]> = (0..np)
-        .map(|_| [Vec::new(), Vec::new(), Vec::new()])
-        .collect();
+    // The delta array `[3][np][n]` as rows: component c of contact i is `rows[c * np + i]`.
+    let mut rows = vec![Vec::new(); 3 * np];
     let mut masses: Vec<f64> = Vec::new();
     let mut samples = 0;
-    let flat = |series: &[[Vec<f64>; 3]], n: usize| {
-        let mut d = vec![0.0; 3 * np * n];
-        for c in 0..3 {
-            for i in 0..np {
-                let src = &series[i][c];
-                d[(c * np + i) * n..(c * np + i + 1) * n].copy_from_slice(&src[..n]);
-            }
-        }
-        d
-    };
     while samples < job.max_samples {
         let n = chunk.min(job.max_samples - samples);
         dev.process(&currents[..n * np], &mut out)?;
@@ -357,15 +301,15 @@ fn run_job(opts: &CalibrateOptions, job: &Job, progress: &Progress) -> Result<Jo
                 let k = s * np + i;
                 let v = [out.mx[k], out.my[k], out.mz[k]];
                 for c in 0..3 {
-                    series[i][c].push((v[c] - m0[c * np + i]) / job.amplitude_jc);
+                    rows[c * np + i].push((v[c] - m0[c * np + i]) / job.amplitude_jc);
                 }
             }
         }
         samples += n;
-        progress.add(n as u64);
+        progress.handle.inc(n as u64);
         if job.settles {
-            let d = flat(&series, samples);
-            masses.push(window_mass(&d, np, samples, samples - n, samples));
+            // The x and y rows.
+            masses.push(window_mass(&rows[..2 * np], samples - n, samples));
             let peak = masses.iter().fold(0.0_f64, |a, &b| a.max(b));
             if masses.len() >= 2 && *masses.last().unwrap_or(&0.0) < opts.settle * peak {
                 progress.shrink((job.max_samples - samples) as u64);
@@ -373,7 +317,7 @@ fn run_job(opts: &CalibrateOptions, job: &Job, progress: &Progress) -> Result<Jo
             }
         }
     }
-    let delta = flat(&series, samples);
+    let delta = rows.concat();
     let total: f64 = masses.iter().sum();
     let tail_rel_l1 = match masses.as_slice() {
         [.., a, b] if *a > 0.0 && b < a && total > 0.0 => {
@@ -423,33 +367,23 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<KernelFile> {
     let h = if c2 { np / 2 } else { np };
     let max_samples = (opts.max_duration / opts.sample_dt).round() as usize;
     let check_samples = (opts.check_window / opts.sample_dt).round() as usize;
+    // The main sources settle; the checks run their fixed window.
+    let job = |name: String, source, amplitude_jc, settles| Job {
+        name,
+        source,
+        amplitude_jc,
+        settles,
+        max_samples: if settles { max_samples } else { check_samples },
+    };
     let mut jobs: Vec<Job> = (0..h)
-        .map(|j| Job {
-            name: format!("source{j}"),
-            source: j,
-            amplitude_jc: opts.amplitude_jc,
-            settles: true,
-            max_samples,
-        })
+        .map(|j| job(format!("source{j}"), j, opts.amplitude_jc, true))
         .collect();
     if check_samples > 0 {
         if c2 {
-            jobs.push(Job {
-                name: format!("check-source{h}"),
-                source: h,
-                amplitude_jc: opts.amplitude_jc,
-                settles: false,
-                max_samples: check_samples,
-            });
+            jobs.push(job(format!("check-source{h}"), h, opts.amplitude_jc, false));
         }
         for &a in &opts.linearity_amplitudes {
-            jobs.push(Job {
-                name: format!("linearity-{a:e}jc"),
-                source: 0,
-                amplitude_jc: a,
-                settles: false,
-                max_samples: check_samples,
-            });
+            jobs.push(job(format!("linearity-{a:e}jc"), 0, a, false));
         }
     }
     if let Some(dir) = &opts.parts_dir {
@@ -458,68 +392,82 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<KernelFile> {
             source,
         })?;
     }
-    let results: Vec<Mutex<Option<JobResult>>> = jobs.iter().map(|_| Mutex::new(None)).collect();
-    let mut todo = Vec::new();
-    let mut reused_lines = Vec::new();
-    for (k, job) in jobs.iter().enumerate() {
-        let reused = opts.parts_dir.as_ref().and_then(|dir| {
-            load_part(
-                &dir.join(format!("{}.npz", job.name)),
-                &part_tag(opts, job),
-                np,
-            )
-        });
-        match reused {
-            Some(r) => {
-                reused_lines.push(format!(
-                    "calibrate: {} reused from the parts directory",
-                    job.name
-                ));
-                if let Ok(mut slot) = results[k].lock() {
-                    *slot = Some(r);
-                }
-            }
-            None => todo.push(k),
-        }
-    }
+    let part = |job: &Job| {
+        let dir = opts.parts_dir.as_ref()?;
+        Some((dir.join(format!("{}.npz", job.name)), part_tag(opts, job)))
+    };
+    let mut results: Vec<Option<JobResult>> = jobs
+        .iter()
+        .map(|job| part(job).and_then(|(path, tag)| load_part(&path, &tag, np)))
+        .collect();
+    let todo: Vec<usize> = (0..jobs.len()).filter(|&k| results[k].is_none()).collect();
     let planned: u64 = todo.iter().map(|&k| jobs[k].max_samples as u64).sum();
     let progress = Progress::new(planned, opts.progress);
-    for line in &reused_lines {
-        progress.note(line);
+    for (job, _) in jobs.iter().zip(&results).filter(|(_, r)| r.is_some()) {
+        let line = format!("calibrate: {} reused from the parts directory", job.name);
+        progress.handle.note(&line);
     }
-    let next = AtomicU64::new(0);
+    let done = run_queue(opts.threads, todo.len(), |at| {
+        let job = &jobs[todo[at]];
+        let t0 = Instant::now();
+        // A failed part write stays an I/O error; only the simulation's is the job's.
+        let r = run_job(opts, job, &progress).map_err(|e| {
+            let (job, source) = (job.name.clone(), Box::new(e));
+            Error::from(KernelError::Job { job, source })
+        })?;
+        if let Some((path, tag)) = part(job) {
+            save_part(&path, &tag, np, &r)?;
+        }
+        progress.handle.note(&format!(
+            "calibrate: {} done: {:.2} ns simulated in {:.0} s",
+            job.name,
+            r.samples as f64 * opts.sample_dt * 1e9,
+            t0.elapsed().as_secs_f64()
+        ));
+        Ok(r)
+    });
+    drop(progress);
+    for (k, r) in todo.into_iter().zip(done?) {
+        results[k] = r;
+    }
+    let results: Vec<JobResult> = results
+        .into_iter()
+        .collect::<Option<Vec<_>>>()
+        .ok_or(KernelError::NoResult)?;
+    assemble(
+        opts,
+        &jobs,
+        &results,
+        started.elapsed().as_secs_f64(),
+        c2,
+        h,
+    )
+}
+
+/// Runs `job(k)` for every k in `0..n` on up to `threads` workers that take the jobs in
+/// order; after a failure no job starts, and the first failure is returned. A job whose
+/// worker left no result is `None`.
+///
+/// # Errors
+/// The first job's error.
+pub(crate) fn run_queue<T: Send>(
+    threads: usize,
+    n: usize,
+    job: impl Fn(usize) -> Result<T> + Sync,
+) -> Result<Vec<Option<T>>> {
+    let results: Vec<Mutex<Option<T>>> = (0..n).map(|_| Mutex::new(None)).collect();
+    let next = AtomicUsize::new(0);
     let first_error: Mutex<Option<Error>> = Mutex::new(None);
     std::thread::scope(|scope| {
-        for _ in 0..opts.threads.min(todo.len().max(1)) {
+        for _ in 0..threads.min(n).max(1) {
             scope.spawn(|| {
                 loop {
-                    let at = next.fetch_add(1, Ordering::Relaxed) as usize;
-                    let Some(&k) = todo.get(at) else { break };
-                    if first_error.lock().map(|e| e.is_some()).unwrap_or(true) {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    if k >= n || first_error.lock().map(|e| e.is_some()).unwrap_or(true) {
                         break;
                     }
-                    let job = &jobs[k];
-                    let t0 = Instant::now();
-                    // A failed part write stays an I/O error; only the simulation's is the job's.
-                    let outcome = run_job(opts, job, &progress).map_err(|e| {
-                        let (job, source) = (job.name.clone(), Box::new(e));
-                        Error::from(KernelError::Job { job, source })
-                    });
-                    let outcome = outcome.and_then(|r| {
-                        if let Some(dir) = &opts.parts_dir {
-                            let path = dir.join(format!("{}.npz", job.name));
-                            save_part(&path, &part_tag(opts, job), np, &r)?;
-                        }
-                        Ok(r)
-                    });
-                    match outcome {
+                    match job(k) {
                         Ok(r) => {
-                            progress.note(&format!(
-                                "calibrate: {} done: {:.2} ns simulated in {:.0} s",
-                                job.name,
-                                r.samples as f64 * opts.sample_dt * 1e9,
-                                t0.elapsed().as_secs_f64()
-                            ));
                             if let Ok(mut slot) = results[k].lock() {
                                 *slot = Some(r);
                             }
@@ -534,25 +482,13 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<KernelFile> {
             });
         }
     });
-    drop(progress);
-    if let Ok(mut e) = first_error.lock()
-        && let Some(e) = e.take()
-    {
+    if let Some(e) = first_error.into_inner().ok().flatten() {
         return Err(e);
     }
-    let results: Vec<JobResult> = results
+    Ok(results
         .into_iter()
         .map(|m| m.into_inner().ok().flatten())
-        .collect::<Option<Vec<_>>>()
-        .ok_or(KernelError::NoResult)?;
-    assemble(
-        opts,
-        &jobs,
-        &results,
-        started.elapsed().as_secs_f64(),
-        c2,
-        h,
-    )
+        .collect())
 }
 
 fn assemble(

@@ -219,7 +219,7 @@ struct SpecJson {
 }
 
 /// The integrator's description for the file: name, tolerance, step.
-pub fn integrator_fields(i: &Integrator) -> (String, Option<f64>, Option<f64>) {
+pub(crate) fn integrator_fields(i: &Integrator) -> (String, Option<f64>, Option<f64>) {
     match i {
         Integrator::Rk4 { dt } => ("rk4".into(), None, Some(*dt)),
         Integrator::Rk45(s) => ("rk45".into(), Some(s.max_err), None),

@@ -14,7 +14,7 @@ use std::sync::Arc;
 
 /// Directories searched for the shipped calibrations, in order: `$SWRC_KERNEL_DIR`,
 /// `./kernels`, and the `kernels/` folder of the source tree this binary was built from.
-pub fn shipped_dirs() -> Vec<PathBuf> {
+pub(crate) fn shipped_dirs() -> Vec<PathBuf> {
     let mut dirs = Vec::new();
     if let Some(d) = std::env::var_os("SWRC_KERNEL_DIR") {
         dirs.push(PathBuf::from(d));

@@ -5,6 +5,8 @@
 
 use crate::error::kernel::FileProblem;
 use crate::{Error, Result};
+use std::collections::HashMap;
+use std::path::Path;
 
 /// One member of the archive.
 #[derive(Debug, Clone, PartialEq)]
@@ -25,7 +27,7 @@ pub enum Array {
 ///
 /// # Errors
 /// [`Error::Io`] naming `path`.
-pub fn write_file(path: &std::path::Path, bytes: &[u8]) -> Result<()> {
+pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
     let io = |source| Error::Io {
         path: path.to_path_buf(),
         source,
@@ -46,47 +48,85 @@ pub fn write(members: &[(&str, &Array)]) -> Vec<u8> {
         let crc = crc32fast::hash(&body);
         let offset = out.len() as u32;
         // Local file header: stored, no data descriptor, no extra field.
-        out.extend_from_slice(&0x0403_4b50u32.to_le_bytes());
+        put32(&mut out, &[0x0403_4b50]);
         push_common_header(&mut out, crc, body.len() as u32, file_name.len() as u16);
         out.extend_from_slice(file_name.as_bytes());
         out.extend_from_slice(&body);
-        central.extend_from_slice(&0x0201_4b50u32.to_le_bytes());
-        central.extend_from_slice(&20u16.to_le_bytes()); // version made by
+        put32(&mut central, &[0x0201_4b50]);
+        put16(&mut central, &[20]); // version made by
         push_common_header(&mut central, crc, body.len() as u32, file_name.len() as u16);
-        central.extend_from_slice(&0u16.to_le_bytes()); // comment length
-        central.extend_from_slice(&0u16.to_le_bytes()); // disk number
-        central.extend_from_slice(&0u16.to_le_bytes()); // internal attributes
-        central.extend_from_slice(&0u32.to_le_bytes()); // external attributes
-        central.extend_from_slice(&offset.to_le_bytes());
+        // Comment length, disk number, internal and external attributes.
+        put16(&mut central, &[0, 0, 0]);
+        put32(&mut central, &[0, offset]);
         central.extend_from_slice(file_name.as_bytes());
     }
     let central_offset = out.len() as u32;
     let central_len = central.len() as u32;
     out.extend_from_slice(&central);
-    out.extend_from_slice(&0x0605_4b50u32.to_le_bytes());
-    out.extend_from_slice(&[0; 4]); // disk numbers
     let n = members.len() as u16;
-    out.extend_from_slice(&n.to_le_bytes());
-    out.extend_from_slice(&n.to_le_bytes());
-    out.extend_from_slice(&central_len.to_le_bytes());
-    out.extend_from_slice(&central_offset.to_le_bytes());
-    out.extend_from_slice(&0u16.to_le_bytes());
+    // End of central directory: disk numbers, entry counts, size, offset, comment length.
+    put32(&mut out, &[0x0605_4b50]);
+    put16(&mut out, &[0, 0, n, n]);
+    put32(&mut out, &[central_len, central_offset]);
+    put16(&mut out, &[0]);
     out
+}
+
+fn put16(out: &mut Vec<u8>, values: &[u16]) {
+    for v in values {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+}
+
+fn put32(out: &mut Vec<u8>, values: &[u32]) {
+    for v in values {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
 }
 
 /// The fields shared by the local and the central header, from "version needed" to the
 /// extra-field length.
 fn push_common_header(out: &mut Vec<u8>, crc: u32, size: u32, name_len: u16) {
-    out.extend_from_slice(&20u16.to_le_bytes()); // version needed
-    out.extend_from_slice(&0u16.to_le_bytes()); // flags
-    out.extend_from_slice(&0u16.to_le_bytes()); // method: stored
-    out.extend_from_slice(&0u16.to_le_bytes()); // time
-    out.extend_from_slice(&0x21u16.to_le_bytes()); // date: 1980-01-01
-    out.extend_from_slice(&crc.to_le_bytes());
-    out.extend_from_slice(&size.to_le_bytes());
-    out.extend_from_slice(&size.to_le_bytes());
-    out.extend_from_slice(&name_len.to_le_bytes());
-    out.extend_from_slice(&0u16.to_le_bytes()); // extra length
+    // Version needed, flags, method (stored), time, date (1980-01-01).
+    put16(out, &[20, 0, 0, 0, 0x21]);
+    put32(out, &[crc, size, size]);
+    put16(out, &[name_len, 0]); // extra length 0
+}
+
+/// Writes a `tag` string and the float64 `members` (name, shape, data) to `path`
+/// ([`write_file`]): a result file that [`load_tagged`] reads back only for the same tag.
+pub(crate) fn save_tagged(
+    path: &Path,
+    tag: &str,
+    members: Vec<(&str, Vec<usize>, Vec<f64>)>,
+) -> Result<()> {
+    let tag = Array::Str(tag.into());
+    let arrays: Vec<(&str, Array)> = members
+        .into_iter()
+        .map(|(name, shape, data)| (name, Array::F64 { shape, data }))
+        .collect();
+    let mut refs = vec![("tag", &tag)];
+    refs.extend(arrays.iter().map(|(name, a)| (*name, a)));
+    write_file(path, &write(&refs))
+}
+
+/// Float64 members by name: shape and data.
+type F64Members = HashMap<String, (Vec<usize>, Vec<f64>)>;
+
+/// The float64 members of the archive at `path`, if it reads and its `tag` member is `tag`.
+pub(crate) fn load_tagged(path: &Path, tag: &str) -> Option<F64Members> {
+    let members = read(&std::fs::read(path).ok()?, "tagged archive").ok()?;
+    let mut tagged = false;
+    let mut arrays = HashMap::new();
+    for (name, a) in members {
+        match a {
+            Array::Str(s) => tagged |= name == "tag" && s == tag,
+            Array::F64 { shape, data } => {
+                arrays.insert(name, (shape, data));
+            }
+        }
+    }
+    tagged.then_some(arrays)
 }
 
 fn npy_bytes(array: &Array) -> Vec<u8> {

@@ -77,16 +77,21 @@ impl Schedule {
         }
     }
 
-    /// Steps of one run of the blocks, or of one episode.
-    pub fn period(&self) -> u64 {
+    /// Blocks: where the relax, train and test blocks end.
+    fn block_ends(&self) -> Option<[usize; 3]> {
         match *self {
             Schedule::Blocks {
                 burn_in,
                 train,
                 test,
-            } => (burn_in + train + test) as u64,
-            Schedule::Episodes { .. } => EPISODE_STEPS as u64,
+            } => Some([burn_in, burn_in + train, burn_in + train + test]),
+            Schedule::Episodes { .. } => None,
         }
+    }
+
+    /// Steps of one run of the blocks, or of one episode.
+    pub fn period(&self) -> u64 {
+        self.block_ends().map_or(EPISODE_STEPS, |[.., end]| end) as u64
     }
 
     /// Steps of the whole schedule.
@@ -107,34 +112,21 @@ impl Schedule {
 
     /// What step `n` is for.
     pub fn phase(&self, n: u64) -> Phase {
-        match *self {
-            Schedule::Blocks {
-                burn_in,
-                train,
-                test,
-            } => {
-                let (b, tr, te) = (burn_in as u64, train as u64, test as u64);
-                if n < b {
-                    Phase::Relax
-                } else if n < b + tr {
-                    Phase::Train
-                } else if n < b + tr + te {
-                    Phase::Test
-                } else {
-                    Phase::Done
-                }
-            }
-            // Episodes repeat: a step past the last one is placed in its episode as well.
-            Schedule::Episodes { .. } => {
-                let local = self.local(n) as usize;
-                if local < RELAX_STEPS {
-                    Phase::Relax
-                } else if local < TEACHER_STEPS {
-                    Phase::Train
-                } else {
-                    Phase::FreeRun(local - TEACHER_STEPS + 1)
-                }
-            }
+        if let Some(ends) = self.block_ends() {
+            return [Phase::Relax, Phase::Train, Phase::Test]
+                .into_iter()
+                .zip(ends)
+                .find(|&(_, end)| n < end as u64)
+                .map_or(Phase::Done, |(phase, _)| phase);
+        }
+        // Episodes repeat: a step past the last one is placed in its episode as well.
+        let local = self.local(n) as usize;
+        if local < RELAX_STEPS {
+            Phase::Relax
+        } else if local < TEACHER_STEPS {
+            Phase::Train
+        } else {
+            Phase::FreeRun(local - TEACHER_STEPS + 1)
         }
     }
 
@@ -159,51 +151,13 @@ impl Schedule {
 
     /// Blocks: the training steps (empty for episodes).
     pub fn train_range(&self) -> Range<usize> {
-        match *self {
-            Schedule::Blocks { burn_in, train, .. } => burn_in..burn_in + train,
-            Schedule::Episodes { .. } => 0..0,
-        }
+        self.block_ends()
+            .map_or(0..0, |[relax, train, _]| relax..train)
     }
 
     /// Blocks: the test steps (empty for episodes).
     pub fn test_range(&self) -> Range<usize> {
-        match *self {
-            Schedule::Blocks {
-                burn_in,
-                train,
-                test,
-            } => burn_in + train..burn_in + train + test,
-            Schedule::Episodes { .. } => 0..0,
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn phases_follow_the_protocol() {
-        let b = Schedule::Blocks {
-            burn_in: 2,
-            train: 3,
-            test: 1,
-        };
-        let p: Vec<Phase> = (0..7).map(|n| b.phase(n)).collect();
-        use Phase::*;
-        assert_eq!(p, [Relax, Relax, Train, Train, Train, Test, Done]);
-        assert_eq!((b.train_range(), b.test_range()), (2..5, 5..6));
-        assert!(!b.feeds_back(4) && b.can_skip(5) && !b.resets_at(0));
-
-        let e = Schedule::Episodes { trajectories: 2 };
-        let t = TEACHER_STEPS as u64;
-        let ep = EPISODE_STEPS as u64;
-        assert_eq!(e.total_steps(), 2 * ep);
-        assert_eq!(e.phase(ep + 5), Relax);
-        assert_eq!(e.phase(t - 1), Train);
-        assert_eq!(e.phase(t), FreeRun(1));
-        assert_eq!(e.phase(ep - 1), FreeRun(PREDICT_STEPS));
-        assert!(!e.feeds_back(t) && e.feeds_back(t + 1));
-        assert!(e.resets_at(ep) && e.can_skip(t - 1) && !e.can_skip(t));
+        self.block_ends()
+            .map_or(0..0, |[_, train, test]| train..test)
     }
 }

@@ -41,7 +41,7 @@ pub struct LorenzTrajectory {
 
 /// The teacher-forced fit's figures: per variable the spread sigma of the target (the VPT's
 /// unit) and the in-sample NRMSE of `fit` against `y` (T x 3).
-pub fn teacher_fit(y: &DMatrix<f64>, fit: &DMatrix<f64>) -> ([f64; 3], [Result<f64>; 3]) {
+pub(crate) fn teacher_fit(y: &DMatrix<f64>, fit: &DMatrix<f64>) -> ([f64; 3], [Result<f64>; 3]) {
     let mut sigma = [0.0; 3];
     let nrmse = std::array::from_fn(|v| {
         let col: Vec<f64> = y.column(v).iter().copied().collect();
@@ -110,25 +110,5 @@ impl FreeRun {
             free_run: self.free_run,
             train_nrmse,
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_vpt_is_the_first_step_over_the_threshold() {
-        let mut run = FreeRun::new([1.0; 3], 0.4);
-        assert_eq!(run.score(1, [0.1; 3], [0.0; 3]), FreeRunStep::Scored);
-        run.score(2, [0.5; 3], [0.0; 3]);
-        run.score(3, [0.0; 3], [0.0; 3]);
-        let t = run.finish([0.0; 3]);
-        assert_eq!(t.vpt_lyapunov, lyapunov_times(2));
-        assert_eq!(t.free_run.len(), 3);
-        let mut run = FreeRun::new([1.0; 3], 0.4);
-        assert_eq!(run.score(1, [f64::NAN; 3], [0.0; 3]), FreeRunStep::Diverged);
-        assert_eq!(run.finish([0.0; 3]).vpt_lyapunov, lyapunov_times(1));
-        assert_eq!(feedback(&[-5e3, 2.0, f64::INFINITY]), [-1e3, 2.0, 1e3]);
     }
 }

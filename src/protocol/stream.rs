@@ -31,7 +31,7 @@ pub const LORENZ_INPUT_WIDTH: f64 = 0.5;
 ///
 /// # Errors
 /// Invalid mask sizes.
-pub fn task_encoder(cfg: &RunConfig, values: MaskValues, n_masks: usize) -> Result<Encoder> {
+pub(crate) fn task_encoder(cfg: &RunConfig, values: MaskValues, n_masks: usize) -> Result<Encoder> {
     Encoder::seeded(
         cfg.np,
         cfg.nv,
@@ -184,7 +184,7 @@ impl Protocol {
     }
 
     /// The scored test steps so far (blocks): predictions and targets, in step order.
-    pub fn test_scores(&self) -> (&[f64], &[f64]) {
+    pub(crate) fn test_scores(&self) -> (&[f64], &[f64]) {
         (&self.test_pred, &self.test_truth)
     }
 
@@ -227,10 +227,6 @@ impl Protocol {
             self.status.nrmse =
                 metrics::nrmse(&self.test_pred, &self.test_truth).unwrap_or(f64::NAN);
         }
-        self.end();
-    }
-
-    fn end(&mut self) {
         self.status.done = true;
     }
 
@@ -250,7 +246,7 @@ impl Protocol {
             self.status.last_rejection.clone_from(&reason);
             self.failure = Some(reason);
         }
-        self.end();
+        self.status.done = true;
     }
 
     /// Why the run failed, if it did.
@@ -732,15 +728,14 @@ impl Protocol {
         if self.episodes_done.len() == self.cfg.lorenz_trajectories {
             self.status.vpt =
                 metrics::median(self.episodes_done.iter().map(|t| t.vpt_lyapunov).collect());
-            self.end();
+            self.status.done = true;
         }
     }
 
     /// The figures of the finished (or current) run.
     pub fn report(&self) -> ReadoutReport {
         let narma = self.task == Task::Narma10;
-        let fit_pred: Vec<f64> = self.fit.iter().map(|f| f.0).collect();
-        let fit_truth: Vec<f64> = self.fit.iter().map(|f| f.1).collect();
+        let (fit_pred, fit_truth): (Vec<f64>, Vec<f64>) = self.fit.iter().copied().unzip();
         ReadoutReport {
             task: self.task.name().into(),
             solver: self.solver.name().to_string(),

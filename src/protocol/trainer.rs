@@ -62,20 +62,17 @@ pub struct StandardisedRidge {
 impl Fit for StandardisedRidge {
     fn fit(&self, x: &DMatrix<f64>, y: &DMatrix<f64>) -> Result<Fitted> {
         let basis = LstsqBasis::new(x, self.rcond)?;
-        let rank = Some(basis.rank());
-        if self.ridge == 0.0 {
-            return Ok(Fitted {
-                readout: basis.solve(y)?,
-                rank,
-            });
-        }
-        let mut scale = Standardiser::of_columns(x);
-        let mut stats = RidgeStats::new(x.ncols(), y.ncols())?;
-        stats.accumulate_matrix(&scale.apply_matrix(x), y)?;
-        let fitted = stats.solve(self.ridge * x.nrows() as f64)?;
+        let readout = if self.ridge == 0.0 {
+            basis.solve(y)?
+        } else {
+            let mut scale = Standardiser::of_columns(x);
+            let mut stats = RidgeStats::new(x.ncols(), y.ncols())?;
+            stats.accumulate_matrix(&scale.apply_matrix(x), y)?;
+            scale.unscale(stats.solve(self.ridge * x.nrows() as f64)?)
+        };
         Ok(Fitted {
-            readout: scale.unscale(fitted),
-            rank,
+            readout,
+            rank: Some(basis.rank()),
         })
     }
 }

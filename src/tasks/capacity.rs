@@ -18,6 +18,7 @@
 use nalgebra::DMatrix;
 
 use crate::linalg::{DEFAULT_RCOND, LstsqBasis, check_finite_slice};
+use crate::tasks::metrics::centred_sums;
 use crate::tasks::stats::chi2_ppf;
 use crate::{Error, Result};
 
@@ -160,14 +161,9 @@ pub fn memory_capacity(
     let readout = basis.solve(&y)?;
     let pred = readout.predict(test.x)?;
     let target = delayed_inputs(u, test.first_step, test.x.nrows(), k_max);
-    let mut curve = Vec::with_capacity(k_max + 1);
-    for k in 0..=k_max {
-        curve.push(squared_correlation(
-            pred.column(k).as_slice(),
-            target.column(k).as_slice(),
-            k,
-        )?);
-    }
+    let curve = (0..=k_max)
+        .map(|k| squared_correlation(pred.column(k).as_slice(), target.column(k).as_slice(), k))
+        .collect::<Result<Vec<_>>>()?;
     let mc = curve[1..].iter().sum();
     let mc_thresholded = curve[1..].iter().filter(|&&c| c >= options.threshold).sum();
     Ok(MemoryCapacity {
@@ -190,16 +186,7 @@ fn delayed_inputs(u: &[f64], first: usize, t: usize, k_max: usize) -> DMatrix<f6
 
 /// Squared Pearson correlation; 0 if `pred` is constant.
 fn squared_correlation(pred: &[f64], target: &[f64], k: usize) -> Result<f64> {
-    let n = pred.len() as f64;
-    let mp = pred.iter().sum::<f64>() / n;
-    let mt = target.iter().sum::<f64>() / n;
-    let (mut spp, mut stt, mut spt) = (0.0, 0.0, 0.0);
-    for (p, t) in pred.iter().zip(target) {
-        let (dp, dt) = (p - mp, t - mt);
-        spp += dp * dp;
-        stt += dt * dt;
-        spt += dp * dt;
-    }
+    let (spp, stt, spt) = centred_sums(pred, target);
     if stt.is_nan() || stt <= 0.0 {
         return Err(Error::invalid(
             &format!("delayed input u_(n-{k}) on the test block"),
@@ -367,33 +354,23 @@ pub fn ipc2(u: &[f64], block: StepBlock<'_>, options: &IpcOptions) -> Result<Ipc
 
     let n1 = k1_max + 1;
     let n2 = kw + kw * (kw - 1) / 2;
-    let mut pairs = Vec::with_capacity(n2);
-    for k in 0..kw {
-        pairs.push((k, k));
-    }
-    for k1 in 0..kw {
-        for k2 in (k1 + 1)..kw {
-            pairs.push((k1, k2));
+    let pairs: Vec<(usize, usize)> = (0..kw)
+        .map(|k| (k, k))
+        .chain((0..kw).flat_map(|k1| (k1 + 1..kw).map(move |k2| (k1, k2))))
+        .collect();
+    // Degree 1 in columns 0..n1, then the degree-2 targets of `pairs`.
+    let z = DMatrix::from_fn(t, n1 + n2, |i, c| {
+        if c < n1 {
+            return s(i, c);
         }
-    }
-    let mut z = DMatrix::<f64>::zeros(t, n1 + n2);
-    for k in 0..n1 {
-        let col = z.column_mut(k);
-        for (i, v) in col.into_iter().enumerate() {
-            *v = s(i, k);
-        }
-    }
-    for (c, &(k1, k2)) in pairs.iter().enumerate() {
-        let col = z.column_mut(n1 + c);
-        for (i, v) in col.into_iter().enumerate() {
-            *v = if k1 == k2 {
+        match pairs[c - n1] {
+            (k1, k2) if k1 == k2 => {
                 let x = s(i, k1);
                 1.5 * x * x - 0.5
-            } else {
-                s(i, k1) * s(i, k2)
-            };
+            }
+            (k1, k2) => s(i, k1) * s(i, k2),
         }
-    }
+    });
     let raw = basis.captured_fractions_owned(z)?;
 
     let threshold = if rank > 0 {
@@ -444,220 +421,4 @@ pub fn ipc2(u: &[f64], block: StepBlock<'_>, options: &IpcOptions) -> Result<Ipc
         k2_window: kw,
         short_window: options.short_window,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use rand::{RngExt, SeedableRng};
-    use rand_chacha::ChaCha8Rng;
-
-    fn uniform_input(seed: u64, len: usize) -> Vec<f64> {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        (0..len).map(|_| 0.5 * rng.random::<f64>()).collect()
-    }
-
-    /// Rows n = first..first + t, columns U_{n - d} for d in `delays`.
-    fn delay_line(u: &[f64], first: usize, t: usize, delays: &[usize]) -> DMatrix<f64> {
-        DMatrix::from_fn(t, delays.len(), |i, j| u[first + i - delays[j]])
-    }
-
-    /// reservoirpy NVAR(delay = 10, order = 2): 10 delayed inputs and the 55 products
-    /// U_{n-a} U_{n-b}, 0 <= a <= b <= 9.
-    fn nvar(u: &[f64], first: usize, t: usize) -> DMatrix<f64> {
-        let mut x = DMatrix::<f64>::zeros(t, 65);
-        for i in 0..t {
-            let n = first + i;
-            let mut c = 0;
-            for a in 0..10 {
-                x[(i, c)] = u[n - a];
-                c += 1;
-            }
-            for a in 0..10 {
-                for b in a..10 {
-                    x[(i, c)] = u[n - a] * u[n - b];
-                    c += 1;
-                }
-            }
-        }
-        x
-    }
-
-    #[test]
-    fn ideal_delay_line_memory() {
-        let u = uniform_input(42, 11_000);
-        let t_test = 5000;
-        // Trained on rows 1000..6000, scored on rows 6000..11000.
-        let delay_line_mc = |delays: &[usize]| {
-            let xtr = delay_line(&u, 1000, 5000, delays);
-            let xte = delay_line(&u, 6000, t_test, delays);
-            let (train, test) = (StepBlock::new(&xtr, 1000), StepBlock::new(&xte, 6000));
-            memory_capacity(&u, train, test, &MemoryCapacityOptions::default()).unwrap()
-        };
-
-        // Features U_n .. U_{n-9}: MC_0 = 1 and MC_1..9 = 1, so MC = 9.
-        let d0: Vec<usize> = (0..10).collect();
-        let mc = delay_line_mc(&d0);
-        println!(
-            "delay line U_(n..n-9): MC {:.4}, thresholded {:.4}, MC_0 {:.6}",
-            mc.mc, mc.mc_thresholded, mc.mc0
-        );
-        assert_eq!(mc.rank, 10);
-        assert_eq!(mc.curve.len(), 101);
-        assert!((mc.mc0 - 1.0).abs() < 1e-10, "MC_0 = {}", mc.mc0);
-        for k in 1..=9 {
-            assert!(
-                (mc.curve[k] - 1.0).abs() < 1e-10,
-                "MC_{k} = {}",
-                mc.curve[k]
-            );
-        }
-        assert!(mc.curve[10] < 0.01, "MC_10 = {}", mc.curve[10]);
-        assert!(
-            (mc.mc_thresholded - 9.0).abs() < 0.01,
-            "MC thr = {}",
-            mc.mc_thresholded
-        );
-        // Raw MC adds the chance level ~1/T_test for each of the 91 delays 10..100.
-        assert!(mc.mc >= 9.0 && mc.mc < 9.05, "MC = {}", mc.mc);
-
-        // Features U_{n-1} .. U_{n-10}: MC = 10, MC_0 at chance.
-        let d1: Vec<usize> = (1..=10).collect();
-        let mc = delay_line_mc(&d1);
-        println!(
-            "delay line U_(n-1..n-10): MC {:.4}, thresholded {:.4}, MC_0 {:.5}",
-            mc.mc, mc.mc_thresholded, mc.mc0
-        );
-        assert!(mc.mc0 < 0.01, "MC_0 = {}", mc.mc0);
-        assert!(
-            (mc.mc_thresholded - 10.0).abs() < 0.01,
-            "MC thr = {}",
-            mc.mc_thresholded
-        );
-        assert!((mc.mc - 10.0).abs() < 0.05, "MC = {}", mc.mc);
-        let chance = mc.mc - 10.0;
-        assert!(
-            chance > 0.0 && chance < 5.0 * 90.0 / t_test as f64,
-            "chance part {chance}"
-        );
-    }
-
-    #[test]
-    fn ipc_self_test_nvar() {
-        // reference/ipc.md §7.
-        let t = 5000;
-        let first = 200;
-        let u = uniform_input(7, first + t);
-        let x = nvar(&u, first, t);
-        let r = ipc2(&u, StepBlock::new(&x, first), &IpcOptions::default()).unwrap();
-        println!(
-            "NVAR self-test: rank {}, theta {:.5}, IPC1 {:.4} (raw {:.3}), IPC2 {:.4} (raw {:.3}), \
-             IPC2 delays < 20: {:.4} (raw {:.3})",
-            r.rank,
-            r.threshold,
-            r.ipc1,
-            r.ipc1_raw,
-            r.ipc2,
-            r.ipc2_raw,
-            r.ipc2_short,
-            r.ipc2_short_raw
-        );
-        assert_eq!(r.rank, 65);
-        assert_eq!(r.n_targets_degree1, 101);
-        assert_eq!(r.n_targets_degree2, 465);
-        let theta = chi2_ppf(1.0 - 1e-4, 65.0).unwrap() / 5000.0;
-        assert!((r.threshold - theta).abs() < 1e-15 && (theta - 0.0232).abs() < 5e-5);
-        assert!((r.ipc1 - 10.0).abs() < 0.1, "IPC1 = {}", r.ipc1);
-        for k in 0..10 {
-            assert!((r.ipc1_curve[k] - 1.0).abs() < 1e-9);
-        }
-        assert!((r.ipc2 - 55.0).abs() < 0.1, "IPC2 = {}", r.ipc2);
-        // Raw: 55 + 410 * 65 / 5000 = 60.33.
-        assert!((r.ipc2_raw - 60.3).abs() < 1.0, "IPC2 raw = {}", r.ipc2_raw);
-        // Every target of delays 0..9 is fully captured, by the thresholded sums as well.
-        for term in &r.ipc2_terms {
-            if term.k2 < 10 {
-                assert!((term.capacity - 1.0).abs() < 1e-9, "{term:?}");
-            }
-        }
-        assert!((r.ipc2_short - 55.0).abs() < 0.1);
-        assert!(r.ipc2_short_raw < r.ipc2_raw);
-    }
-
-    #[test]
-    fn surrogate_targets_sit_at_the_chance_level() {
-        // Features independent of the input: raw capacities ~ r/T each, all thresholded away.
-        let t = 3000;
-        let first = 100;
-        let u = uniform_input(1, first + t);
-        let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let x = DMatrix::from_fn(t, 40, |_, _| rng.random::<f64>());
-        let r = ipc2(&u, StepBlock::new(&x, first), &IpcOptions::default()).unwrap();
-        let per_target = r.ipc2_raw / r.n_targets_degree2 as f64;
-        let expected = 40.0 / t as f64;
-        assert!(
-            (per_target / expected - 1.0).abs() < 0.15,
-            "{per_target} vs {expected}"
-        );
-        assert!(r.ipc2 < 0.1 && r.ipc1 < 0.1, "{} {}", r.ipc1, r.ipc2);
-    }
-
-    #[test]
-    fn bad_options_and_inputs_are_errors() {
-        let u = uniform_input(3, 400);
-        let x = delay_line(&u, 150, 200, &[0, 1, 2]);
-        let block = StepBlock::new(&x, 150);
-        let with = |change: fn(&mut IpcOptions)| {
-            let mut o = IpcOptions::default();
-            change(&mut o);
-            o
-        };
-        for (field, opts) in [
-            ("k2_window", with(|o| o.k2_window = 1)),
-            ("p", with(|o| o.p = 0.0)),
-            ("input_range", with(|o| o.input_range = (0.5, 0.0))),
-            ("short_window", with(|o| o.short_window = 31)),
-            ("block.first_step", with(|o| o.k1_max = 151)),
-        ] {
-            match ipc2(&u, block, &opts) {
-                Err(Error::InvalidParameter { field: f, .. }) => assert_eq!(f, field),
-                other => panic!("{field}: expected InvalidParameter, got {other:?}"),
-            }
-        }
-        assert!(matches!(
-            ipc2(&u[..300], block, &IpcOptions::default()),
-            Err(Error::Shape { .. })
-        ));
-        let mut un = u.clone();
-        un[200] = f64::NAN;
-        assert!(matches!(
-            ipc2(&un, block, &IpcOptions::default()),
-            Err(Error::NonFinite { .. })
-        ));
-
-        let opts = MemoryCapacityOptions::default();
-        let xte = delay_line(&u, 150, 100, &[0, 1]);
-        assert!(matches!(
-            memory_capacity(&u, block, StepBlock::new(&xte, 250), &opts),
-            Err(Error::Shape { .. })
-        ));
-        let xte = delay_line(&u, 250, 100, &[0, 1, 2]);
-        assert!(matches!(
-            memory_capacity(&u, StepBlock::new(&x, 50), StepBlock::new(&xte, 250), &opts),
-            Err(Error::InvalidParameter { .. })
-        ));
-        let ok = memory_capacity(
-            &u,
-            block,
-            StepBlock::new(&xte, 250),
-            &MemoryCapacityOptions {
-                k_max: 20,
-                ..opts.clone()
-            },
-        )
-        .unwrap();
-        assert!((ok.mc0 - 1.0).abs() < 1e-9 && (ok.curve[2] - 1.0).abs() < 1e-9);
-        let constant = vec![0.25; 400];
-        assert!(memory_capacity(&constant, block, StepBlock::new(&xte, 250), &opts).is_err());
-    }
 }

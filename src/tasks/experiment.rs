@@ -63,7 +63,7 @@ pub struct RunHeader {
 }
 
 /// The report header of `task` run with `cfg` on a device described by `info`.
-pub fn header_for(cfg: &RunConfig, task: &str, info: &DeviceInfo) -> RunHeader {
+pub(crate) fn header_for(cfg: &RunConfig, task: &str, info: &DeviceInfo) -> RunHeader {
     RunHeader {
         task: task.into(),
         backend: cfg.backend,
@@ -96,7 +96,7 @@ pub fn input_seed(seed: u64, redraw: u64) -> u64 {
 ///
 /// # Errors
 /// Invalid config or device construction failure.
-pub fn build_reservoir(
+pub(crate) fn build_reservoir(
     cfg: &ValidConfig,
     values: MaskValues,
     n_masks: usize,
@@ -186,9 +186,9 @@ pub struct NarmaReport {
 pub fn run_narma10(cfg: &ValidConfig) -> Result<NarmaReport> {
     cfg.check_task(crate::config::TaskKind::Narma10)?;
     let t0 = std::time::Instant::now();
-    let (u, y, redraws) = narma_series(cfg)?;
+    let series = narma_series(cfg)?;
     let (mut device, info) = build_device(cfg)?;
-    narma10_on(cfg, device.as_mut(), &info, (&u, &y, redraws), t0)
+    narma10_on(cfg, device.as_mut(), &info, series, t0)
 }
 
 /// NARMA10 as [`run_narma10`] on a device the caller built: any [`Device`] with `cfg.np`
@@ -216,7 +216,7 @@ pub fn run_narma10_with(cfg: &ValidConfig, device: &mut dyn Device) -> Result<Na
         capped: false,
         kernels: None,
     };
-    narma10_on(cfg, device, &info, (&series.0, &series.1, series.2), t0)
+    narma10_on(cfg, device, &info, series, t0)
 }
 
 /// The NARMA10 run itself: input `u`, target `y` and the number of redraws on `device`.
@@ -224,7 +224,7 @@ fn narma10_on(
     cfg: &ValidConfig,
     device: &mut dyn Device,
     info: &DeviceInfo,
-    (u, y, redraws): (&[f64], &[f64], u64),
+    (u, y, redraws): (Vec<f64>, Vec<f64>, u64),
     t0: std::time::Instant,
 ) -> Result<NarmaReport> {
     // The readout node's protocol on a device streamed one step per message.

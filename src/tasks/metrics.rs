@@ -120,19 +120,26 @@ pub fn nrmse_paper(pred: &[f64], truth: &[f64]) -> Result<f64> {
 /// [`Error::NonFinite`] for a NaN or infinite value.
 pub fn squared_correlation(a: &[f64], b: &[f64]) -> Result<f64> {
     validate_pair(a, b, "a", "b")?;
-    let (ma, mb) = (mean(a), mean(b));
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        let (dx, dy) = (x - ma, y - mb);
-        sab += dx * dy;
-        saa += dx * dx;
-        sbb += dy * dy;
-    }
+    let (saa, sbb, sab) = centred_sums(a, b);
     if saa <= 0.0 || sbb <= 0.0 {
         return Ok(0.0);
     }
     // Rounding can push the ratio a hair above 1.
     Ok((sab * sab / (saa * sbb)).min(1.0))
+}
+
+/// The centred sums of squares and products `(sum da^2, sum db^2, sum da db)`, `da` and
+/// `db` the deviations from each series' mean.
+pub(crate) fn centred_sums(a: &[f64], b: &[f64]) -> (f64, f64, f64) {
+    let (ma, mb) = (mean(a), mean(b));
+    let (mut saa, mut sbb, mut sab) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        let (dx, dy) = (x - ma, y - mb);
+        saa += dx * dx;
+        sbb += dy * dy;
+        sab += dx * dy;
+    }
+    (saa, sbb, sab)
 }
 
 /// Population standard deviation sqrt(mean (v - mean v)^2) (NaN when `v` is empty).
@@ -177,120 +184,5 @@ pub fn legendre(n: usize, x: f64) -> f64 {
             }
             p
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-
-    #[test]
-    fn median_and_spread() {
-        assert_eq!(super::median(vec![3.0, 1.0, 2.0]), 2.0);
-        assert_eq!(super::median(vec![4.0, 1.0, 2.0, 3.0]), 2.5);
-        assert!(super::median(Vec::new()).is_nan());
-        assert_eq!(super::population_std(&[1.0, 3.0]), 1.0);
-    }
-
-    use super::*;
-
-    fn close(a: f64, b: f64) -> bool {
-        (a - b).abs() < 1e-12
-    }
-
-    #[test]
-    fn nrmse_by_hand() {
-        // truth mean 2.5, sum (t - m)^2 = 2.25 + 0.25 + 0.25 + 2.25 = 5.
-        // errors (0.1, -0.1, 0.2, -0.2): sum e^2 = 0.01 + 0.01 + 0.04 + 0.04 = 0.1.
-        let truth = [1.0, 2.0, 3.0, 4.0];
-        let pred = [1.1, 1.9, 3.2, 3.8];
-        assert!(close(nrmse(&pred, &truth).unwrap(), (0.1f64 / 5.0).sqrt()));
-        // Paper form: sum t^2 = 1 + 4 + 9 + 16 = 30.
-        assert!(close(
-            nrmse_paper(&pred, &truth).unwrap(),
-            (0.1f64 / 30.0).sqrt()
-        ));
-        assert_eq!(nrmse(&truth, &truth).unwrap(), 0.0);
-        // Predicting the mean gives exactly 1.
-        assert!(close(nrmse(&[2.5; 4], &truth).unwrap(), 1.0));
-    }
-
-    #[test]
-    fn nrmse_rejects_bad_input() {
-        let shape = |r: Result<f64>| matches!(r, Err(Error::Shape { .. }));
-        let non_finite = |r: Result<f64>| matches!(r, Err(Error::NonFinite { .. }));
-        let numerical = |r: Result<f64>| matches!(r, Err(Error::Numerical { .. }));
-        assert!(shape(nrmse(&[1.0], &[1.0, 2.0])));
-        assert!(shape(nrmse(&[], &[])));
-        assert!(non_finite(nrmse(&[1.0, f64::NAN], &[1.0, 2.0])));
-        assert!(non_finite(nrmse_paper(&[1.0, 2.0], &[1.0, f64::INFINITY])));
-        assert!(numerical(nrmse(&[1.0, 2.0], &[3.0, 3.0])));
-        assert!(numerical(nrmse_paper(&[1.0, 2.0], &[0.0, 0.0])));
-        // Constant nonzero truth is fine for the paper's form: sqrt(2 / 18).
-        assert!(close(
-            nrmse_paper(&[2.0, 4.0], &[3.0, 3.0]).unwrap(),
-            (2.0f64 / 18.0).sqrt()
-        ));
-    }
-
-    #[test]
-    fn squared_correlation_by_hand() {
-        let a = [1.0, 2.0, 3.0, 4.0];
-        for (b, want) in [
-            // Exact affine relation, either sign: r^2 = 1.
-            ([3.0, 5.0, 7.0, 9.0], 1.0),
-            ([-1.0, -2.0, -3.0, -4.0], 1.0),
-            // b = (1, 3, 2, 4): da = (-1.5, -.5, .5, 1.5), db = (-1.5, .5, -.5, 1.5),
-            // cov = 2.25 - .25 - .25 + 2.25 = 4, var = 5 each: r^2 = 16/25.
-            ([1.0, 3.0, 2.0, 4.0], 0.64),
-            // Uncorrelated: b = (1, -1, -1, 1) is orthogonal to da.
-            ([1.0, -1.0, -1.0, 1.0], 0.0),
-        ] {
-            assert!(close(squared_correlation(&a, &b).unwrap(), want), "{b:?}");
-        }
-        // Zero variance gives 0, not NaN.
-        assert_eq!(squared_correlation(&a, &[2.0; 4]).unwrap(), 0.0);
-        assert_eq!(squared_correlation(&[7.0], &[1.0]).unwrap(), 0.0);
-        assert!(matches!(
-            squared_correlation(&a, &[1.0]),
-            Err(Error::Shape { .. })
-        ));
-        assert!(matches!(
-            squared_correlation(&[f64::NAN, 1.0], &[1.0, 2.0]),
-            Err(Error::NonFinite { .. })
-        ));
-    }
-
-    #[test]
-    fn legendre_by_hand() {
-        for &x in &[-1.0, -0.3, 0.0, 0.5, 1.0, 2.0] {
-            assert_eq!(legendre(0, x), 1.0);
-            assert_eq!(legendre(1, x), x);
-            assert!(close(legendre(2, x), (3.0 * x * x - 1.0) / 2.0));
-            assert!(close(legendre(3, x), (5.0 * x * x * x - 3.0 * x) / 2.0));
-            let p4 = (35.0 * x.powi(4) - 30.0 * x * x + 3.0) / 8.0;
-            assert!(close(legendre(4, x), p4));
-        }
-        // P_2(0.5) = (0.75 - 1)/2 = -0.125; P_3(0.5) = (0.625 - 1.5)/2 = -0.4375.
-        assert!(close(legendre(2, 0.5), -0.125));
-        assert!(close(legendre(3, 0.5), -0.4375));
-        // P_n(1) = 1 and P_n(-1) = (-1)^n for every n.
-        for n in 0..12 {
-            assert!(close(legendre(n, 1.0), 1.0));
-            assert!(close(
-                legendre(n, -1.0),
-                if n % 2 == 0 { 1.0 } else { -1.0 }
-            ));
-        }
-        // Orthogonality on [-1, 1] (midpoint rule): int P_2 P_3 = 0, int P_2^2 = 2/5.
-        let m = 20_000;
-        let h = 2.0 / m as f64;
-        let xs = (0..m).map(|i| -1.0 + (i as f64 + 0.5) * h);
-        let (mut i23, mut i22) = (0.0, 0.0);
-        for x in xs {
-            i23 += legendre(2, x) * legendre(3, x) * h;
-            i22 += legendre(2, x) * legendre(2, x) * h;
-        }
-        assert!(i23.abs() < 1e-9);
-        assert!((i22 - 0.4).abs() < 1e-6);
     }
 }

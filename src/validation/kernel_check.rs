@@ -12,7 +12,7 @@
 
 use crate::config::{Backend, RunConfig, ValidConfig};
 use crate::device::{ContactStates, Device};
-use crate::kernel::calibrate::{CalibrateOptions, calibrate};
+use crate::kernel::calibrate::{CalibrateOptions, calibrate, run_queue};
 use crate::kernel::file::FilmSpec;
 use crate::kernel::npz::{self, Array};
 use crate::micromag::LlgDevice;
@@ -23,7 +23,6 @@ use crate::tasks::experiment::{self, narma_series};
 use crate::{Error, Result};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::time::Instant;
 
 /// Settings of the check.
@@ -261,28 +260,14 @@ const CACHE_FORMAT: &str = "swrc-kernel-check-llg/1";
 
 /// The cached runs in `path` if its tag is `tag` and it holds `n_traces` traces of `len`.
 fn load_cache(path: &Path, tag: &str, n_traces: usize, len: usize) -> Option<DirectRuns> {
-    let bytes = std::fs::read(path).ok()?;
-    let members = npz::read(&bytes, "llg_cache").ok()?;
-    let mut got_tag = None;
-    let mut traces = None;
-    let mut figures = None;
-    for (name, a) in members {
-        match (name.as_str(), a) {
-            ("tag", Array::Str(s)) => got_tag = Some(s),
-            ("traces", Array::F64 { data, shape }) => traces = Some((data, shape)),
-            ("figures", Array::F64 { data, .. }) => figures = Some(data),
-            _ => {}
-        }
-    }
-    let (data, shape) = traces?;
-    let f = figures?;
-    (got_tag.as_deref() == Some(tag) && shape == [n_traces, len] && f.len() == 3).then(|| {
-        DirectRuns {
-            traces: data.chunks(len).map(<[f64]>::to_vec).collect(),
-            nrmse: f[0],
-            mc: f[1],
-            wall_s: f[2],
-        }
+    let mut arrays = npz::load_tagged(path, tag)?;
+    let (shape, data) = arrays.remove("traces")?;
+    let (_, f) = arrays.remove("figures")?;
+    (shape == [n_traces, len] && f.len() == 3).then(|| DirectRuns {
+        traces: data.chunks(len).map(<[f64]>::to_vec).collect(),
+        nrmse: f[0],
+        mc: f[1],
+        wall_s: f[2],
     })
 }
 
@@ -321,27 +306,18 @@ fn check_cache_path(path: &Path) -> Result<()> {
 
 fn save_cache(path: &Path, tag: &str, runs: &DirectRuns) -> Result<()> {
     let len = runs.traces.first().map_or(0, Vec::len);
-    let bytes = npz::write(&[
-        ("tag", &Array::Str(tag.into())),
-        (
-            "traces",
-            &Array::F64 {
-                shape: vec![runs.traces.len(), len],
-                data: runs.traces.concat(),
-            },
-        ),
-        (
-            "figures",
-            &Array::F64 {
-                shape: vec![3],
-                data: vec![runs.nrmse, runs.mc, runs.wall_s],
-            },
-        ),
-    ]);
-    npz::write_file(path, &bytes)
+    npz::save_tagged(
+        path,
+        tag,
+        vec![
+            ("traces", vec![runs.traces.len(), len], runs.traces.concat()),
+            ("figures", vec![3], vec![runs.nrmse, runs.mc, runs.wall_s]),
+        ],
+    )
 }
 
-/// The direct LLG runs: three traces and the two tasks, on the worker threads.
+/// The direct LLG runs on the worker threads: the two tasks (job 0) and a trace at each
+/// of `scales` (jobs 1 ..).
 fn direct_runs(
     setup: &CheckSetup,
     spec: &crate::micromag::device::LlgSpec,
@@ -349,65 +325,23 @@ fn direct_runs(
     u_trace: &[f64],
     scales: &[f64],
 ) -> Result<DirectRuns> {
-    #[derive(Clone, Copy)]
-    enum Job {
-        Trace(usize),
-        Scores,
-    }
-    let mut jobs = vec![Job::Scores];
-    jobs.extend((0..scales.len()).map(Job::Trace));
-    let traces: Vec<Mutex<Option<Vec<f64>>>> = scales.iter().map(|_| Mutex::new(None)).collect();
-    let scores: Mutex<Option<(f64, f64)>> = Mutex::new(None);
-    let error: Mutex<Option<Error>> = Mutex::new(None);
-    let next = Mutex::new(0usize);
     let t1 = Instant::now();
-    std::thread::scope(|s| {
-        for _ in 0..setup.threads.max(1) {
-            s.spawn(|| {
-                loop {
-                    let k = {
-                        let Ok(mut n) = next.lock() else { return };
-                        *n += 1;
-                        *n - 1
-                    };
-                    let Some(&job) = jobs.get(k) else { return };
-                    let r: Result<()> = (|| {
-                        match job {
-                            Job::Trace(i) => {
-                                let mut dev = LlgDevice::new(spec.clone())?;
-                                let mx = drive_mx(&mut dev, llg_cfg, u_trace, scales[i])?;
-                                if let Ok(mut t) = traces[i].lock() {
-                                    *t = Some(mx);
-                                }
-                            }
-                            Job::Scores => {
-                                let r = experiment::narma10_and_mc(llg_cfg)?;
-                                if let Ok(mut m) = scores.lock() {
-                                    *m = Some(r);
-                                }
-                            }
-                        }
-                        Ok(())
-                    })();
-                    if let Err(e) = r
-                        && let Ok(mut slot) = error.lock()
-                    {
-                        slot.get_or_insert(e);
-                    }
-                }
-            });
+    let runs = run_queue(setup.threads, 1 + scales.len(), |k| match k {
+        0 => experiment::narma10_and_mc(llg_cfg).map(|(nrmse, mc)| vec![nrmse, mc]),
+        _ => {
+            let mut dev = LlgDevice::new(spec.clone())?;
+            drive_mx(&mut dev, llg_cfg, u_trace, scales[k - 1])
         }
-    });
-    if let Some(e) = error.into_inner().ok().flatten() {
-        return Err(e);
-    }
+    })?;
     let missing = || Error::numerical("kernel-check", "a direct LLG run left no result");
-    let traces = traces
+    let mut runs = runs
         .into_iter()
-        .map(|t| t.into_inner().ok().flatten())
         .collect::<Option<Vec<_>>>()
         .ok_or_else(missing)?;
-    let (nrmse, mc) = scores.into_inner().ok().flatten().ok_or_else(missing)?;
+    let traces = runs.split_off(1);
+    let [nrmse, mc] = runs[0][..] else {
+        return Err(missing());
+    };
     Ok(DirectRuns {
         traces,
         nrmse,
@@ -440,13 +374,9 @@ pub fn kernel_check(setup: &CheckSetup, o: &CheckOptions) -> Result<KernelCheck>
             opts.threads = setup.threads;
             opts.progress = o.progress;
             let file = calibrate(&opts)?;
-            let p = o.write_kernels.as_ref().map_or_else(
-                || {
-                    std::env::temp_dir()
-                        .join(format!("swrc-kernel-check-{}.npz", std::process::id()))
-                },
-                PathBuf::clone,
-            );
+            let p = o.write_kernels.clone().unwrap_or_else(|| {
+                std::env::temp_dir().join(format!("swrc-kernel-check-{}.npz", std::process::id()))
+            });
             file.save(&p)?;
             p
         }

@@ -23,16 +23,16 @@ pub fn sp4_reference() -> Result<Vec<[f64; 4]>> {
         .map(|l| {
             let v: Vec<f64> = l
                 .split_whitespace()
-                .map(|s| s.parse::<f64>())
+                .map(str::parse)
                 .collect::<std::result::Result<_, _>>()
                 .map_err(|e| crate::Error::format("sp4 reference", e))?;
-            if v.len() < 4 {
-                return Err(crate::Error::format(
+            match v[..] {
+                [t, x, y, z, ..] => Ok([t, x, y, z]),
+                _ => Err(crate::Error::format(
                     "sp4 reference",
                     format!("short row: {l}"),
-                ));
+                )),
             }
-            Ok([v[0], v[1], v[2], v[3]])
         })
         .collect()
 }

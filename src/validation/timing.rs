@@ -33,14 +33,12 @@ pub struct DemagTiming {
     pub threads: usize,
 }
 
-/// Wall time of one call of `f`.
 fn time_once(f: &mut dyn FnMut()) -> f64 {
     let t0 = std::time::Instant::now();
     f();
     t0.elapsed().as_secs_f64()
 }
 
-/// Median and minimum of `t`.
 fn median_min(t: &mut [f64]) -> (f64, f64) {
     t.sort_by(f64::total_cmp);
     (t[t.len() / 2], t[0])
@@ -85,9 +83,9 @@ pub fn demag_timing(n: usize, runs: usize, threads: &[usize]) -> Result<Vec<Dema
             let e = time_once(&mut || c.total.set_field(&m, 1e6, &mut h));
             // Run 0 warms up.
             if run > 0 {
-                c.t[0].push(a);
-                c.t[1].push(b);
-                c.t[2].push(e);
+                for (t, v) in c.t.iter_mut().zip([a, b, e]) {
+                    t.push(v);
+                }
             }
         }
     }
