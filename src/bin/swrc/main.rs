@@ -43,7 +43,7 @@ enum Command {
     /// Measure the llg film's step responses, one source contact at a time, into a kernel
     /// file for `--backend kernel` (restartable: finished sources are kept in FILE.parts/).
     Calibrate(CalibrateArgs),
-    /// Run one ROS 2 node: device, readout or source. Takes the standard `--ros-args`
+    /// Run one ROS 2 node: device, readout, source or recorder. Takes the standard `--ros-args`
     /// (`-r __node:=`, `-r __ns:=`, `-r from:=to`, `-p name:=value`, `--params-file`).
     Node(NodeArgs),
     /// Run a ROS 2 YAML launch file (`name:=value` sets its args).
