@@ -263,7 +263,8 @@ fn load_cache(path: &Path, tag: &str, n_traces: usize, len: usize) -> Option<Dir
     let mut arrays = npz::load_tagged(path, tag)?;
     let (shape, data) = arrays.remove("traces")?;
     let (_, f) = arrays.remove("figures")?;
-    (shape == [n_traces, len] && f.len() == 3).then(|| DirectRuns {
+    // `chunks` needs a non-zero length; a zero-length trace is never a usable cache.
+    (len > 0 && shape == [n_traces, len] && f.len() == 3).then(|| DirectRuns {
         traces: data.chunks(len).map(<[f64]>::to_vec).collect(),
         nrmse: f[0],
         mc: f[1],
