@@ -114,29 +114,39 @@ impl Handle {
     /// Adds `n` finished items.
     pub fn inc(&self, n: u64) {
         let done = self.done.fetch_add(n, Ordering::Relaxed) + n;
-        self.task.iter().for_each(|t| t.set_position(done));
+        if let Some(t) = &self.task {
+            t.set_position(done);
+        }
     }
 
     /// Sets the finished count.
     pub fn set_position(&self, done: u64) {
         self.done.store(done, Ordering::Relaxed);
-        self.task.iter().for_each(|t| t.set_position(done));
+        if let Some(t) = &self.task {
+            t.set_position(done);
+        }
     }
 
     /// The planned total changed.
     pub fn set_total(&self, total: u64) {
-        self.task.iter().for_each(|t| t.set_total(total));
+        if let Some(t) = &self.task {
+            t.set_total(total);
+        }
     }
 
     /// Passes a line to the observer.
     pub fn note(&self, line: &str) {
-        self.task.iter().for_each(|t| t.note(line));
+        if let Some(t) = &self.task {
+            t.note(line);
+        }
     }
 }
 
 impl Drop for Handle {
     fn drop(&mut self) {
-        self.task.iter().for_each(|t| t.finish());
+        if let Some(t) = &self.task {
+            t.finish();
+        }
     }
 }
 
@@ -147,7 +157,9 @@ fn observer() -> Option<Arc<dyn Observer>> {
 /// Passes a notice to the installed observer (nothing without one: the library does not
 /// print).
 pub fn notice(line: &str) {
-    observer().iter().for_each(|o| o.notice(line));
+    if let Some(o) = observer() {
+        o.notice(line);
+    }
 }
 
 /// Starts a task on the installed observer (a hidden handle without one).

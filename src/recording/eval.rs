@@ -158,9 +158,11 @@ fn read_streams(rec: &Recording, namespace: Option<&str>) -> Result<Streams> {
     };
     /// Keeps the first message of each step: false for one whose step was already taken.
     fn put<M>(map: &mut BTreeMap<u64, M>, step: u64, m: M) -> bool {
-        let new = !map.contains_key(&step);
-        map.entry(step).or_insert(m);
-        new
+        let std::collections::btree_map::Entry::Vacant(v) = map.entry(step) else {
+            return false;
+        };
+        v.insert(m);
+        true
     }
     rec.for_each(|m| {
         let Some(base) = m.channel.topic.strip_prefix(&ns) else {
