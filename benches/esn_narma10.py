@@ -1,6 +1,7 @@
-"""Baseline for README: a 64-node ReservoirPy echo-state network on the same NARMA10
-protocol as `swrc run narma10` (U ~ Uniform(0, 0.5), 1000 burn-in / 5000 train / 5000 test,
-features [x, x^2] = 128, centred and standardised, SVD least squares with cut-off 1e-10).
+"""Baseline for docs/PERFORMANCE.md ("ESN baseline"): a 64-node ReservoirPy echo-state
+network on the same NARMA10 protocol as `swrc run narma10` (U ~ Uniform(0, 0.5), 1000
+burn-in / 5000 train / 5000 test, features [x, x^2] = 128, centred and standardised, SVD
+least squares with cut-off 1e-10).
 
     pip install reservoirpy numpy scipy
     python3 benches/esn_narma10.py [--seeds 5]

@@ -1,4 +1,4 @@
-//! The layering of README's ARCHITECTURE section, checked on the source: every `crate::`,
+//! The layering of docs/ARCHITECTURE.md, checked on the source: every `crate::`,
 //! `super::` and child-module path outside test code is resolved to the file that defines
 //! it; the test fails on an import cycle between files or an import from a lower layer
 //! into a higher one.
@@ -37,7 +37,7 @@ const LAYERS: &[(&str, &[&str])] = &[
             "device::factory",
         ],
     ),
-    ("outputs", &["recording", "plot"]),
+    ("outputs", &["recording", "plot", "output"]),
     ("middleware", &["launch", "ros"]),
     ("application", &["cli", "sweep", "bench"]),
 ];

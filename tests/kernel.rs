@@ -2,6 +2,10 @@
 //! match the run), the device against the direct sum of its kernels, a real calibration of
 //! a small film (symmetry, linearity) and the kernel-vs-LLG check.
 
+mod common;
+
+use common::trial;
+use libtest_mimic::{Completion, Failed, Trial};
 use std::process::Command;
 use std::sync::Arc;
 use swrc::device::{ContactStates, Device};
@@ -92,7 +96,6 @@ fn synthetic(np: usize, t: usize, c2: bool, bias: f64, seed: u64) -> KernelFile 
 /// -bias before the first slot, over the kernel's length), with K from the step responses,
 /// for the C2 block path, the general path, `isolated` and an operating point, fed in
 /// uneven segments; theta = 2 samples.
-#[test]
 fn device_equals_the_direct_sum_of_its_kernels() {
     for (c2, isolated, bias) in [
         (true, false, 0.0),
@@ -181,7 +184,6 @@ fn device_equals_the_direct_sum_of_its_kernels() {
 /// contact (m0 that state, tilted from the relaxed film), every source driven (the bias
 /// breaks the C2 symmetry), and the device, with no current, starts where the relaxed film
 /// is: m_op - 0.25 sum_j S_ij(end) within 1% of the tilt.
-#[test]
 fn a_biased_calibration_linearises_about_the_operating_point() {
     let dir = std::env::temp_dir().join(format!("swrc-kernel-bias-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -269,7 +271,6 @@ fn a_biased_calibration_linearises_about_the_operating_point() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-#[test]
 fn theta_must_be_a_multiple_of_the_sampling_interval() {
     let file = Arc::new(synthetic(4, 20, true, 0.0, 1));
     let e = KernelDevice::new(KernelSpec {
@@ -283,7 +284,6 @@ fn theta_must_be_a_multiple_of_the_sampling_interval() {
     assert!(e.contains("theta") && e.contains("2.5e-11"), "{e}");
 }
 
-#[test]
 fn files_round_trip_and_damage_or_another_film_is_refused() {
     let dir = std::env::temp_dir().join(format!("swrc-kernel-files-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -330,8 +330,9 @@ fn last_json(stdout: &str) -> serde_json::Value {
 
 /// A real calibration of a 16 x 16 film: the mapped source equals the measured one, the
 /// response is linear, numpy reads the file and its hash, and a run on it reports the file.
-#[test]
-fn a_small_film_calibrates_and_runs() {
+/// The numpy reading needs a Python with numpy: without it the rest still runs, and the test
+/// is then reported as ignored, with the reason, rather than as passed.
+fn a_small_film_calibrates_and_runs() -> Result<Completion, Failed> {
     let dir = std::env::temp_dir().join(format!("swrc-kernel-cal-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let out = dir.join("film16.npz");
@@ -367,11 +368,8 @@ fn a_small_film_calibrates_and_runs() {
     let (ok, _, stderr) = swrc(&args);
     assert!(!ok && stderr.contains("--overwrite"), "{stderr}");
 
-    if Command::new("python3")
-        .args(["-c", "import numpy"])
-        .status()
-        .is_ok_and(|s| s.success())
-    {
+    let numpy = common::python_with(&["numpy"]);
+    if let Ok(python) = &numpy {
         let py = format!(
             "import numpy as np, json, hashlib\n\
              z = np.load('{o}')\n\
@@ -382,15 +380,13 @@ fn a_small_film_calibrates_and_runs() {
              assert np.array_equal(z['step'][:, 4:, 4:], z['step'][:, :4, :4])\n\
              print(s['film']['mesh'], z['step'].dtype)"
         );
-        let out = Command::new("python3").args(["-c", &py]).output().unwrap();
+        let out = Command::new(python).args(["-c", &py]).output().unwrap();
         assert!(
             out.status.success(),
             "numpy: {}",
             String::from_utf8_lossy(&out.stderr)
         );
         assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), "16 float64");
-    } else {
-        eprintln!("numpy not installed: the numpy reading of the kernel file was not checked");
     }
 
     let mut run = vec![
@@ -418,6 +414,10 @@ fn a_small_film_calibrates_and_runs() {
     assert!(!ok, "another film accepted");
     assert!(stderr.contains("alpha: file 5e-2, run 5e-3"), "{stderr}");
     std::fs::remove_dir_all(&dir).ok();
+    match numpy {
+        Ok(_) => Ok(Completion::Completed),
+        Err(why) => common::missing(&format!("numpy reading not checked: {why}")),
+    }
 }
 
 fn c_hash(path: &std::path::Path) -> String {
@@ -426,7 +426,6 @@ fn c_hash(path: &std::path::Path) -> String {
 
 /// `swrc physics kernel-check --quick`: the kernel backend follows direct LLG on the same
 /// film and input.
-#[test]
 fn kernel_check_quick_follows_direct_llg() {
     let dir = std::env::temp_dir().join(format!("swrc-kernel-check-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -490,4 +489,18 @@ fn kernel_check_quick_follows_direct_llg() {
         c["trace_rel_rms_double"].as_f64().unwrap(),
     );
     assert!(half < t && t < double, "{half} {t} {double}");
+}
+
+fn main() {
+    common::run(vec![
+        trial!(device_equals_the_direct_sum_of_its_kernels),
+        trial!(a_biased_calibration_linearises_about_the_operating_point),
+        trial!(theta_must_be_a_multiple_of_the_sampling_interval),
+        trial!(files_round_trip_and_damage_or_another_film_is_refused),
+        Trial::ignorable_test(
+            "a_small_film_calibrates_and_runs",
+            a_small_film_calibrates_and_runs,
+        ),
+        trial!(kernel_check_quick_follows_direct_llg),
+    ]);
 }

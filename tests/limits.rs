@@ -6,10 +6,11 @@
 //!
 //! The launch cases fail while the launch file is read, before any node starts; the node
 //! cases refuse before their DDS participant is created, but run only where DDS may
-//! (tests/common's `dds_allowed`) in case that ever regresses.
+//! (tests/common's `dds_isolation`) in case that ever regresses.
 
 mod common;
 
+use common::{dds_isolation, trial};
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -116,7 +117,6 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-#[test]
 fn a_film_too_large_for_memory_is_refused_with_its_estimate() {
     let e = refused(
         &["run", "narma10", "--backend", "llg", "--mesh", "4000"],
@@ -138,7 +138,6 @@ fn a_film_too_large_for_memory_is_refused_with_its_estimate() {
     );
 }
 
-#[test]
 fn counts_from_the_command_line_are_bounded() {
     refused(
         &["bench", "--runs", "100000000000"],
@@ -170,7 +169,6 @@ fn counts_from_the_command_line_are_bounded() {
     );
 }
 
-#[test]
 fn an_include_fan_out_is_refused_while_reading_the_file() {
     let d = dir("fanout");
     // 2 includes per level, 30 levels: 2^31 - 2 includes if evaluated.
@@ -199,7 +197,6 @@ fn an_include_fan_out_is_refused_while_reading_the_file() {
     );
 }
 
-#[test]
 fn special_files_are_refused_as_config_include_and_params_file() {
     refused(
         &["run", "narma10", "--config", "/dev/zero"],
@@ -244,7 +241,6 @@ fn special_files_are_refused_as_config_include_and_params_file() {
     refused(&["launch", "/dev/zero"], &["launch file /dev/zero"]);
 }
 
-#[test]
 fn errors_about_a_file_name_its_place_and_never_echo_it() {
     let d = dir("echo");
     let passwd =
@@ -269,7 +265,6 @@ fn errors_about_a_file_name_its_place_and_never_echo_it() {
     assert!(!e.contains("root:x") && !e.contains("nologin"), "{e}");
 }
 
-#[test]
 fn a_schedule_whose_sum_wraps_is_refused() {
     let d = dir("schedule");
     // 2 x (2^63 - 1) + 1002 wraps to 1000 in 64 bits.
@@ -294,11 +289,7 @@ fn a_schedule_whose_sum_wraps_is_refused() {
     );
 }
 
-#[test]
 fn nodes_refuse_a_wrapping_schedule_and_a_special_params_file_at_start_up() {
-    if !common::dds_allowed("nodes_refuse_a_wrapping_schedule_at_start_up") {
-        return;
-    }
     let wrap = [
         "-p",
         "burn_in:=9223372036854775807",
@@ -323,4 +314,19 @@ fn nodes_refuse_a_wrapping_schedule_and_a_special_params_file_at_start_up() {
         &["node", "readout", "--ros-args", "-p", "window:=-1"],
         &["window = -1", "0 <= window <= 1048576"],
     );
+}
+
+fn main() {
+    common::run(vec![
+        trial!(a_film_too_large_for_memory_is_refused_with_its_estimate),
+        trial!(counts_from_the_command_line_are_bounded),
+        trial!(an_include_fan_out_is_refused_while_reading_the_file),
+        trial!(special_files_are_refused_as_config_include_and_params_file),
+        trial!(errors_about_a_file_name_its_place_and_never_echo_it),
+        trial!(a_schedule_whose_sum_wraps_is_refused),
+        trial!(
+            nodes_refuse_a_wrapping_schedule_and_a_special_params_file_at_start_up,
+            dds_isolation
+        ),
+    ]);
 }

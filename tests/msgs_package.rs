@@ -6,10 +6,14 @@
 //! 2. `cdr_bytes_equal_the_reference_encoder`: `to_cdr` gives the bytes that mcap_ros2's
 //!    dynamic encoder produces from `ros2msg_schema` alone, for all five types.
 //!
-//! Needs Debian's python3-rosidl + python3-catkin-pkg (test 1, run with /usr/bin/python3) and
-//! `pip install mcap mcap-ros2-support` for the interpreter in `SWRC_PYTHON` (default
-//! `python3`) (test 2).
+//! Needs Debian's python3-rosidl + python3-catkin-pkg (test 1: the interpreter in
+//! `SWRC_PYTHON`, else /usr/bin/python3, where Debian installs them) and `pip install mcap
+//! mcap-ros2-support` for the interpreter in `SWRC_PYTHON` (default `python3`) (test 2).
+//! Each is reported as ignored, with the reason, when its Python modules are missing.
 
+mod common;
+
+use common::{MCAP_READER, trial};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -20,6 +24,16 @@ use swrc::wire::msgs::{
     ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, RecorderStatus, Signal,
     SpinwaveMessage, Time, ros2msg_schema, to_cdr,
 };
+
+/// What validate_msgs.py imports.
+const ROSIDL_MODULES: &[&str] = &["rosidl_adapter.parser", "catkin_pkg.package"];
+
+/// A Python with Debian's rosidl and catkin_pkg: `SWRC_PYTHON` (scripts/test.sh's virtual
+/// environment sees the system's packages), else /usr/bin/python3.
+fn rosidl_python() -> Result<String, String> {
+    common::python_with(ROSIDL_MODULES)
+        .or_else(|why| common::python_at("/usr/bin/python3", ROSIDL_MODULES).map_err(|_| why))
+}
 
 fn interop_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -403,10 +417,10 @@ fn pairs(spec: &[(&str, &str)]) -> Vec<(String, String)> {
         .collect()
 }
 
-#[test]
 fn msg_files_parse_and_match_the_rust_mirrors() {
+    let python = rosidl_python().unwrap_or_else(|why| panic!("{why}"));
     let out = run_python(
-        "/usr/bin/python3",
+        &python,
         "validate_msgs.py",
         &[],
         "",
@@ -466,7 +480,6 @@ fn case<M: SpinwaveMessage + Serialize>(m: &M) -> (String, serde_json::Value, Ve
     (name, item, to_cdr(m).unwrap())
 }
 
-#[test]
 fn cdr_bytes_equal_the_reference_encoder() {
     let cases = vec![
         case(&current_waveform()),
@@ -506,7 +519,7 @@ fn cdr_bytes_equal_the_reference_encoder() {
         }),
     ];
     let input = serde_json::Value::Array(cases.iter().map(|(_, item, _)| item.clone()).collect());
-    let python = std::env::var("SWRC_PYTHON").unwrap_or_else(|_| "python3".into());
+    let python = common::python();
     let out = run_python(
         &python,
         "cdr_bytes.py",
@@ -526,4 +539,11 @@ fn cdr_bytes_equal_the_reference_encoder() {
             hex.len() / 2
         );
     }
+}
+
+fn main() {
+    common::run(vec![
+        trial!(msg_files_parse_and_match_the_rust_mirrors, rosidl_python),
+        trial!(cdr_bytes_equal_the_reference_encoder, MCAP_READER),
+    ]);
 }

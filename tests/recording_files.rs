@@ -5,7 +5,13 @@
 //! files cut at many offsets, random byte flips) give errors that say what is wrong and
 //! what could be read, never a panic; `recover` restores exactly the complete chunks; and
 //! a file copied while its writer is still open holds everything before the last flush.
+//!
+//! The tests that use the independent reader are reported as ignored, with the reason, where
+//! its Python modules are missing.
 
+mod common;
+
+use common::{MCAP_READER, python, trial};
 use mcap::records::MessageHeader;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -34,10 +40,6 @@ fn dir(test: &str) -> PathBuf {
     let _ = fs::remove_dir_all(&d);
     fs::create_dir_all(&d).unwrap();
     d
-}
-
-fn python() -> String {
-    std::env::var("SWRC_PYTHON").unwrap_or_else(|_| "python3".into())
 }
 
 fn header(ns: u64, frame: &str) -> Header {
@@ -336,7 +338,6 @@ fn python_read(path: &Path) -> Result<serde_json::Value, String> {
     }
 }
 
-#[test]
 fn round_trip_zstd_with_independent_reader() {
     let d = dir("round_trip");
     let steps = 1500;
@@ -519,7 +520,6 @@ fn round_trip_zstd_with_independent_reader() {
     );
 }
 
-#[test]
 fn round_trip_lz4_and_uncompressed() {
     let d = dir("lz4_none");
     for (c, name) in [
@@ -553,7 +553,6 @@ fn round_trip_lz4_and_uncompressed() {
     }
 }
 
-#[test]
 fn writer_counts_chunks_as_it_goes() {
     let d = dir("chunk_count");
     let path = d.join("c.mcap");
@@ -602,7 +601,6 @@ fn writer_counts_chunks_as_it_goes() {
     Recording::open(&path).unwrap();
 }
 
-#[test]
 fn bad_options_are_rejected() {
     let d = dir("bad_options");
     let e = McapRecorder::create(
@@ -628,7 +626,6 @@ fn bad_options_are_rejected() {
     assert!(e.contains("no/such/dir"), "{e}");
 }
 
-#[test]
 fn flipped_bytes_inside_a_chunk() {
     let d = dir("flip_chunk");
     for (c, name) in [
@@ -720,7 +717,6 @@ fn flipped_bytes_inside_a_chunk() {
 }
 
 /// Damaged size fields of a chunk must give an error, not an allocation of their size.
-#[test]
 fn damaged_chunk_sizes() {
     let d = dir("chunk_sizes");
     for (c, name) in [
@@ -780,7 +776,6 @@ fn damaged_chunk_sizes() {
     }
 }
 
-#[test]
 fn summary_that_disagrees_with_the_data() {
     let d = dir("summary_disagrees");
     let p = d.join("stats.mcap");
@@ -808,7 +803,6 @@ fn summary_that_disagrees_with_the_data() {
     );
 }
 
-#[test]
 fn truncated_headers() {
     let d = dir("truncated_header");
     let w = write_synthetic(&d.join("good.mcap"), ChunkCompression::Zstd, 10);
@@ -925,7 +919,6 @@ fn lenient_payloads(rec: &Recording) -> Vec<Vec<u8>> {
     out
 }
 
-#[test]
 fn missing_summary() {
     let d = dir("missing_summary");
     // (1) A file written without summary records or summary offsets.
@@ -1014,7 +1007,6 @@ fn foreign(path: &Path, profile: &str, schema_name: &str, schema_text: &str, enc
     w.finish().unwrap();
 }
 
-#[test]
 fn schemas_that_do_not_match() {
     let d = dir("schemas");
     let good = MessageType::Signal.schema_text();
@@ -1092,7 +1084,6 @@ fn schemas_that_do_not_match() {
     }
 }
 
-#[test]
 fn flipped_bytes_in_the_summary_and_footer() {
     let d = dir("flip_summary");
     let w = write_synthetic(&d.join("good.mcap"), ChunkCompression::Zstd, 200);
@@ -1139,7 +1130,6 @@ fn flipped_bytes_in_the_summary_and_footer() {
     }
 }
 
-#[test]
 fn file_cut_at_many_offsets() {
     let d = dir("cuts");
     let w = write_synthetic(&d.join("good.mcap"), ChunkCompression::Zstd, 600);
@@ -1226,7 +1216,6 @@ fn file_cut_at_many_offsets() {
     assert_eq!(last, complete_before(&table, len - 1));
 }
 
-#[test]
 fn random_byte_flips_never_panic() {
     let d = dir("fuzz");
     // SWRC_FUZZ_SCALE=N runs N times the trials (a longer local hunt).
@@ -1300,7 +1289,6 @@ fn random_byte_flips_never_panic() {
     }
 }
 
-#[test]
 fn copy_of_an_open_file_recovers_up_to_the_last_flush() {
     let d = dir("sigkill");
     for (chunk_size, name) in [(1 << 20, "large_chunks"), (2048, "small_chunks")] {
@@ -1361,7 +1349,6 @@ fn copy_of_an_open_file_recovers_up_to_the_last_flush() {
     }
 }
 
-#[test]
 fn independent_reader_reports_step_breaks() {
     let d = dir("step_breaks");
     let path = d.join("gaps.mcap");
@@ -1411,8 +1398,7 @@ mod cli {
             .unwrap_or_else(|e| panic!("last line is not JSON: {e}\n{stdout}"))
     }
 
-    #[test]
-    fn info_and_recover() {
+    pub(super) fn info_and_recover() {
         let d = dir("cli");
         let w = write_synthetic(&d.join("good.mcap"), ChunkCompression::Zstd, 300);
         let n = w.sent.len();
@@ -1549,7 +1535,6 @@ fn python_topic_counts(path: &Path) -> BTreeMap<String, u64> {
 /// One bit flipped in the middle chunk of six (in its compressed payload, or in its length
 /// field): recover copies every other chunk, says which bytes and how many messages were
 /// lost, and exits with the lossy status; the counts are checked against the Python reader.
-#[test]
 fn recover_resynchronises_after_a_damaged_middle_chunk() {
     let d = dir("resync");
     let w = write_synthetic_with(&d.join("good.mcap"), ChunkCompression::Zstd, 16384, 200);
@@ -1643,7 +1628,6 @@ fn recover_resynchronises_after_a_damaged_middle_chunk() {
 
 /// The writer creates its file exclusively and locks it; recover never writes its input
 /// or an existing file unasked.
-#[test]
 fn output_files_are_never_replaced() {
     let d = dir("never_replace");
     let opts = RecordOptions::default();
@@ -1738,7 +1722,6 @@ fn output_files_are_never_replaced() {
 }
 
 /// A write that fails for lack of space says so, with the path and the bytes written.
-#[test]
 fn a_full_disk_is_reported_as_one() {
     // Linux's /dev/full fails every write with ENOSPC.
     let full = Path::new("/dev/full");
@@ -1752,4 +1735,31 @@ fn a_full_disk_is_reported_as_one() {
     .unwrap_err()
     .to_string();
     assert_has(&e, &["disk full", "/dev/full", "bytes were written"]);
+}
+
+fn main() {
+    common::run(vec![
+        common::trial_with("cli::info_and_recover", &[], cli::info_and_recover),
+        trial!(round_trip_zstd_with_independent_reader, MCAP_READER),
+        trial!(round_trip_lz4_and_uncompressed),
+        trial!(writer_counts_chunks_as_it_goes),
+        trial!(bad_options_are_rejected),
+        trial!(flipped_bytes_inside_a_chunk, MCAP_READER),
+        trial!(damaged_chunk_sizes),
+        trial!(summary_that_disagrees_with_the_data),
+        trial!(truncated_headers, MCAP_READER),
+        trial!(missing_summary),
+        trial!(schemas_that_do_not_match),
+        trial!(flipped_bytes_in_the_summary_and_footer),
+        trial!(file_cut_at_many_offsets, MCAP_READER),
+        trial!(random_byte_flips_never_panic),
+        trial!(copy_of_an_open_file_recovers_up_to_the_last_flush),
+        trial!(independent_reader_reports_step_breaks, MCAP_READER),
+        trial!(
+            recover_resynchronises_after_a_damaged_middle_chunk,
+            MCAP_READER
+        ),
+        trial!(output_files_are_never_replaced, MCAP_READER),
+        trial!(a_full_disk_is_reported_as_one),
+    ]);
 }

@@ -1,8 +1,12 @@
 //! The recordings shipped in `recordings/` (made by `swrc launch ... record:=`, see
 //! recordings/README.md): they read strictly, the independent Python reader decodes every
 //! message, and `swrc eval` scores them to what the offline library computes for the
-//! recorded settings, without a device.
+//! recorded settings, without a device. The independent reader's test is reported as
+//! ignored, with the reason, where its Python modules are missing.
 
+mod common;
+
+use common::{MCAP_READER, trial};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use swrc::config::RunConfig;
@@ -29,8 +33,7 @@ fn recorded_config(file: &Path) -> RunConfig {
 }
 
 fn py_read(file: &Path) -> serde_json::Value {
-    let py = std::env::var("SWRC_PYTHON").unwrap_or_else(|_| "python3".into());
-    let out = Command::new(&py)
+    let out = Command::new(common::python())
         .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/read_mcap.py"))
         .arg(file)
         .env("PYTHONDONTWRITEBYTECODE", "1")
@@ -45,7 +48,6 @@ fn py_read(file: &Path) -> serde_json::Value {
     serde_json::from_str(s.lines().last().unwrap_or_default()).unwrap()
 }
 
-#[test]
 fn narma10_recording_evaluates_to_the_offline_nrmse() {
     let file = recording("narma10.mcap");
     let cfg = recorded_config(&file);
@@ -109,7 +111,6 @@ fn narma10_recording_evaluates_to_the_offline_nrmse() {
     assert!(want.mc > 1.0, "mc {}", want.mc);
 }
 
-#[test]
 fn lorenz_recording_evaluates_to_the_offline_vpt() {
     let file = recording("lorenz.mcap");
     let cfg = recorded_config(&file);
@@ -127,7 +128,6 @@ fn lorenz_recording_evaluates_to_the_offline_vpt() {
     assert!(err.contains("lorenz"), "{err}");
 }
 
-#[test]
 fn shipped_recordings_are_read_by_the_independent_reader() {
     for (name, ns, steps, predictions) in [
         ("narma10.mcap", "/spinwave", None, None),
@@ -164,7 +164,6 @@ fn shipped_recordings_are_read_by_the_independent_reader() {
     }
 }
 
-#[test]
 fn eval_reports_settings_that_do_not_match_the_recording() {
     let file = recording("narma10.mcap");
     let cfg = recorded_config(&file);
@@ -228,7 +227,6 @@ fn copy_without(file: &Path, out: &Path, drop: &[(&str, u64)]) {
     w.finish().unwrap();
 }
 
-#[test]
 fn eval_refuses_a_recording_with_missing_steps_unless_told_to_skip() {
     let file = recording("narma10.mcap");
     let cfg = recorded_config(&file);
@@ -304,4 +302,17 @@ fn eval_refuses_a_recording_with_missing_steps_unless_told_to_skip() {
     assert_eq!(j["partial"], true);
     assert_eq!(j["missing_steps"]["readout"]["listed"][0], r_gap);
     let _ = std::fs::remove_file(&gappy);
+}
+
+fn main() {
+    common::run(vec![
+        trial!(narma10_recording_evaluates_to_the_offline_nrmse),
+        trial!(lorenz_recording_evaluates_to_the_offline_vpt),
+        trial!(
+            shipped_recordings_are_read_by_the_independent_reader,
+            MCAP_READER
+        ),
+        trial!(eval_reports_settings_that_do_not_match_the_recording),
+        trial!(eval_refuses_a_recording_with_missing_steps_unless_told_to_skip),
+    ]);
 }

@@ -4,8 +4,8 @@
 //! rcl_interfaces parameter services) against `swrc node device` / `swrc node readout`.
 //!
 //! DDS traffic must stay on this machine: the same isolation rules as tests/ros_interop.rs
-//! (a network namespace, a loopback-only host, or SWRC_DDS_LOOPBACK_OK=1; skipped
-//! elsewhere, a failure under CI=true).
+//! (a network namespace, a loopback-only host, or SWRC_DDS_LOOPBACK_OK=1; ignored
+//! elsewhere, with the reason, and a failure under SWRC_TEST_REQUIRE_PEERS=1).
 //!
 //! Needs `pip install cyclonedds` for the interpreter in SWRC_PYTHON (default `python3`).
 
@@ -20,7 +20,7 @@ use serde_json::{Value, json};
 const PEER_LIMIT: Duration = Duration::from_secs(45);
 
 mod common;
-use common::{Proc, check_cyclonedds, dds_allowed, python, start_node};
+use common::{CYCLONEDDS, Proc, dds_isolation, python, start_node, trial};
 
 const SMALL: [(&str, &str); 3] = [("np", "2"), ("nv", "4"), ("theta", "2e-10")];
 
@@ -61,12 +61,7 @@ fn run_peer(
     )
 }
 
-#[test]
 fn nodes_are_listed_in_ros_discovery_info() {
-    if !dds_allowed("nodes_are_listed_in_ros_discovery_info") {
-        return;
-    }
-    check_cyclonedds();
     let dir = common::work_dir("ros_graph", "nodes");
     let domain = common::domain_id(87, 25, 0);
     let ns = format!("/swrc_graph{}_nodes", std::process::id());
@@ -123,12 +118,7 @@ fn string_param(v: &Value) -> Option<&str> {
         .flatten()
 }
 
-#[test]
 fn readout_mode_switches_through_the_parameter_service() {
-    if !dds_allowed("readout_mode_switches_through_the_parameter_service") {
-        return;
-    }
-    check_cyclonedds();
     let dir = common::work_dir("ros_graph", "params");
     let domain = common::domain_id(87, 25, 25);
     let ns = format!("/swrc_graph{}_params", std::process::id());
@@ -231,4 +221,19 @@ fn readout_mode_switches_through_the_parameter_service() {
     );
     drop((device, readout));
     let _ = fs::remove_dir_all(&dir); // logs are kept only when a check fails
+}
+
+fn main() {
+    common::run(vec![
+        trial!(
+            nodes_are_listed_in_ros_discovery_info,
+            dds_isolation,
+            CYCLONEDDS
+        ),
+        trial!(
+            readout_mode_switches_through_the_parameter_service,
+            dds_isolation,
+            CYCLONEDDS
+        ),
+    ]);
 }

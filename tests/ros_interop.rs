@@ -6,7 +6,7 @@
 //! a network namespace (e.g. `ip netns exec swrc-ci cargo test ...` with loopback multicast
 //! on), a host whose only interface is loopback, or with SWRC_DDS_LOOPBACK_OK=1 to rely on
 //! loopback-bound DDS (the nodes' default and the peer's Cyclone config). Elsewhere they are
-//! skipped, except under CI=true, where that is a failure.
+//! ignored, with the reason, except under SWRC_TEST_REQUIRE_PEERS=1, where that is a failure.
 //!
 //! Needs `pip install cyclonedds` for the interpreter in SWRC_PYTHON (default `python3`).
 
@@ -25,7 +25,7 @@ use swrc::tasks::narma;
 const PEER_LIMIT: Duration = Duration::from_secs(60);
 
 mod common;
-use common::{Proc, check_cyclonedds, dds_allowed, python, start_node};
+use common::{CYCLONEDDS, Proc, dds_isolation, python, start_node, trial};
 
 /// Runs peer.py `mode` and returns its result JSON; panics with all logs on failure.
 fn run_peer(
@@ -113,12 +113,7 @@ fn floats(v: &Value) -> Vec<f64> {
         .collect()
 }
 
-#[test]
 fn cyclone_peer_drives_device_node() {
-    if !dds_allowed("cyclone_peer_drives_device_node") {
-        return;
-    }
-    check_cyclonedds();
     let cfg = small_config();
     let (np, nv) = (cfg.np, cfg.nv);
     let n_steps = 24;
@@ -231,12 +226,7 @@ fn cyclone_peer_drives_device_node() {
     let _ = fs::remove_dir_all(&dir); // logs are kept only when a check fails
 }
 
-#[test]
 fn cyclone_peer_gets_predictions_from_readout_node() {
-    if !dds_allowed("cyclone_peer_gets_predictions_from_readout_node") {
-        return;
-    }
-    check_cyclonedds();
     let cfg = RunConfig {
         burn_in: 20,
         train: 200,
@@ -329,4 +319,15 @@ fn cyclone_peer_gets_predictions_from_readout_node() {
     eprintln!("final ReadoutStatus: {st}");
     drop((device, readout));
     let _ = fs::remove_dir_all(&dir); // logs are kept only when a check fails
+}
+
+fn main() {
+    common::run(vec![
+        trial!(cyclone_peer_drives_device_node, dds_isolation, CYCLONEDDS),
+        trial!(
+            cyclone_peer_gets_predictions_from_readout_node,
+            dds_isolation,
+            CYCLONEDDS
+        ),
+    ]);
 }

@@ -13,17 +13,19 @@
 //! - One host whose loopback has no multicast: discovery still works (unicast SPDP to
 //!   127.0.0.1).
 //!
-//! Needs root and iproute2 (`ip netns`); skipped with the reason elsewhere, and required
-//! under CI. Every DDS process runs inside a namespace the test created.
+//! Needs root and iproute2 (`ip netns`); ignored with the reason elsewhere, and a failure
+//! then under SWRC_TEST_REQUIRE_PEERS=1. Every DDS process runs inside a namespace the test
+//! created, so these tests need no isolation of their own.
 
 mod common;
 
-use common::{Proc, check_cyclonedds, python, work_dir};
+use common::{CYCLONEDDS, PYTHON, Proc, python, trial, work_dir};
 use serde_json::Value;
 use std::fs;
 use std::net::Ipv4Addr;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 use swrc::config::RunConfig;
@@ -34,51 +36,59 @@ const SUITE: &str = "ros_netns";
 const GROUP_IGMP_HEX: &str = "0100FFEF";
 const GROUP: Ipv4Addr = Ipv4Addr::new(239, 255, 0, 1);
 
-/// Why namespaces can be made here, or why not.
-fn netns_possible() -> Result<(), String> {
-    let status = fs::read_to_string("/proc/self/status").unwrap_or_default();
-    let euid = status
-        .lines()
-        .find_map(|l| l.strip_prefix("Uid:"))
-        .and_then(|l| l.split_whitespace().nth(1))
-        .unwrap_or("?")
-        .to_string();
-    if euid != "0" {
-        return Err(format!(
-            "needs root to create network namespaces (effective uid {euid})"
-        ));
-    }
-    match Command::new("ip").arg("-V").output() {
-        Ok(o) if o.status.success() => {}
-        Ok(o) => {
-            return Err(format!(
-                "`ip -V` failed: {}",
-                String::from_utf8_lossy(&o.stderr)
-            ));
-        }
-        Err(e) => return Err(format!("needs iproute2 (`ip`): {e}")),
-    }
-    if !Path::new("/dev/net/tun").exists() {
-        return Err("needs /dev/net/tun (CONFIG_TUN) for the impaired link".into());
-    }
-    Ok(())
+/// Why namespaces can be made here, or why not (probed once: root, iproute2, and a
+/// namespace made and removed, which fails in a container without CAP_SYS_ADMIN).
+fn netns_possible() -> Result<String, String> {
+    static PROBE: OnceLock<Result<String, String>> = OnceLock::new();
+    PROBE
+        .get_or_init(|| {
+            let status = fs::read_to_string("/proc/self/status").unwrap_or_default();
+            let euid = status
+                .lines()
+                .find_map(|l| l.strip_prefix("Uid:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .unwrap_or("?")
+                .to_string();
+            if euid != "0" {
+                return Err(format!(
+                    "needs root to create network namespaces; the effective uid is {euid}"
+                ));
+            }
+            let version = match Command::new("ip").arg("-V").output() {
+                Ok(o) if o.status.success() => {
+                    String::from_utf8_lossy(&o.stdout).trim().to_string()
+                }
+                Ok(o) => {
+                    return Err(format!(
+                        "`ip -V` failed: {}",
+                        String::from_utf8_lossy(&o.stderr)
+                    ));
+                }
+                Err(e) => return Err(format!("needs iproute2 (`ip`): {e}")),
+            };
+            let name = format!("swrc-ntprobe{}", std::process::id());
+            let made = Command::new("ip")
+                .args(["netns", "add", &name])
+                .output()
+                .map_err(|e| format!("`ip netns add` cannot run: {e}"))?;
+            let _ = Command::new("ip").args(["netns", "del", &name]).output();
+            if !made.status.success() {
+                return Err(format!(
+                    "cannot create a network namespace: {}",
+                    String::from_utf8_lossy(&made.stderr).trim()
+                ));
+            }
+            Ok(version)
+        })
+        .clone()
 }
 
-/// True when the test may go on; false (skipped, with the reason) when it cannot run,
-/// a failure under CI.
-fn netns_allowed(test: &str) -> bool {
-    match netns_possible() {
-        Ok(()) => {
-            check_cyclonedds();
-            true
-        }
-        Err(why) => {
-            if std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && v != "false") {
-                panic!("{test}: cannot run: {why}");
-            }
-            eprintln!("{test}: SKIPPED: {why}");
-            false
-        }
+/// Why the impaired link's TUN devices can be made here, or why not.
+fn tun_possible() -> Result<String, String> {
+    if Path::new("/dev/net/tun").exists() {
+        Ok("/dev/net/tun".into())
+    } else {
+        Err("needs /dev/net/tun (CONFIG_TUN) for the impaired link".into())
     }
 }
 
@@ -478,12 +488,8 @@ fn assert_loopback_sockets(netns: &str, p: &mut Proc, veth_addr: Ipv4Addr) -> St
     format!("{text}\n{}", serde_json::to_string(&opts).unwrap())
 }
 
-#[test]
 fn default_range_is_invisible_across_the_link() {
     let test = "default_range_is_invisible_across_the_link";
-    if !netns_allowed(test) {
-        return;
-    }
     let dir = work_dir(SUITE, "default");
     let hosts = Hosts::veth();
     let (a, b) = (hosts.a.name.as_str(), hosts.b.name.as_str());
@@ -702,12 +708,8 @@ fn assert_offline(test: &str, live: &Value, cfg: &RunConfig) {
     assert_eq!(live["rejected"].as_u64(), Some(0), "{live}");
 }
 
-#[test]
 fn subnet_graph_split_across_hosts_scores_the_offline_nrmse() {
     let test = "subnet_graph_split_across_hosts_scores_the_offline_nrmse";
-    if !netns_allowed(test) {
-        return;
-    }
     let dir = work_dir(SUITE, "split");
     let hosts = Hosts::veth();
     let cfg = small_narma(200, 1500, 800);
@@ -724,12 +726,8 @@ fn subnet_graph_split_across_hosts_scores_the_offline_nrmse() {
     assert_offline(test, &live, &cfg);
 }
 
-#[test]
 fn subnet_graph_split_over_a_lossy_delayed_link_loses_nothing() {
     let test = "subnet_graph_split_over_a_lossy_delayed_link_loses_nothing";
-    if !netns_allowed(test) {
-        return;
-    }
     let dir = work_dir(SUITE, "impaired");
     let mut hosts = Hosts::impaired(&dir, 2.0, 0.05, 7);
     let cfg = small_narma(100, 600, 300);
@@ -767,12 +765,8 @@ fn subnet_graph_split_over_a_lossy_delayed_link_loses_nothing() {
     assert_offline(test, &live, &cfg);
 }
 
-#[test]
 fn one_host_without_loopback_multicast_still_discovers() {
     let test = "one_host_without_loopback_multicast_still_discovers";
-    if !netns_allowed(test) {
-        return;
-    }
     let dir = work_dir(SUITE, "nomulticast");
     let (tag, _) = unique();
     let host = Netns::new(format!("swrc-nt{tag}u"), false);
@@ -788,4 +782,28 @@ fn one_host_without_loopback_multicast_still_discovers() {
     );
     eprintln!("{test}: wall {:.2} s", wall.as_secs_f64());
     assert_offline(test, &live, &cfg);
+}
+
+fn main() {
+    common::run(vec![
+        trial!(
+            default_range_is_invisible_across_the_link,
+            netns_possible,
+            CYCLONEDDS
+        ),
+        trial!(
+            subnet_graph_split_across_hosts_scores_the_offline_nrmse,
+            netns_possible
+        ),
+        trial!(
+            subnet_graph_split_over_a_lossy_delayed_link_loses_nothing,
+            netns_possible,
+            tun_possible,
+            PYTHON
+        ),
+        trial!(
+            one_host_without_loopback_multicast_still_discovers,
+            netns_possible
+        ),
+    ]);
 }

@@ -1,7 +1,13 @@
 //! The shipped launch files end to end over real DDS (loopback): `swrc launch` starts the
 //! source, readout and device nodes as separate processes, and the scores they print equal
 //! the offline runs of the library for the same settings.
+//!
+//! DDS traffic must stay on this machine: the DDS tests run only where it is isolated (see
+//! tests/common's `dds_isolation`) and are reported as ignored elsewhere.
 
+mod common;
+
+use common::{dds_isolation, trial};
 use std::process::Command;
 use swrc::config::RunConfig;
 use swrc::tasks::experiment::run_narma10;
@@ -49,7 +55,6 @@ fn narma_args(cfg: &RunConfig, ns: &str, solver: &str) -> Vec<String> {
     ]
 }
 
-#[test]
 fn narma10_launch_prints_the_offline_nrmse() {
     let cfg = small_narma();
     let offline = run_narma10(&cfg.clone().validated().unwrap())
@@ -69,7 +74,6 @@ fn narma10_launch_prints_the_offline_nrmse() {
 
 /// The device node on the kernel backend (the shipped calibration of the default film)
 /// streams the same NRMSE as the offline run.
-#[test]
 fn narma10_launch_on_the_kernel_backend_prints_the_offline_nrmse() {
     let mut cfg = RunConfig {
         backend: swrc::config::Backend::Kernel,
@@ -91,7 +95,6 @@ fn narma10_launch_on_the_kernel_backend_prints_the_offline_nrmse() {
     assert_eq!(live["gaps"].as_u64(), Some(0));
 }
 
-#[test]
 fn narma10_launch_with_rls_is_within_one_percent() {
     let cfg = small_narma();
     let offline = run_narma10(&cfg.clone().validated().unwrap())
@@ -106,7 +109,6 @@ fn narma10_launch_with_rls_is_within_one_percent() {
     );
 }
 
-#[test]
 fn lorenz_launch_prints_the_offline_vpt_and_the_attractor() {
     let cfg = RunConfig {
         lorenz_trajectories: 2,
@@ -140,7 +142,7 @@ fn lorenz_launch_prints_the_offline_vpt_and_the_attractor() {
     assert_eq!(&bytes[1..4], b"PNG");
 }
 
-#[test]
+/// Bad arguments end the launch before any node starts: no isolation needed.
 fn launch_rejects_unknown_arguments_and_files() {
     let out = Command::new(env!("CARGO_BIN_EXE_swrc"))
         .args(["launch", "launch_configs/narma10.yaml", "sed:=2"])
@@ -156,4 +158,20 @@ fn launch_rejects_unknown_arguments_and_files() {
         .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/launch.yaml"));
+}
+
+fn main() {
+    common::run(vec![
+        trial!(narma10_launch_prints_the_offline_nrmse, dds_isolation),
+        trial!(
+            narma10_launch_on_the_kernel_backend_prints_the_offline_nrmse,
+            dds_isolation
+        ),
+        trial!(narma10_launch_with_rls_is_within_one_percent, dds_isolation),
+        trial!(
+            lorenz_launch_prints_the_offline_vpt_and_the_attractor,
+            dds_isolation
+        ),
+        trial!(launch_rejects_unknown_arguments_and_files),
+    ]);
 }

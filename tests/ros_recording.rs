@@ -3,10 +3,13 @@
 //! decodes every message, `swrc eval` scores the file to the live run's NRMSE, a recorder
 //! killed with SIGKILL leaves a file `swrc recover` restores up to its last complete chunk,
 //! and SIGINT / SIGTERM close the file cleanly.
+//!
+//! DDS traffic must stay on this machine (tests/common's `dds_isolation`); without it, or
+//! without the Python reader, the tests are reported as ignored with the reason.
 
 mod common;
 
-use common::{Proc, dds_allowed, domain_id, python, start_node, work_dir};
+use common::{MCAP_READER, Proc, dds_isolation, domain_id, python, start_node, trial, work_dir};
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -55,11 +58,7 @@ fn py_report(script: &str, file: &Path) -> serde_json::Value {
     last_json(&String::from_utf8_lossy(&out.stdout), script)
 }
 
-#[test]
 fn narma10_launch_recording_is_read_independently_and_evaluates_to_the_live_nrmse() {
-    if !dds_allowed("narma10_launch_recording") {
-        return;
-    }
     let dir = work_dir("ros_recording", "narma10");
     let file = dir.join("narma10.mcap");
     let ns = format!("/t_rec_{}", std::process::id());
@@ -187,11 +186,7 @@ fn wait_for_chunks(file: &Path, chunks: u64, limit: Duration, nodes: &[Proc]) {
     }
 }
 
-#[test]
 fn sigkilled_recorder_file_is_recovered_up_to_its_last_complete_chunk() {
-    if !dds_allowed("sigkilled_recorder") {
-        return;
-    }
     let dir = work_dir("ros_recording", "sigkill");
     let file = dir.join("killed.mcap");
     let ns = format!("/t_kill_{}", std::process::id());
@@ -283,11 +278,7 @@ fn sigkilled_recorder_file_is_recovered_up_to_its_last_complete_chunk() {
     eprintln!("killed at {cut} bytes: {expected} messages recovered");
 }
 
-#[test]
 fn recorder_closes_the_file_on_sigint_and_sigterm() {
-    if !dds_allowed("recorder_closes_the_file") {
-        return;
-    }
     for (i, sig) in [libc::SIGINT, libc::SIGTERM].into_iter().enumerate() {
         let dir = work_dir("ros_recording", &format!("signal{sig}"));
         let file = dir.join("closed.mcap");
@@ -345,11 +336,7 @@ fn recorder_closes_the_file_on_sigint_and_sigterm() {
     }
 }
 
-#[test]
 fn a_second_recorder_on_the_same_file_is_refused() {
-    if !dds_allowed("second_recorder") {
-        return;
-    }
     let dir = work_dir("ros_recording", "two_recorders");
     let file = dir.join("one.mcap");
     let ns = format!("/t_two_{}", std::process::id());
@@ -420,4 +407,29 @@ fn a_second_recorder_on_the_same_file_is_refused() {
         assert!(tp["count"].as_u64().unwrap_or(0) > 0, "{t}: {tp}");
         assert_eq!(tp["steps_consecutive"], true, "{t}: {tp}");
     }
+}
+
+fn main() {
+    common::run(vec![
+        trial!(
+            narma10_launch_recording_is_read_independently_and_evaluates_to_the_live_nrmse,
+            dds_isolation,
+            MCAP_READER
+        ),
+        trial!(
+            sigkilled_recorder_file_is_recovered_up_to_its_last_complete_chunk,
+            dds_isolation,
+            MCAP_READER
+        ),
+        trial!(
+            recorder_closes_the_file_on_sigint_and_sigterm,
+            dds_isolation,
+            MCAP_READER
+        ),
+        trial!(
+            a_second_recorder_on_the_same_file_is_refused,
+            dds_isolation,
+            MCAP_READER
+        ),
+    ]);
 }

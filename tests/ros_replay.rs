@@ -3,12 +3,13 @@
 //! without a source, which scores what the offline run scores.
 //!
 //! DDS traffic must stay on this machine: the tests that start participants run only in a
-//! network namespace, on a loopback-only host or with SWRC_DDS_LOOPBACK_OK=1 (skipped
-//! elsewhere, a failure under CI=true). Domains: 200..219 (`domain_id(200, 15, k)`).
+//! network namespace, on a loopback-only host or with SWRC_DDS_LOOPBACK_OK=1 (ignored
+//! elsewhere, with the reason, and a failure under SWRC_TEST_REQUIRE_PEERS=1). Domains:
+//! 200..219 (`domain_id(200, 15, k)`).
 
 mod common;
 
-use common::{dds_allowed, domain_id, tail, work_dir};
+use common::{dds_isolation, domain_id, tail, trial, work_dir};
 use futures::StreamExt;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -421,11 +422,7 @@ impl PaceFixture {
     }
 }
 
-#[test]
 fn paced_replay_keeps_every_message_and_the_recorded_pace() {
-    if !dds_allowed("paced_replay_keeps_every_message_and_the_recorded_pace") {
-        return;
-    }
     let _s = serial();
     let PaceFixture {
         dir,
@@ -443,11 +440,7 @@ fn paced_replay_keeps_every_message_and_the_recorded_pace() {
     );
 }
 
-#[test]
 fn replay_stops_cleanly_on_sigint() {
-    if !dds_allowed("replay_stops_cleanly_on_sigint") {
-        return;
-    }
     let _s = serial();
     let PaceFixture {
         dir,
@@ -486,11 +479,7 @@ fn replay_stops_cleanly_on_sigint() {
     assert!(got.iter().zip(&sent).all(|((_, a), b)| a == b));
 }
 
-#[test]
 fn replay_without_a_subscriber_names_the_topic() {
-    if !dds_allowed("replay_without_a_subscriber_names_the_topic") {
-        return;
-    }
     let _s = serial();
     let dir = work_dir("ros_replay", "nosub");
     let domain = domain_id(200, 15, 2);
@@ -513,7 +502,6 @@ fn replay_without_a_subscriber_names_the_topic() {
 }
 
 /// Bad input ends the replay before any DDS participant exists: no isolation needed.
-#[test]
 fn bad_recordings_topics_and_remaps_are_refused() {
     let dir = work_dir("ros_replay", "bad");
     let file = dir.join("ok.mcap");
@@ -607,11 +595,7 @@ fn reproduce(
     (launch.json(), replay.json())
 }
 
-#[test]
 fn replayed_narma10_series_scores_the_offline_nrmse() {
-    if !dds_allowed("replayed_narma10_series_scores_the_offline_nrmse") {
-        return;
-    }
     let _s = serial();
     let dir = work_dir("ros_replay", "narma");
     let domain = domain_id(200, 15, 3);
@@ -673,11 +657,7 @@ fn replayed_narma10_series_scores_the_offline_nrmse() {
     );
 }
 
-#[test]
 fn recorded_live_run_replays_to_the_same_nrmse() {
-    if !dds_allowed("recorded_live_run_replays_to_the_same_nrmse") {
-        return;
-    }
     let yaml = fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("launch_configs/narma10.yaml"),
     )
@@ -742,4 +722,21 @@ fn recorded_live_run_replays_to_the_same_nrmse() {
     );
     assert_eq!(rep["messages"].as_u64(), Some(2 * n));
     assert_eq!(replayed["gaps"].as_u64(), Some(0));
+}
+
+fn main() {
+    common::run(vec![
+        trial!(
+            paced_replay_keeps_every_message_and_the_recorded_pace,
+            dds_isolation
+        ),
+        trial!(replay_stops_cleanly_on_sigint, dds_isolation),
+        trial!(replay_without_a_subscriber_names_the_topic, dds_isolation),
+        trial!(bad_recordings_topics_and_remaps_are_refused),
+        trial!(
+            replayed_narma10_series_scores_the_offline_nrmse,
+            dds_isolation
+        ),
+        trial!(recorded_live_run_replays_to_the_same_nrmse, dds_isolation),
+    ]);
 }

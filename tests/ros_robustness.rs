@@ -4,8 +4,9 @@
 //! launcher. Each run is small (a few hundred steps, 2 contacts x 4 slots).
 //!
 //! DDS traffic must stay on this machine: the isolation rules of tests/ros_interop.rs (a
-//! network namespace, a loopback-only host, or SWRC_DDS_LOOPBACK_OK=1; skipped elsewhere,
-//! a failure under CI=true). Needs `pip install cyclonedds` for the Python peers.
+//! network namespace, a loopback-only host, or SWRC_DDS_LOOPBACK_OK=1; ignored elsewhere,
+//! with the reason, and a failure under SWRC_TEST_REQUIRE_PEERS=1). Needs `pip install
+//! cyclonedds` for the Python peers.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -13,7 +14,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{Proc, check_cyclonedds, dds_allowed, python, start_node};
+use common::{CYCLONEDDS, Proc, dds_isolation, python, start_node, trial};
 
 const SMALL: [(&str, &str); 3] = [("np", "2"), ("nv", "4"), ("theta", "2e-10")];
 
@@ -102,11 +103,7 @@ fn read(p: &Path) -> String {
     fs::read_to_string(p).unwrap_or_default()
 }
 
-#[test]
 fn a_second_device_with_another_alpha_fails_the_run_and_is_named() {
-    if !dds_allowed("a_second_device_with_another_alpha_fails_the_run_and_is_named") {
-        return;
-    }
     let dir = common::work_dir("ros_robustness", "second");
     let d = domain(0);
     let ns = format!("/rb_second_{}", std::process::id());
@@ -145,11 +142,7 @@ fn a_second_device_with_another_alpha_fails_the_run_and_is_named() {
     assert!(intruder.still_running());
 }
 
-#[test]
 fn a_device_replaced_mid_run_ends_the_run_within_the_deadline() {
-    if !dds_allowed("a_device_replaced_mid_run_ends_the_run_within_the_deadline") {
-        return;
-    }
     let dir = common::work_dir("ros_robustness", "replaced");
     let d = domain(1);
     let ns = format!("/rb_replaced_{}", std::process::id());
@@ -202,12 +195,7 @@ fn a_device_replaced_mid_run_ends_the_run_within_the_deadline() {
     let _ = source.child.kill();
 }
 
-#[test]
 fn a_gap_under_on_gap_skip_is_counted_and_the_result_marked_partial() {
-    if !dds_allowed("a_gap_under_on_gap_skip_is_counted_and_the_result_marked_partial") {
-        return;
-    }
-    check_cyclonedds();
     let dir = common::work_dir("ros_robustness", "skip");
     let d = domain(2);
     let ns = format!("/rb_skip_{}", std::process::id());
@@ -263,12 +251,7 @@ fn a_gap_under_on_gap_skip_is_counted_and_the_result_marked_partial() {
     let _ = source.child.kill();
 }
 
-#[test]
 fn a_rogue_credit_publisher_neither_floods_nor_loses_a_step() {
-    if !dds_allowed("a_rogue_credit_publisher_neither_floods_nor_loses_a_step") {
-        return;
-    }
-    check_cyclonedds();
     let dir = common::work_dir("ros_robustness", "credit");
     let d = domain(3);
     let ns = format!("/rb_credit_{}", std::process::id());
@@ -315,12 +298,7 @@ fn a_rogue_credit_publisher_neither_floods_nor_loses_a_step() {
     );
 }
 
-#[test]
 fn an_oversized_waveform_is_refused_counted_and_the_next_one_processed() {
-    if !dds_allowed("an_oversized_waveform_is_refused_counted_and_the_next_one_processed") {
-        return;
-    }
-    check_cyclonedds();
     let dir = common::work_dir("ros_robustness", "oversize");
     let d = domain(4);
     let ns = format!("/rb_oversize_{}", std::process::id());
@@ -355,11 +333,7 @@ fn alive(pid: i32) -> bool {
     }
 }
 
-#[test]
 fn sigint_stops_a_paced_source_cleanly() {
-    if !dds_allowed("sigint_stops_a_paced_source_cleanly") {
-        return;
-    }
     let dir = common::work_dir("ros_robustness", "sigint");
     let d = domain(5);
     let ns = format!("/rb_sigint_{}", std::process::id());
@@ -386,11 +360,7 @@ fn sigint_stops_a_paced_source_cleanly() {
     assert!(t0.elapsed() < Duration::from_secs(20));
 }
 
-#[test]
 fn sigkill_of_the_launcher_leaves_no_node_running() {
-    if !dds_allowed("sigkill_of_the_launcher_leaves_no_node_running") {
-        return;
-    }
     let dir = common::work_dir("ros_robustness", "sigkill");
     let d = domain(6);
     let ns = format!("/rb_sigkill_{}", std::process::id());
@@ -434,12 +404,7 @@ fn sigkill_of_the_launcher_leaves_no_node_running() {
     );
 }
 
-#[test]
 fn the_recorder_refuses_a_sample_too_large_to_record_and_records_the_next() {
-    if !dds_allowed("the_recorder_refuses_a_sample_too_large_to_record_and_records_the_next") {
-        return;
-    }
-    check_cyclonedds();
     let dir = common::work_dir("ros_robustness", "recorder_oversize");
     let d = domain(7);
     let ns = format!("/rb_recsize_{}", std::process::id());
@@ -496,4 +461,42 @@ fn the_recorder_refuses_a_sample_too_large_to_record_and_records_the_next() {
     })
     .unwrap();
     assert_eq!(steps, vec![Some(1)]);
+}
+
+fn main() {
+    common::run(vec![
+        trial!(
+            a_second_device_with_another_alpha_fails_the_run_and_is_named,
+            dds_isolation
+        ),
+        trial!(
+            a_device_replaced_mid_run_ends_the_run_within_the_deadline,
+            dds_isolation
+        ),
+        trial!(
+            a_gap_under_on_gap_skip_is_counted_and_the_result_marked_partial,
+            dds_isolation,
+            CYCLONEDDS
+        ),
+        trial!(
+            a_rogue_credit_publisher_neither_floods_nor_loses_a_step,
+            dds_isolation,
+            CYCLONEDDS
+        ),
+        trial!(
+            an_oversized_waveform_is_refused_counted_and_the_next_one_processed,
+            dds_isolation,
+            CYCLONEDDS
+        ),
+        trial!(sigint_stops_a_paced_source_cleanly, dds_isolation),
+        trial!(
+            sigkill_of_the_launcher_leaves_no_node_running,
+            dds_isolation
+        ),
+        trial!(
+            the_recorder_refuses_a_sample_too_large_to_record_and_records_the_next,
+            dds_isolation,
+            CYCLONEDDS
+        ),
+    ]);
 }

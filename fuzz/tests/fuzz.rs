@@ -1,6 +1,6 @@
 //! A few thousand seeded mutations per parser in CI: no panic, no hang (the harness's
 //! watchdog aborts on one), bounded memory. The long run is
-//! `cargo run --release -p swrc-fuzz -- --execs 1000000 --jobs 2` (README).
+//! `cargo run --release -p swrc-fuzz -- --execs 1000000 --jobs 2` (docs/ROBUSTNESS.md, "Fuzzing").
 
 use std::time::Duration;
 use swrc_fuzz::{FuzzOptions, Target, run};

@@ -1,14 +1,36 @@
-//! What the DDS integration tests share: the network-isolation guard, the Python peer's
-//! interpreter, per-test directories and domains, and child processes killed on drop.
+//! What the integration tests share: the checks of what a test needs beyond the build (a
+//! private network namespace for DDS, a Python peer) and the trials built on them, per-test
+//! directories and domains, and child processes killed on drop.
+//!
+//! Test binaries with such tests use the libtest-mimic harness (`harness = false`): a test
+//! whose need is missing is reported as ignored, with the reason, never as passed; with
+//! `SWRC_TEST_REQUIRE_PEERS=1` (scripts/test.sh after a complete install, CI) it fails.
 #![allow(dead_code)]
 
+use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-/// Why DDS may run here, or why not.
-pub fn network_isolation() -> Result<String, String> {
+use libtest_mimic::{Arguments, Completion, Failed, Trial};
+
+/// A check of something a test needs beyond the build: `Ok` (what was found) or `Err` (why
+/// it is missing, short enough for the harness's "ignored (...)" line).
+pub type Need = fn() -> Result<String, String>;
+
+/// A Python with Cyclone DDS (the independent DDS peer).
+pub const CYCLONEDDS: Need = || python_with(&["cyclonedds"]);
+/// A Python with the independent MCAP / CDR reader.
+pub const MCAP_READER: Need = || python_with(&["mcap", "mcap_ros2"]);
+/// Any Python 3 (scripts that need only the standard library).
+pub const PYTHON: Need = || python_with(&[]);
+
+/// Why DDS may run here, or why not. DDS traffic must stay on this machine: a private
+/// network namespace, a host whose only interface is loopback, or `SWRC_DDS_LOOPBACK_OK=1`
+/// (relying on the nodes' loopback-bound participants).
+pub fn dds_isolation() -> Result<String, String> {
     let ifaces: Vec<String> = fs::read_dir("/sys/class/net")
         .map(|d| {
             d.filter_map(|e| e.ok())
@@ -32,48 +54,122 @@ pub fn network_isolation() -> Result<String, String> {
     if std::env::var("SWRC_DDS_LOOPBACK_OK").as_deref() == Ok("1") {
         return Ok("SWRC_DDS_LOOPBACK_OK=1: relying on loopback-bound DDS".into());
     }
-    Err(format!(
-        "interfaces {ifaces:?} in the root network namespace; run inside a network namespace \
-         (ip netns add swrc; ip -n swrc link set lo up; ip -n swrc link set lo multicast on; \
-         ip -n swrc route add 224.0.0.0/4 dev lo; ip netns exec swrc cargo test ...)"
-    ))
+    Err("needs a private network namespace; scripts/test.sh makes one when run as root".into())
 }
 
-/// True when the test may go on; false (skipped) outside isolation, panics under CI.
-pub fn dds_allowed(test: &str) -> bool {
-    match network_isolation() {
-        Ok(why) => {
-            eprintln!("{test}: DDS allowed: {why}");
-            true
-        }
-        Err(why) => {
-            if std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && v != "false") {
-                panic!("{test}: refusing to run DDS: {why}");
-            }
-            eprintln!("{test}: SKIPPED, refusing to run DDS: {why}");
-            false
-        }
-    }
-}
-
+/// The interpreter the Python peers run with: `SWRC_PYTHON`, else `python3`.
 pub fn python() -> String {
     std::env::var("SWRC_PYTHON").unwrap_or_else(|_| "python3".into())
 }
 
-pub fn check_cyclonedds() {
-    let py = python();
-    let out = Command::new(&py)
-        .args(["-c", "import cyclonedds.domain"])
-        .env("PYTHONDONTWRITEBYTECODE", "1")
-        .output()
-        .unwrap_or_else(|e| {
-            panic!("cannot run {py}: {e}; set SWRC_PYTHON to a Python 3 with cyclonedds")
-        });
-    assert!(
-        out.status.success(),
-        "{py} cannot import cyclonedds; install it with `pip install cyclonedds`:\n{}",
-        String::from_utf8_lossy(&out.stderr)
+/// [`python`] when it imports every one of `modules` (`Ok`: the interpreter), else why not.
+pub fn python_with(modules: &[&str]) -> Result<String, String> {
+    python_at(&python(), modules)
+}
+
+/// `interpreter` when it imports every one of `modules`, else why not. Each interpreter and
+/// module set is probed once per test binary.
+pub fn python_at(interpreter: &str, modules: &[&str]) -> Result<String, String> {
+    // (interpreter, modules) -> the probe's outcome.
+    type Probes = BTreeMap<(String, Vec<String>), Result<String, String>>;
+    static PROBES: Mutex<Probes> = Mutex::new(BTreeMap::new());
+    let key = (
+        interpreter.to_string(),
+        modules.iter().map(|m| m.to_string()).collect::<Vec<_>>(),
     );
+    // Held while probing, so that parallel tests wait for one probe instead of each running it.
+    let mut probes = PROBES.lock().unwrap_or_else(|e| e.into_inner());
+    probes
+        .entry(key)
+        .or_insert_with(|| probe(interpreter, modules))
+        .clone()
+}
+
+fn probe(interpreter: &str, modules: &[&str]) -> Result<String, String> {
+    // Imports each module (loading native parts, such as Cyclone's C library) and prints
+    // those that fail.
+    const SCRIPT: &str = "import importlib, sys
+bad = []
+for m in sys.argv[1:]:
+    try:
+        importlib.import_module(m)
+    except Exception:
+        bad.append(m)
+print(' '.join(bad))
+";
+    let wanted = if modules.is_empty() {
+        "Python 3".to_string()
+    } else {
+        format!("Python with {}", modules.join(", "))
+    };
+    let out = Command::new(interpreter)
+        .args(["-c", SCRIPT])
+        .args(modules)
+        .env("PYTHONDONTWRITEBYTECODE", "1")
+        .stdin(Stdio::null())
+        .output()
+        .map_err(|e| {
+            format!("needs {wanted}: cannot run {interpreter}: {e}; scripts/test.sh installs it")
+        })?;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let bad: Vec<&str> = stdout.split_whitespace().collect();
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let last = err.lines().last().unwrap_or_default();
+        return Err(format!("needs {wanted}: {interpreter} fails: {last}"));
+    }
+    if !bad.is_empty() {
+        let them = if bad.len() > 1 { "them" } else { "it" };
+        return Err(format!(
+            "needs {wanted}: {interpreter} lacks {}; scripts/test.sh installs {them}",
+            bad.join(", ")
+        ));
+    }
+    Ok(interpreter.to_string())
+}
+
+/// True under `SWRC_TEST_REQUIRE_PEERS=1`: a missing need fails the test.
+pub fn peers_required() -> bool {
+    std::env::var("SWRC_TEST_REQUIRE_PEERS").as_deref() == Ok("1")
+}
+
+/// The outcome of a test whose need is missing (`why`): ignored with the reason, or a
+/// failure under `SWRC_TEST_REQUIRE_PEERS=1`.
+pub fn missing(why: &str) -> Result<Completion, Failed> {
+    if peers_required() {
+        Err(format!("{why} (SWRC_TEST_REQUIRE_PEERS=1 makes this a failure)").into())
+    } else {
+        Ok(Completion::ignored_with(why))
+    }
+}
+
+/// A trial that runs `test` when every one of `needs` is met, and is [`missing`] otherwise.
+/// A panic in `test` fails it, as under the built-in harness.
+pub fn trial_with(name: &str, needs: &[Need], test: fn()) -> Trial {
+    let needs = needs.to_vec();
+    Trial::ignorable_test(name, move || {
+        for need in needs {
+            if let Err(why) = need() {
+                return missing(&why);
+            }
+        }
+        test();
+        Ok(Completion::Completed)
+    })
+}
+
+/// `trial!(test_fn, needs...)`: [`trial_with`] named after the test function.
+macro_rules! trial {
+    ($test:ident $(, $need:expr)* $(,)?) => {
+        $crate::common::trial_with(stringify!($test), &[$($need),*], $test)
+    };
+}
+#[allow(unused_imports)]
+pub(crate) use trial;
+
+/// Runs `trials` with the command line's filters and options; exits with the harness's code.
+pub fn run(trials: Vec<Trial>) -> ! {
+    libtest_mimic::run(&Arguments::from_args(), trials).exit()
 }
 
 /// A fresh directory for one test's logs and files, under the target's tmp dir.
