@@ -169,6 +169,64 @@ fn task_keys_are_checked_only_for_their_task() {
 }
 
 #[test]
+fn a_short_schedule_is_checked_against_the_chosen_tasks_keys_only() {
+    // burn_in = 50 < mc_max_delay = 100 (the default): only MC needs that much history.
+    let short = RunConfig {
+        burn_in: 50,
+        train: 200,
+        test: 100,
+        ..RunConfig::default()
+    };
+    for t in [TaskKind::Narma10, TaskKind::Lorenz, TaskKind::Ipc] {
+        short.clone().validated_for(t).unwrap();
+    }
+    let e = short
+        .clone()
+        .validated_for(TaskKind::Mc)
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        e,
+        "invalid burn_in = 50: expected at least mc_max_delay = 100"
+    );
+    // IPC's own: the degree-2 window needs ipc_delays - 1 steps of history.
+    let e = RunConfig {
+        burn_in: 10,
+        ..short
+    }
+    .validated_for(TaskKind::Ipc)
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.starts_with("invalid burn_in = 10: expected at least ipc_delays - 1 = 29"),
+        "{e}"
+    );
+}
+
+#[test]
+fn real_values_in_errors_are_in_scientific_notation_where_small_or_large() {
+    let e = |c: RunConfig| c.validate().unwrap_err().to_string();
+    let theta = e(RunConfig {
+        theta: -1e-10,
+        ..RunConfig::default()
+    });
+    assert_eq!(
+        theta,
+        "invalid theta = -1e-10: expected 1e-12 s <= theta <= 1e-7 s"
+    );
+    let r0 = e(RunConfig {
+        r0: 3e-8,
+        ..RunConfig::default()
+    });
+    assert!(r0.starts_with("invalid r0 = 3e-8: expected"), "{r0}");
+    let alpha = e(RunConfig {
+        alpha: 2.0,
+        ..RunConfig::default()
+    });
+    assert!(alpha.starts_with("invalid alpha = 2: expected"), "{alpha}");
+}
+
+#[test]
 fn schedule_lengths_are_summed_with_checked_arithmetic() {
     let wrap = RunConfig {
         burn_in: usize::MAX,
@@ -275,10 +333,17 @@ fn toml_unknown_keys_and_bad_values_are_rejected() {
             .to_string()
             .contains("np")
     );
-    std::fs::write(&p, "alpha = 0.5e-2\nkernel = \"exchange\"\n").unwrap();
+    std::fs::write(&p, "np = 1e-10\n").unwrap();
+    let e = RunConfig::from_toml_file(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("invalid np = 1e-10: expected a whole number"),
+        "{e}"
+    );
+    std::fs::write(&p, "alpha = 0.5e-2\nkernel = \"exchange\"\nmesh = 64.0\n").unwrap();
     let c = RunConfig::from_toml_file(&p).unwrap();
     assert_eq!(c.alpha, 5e-3);
     assert_eq!(c.kernel, ResponseKernel::Exchange);
+    assert_eq!(c.mesh, 64);
     assert!(RunConfig::from_toml_file(&dir.join("missing.toml")).is_err());
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -667,6 +667,67 @@ mod capacity {
         let constant = vec![0.25; 400];
         assert!(memory_capacity(&constant, block, StepBlock::new(&xte, 250), &opts).is_err());
     }
+
+    /// Collects the notices of this process (other tests may add theirs).
+    struct Notices(std::sync::Arc<std::sync::Mutex<Vec<String>>>);
+
+    impl swrc::progress::Observer for Notices {
+        fn start(&self, _: &swrc::progress::TaskSpec) -> Box<dyn swrc::progress::Task> {
+            struct Quiet;
+            impl swrc::progress::Task for Quiet {}
+            Box::new(Quiet)
+        }
+        fn notice(&self, line: &str) {
+            self.0.lock().unwrap().push(line.to_string());
+        }
+    }
+
+    #[test]
+    fn fits_on_fewer_rows_than_features_are_warned_about_once() {
+        let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        swrc::progress::set_observer(Some(std::sync::Arc::new(Notices(seen.clone()))));
+        // 37 rows of 41 delayed inputs: every delay fitted by one underdetermined basis.
+        let u = uniform_input(5, 400);
+        let delays: Vec<usize> = (0..41).collect();
+        let (xtr, xte) = (
+            delay_line(&u, 100, 37, &delays),
+            delay_line(&u, 200, 50, &delays),
+        );
+        let opts = MemoryCapacityOptions {
+            k_max: 20,
+            ..Default::default()
+        };
+        memory_capacity(
+            &u,
+            StepBlock::new(&xtr, 100),
+            StepBlock::new(&xte, 200),
+            &opts,
+        )
+        .unwrap();
+        let ipc = IpcOptions {
+            k1_max: 20,
+            k2_window: 5,
+            short_window: 5,
+            ..Default::default()
+        };
+        ipc2(&u, StepBlock::new(&xtr, 100), &ipc).unwrap();
+        // Enough rows: no warning.
+        let long = delay_line(&u, 100, 200, &delays);
+        ipc2(&u, StepBlock::new(&long, 100), &ipc).unwrap();
+        swrc::progress::set_observer(None);
+        let seen = seen.lock().unwrap();
+        let ours: Vec<&String> = seen
+            .iter()
+            .filter(|l| l.contains("training rows for 41 features"))
+            .collect();
+        assert_eq!(ours.len(), 2, "one for MC, one for IPC: {seen:?}");
+        assert!(
+            ours[0].starts_with("warning: the readout is fitted on 37 training rows")
+                && ours[0].contains("use at least 41 `train` steps or fewer features"),
+            "{}",
+            ours[0]
+        );
+    }
 }
 
 mod schedule {

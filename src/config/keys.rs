@@ -210,6 +210,29 @@ fn edit_distance(a: &str, b: &str) -> usize {
 }
 
 impl RunConfig {
+    /// Sets `key` to the number `value` (a sweep point, a TOML float): as
+    /// [`RunConfig::set_key`] with the number's plain decimal text, so that a whole number
+    /// sets a count too; a refusal writes the value as messages write numbers
+    /// ([`Si`](crate::error::Si): `np = 1e-10`).
+    ///
+    /// # Errors
+    /// As [`RunConfig::set_key`].
+    pub fn set_number(&mut self, key: &str, value: f64) -> Result<()> {
+        let text = value.to_string();
+        self.set_key(key, &text).map_err(|e| match e {
+            Error::InvalidParameter {
+                field,
+                value: v,
+                allowed,
+            } if v == text => Error::InvalidParameter {
+                field,
+                value: crate::error::Si(value).to_string(),
+                allowed,
+            },
+            other => other,
+        })
+    }
+
     /// Reads a TOML file and validates it.
     ///
     /// # Errors
@@ -242,9 +265,13 @@ impl RunConfig {
         let mut cfg = RunConfig::default();
         for (key, value) in &table {
             let text = match value {
+                toml::Value::Float(x) => {
+                    cfg.set_number(key, *x)
+                        .map_err(|e| in_file(e.to_string()))?;
+                    continue;
+                }
                 toml::Value::String(s) => s.clone(),
                 toml::Value::Integer(i) => i.to_string(),
-                toml::Value::Float(x) => x.to_string(),
                 toml::Value::Boolean(b) => b.to_string(),
                 other => {
                     return Err(in_file(format!(
@@ -343,6 +370,23 @@ mod tests {
         let e = c.set_key("zzzzzzzz", "1").unwrap_err().to_string();
         assert!(!e.contains("did you mean"), "{e}");
         assert_eq!(c, RunConfig::default());
+        // Numbers (sweep points, TOML floats) set counts when whole, and a refusal shows
+        // the number as messages write numbers.
+        c.set_number("mesh", 64.0).unwrap();
+        c.set_number("train", 1e6).unwrap();
+        c.set_number("theta", 1e-10).unwrap();
+        assert_eq!((c.mesh, c.train, c.theta), (64, 1_000_000, 1e-10));
+        let e = c.set_number("np", 1e-10).unwrap_err().to_string();
+        assert!(
+            e.starts_with("invalid np = 1e-10: expected a whole number"),
+            "{e}"
+        );
+        assert!(
+            c.set_number("thetta", 1e-10)
+                .unwrap_err()
+                .to_string()
+                .contains("thetta")
+        );
     }
 
     #[test]

@@ -112,7 +112,7 @@ pub const KERNEL_KEYS: &[&str] = &["kernels"];
 /// The llg keys the kernel backend reads too: they name the film its file must match.
 pub const FILM_KEYS: &[&str] = &["mesh", "cell", "absorbing_width", "absorbing_alpha"];
 /// Cells per side of the kernel backend's default film: the shipped
-/// calibrations' (the paper's 1000 nm film on 10 nm cells; README, "Kernel files").
+/// calibrations' (the paper's 1000 nm film on 10 nm cells; docs/KERNELS.md, "File format").
 pub const KERNEL_DEFAULT_MESH: usize = 100;
 /// Cell size of the kernel backend's default film, m (see [`KERNEL_DEFAULT_MESH`]).
 pub const KERNEL_DEFAULT_CELL: f64 = 10e-9;
@@ -500,17 +500,37 @@ impl RunConfig {
         self.validated()?.for_task(task)
     }
 
-    /// The keys `task` reads and their relation to the schedule.
+    /// The keys `task` reads ([`TaskKind::keys`]) and their relation to the schedule; the
+    /// other tasks' keys are not looked at.
     fn check_task_keys(&self, task: TaskKind) -> Result<()> {
         if matches!(task, TaskKind::Mc | TaskKind::Ipc) {
             let (d, train) = (self.mc_max_delay, self.train);
             let allowed = "1 <= mc_max_delay < train";
             ensure(d > 0 && d < train, "mc_max_delay", d, allowed)?;
         }
+        // The first training row's targets reach mc_max_delay inputs back (IPC caps its
+        // degree-1 delays at burn_in instead).
+        if task == TaskKind::Mc && self.burn_in < self.mc_max_delay {
+            return Err(Error::invalid(
+                "burn_in",
+                self.burn_in,
+                &format!("at least mc_max_delay = {}", self.mc_max_delay),
+            ));
+        }
         if task == TaskKind::Ipc {
             let (d, p) = (self.ipc_delays, self.ipc_p);
             let allowed = "2 <= ipc_delays <= 200";
             ensure((2..=200).contains(&d), "ipc_delays", d, allowed)?;
+            if self.burn_in.saturating_add(1) < d {
+                return Err(Error::invalid(
+                    "burn_in",
+                    self.burn_in,
+                    &format!(
+                        "at least ipc_delays - 1 = {}, so every IPC target has its input history",
+                        d - 1
+                    ),
+                ));
+            }
             let k = d as f64;
             if (k + k * (k - 1.0) / 2.0 + 101.0) * self.train as f64 > MAX_CELLS {
                 return Err(Error::invalid(

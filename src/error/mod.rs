@@ -9,6 +9,8 @@ pub use kernel::KernelError;
 pub use launch::LaunchError;
 pub use recording::RecordingError;
 
+use std::fmt;
+
 /// Errors returned by every fallible function of the crate.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
@@ -105,15 +107,45 @@ pub enum Error {
     },
 }
 
+/// A quantity as messages write it: in scientific notation where a plain decimal is hard to
+/// read (non-zero magnitudes below 1e-3 or from 1e6 on: `-1e-10`, `3e-8`, `2.5e6`), plainly
+/// otherwise (`0.25`, `300`). A precision (`{:.3}`) applies to either form.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Si(pub f64);
+
+impl fmt::Display for Si {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let v = self.0;
+        let scientific = v.is_finite() && v != 0.0 && !(1e-3..1e6).contains(&v.abs());
+        match (scientific, f.precision()) {
+            (true, Some(p)) => write!(f, "{v:.p$e}"),
+            (true, None) => write!(f, "{v:e}"),
+            (false, Some(p)) => write!(f, "{v:.p$}"),
+            (false, None) => write!(f, "{v}"),
+        }
+    }
+}
+
 /// Result with the crate's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
-    /// Shorthand for [`Error::InvalidParameter`].
-    pub fn invalid(field: &str, value: impl std::fmt::Display, allowed: &str) -> Self {
+    /// Shorthand for [`Error::InvalidParameter`]; a real number is written as [`Si`] writes
+    /// it (`theta = -1e-10`), anything else as its `Display` does.
+    pub fn invalid<T: fmt::Display>(field: &str, value: T, allowed: &str) -> Self {
+        let mut text = value.to_string();
+        // Without specialisation only the type's name tells a real number from other values;
+        // its `Display` text reads back to the same number.
+        if matches!(
+            std::any::type_name::<T>().trim_start_matches('&'),
+            "f64" | "f32"
+        ) && let Ok(v) = text.parse::<f64>()
+        {
+            text = Si(v).to_string();
+        }
         Error::InvalidParameter {
             field: field.to_string(),
-            value: value.to_string(),
+            value: text,
             allowed: allowed.to_string(),
         }
     }
@@ -161,3 +193,36 @@ const _: fn() = || {
     fn assert_send_sync<T: Send + Sync>() {}
     assert_send_sync::<Error>();
 };
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn real_numbers_are_scientific_only_where_a_decimal_is_hard_to_read() {
+        for (v, text) in [
+            (-1e-10, "-1e-10"),
+            (3e-8, "3e-8"),
+            (2.5e6, "2.5e6"),
+            (1e-3, "0.001"),
+            (0.25, "0.25"),
+            (999_999.0, "999999"),
+            (0.0, "0"),
+            (f64::NAN, "NaN"),
+            (f64::NEG_INFINITY, "-inf"),
+        ] {
+            assert_eq!(Si(v).to_string(), text);
+        }
+        assert_eq!(format!("{:.2}", Si(1.2345e-9)), "1.23e-9");
+        let text = |e: Error| e.to_string();
+        assert_eq!(
+            text(Error::invalid("theta", -1e-10, "1e-12 s <= theta")),
+            "invalid theta = -1e-10: expected 1e-12 s <= theta"
+        );
+        let r0: &f64 = &3e-8;
+        assert!(text(Error::invalid("r0", r0, "")).contains("r0 = 3e-8"));
+        // Counts and text keep their form, however large or small.
+        assert!(text(Error::invalid("steps", 10_000_000_usize, "")).contains("= 10000000"));
+        assert!(text(Error::invalid("theta", "0.0000000001", "")).contains("= 0.0000000001"));
+    }
+}

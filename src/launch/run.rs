@@ -4,7 +4,7 @@
 //! `ros2 launch` would pass (FINDINGS §5.2); output lines are prefixed with the node's
 //! name, as `ros2 launch` does. When a node marked `on_exit: shutdown` exits, the others get
 //! SIGINT (then SIGKILL after a grace period) and its last stdout line, the result, is
-//! printed last.
+//! printed last, once, without the prefix.
 
 use crate::error::launch::LaunchError;
 use crate::launch::schema::{LaunchPlan, NodeLaunch, load_launch_file};
@@ -13,6 +13,7 @@ use std::io::{BufRead, BufReader, Read};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// Splits a command line launch argument `name:=value`.
@@ -67,7 +68,10 @@ struct Running {
     peak_kb: u64,
     child: Child,
     shutdown_on_exit: bool,
+    /// The last stdout line so far; one that starts with `{` is not forwarded yet.
     last_line: Arc<Mutex<Option<String>>>,
+    /// The thread forwarding stdout.
+    stdout: Option<JoinHandle<()>>,
     exited: bool,
 }
 
@@ -129,16 +133,23 @@ fn spawn(n: &NodeLaunch, index: usize) -> Result<Running> {
     })?;
     let pid = child.id();
     eprintln!("[INFO] [launch]: process started: {label} (pid {pid})");
-    let last_line = Arc::new(Mutex::new(None));
-    if let Some(out) = child.stdout.take() {
+    let last_line = Arc::new(Mutex::new(None::<String>));
+    let stdout = child.stdout.take().map(|out| {
         let (label, last) = (label.clone(), last_line.clone());
+        // A JSON line is held back until another line follows: the last one may be the
+        // launch's result, which run_plan prints once, plain.
         forward_lines(out, move |line| {
-            println!("[{label}] {line}");
             if let Ok(mut l) = last.lock() {
+                if let Some(held) = l.take().filter(|l| l.starts_with('{')) {
+                    println!("[{label}] {held}");
+                }
+                if !line.starts_with('{') {
+                    println!("[{label}] {line}");
+                }
                 *l = Some(line);
             }
-        });
-    }
+        })
+    });
     if let Some(err) = child.stderr.take() {
         let label = label.clone();
         forward_lines(err, move |line| eprintln!("[{label}] {line}"));
@@ -149,12 +160,16 @@ fn spawn(n: &NodeLaunch, index: usize) -> Result<Running> {
         child,
         shutdown_on_exit: n.on_exit_shutdown,
         last_line,
+        stdout,
         exited: false,
     })
 }
 
 /// Hands each line of a child's output pipe to `each`, on a thread of its own.
-fn forward_lines(pipe: impl Read + Send + 'static, mut each: impl FnMut(String) + Send + 'static) {
+fn forward_lines(
+    pipe: impl Read + Send + 'static,
+    mut each: impl FnMut(String) + Send + 'static,
+) -> JoinHandle<()> {
     std::thread::spawn(move || {
         for line in BufReader::new(pipe)
             .lines()
@@ -162,7 +177,13 @@ fn forward_lines(pipe: impl Read + Send + 'static, mut each: impl FnMut(String) 
         {
             each(line);
         }
-    });
+    })
+}
+
+/// The last stdout line of `r` if it starts with `{`, which its forwarder holds back.
+fn held_json(r: &Running) -> Option<String> {
+    let last = r.last_line.lock().ok()?.clone()?;
+    last.starts_with('{').then_some(last)
 }
 
 /// Makes the child get SIGTERM when the launcher dies, however it dies (SIGKILL included),
@@ -233,9 +254,10 @@ pub fn run_plan(plan: &LaunchPlan) -> Result<LaunchOutcome> {
             }
         }
     }
-    let mut result: Option<(String, i32, String, Option<String>)> = None;
+    // The node that ended the launch: its index, exit code and how it exited.
+    let mut result: Option<(usize, i32, String)> = None;
     loop {
-        for r in running.iter_mut().filter(|r| !r.exited) {
+        for (i, r) in running.iter_mut().enumerate().filter(|(_, r)| !r.exited) {
             if let Some(kb) = peak_kb(r.child.id()) {
                 r.peak_kb = r.peak_kb.max(kb);
             }
@@ -244,10 +266,7 @@ pub fn run_plan(plan: &LaunchPlan) -> Result<LaunchOutcome> {
                 let (code, how) = describe_status(status);
                 eprintln!("[INFO] [launch]: process has finished: {} ({how})", r.label);
                 if r.shutdown_on_exit || code != 0 {
-                    // Give the output threads a moment to flush the child's last lines.
-                    std::thread::sleep(Duration::from_millis(100));
-                    let last = r.last_line.lock().ok().and_then(|l| l.clone());
-                    result.get_or_insert((r.label.clone(), code, how, last));
+                    result.get_or_insert((i, code, how));
                 }
             }
         }
@@ -258,6 +277,25 @@ pub fn run_plan(plan: &LaunchPlan) -> Result<LaunchOutcome> {
         std::thread::sleep(Duration::from_millis(20));
     }
     stop_all(&mut running);
+    // Every child has exited: its stdout ends once the forwarder has read the last lines
+    // (bounded, should a child have handed its stdout on to a process that lives on).
+    let deadline = Instant::now() + Duration::from_secs(2);
+    for r in &mut running {
+        while r.stdout.as_ref().is_some_and(|t| !t.is_finished()) && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        if let Some(t) = r.stdout.take_if(|t| t.is_finished()) {
+            let _ = t.join();
+        }
+    }
+    let ender = result.as_ref().map(|r| r.0);
+    for (i, r) in running.iter().enumerate() {
+        if Some(i) != ender
+            && let Some(line) = held_json(r)
+        {
+            println!("[{}] {line}", r.label);
+        }
+    }
     let peak_rss: Vec<(String, u64)> = running
         .iter()
         .map(|r| (r.label.clone(), r.peak_kb * 1024))
@@ -272,7 +310,9 @@ pub fn run_plan(plan: &LaunchPlan) -> Result<LaunchOutcome> {
         peak_rss.iter().map(|p| p.1).sum::<u64>() as f64 / 1e6
     );
     let (code, result) = match result {
-        Some((label, code, how, last)) => {
+        Some((i, code, how)) => {
+            let label = &running[i].label;
+            let last = running[i].last_line.lock().ok().and_then(|l| l.clone());
             if code != 0 {
                 eprintln!("[ERROR] [launch]: {label} failed ({how})");
             }

@@ -21,6 +21,24 @@ pub struct Fitted {
     pub rank: Option<usize>,
 }
 
+/// The warning for a least-squares readout fitted on fewer training rows than features
+/// (`None` with enough rows): such a fit is underdetermined, reproduces its training rows
+/// and predicts poorly. `rows_key` names the config key that sets the rows, where one does.
+pub fn few_rows_warning(rows: usize, features: usize, rows_key: Option<&str>) -> Option<String> {
+    if rows >= features {
+        return None;
+    }
+    let remedy = match rows_key {
+        Some(key) => format!("use at least {features} `{key}` steps or fewer features"),
+        None => "use fewer features".to_string(),
+    };
+    Some(format!(
+        "warning: the readout is fitted on {rows} training rows for {features} features: with \
+         fewer rows than features the least-squares fit is underdetermined and predicts \
+         poorly; {remedy} (`readout`, `np`, `nv`)"
+    ))
+}
+
 /// Fits a readout from all training rows at once.
 pub trait Fit {
     /// The readout of `x` (T x N, rows = steps) on `y` (T x M).
@@ -100,6 +118,11 @@ pub trait PartialFit {
         None
     }
 
+    /// Training rows the next readout is fitted on, where the solver counts them.
+    fn rows(&self) -> Option<usize> {
+        None
+    }
+
     /// Forgets the rows (a new episode).
     fn clear(&mut self);
 }
@@ -166,6 +189,10 @@ impl PartialFit for Batch {
         Some(self)
     }
 
+    fn rows(&self) -> Option<usize> {
+        Some(self.rows.len() / self.n_features.max(1))
+    }
+
     fn clear(&mut self) {
         self.rows.clear();
         self.targets.clear();
@@ -179,6 +206,7 @@ pub struct Rls {
     rls: QrRls,
     scale: Standardiser,
     rcond: f64,
+    rows: usize,
 }
 
 impl Rls {
@@ -191,6 +219,7 @@ impl Rls {
             rls: QrRls::new(n_features, dims, delta, 1.0)?,
             scale: Standardiser::new(n_features),
             rcond,
+            rows: 0,
         })
     }
 }
@@ -201,7 +230,9 @@ impl PartialFit for Rls {
     }
 
     fn partial_fit(&mut self, row: &[f64], target: &[f64]) -> Result<()> {
-        self.rls.update(self.scale.apply(row), target)
+        self.rls.update(self.scale.apply(row), target)?;
+        self.rows += 1;
+        Ok(())
     }
 
     fn readout(&mut self) -> Result<Fitted> {
@@ -210,6 +241,10 @@ impl PartialFit for Rls {
             readout: self.scale.unscale_summed(r),
             rank: None,
         })
+    }
+
+    fn rows(&self) -> Option<usize> {
+        Some(self.rows)
     }
 
     fn clear(&mut self) {}

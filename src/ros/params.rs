@@ -61,7 +61,11 @@ impl NodeParams {
                     &format!("one of: config, {}{hint}", names.join(", ")),
                 ));
             }
-            config.set_key(k, &param_text(k, v)?)?;
+            match v {
+                // Refusals then write the value as messages write numbers (`theta = 2e-10`).
+                ParamValue::Double(d) => config.set_number(k, *d)?,
+                _ => config.set_key(k, &param_text(k, v)?)?,
+            }
         }
         let defaults = RunConfig::default();
         let set = |key: &str| given.iter().any(|(k, _)| k == key);

@@ -18,6 +18,7 @@
 use nalgebra::DMatrix;
 
 use crate::linalg::{DEFAULT_RCOND, LstsqBasis, check_finite_slice};
+use crate::protocol::trainer::few_rows_warning;
 use crate::tasks::metrics::centred_sums;
 use crate::tasks::stats::chi2_ppf;
 use crate::{Error, Result};
@@ -157,6 +158,10 @@ pub fn memory_capacity(
     test.check_history("test", u, k_max)?;
 
     let basis = LstsqBasis::new(train.x, options.rcond)?;
+    // One basis serves every delay: one warning for the run.
+    if let Some(w) = few_rows_warning(train.x.nrows(), train.x.ncols(), Some("train")) {
+        crate::progress::notice(&w);
+    }
     let y = delayed_inputs(u, train.first_step, train.x.nrows(), k_max);
     let readout = basis.solve(&y)?;
     let pred = readout.predict(test.x)?;
@@ -342,6 +347,10 @@ pub fn ipc2(u: &[f64], block: StepBlock<'_>, options: &IpcOptions) -> Result<Ipc
     let t = block.x.nrows();
     let basis = LstsqBasis::new(block.x, options.rcond)?;
     let rank = basis.rank();
+    // In sample, such a basis captures any target whole: the capacities mean nothing.
+    if let Some(w) = few_rows_warning(t, block.x.ncols(), Some("train")) {
+        crate::progress::notice(&w);
+    }
 
     // s on the rows' history: s_hist[i + max_delay - k] = s_{n-k} for row i.
     let scale = 2.0 / (hi - lo);

@@ -4,19 +4,24 @@
 use clap::builder::PossibleValuesParser;
 use std::path::PathBuf;
 use swrc::Result;
-use swrc::config::{Backend, ResponseKernel, RunConfig, TaskKind, ValidConfig};
+use swrc::config::{
+    Backend, KERNEL_DEFAULT_CELL, KERNEL_DEFAULT_MESH, KeyValue, ResponseKernel, RunConfig,
+    TaskKind, ValidConfig,
+};
+use swrc::error::Si;
 use swrc::reservoir::features::FeatureKind;
 
 /// Device and protocol flags (DESIGN §2, §3); unset flags keep the config's value. Each
 /// is the run-config key of its name, read by [`RunConfig::set_key`] as files and ROS 2
 /// parameters are; values may start with `-` (`--theta -1e-10` is refused by the range
-/// check, with the key, not taken for a flag).
+/// check, with the key, not taken for a flag). The help of each shows the key's default.
 #[derive(clap::Args, Debug, Clone, Default)]
+#[command(mut_args = with_key_default)]
 pub struct DeviceArgs {
     /// Device model.
     #[arg(long, value_parser = PossibleValuesParser::new(Backend::NAMES))]
     pub backend: Option<String>,
-    /// kernel: the kernel file (default: the shipped calibration of this film).
+    /// kernel backend: the kernel file.
     #[arg(long)]
     pub kernels: Option<String>,
     /// Response function.
@@ -52,15 +57,75 @@ pub struct DeviceArgs {
     /// Seed of masks and inputs.
     #[arg(long, allow_hyphen_values = true)]
     pub seed: Option<String>,
-    /// llg: cells per side of the N x N x 1 film (default 200).
+    /// Burn-in steps: the device settles, nothing is trained or scored.
+    #[arg(long, allow_hyphen_values = true)]
+    pub burn_in: Option<String>,
+    /// Training steps of the readout.
+    #[arg(long, allow_hyphen_values = true)]
+    pub train: Option<String>,
+    /// Test steps, predicted and scored.
+    #[arg(long, allow_hyphen_values = true)]
+    pub test: Option<String>,
+    /// llg: cells per side of the N x N x 1 film.
     #[arg(long, allow_hyphen_values = true)]
     pub mesh: Option<String>,
-    /// llg: cell size in m (default 5e-9).
+    /// llg: cell size in m.
     #[arg(long, allow_hyphen_values = true)]
     pub cell: Option<String>,
     /// TOML file with any RunConfig keys; flags override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
+}
+
+/// Appends `[default: X]` to the help of a flag that sets a run-config key, as clap does
+/// for flags with a default value: these have none, so that an unset flag keeps the
+/// config file's value.
+fn with_key_default(arg: clap::Arg) -> clap::Arg {
+    let Some(default) = key_default(arg.get_id().as_str()) else {
+        return arg;
+    };
+    let with = |help: Option<&clap::builder::StyledStr>| {
+        let help = help.map_or_else(String::new, |h| h.to_string());
+        format!("{} [default: {default}]", help.trim_end())
+    };
+    let long = arg.get_long_help().map(|h| with(Some(h)));
+    let short = with(arg.get_help());
+    let arg = arg.help(short);
+    match long {
+        Some(long) => arg.long_help(long),
+        None => arg,
+    }
+}
+
+/// The default of a run-config key as its flag's help shows it, in the notation messages
+/// use (`2e-10`); `None` for flags without a value and for names that are not keys.
+fn key_default(key: &str) -> Option<String> {
+    let d = RunConfig::default();
+    match key {
+        "kernels" => return Some("the shipped calibration of the film".into()),
+        "speed" => {
+            let v = d.speed_or_default();
+            return Some(format!("the dipole group velocity, {v:.0} m/s"));
+        }
+        "mesh" => {
+            return Some(format!(
+                "{} (kernel backend: {KERNEL_DEFAULT_MESH})",
+                d.mesh
+            ));
+        }
+        "cell" => {
+            let (llg, kernel) = (Si(d.cell), Si(KERNEL_DEFAULT_CELL));
+            return Some(format!("{llg} (kernel backend: {kernel})"));
+        }
+        _ => {}
+    }
+    let (_, value) = d.entries().into_iter().find(|(k, _)| *k == key)?;
+    match value {
+        KeyValue::Number(v) => Some(Si(v).to_string()),
+        KeyValue::Count(n) => Some(n.to_string()),
+        KeyValue::Text(s) => Some(s),
+        KeyValue::Bool(_) => None,
+    }
 }
 
 impl DeviceArgs {
@@ -99,6 +164,9 @@ impl DeviceArgs {
             ("width", &self.width),
             ("readout", &self.readout),
             ("seed", &self.seed),
+            ("burn_in", &self.burn_in),
+            ("train", &self.train),
+            ("test", &self.test),
             ("mesh", &self.mesh),
             ("cell", &self.cell),
         ] {
@@ -123,5 +191,25 @@ impl DeviceArgs {
             Some(t) => c.validated_for(t),
             None => c.validated(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn key_defaults_are_the_run_configs() {
+        assert_eq!(key_default("theta").as_deref(), Some("2e-10"));
+        assert_eq!(key_default("alpha").as_deref(), Some("5e-4"));
+        assert_eq!(key_default("np").as_deref(), Some("8"));
+        assert_eq!(key_default("train").as_deref(), Some("5000"));
+        assert_eq!(key_default("backend").as_deref(), Some("response"));
+        assert_eq!(
+            key_default("cell").as_deref(),
+            Some("5e-9 (kernel backend: 1e-8)")
+        );
+        assert_eq!(key_default("isolated"), None);
+        assert_eq!(key_default("config"), None);
     }
 }

@@ -12,8 +12,8 @@ pub struct EvalArgs {
     /// Task to score.
     #[arg(long, value_enum)]
     pub task: EvalTask,
-    /// Readout training, lstsq or rls (default: the recorded run's).
-    #[arg(long)]
+    /// Readout training (default: the recorded run's).
+    #[arg(long, value_parser = ["lstsq", "rls"])]
     pub solver: Option<String>,
     /// A run config (TOML) to use instead of the one recorded with the run.
     #[arg(long)]
@@ -22,12 +22,14 @@ pub struct EvalArgs {
     /// `readout` topic).
     #[arg(long)]
     pub namespace: Option<String>,
-    /// Override the schedule: relaxation, training and test steps.
-    #[arg(long)]
+    /// Override the schedule: relaxation steps.
+    #[arg(long, allow_hyphen_values = true)]
     pub burn_in: Option<usize>,
-    #[arg(long)]
+    /// Override the schedule: training steps.
+    #[arg(long, allow_hyphen_values = true)]
     pub train: Option<usize>,
-    #[arg(long)]
+    /// Override the schedule: test steps.
+    #[arg(long, allow_hyphen_values = true)]
     pub test: Option<usize>,
     /// A recording missing steps of the schedule (on any of signal, target, readout) is
     /// refused (default) or, with `skip`, scored without them and marked partial.

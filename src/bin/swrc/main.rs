@@ -3,6 +3,7 @@
 mod bench;
 mod cli;
 mod eval;
+mod outputs;
 mod progress_bar;
 mod record;
 mod sweep;
@@ -74,13 +75,13 @@ struct CalibrateArgs {
     #[arg(short, long)]
     output: PathBuf,
     /// RK45 tolerance of the calibration (its floor must sit far below the response).
-    #[arg(long, default_value_t = 1e-8)]
+    #[arg(long, default_value = "1e-8", allow_hyphen_values = true)]
     max_err: f64,
     /// Sampling interval of the step responses, s (kernels exist for every multiple).
-    #[arg(long, default_value_t = 25e-12)]
+    #[arg(long, default_value = "2.5e-11", allow_hyphen_values = true)]
     sample_dt: f64,
     /// Step current in units of jc.
-    #[arg(long, default_value_t = 0.25)]
+    #[arg(long, default_value_t = 0.25, allow_hyphen_values = true)]
     amplitude: f64,
     /// Operating point: settle the film under this constant current at every contact
     /// (units of jc) and linearise about that state. The NARMA10 / MC / IPC protocol's mean
@@ -89,22 +90,22 @@ struct CalibrateArgs {
     bias: f64,
     /// A source stops when its kernel's L1 mass in the last window falls below this share
     /// of its largest window.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = 1e-3, allow_hyphen_values = true)]
     settle: f64,
     /// Settling window, s.
-    #[arg(long, default_value_t = 2.5e-9)]
+    #[arg(long, default_value = "2.5e-9", allow_hyphen_values = true)]
     window: f64,
     /// Longest response measured, s.
-    #[arg(long, default_value_t = 60e-9)]
+    #[arg(long, default_value = "6e-8", allow_hyphen_values = true)]
     max_duration: f64,
     /// Window of the symmetry and linearity checks, s (0: none).
-    #[arg(long, default_value_t = 2.5e-9)]
+    #[arg(long, default_value = "2.5e-9", allow_hyphen_values = true)]
     check_window: f64,
     /// Step amplitudes of the linearity check, in jc.
-    #[arg(long, value_delimiter = ',', default_values_t = [0.125, 0.5, 1.0])]
+    #[arg(long, value_delimiter = ',', default_values_t = [0.125, 0.5, 1.0], allow_hyphen_values = true)]
     linearity: Vec<f64>,
     /// Worker threads, one source each (default: up to 2).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     threads: Option<usize>,
     /// Replace the output file if it exists.
     #[arg(long)]
@@ -225,6 +226,8 @@ struct RunArgs {
     /// Lorenz A1-A3 attractor of truth and free run.
     #[arg(long)]
     plot: Option<PathBuf>,
+    #[command(flatten)]
+    outputs: outputs::OutputArgs,
 }
 
 fn main() -> ExitCode {
@@ -580,9 +583,10 @@ fn physics(args: PhysicsArgs) -> Result<()> {
 
 fn run(args: RunArgs) -> Result<()> {
     let cfg = args.device.resolve_for(Some(args.task))?;
-    let json = match args.task {
+    let (opts, outputs) = args.outputs.prepare(&cfg, args.task)?;
+    let (json, features) = match args.task {
         TaskKind::Narma10 => {
-            let r = swrc::tasks::experiment::run_narma10(&cfg)?;
+            let (r, features) = swrc::tasks::experiment::run_narma10_with_options(&cfg, &opts)?;
             println!(
                 "narma10: NRMSE {:.4} (std-normalised), {:.4} (paper's printed form, sqrt(sum err^2 / sum y^2)); rank {} of {} features (cut-off {:e}); {:.3} s",
                 r.nrmse, r.nrmse_paper, r.rank, r.n_features, r.rcond, r.wall_s
@@ -602,10 +606,10 @@ fn run(args: RunArgs) -> Result<()> {
                     false,
                 )?;
             }
-            serde_json::to_value(&r)
+            (serde_json::to_value(&r), features)
         }
         TaskKind::Mc => {
-            let r = swrc::tasks::experiment::run_mc(&cfg)?;
+            let (r, features) = swrc::tasks::experiment::run_mc_with_options(&cfg, &opts)?;
             println!(
                 "mc: MC {:.3} (k = 1..{}), MC_0 {:.3}; rank {} of {} features (cut-off {:e}); {:.3} s",
                 r.mc,
@@ -627,10 +631,10 @@ fn run(args: RunArgs) -> Result<()> {
                     false,
                 )?;
             }
-            serde_json::to_value(&r)
+            (serde_json::to_value(&r), features)
         }
         TaskKind::Ipc => {
-            let r = swrc::tasks::experiment::run_ipc(&cfg)?;
+            let (r, features) = swrc::tasks::experiment::run_ipc_with_options(&cfg, &opts)?;
             println!(
                 "ipc: IPC2 {:.3} (delays < {}, capacities < {:.4} set to 0, p = {:e}), raw {:.3}, delays < 20: {:.3}; IPC1 {:.3}; rank {} of {} features (cut-off {:e}); {:.3} s",
                 r.ipc,
@@ -666,10 +670,10 @@ fn run(args: RunArgs) -> Result<()> {
                     false,
                 )?;
             }
-            serde_json::to_value(&r)
+            (serde_json::to_value(&r), features)
         }
         TaskKind::Lorenz => {
-            let r = swrc::tasks::lorenz::run_lorenz(&cfg)?;
+            let (r, features) = swrc::tasks::lorenz::run_lorenz_with_options(&cfg, &opts)?;
             println!(
                 "lorenz: median VPT {:.3} Lyapunov times over {} trajectories ({}), threshold {}; rank {} of {} features; {:.3} s",
                 r.vpt_lyapunov,
@@ -687,12 +691,14 @@ fn run(args: RunArgs) -> Result<()> {
             if let Some(p) = &args.plot {
                 swrc::plot::lorenz_attractor(&r.trajectories, p)?;
             }
-            serde_json::to_value(&r)
+            (serde_json::to_value(&r), features)
         }
-    }?;
+    };
+    let json = json?;
     if let Some(p) = &args.plot {
         println!("wrote {}", p.display());
     }
+    outputs.finish(features.as_ref())?;
     if args.json {
         println!("{json}");
     }

@@ -17,10 +17,10 @@ pub struct RecordArgs {
     #[arg(long, num_args = 1..)]
     pub topics: Vec<String>,
     /// Chunk compression: zstd, lz4 or none.
-    #[arg(long, default_value = "zstd")]
+    #[arg(long, default_value = "zstd", value_parser = ["zstd", "lz4", "none"])]
     pub compression: String,
     /// Uncompressed bytes per chunk (1024 ..= 33554432).
-    #[arg(long, default_value_t = 1 << 20)]
+    #[arg(long, default_value_t = 1 << 20, allow_hyphen_values = true)]
     pub chunk_size: u64,
     /// Replace the output file if it exists (never one another recorder is writing: the
     /// recorder holds an exclusive lock on its file).
@@ -68,7 +68,12 @@ pub struct ReplayArgs {
     /// The MCAP recording.
     pub file: PathBuf,
     /// Pace: 1.0 replays at the recorded pace, 2.0 twice as fast.
-    #[arg(long, default_value_t = 1.0, conflicts_with = "max")]
+    #[arg(
+        long,
+        default_value_t = 1.0,
+        conflicts_with = "max",
+        allow_hyphen_values = true
+    )]
     pub rate: f64,
     /// As fast as the graph takes it, without loss.
     #[arg(long)]
@@ -84,7 +89,7 @@ pub struct ReplayArgs {
     pub json: bool,
     /// Seconds to wait for a subscriber on every replayed data topic before publishing
     /// (0: publish without waiting).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, allow_hyphen_values = true)]
     pub wait: f64,
 }
 

@@ -5,10 +5,12 @@
 //! For two parameters the ridge of each task's figure (the best first-parameter value for
 //! every value of the second) is fitted in log-log and drawn on the heat map.
 
+use clap::builder::PossibleValuesParser;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use swrc::config::{TaskKind, ValidConfig};
+use swrc::config::{RunConfig, TaskKind, ValidConfig};
+use swrc::error::Si;
 use swrc::plot::{Series, heat_map, line_plot};
 use swrc::tasks::experiment::{run_ipc, run_mc, run_narma10};
 use swrc::{Error, Result};
@@ -16,20 +18,30 @@ use swrc::{Error, Result};
 /// Flags of `swrc sweep`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct SweepArgs {
-    /// Tasks, comma separated: mc, ipc, narma10.
-    #[arg(long, value_delimiter = ',', required = true)]
+    /// Tasks, comma separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        required = true,
+        value_parser = PossibleValuesParser::new(SWEEP_TASKS)
+    )]
     pub task: Vec<String>,
     /// First parameter: any numeric run-config key (theta, alpha, r0, np, nv, speed, width...).
     #[arg(long)]
     pub param: String,
     /// Values of the first parameter, comma separated.
-    #[arg(long, value_delimiter = ',', required = true)]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        required = true,
+        allow_hyphen_values = true
+    )]
     pub values: Vec<f64>,
     /// Optional second parameter.
     #[arg(long)]
     pub param2: Option<String>,
     /// Values of the second parameter.
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub values2: Vec<f64>,
     /// Output folder.
     #[arg(long)]
@@ -39,14 +51,21 @@ pub struct SweepArgs {
     #[arg(long)]
     pub fit_ridge: bool,
     /// Worker threads (default: the number of cores).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub threads: Option<usize>,
+    /// Print the summary (sweep.json's content) as one JSON object on the last line of
+    /// stdout.
+    #[arg(long)]
+    pub json: bool,
     #[command(flatten)]
     pub device: crate::cli::DeviceArgs,
 }
 
 /// Most grid points of one sweep.
 pub const MAX_POINTS: usize = 10_000;
+
+/// The tasks a sweep runs.
+const SWEEP_TASKS: [&str; 3] = ["mc", "ipc", "narma10"];
 
 const TASKS: &str = "a comma-separated list of mc, ipc, narma10";
 
@@ -73,7 +92,7 @@ pub struct SweepPoint {
 pub fn run_sweep(args: &SweepArgs) -> Result<()> {
     let base = args.device.resolve()?.into_inner();
     for t in &args.task {
-        if !["mc", "ipc", "narma10"].contains(&t.as_str()) {
+        if !SWEEP_TASKS.contains(&t.as_str()) {
             return Err(Error::invalid("task", t, TASKS));
         }
     }
@@ -132,9 +151,9 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
     for y in &ys {
         for &x in &args.values {
             let mut cfg = base.clone();
-            cfg.set_key(&args.param, &x.to_string())?;
+            cfg.set_number(&args.param, x)?;
             if let (Some(p2), Some(y)) = (&args.param2, y) {
-                cfg.set_key(p2, &y.to_string())?;
+                cfg.set_number(p2, *y)?;
             }
             let mut cfg = cfg.validated()?;
             for t in &args.task {
@@ -166,7 +185,11 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
             };
             let r = run_point(*x, *y, cfg, &args.task).unwrap_or_else(|e| {
                 // A failed point is recorded with its reason; the sweep goes on.
-                bar.println(format!("point {} = {x}, {:?}: {e}", args.param, y));
+                let at = match (&args.param2, y) {
+                    (Some(p2), Some(y)) => format!(", {p2} = {}", Si(*y)),
+                    _ => String::new(),
+                };
+                bar.println(format!("point {} = {}{at}: {e}", args.param, Si(*x)));
                 SweepPoint {
                     x: *x,
                     y: *y,
@@ -188,7 +211,8 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
     bar.finish_and_clear();
     // Workers finish points in any order; the files list them as the grid does.
     points.sort_by_key(|p| p.0);
-    write_outputs(args, &points.into_iter().map(|p| p.1).collect::<Vec<_>>())
+    let points: Vec<SweepPoint> = points.into_iter().map(|p| p.1).collect();
+    write_outputs(args, &base, &points)
 }
 
 fn run_point(x: f64, y: Option<f64>, cfg: &ValidConfig, tasks: &[String]) -> Result<SweepPoint> {
@@ -225,7 +249,7 @@ fn opt(v: Option<impl std::fmt::Display>) -> String {
     v.map_or(String::new(), |v| v.to_string())
 }
 
-fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
+fn write_outputs(args: &SweepArgs, base: &RunConfig, points: &[SweepPoint]) -> Result<()> {
     let write = |path: &std::path::Path, text: String| {
         std::fs::write(path, text).map_err(|source| Error::Io {
             path: path.to_path_buf(),
@@ -259,7 +283,7 @@ fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
     write(&csv_path, csv)?;
     let mut summary = serde_json::json!({
         "param": args.param, "values": args.values, "param2": args.param2, "values2": args.values2,
-        "tasks": args.task, "base": args.device.resolve()?, "points": points,
+        "tasks": args.task, "base": base, "points": points,
     });
     let figures: [(&str, &str, fn(&SweepPoint) -> Option<f64>, bool); 3] = [
         ("mc", "MC", |p| p.mc, true),
@@ -346,13 +370,92 @@ fn write_outputs(args: &SweepArgs, points: &[SweepPoint]) -> Result<()> {
     }
     let json_path = args.out.join("sweep.json");
     write(&json_path, serde_json::to_string_pretty(&summary)?)?;
+    print!("{}", summary_table(args, points));
     println!(
         "wrote {}, {} and {}",
         csv_path.display(),
         json_path.display(),
         files.join(", ")
     );
+    if args.json {
+        println!("{}", serde_json::to_string(&summary)?);
+    }
     Ok(())
+}
+
+/// The points as an aligned table: the swept values, then each task's figures in the
+/// precision `swrc run` prints them (`-` where a point failed), then why a point failed.
+fn summary_table(args: &SweepArgs, points: &[SweepPoint]) -> String {
+    type Column = (
+        &'static str,
+        &'static str,
+        fn(&SweepPoint) -> Option<String>,
+    );
+    fn fixed(v: Option<f64>, digits: usize) -> Option<String> {
+        v.map(|v| format!("{v:.digits$}"))
+    }
+    fn count(v: Option<usize>) -> Option<String> {
+        v.map(|v| v.to_string())
+    }
+    let figures: [Column; 7] = [
+        ("mc", "MC", |p| fixed(p.mc, 3)),
+        ("mc", "MC rank", |p| count(p.mc_rank)),
+        ("ipc", "IPC2", |p| fixed(p.ipc, 3)),
+        ("ipc", "IPC2 rank", |p| count(p.ipc_rank)),
+        ("narma10", "NRMSE", |p| fixed(p.nrmse, 4)),
+        ("narma10", "NRMSE paper", |p| fixed(p.nrmse_paper, 4)),
+        ("narma10", "NARMA10 rank", |p| count(p.narma10_rank)),
+    ];
+    let mut header = vec![args.param.clone()];
+    header.extend(args.param2.clone());
+    let mut rows: Vec<Vec<String>> = points
+        .iter()
+        .map(|p| {
+            let mut row = vec![Si(p.x).to_string()];
+            row.extend(
+                args.param2
+                    .as_ref()
+                    .map(|_| p.y.map_or("-".into(), |y| Si(y).to_string())),
+            );
+            row
+        })
+        .collect();
+    for (task, label, get) in figures {
+        if args.task.iter().any(|t| t == task) {
+            header.push(label.to_string());
+            for (row, p) in rows.iter_mut().zip(points) {
+                row.push(get(p).unwrap_or_else(|| "-".into()));
+            }
+        }
+    }
+    let widths: Vec<usize> = (0..header.len())
+        .map(|c| {
+            rows.iter()
+                .map(|r| r[c].len())
+                .chain([header[c].len()])
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let failed = points.iter().any(|p| p.error.is_some());
+    let line = |cells: &[String], last: Option<&str>| {
+        let mut l = cells
+            .iter()
+            .zip(&widths)
+            .map(|(c, w)| format!("{c:>w$}"))
+            .collect::<Vec<_>>()
+            .join("  ");
+        if let Some(last) = last.filter(|_| failed) {
+            l.push_str("  ");
+            l.push_str(last);
+        }
+        l.trim_end().to_string() + "\n"
+    };
+    let mut text = line(&header, Some("error"));
+    for (row, p) in rows.iter().zip(points) {
+        text.push_str(&line(row, Some(p.error.as_deref().unwrap_or(""))));
+    }
+    text
 }
 
 /// The ridge of a heat map: best x for every y, fitted as log x* = slope log y + c.

@@ -37,34 +37,34 @@ pub struct BenchArgs {
     #[arg(value_enum, default_value_t = BenchTarget::Narma10)]
     pub target: BenchTarget,
     /// Repetitions; the median is reported.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, allow_hyphen_values = true)]
     pub runs: usize,
     #[command(flatten)]
     pub device: crate::cli::DeviceArgs,
     /// pipeline: wall time of each of its two runs, s (default 60). record: wall time of
     /// each throughput run without recording, s (default 10; sets the step count).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub seconds: Option<f64>,
     /// record: throughput steps per run (default: --seconds at the rate of a calibration).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub steps: Option<u64>,
     /// record: off / on pairs of throughput runs.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, allow_hyphen_values = true)]
     pub pairs: usize,
     /// record: steps per run of the writer alone (4 messages a step).
-    #[arg(long, default_value_t = 100_000)]
+    #[arg(long, default_value_t = 100_000, allow_hyphen_values = true)]
     pub write_steps: u64,
     /// record: runs of the writer alone per compression.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, allow_hyphen_values = true)]
     pub write_runs: usize,
     /// record: steps of the short memory recording; the long one has 10x as many.
-    #[arg(long, default_value_t = 200_000)]
+    #[arg(long, default_value_t = 200_000, allow_hyphen_values = true)]
     pub memory_steps: u64,
     /// record: the recorder's chunk compression in the graph runs (zstd, lz4, none).
-    #[arg(long, default_value = "zstd")]
+    #[arg(long, default_value = "zstd", value_parser = ["zstd", "lz4", "none"])]
     pub compression: String,
     /// record: the recorder's uncompressed bytes per chunk in the graph runs.
-    #[arg(long, default_value_t = 1 << 20)]
+    #[arg(long, default_value_t = 1 << 20, allow_hyphen_values = true)]
     pub chunk_size: u64,
     /// Print one JSON object on the last line.
     #[arg(long)]
