@@ -1,4 +1,4 @@
-//! Figures of the kernel backend (README, "Kernel backend").
+//! Figures of the kernel backend (docs/KERNELS.md).
 //!
 //! `cargo run --release --example kernel_figures -- kernels FILE OUT.png`: the film's slot
 //! kernels G_ii, and G_ij for the nearest, next-nearest and opposite contact, from the LLG

@@ -24,6 +24,7 @@
 //! swrc::progress::set_observer(None);
 //! ```
 
+use std::cell::RefCell;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, RwLock};
 
@@ -43,6 +44,9 @@ pub struct TaskSpec {
     pub lines_without_terminal: bool,
     /// Draw nothing while stdout is piped (the result there is read by a program).
     pub quiet_when_piped: bool,
+    /// Items finished before the task started (a resumed run): they count towards the
+    /// total but not towards the rate.
+    pub done_before: u64,
 }
 
 impl TaskSpec {
@@ -55,6 +59,7 @@ impl TaskSpec {
             as_percent: false,
             lines_without_terminal: false,
             quiet_when_piped: false,
+            done_before: 0,
         }
     }
 }
@@ -119,6 +124,11 @@ impl Handle {
         }
     }
 
+    /// The finished count.
+    pub fn position(&self) -> u64 {
+        self.done.load(Ordering::Relaxed)
+    }
+
     /// Sets the finished count.
     pub fn set_position(&self, done: u64) {
         self.done.store(done, Ordering::Relaxed);
@@ -170,6 +180,152 @@ pub fn start(spec: TaskSpec) -> Handle {
     }
 }
 
+/// What a run plans for one counted task over many calls: `steps` in all, done by
+/// `parts` workers one after another (the devices of a Lorenz run, one per trajectory),
+/// `steps / parts` each. `steps` = 0: unknown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunPlan {
+    /// Planned count of the whole run (0: unknown).
+    pub steps: u64,
+    /// Workers that share the count, one after another (at least 1).
+    pub parts: u64,
+}
+
+impl Default for RunPlan {
+    fn default() -> Self {
+        RunPlan { steps: 0, parts: 1 }
+    }
+}
+
+impl RunPlan {
+    /// A plan of `steps` for one worker.
+    pub fn single(steps: u64) -> Self {
+        RunPlan { steps, parts: 1 }
+    }
+
+    /// Whether the plan is known.
+    pub fn is_known(&self) -> bool {
+        self.steps > 0
+    }
+
+    /// One worker's share.
+    pub fn share(&self) -> u64 {
+        self.steps / self.parts.max(1)
+    }
+}
+
+thread_local! {
+    /// The task of a plan with several parts, open between its workers on this thread.
+    static OPEN_RUN: RefCell<Option<(TaskSpec, Arc<Handle>)>> = const { RefCell::new(None) };
+}
+
+/// One worker's view of a run's task ([`RunPlan`]): the first worker opens it, the later
+/// ones on the same thread continue its count, so a run of several devices shows one task.
+pub struct RunTask {
+    handle: Arc<Handle>,
+    plan: RunPlan,
+    /// Items this worker finished (including those it started with).
+    mine: u64,
+}
+
+impl RunTask {
+    /// A task that reports nothing.
+    pub fn hidden() -> Self {
+        RunTask {
+            handle: Arc::new(Handle::hidden()),
+            plan: RunPlan::default(),
+            mine: 0,
+        }
+    }
+
+    /// Opens `spec` (its total is the plan's) for a worker that already finished `done`
+    /// items (a restored state). With several parts it continues this thread's open task
+    /// of the same spec when the earlier workers finished whole shares of it.
+    pub fn start(mut spec: TaskSpec, plan: RunPlan, done: u64) -> Self {
+        if plan.is_known() {
+            spec.total = plan.steps;
+        }
+        let share = plan.share().max(1);
+        let open = (plan.parts > 1)
+            .then(|| {
+                OPEN_RUN.with_borrow(|open| match open {
+                    Some((s, h))
+                        if *s == spec
+                            && h.position() < spec.total
+                            && h.position().is_multiple_of(share) =>
+                    {
+                        Some(h.clone())
+                    }
+                    _ => None,
+                })
+            })
+            .flatten();
+        let handle = match open {
+            Some(h) => {
+                h.inc(done);
+                h
+            }
+            None => {
+                let h = Arc::new(start(TaskSpec {
+                    done_before: done,
+                    ..spec.clone()
+                }));
+                if done > 0 {
+                    h.set_position(done);
+                }
+                if plan.parts > 1 {
+                    // Replacing a stale task of an earlier run ends it.
+                    OPEN_RUN.set(Some((spec, h.clone())));
+                }
+                h
+            }
+        };
+        RunTask {
+            handle,
+            plan,
+            mine: done,
+        }
+    }
+
+    /// The task's finished count (of every worker that shared it).
+    pub fn position(&self) -> u64 {
+        self.handle.position()
+    }
+
+    /// Adds `n` finished items.
+    pub fn inc(&mut self, n: u64) {
+        self.handle.inc(n);
+        self.mine += n;
+        if self.plan.parts > 1 && self.handle.position() >= self.plan.steps {
+            self.close();
+        }
+    }
+
+    /// Leaves this thread's open task if it is this one, so that it ends with its last
+    /// worker.
+    fn close(&self) {
+        // The thread-local is gone only while the thread exits.
+        let _ = OPEN_RUN.try_with(|open| {
+            let mut open = open.borrow_mut();
+            if open
+                .as_ref()
+                .is_some_and(|(_, h)| Arc::ptr_eq(h, &self.handle))
+            {
+                *open = None;
+            }
+        });
+    }
+}
+
+impl Drop for RunTask {
+    fn drop(&mut self) {
+        // A worker that stops short of its share failed: no later worker continues it.
+        if self.plan.parts > 1 && self.mine != self.plan.share() {
+            self.close();
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -186,6 +342,38 @@ mod tests {
         fn notice(&self, line: &str) {
             self.0.lock().unwrap().push(line.to_string());
         }
+    }
+
+    /// Without an observer the counts are still kept: the run's workers share one.
+    #[test]
+    fn the_workers_of_a_run_continue_one_task() {
+        let spec = TaskSpec::new("llg", "input steps", 0);
+        let plan = RunPlan { steps: 6, parts: 2 };
+        let mut first = RunTask::start(spec.clone(), plan, 0);
+        first.inc(3);
+        let handle = first.handle.clone();
+        drop(first);
+        let mut second = RunTask::start(spec.clone(), plan, 0);
+        assert!(Arc::ptr_eq(&second.handle, &handle));
+        second.inc(3);
+        assert_eq!(handle.position(), 6);
+        // The plan is done: the next run starts over.
+        let third = RunTask::start(spec.clone(), plan, 1);
+        assert!(!Arc::ptr_eq(&third.handle, &handle));
+        assert_eq!(third.handle.position(), 1);
+        drop(third);
+        // A worker that stops short of its share is not continued.
+        let mut short = RunTask::start(spec.clone(), plan, 0);
+        short.inc(2);
+        let h = short.handle.clone();
+        drop(short);
+        let next = RunTask::start(spec.clone(), plan, 0);
+        assert!(!Arc::ptr_eq(&next.handle, &h));
+        // One part: never shared.
+        let single = RunTask::start(spec.clone(), RunPlan::single(4), 0);
+        let other = RunTask::start(spec, RunPlan::single(4), 0);
+        assert!(!Arc::ptr_eq(&single.handle, &other.handle));
+        assert_eq!(single.handle.position(), 0);
     }
 
     #[test]

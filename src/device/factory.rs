@@ -1,11 +1,17 @@
 //! The device a run config names: the response-function model, the micromagnetic film
-//! or the film's measured kernels ([`build_device`]).
+//! or the film's measured kernels ([`build_device`], [`build_device_for`]).
+//!
+//! The film learns the run's planned input steps ([`planned_steps`]), so that its
+//! progress is one task over the whole run, however the steps arrive (one per call in
+//! the streaming tasks).
 
 use crate::Result;
-use crate::config::{Backend, ValidConfig};
+use crate::config::{Backend, TaskKind, ValidConfig};
 use crate::device::Device;
 use crate::kernel::device::{KernelDevice, KernelSpec};
 use crate::micromag::LlgDevice;
+use crate::progress::RunPlan;
+use crate::protocol::schedule::EPISODE_STEPS;
 use crate::response::device::ResponseDevice;
 use serde::Serialize;
 
@@ -35,15 +41,55 @@ pub struct DeviceInfo {
     pub kernels: Option<KernelsRef>,
 }
 
+/// The input steps a run of `task` plans on its devices, and how many devices it builds
+/// one after another to do them: the blocks' burn_in + train + test (IPC: burn_in + train,
+/// it scores no test block), or for Lorenz one episode per trajectory, each on a fresh
+/// device.
+pub fn planned_steps(cfg: &ValidConfig, task: Option<TaskKind>) -> RunPlan {
+    let blocks = cfg.total_steps() as u64;
+    match task {
+        Some(TaskKind::Lorenz) => {
+            let n = cfg.lorenz_trajectories.max(1) as u64;
+            RunPlan {
+                steps: (EPISODE_STEPS as u64).saturating_mul(n),
+                parts: n,
+            }
+        }
+        Some(TaskKind::Ipc) => RunPlan::single(cfg.burn_in.saturating_add(cfg.train) as u64),
+        Some(TaskKind::Narma10 | TaskKind::Mc) | None => RunPlan::single(blocks),
+    }
+}
+
 /// Builds the configured device: the response-function model, the micromagnetic film
-/// (relaxed; history fields of [`DeviceInfo`] are 0 then) or the film's kernels.
+/// (relaxed; history fields of [`DeviceInfo`] are 0 then) or the film's kernels. The
+/// film's progress plans the blocks' steps (burn_in + train + test); a task whose run
+/// differs uses [`build_device_for`].
 ///
 /// # Errors
 /// Invalid config or kernel quadrature failure.
 pub fn build_device(cfg: &ValidConfig) -> Result<(Box<dyn Device>, DeviceInfo)> {
+    build_planned(cfg, planned_steps(cfg, None))
+}
+
+/// [`build_device`] for a run of `task`: the film's progress counts that task's plan
+/// ([`planned_steps`]; Lorenz: every trajectory's device continues one task).
+///
+/// # Errors
+/// As [`build_device`].
+pub fn build_device_for(
+    cfg: &ValidConfig,
+    task: TaskKind,
+) -> Result<(Box<dyn Device>, DeviceInfo)> {
+    build_planned(cfg, planned_steps(cfg, Some(task)))
+}
+
+/// [`build_device`] with the film's progress plan.
+fn build_planned(cfg: &ValidConfig, plan: RunPlan) -> Result<(Box<dyn Device>, DeviceInfo)> {
     match cfg.backend {
         Backend::Llg => {
-            let dev = LlgDevice::new(cfg.llg_spec_unchecked()?)?;
+            let mut spec = cfg.llg_spec_unchecked()?;
+            spec.progress_plan = plan;
+            let dev = LlgDevice::new(spec)?;
             Ok((Box::new(dev), DeviceInfo::default()))
         }
         Backend::Kernel => {

@@ -6,7 +6,11 @@
 //! of every slot, in the same layout. Everything downstream (masks, features, readouts,
 //! tasks, nodes, recorder) sees only this trait.
 
+pub mod checkpoint;
 pub mod factory;
+pub mod film;
+
+pub use film::FilmView;
 
 use crate::{Error, Result};
 
@@ -77,7 +81,35 @@ pub trait Device: Send {
     fn cost_report(&self) -> Option<String> {
         None
     }
+    /// The device's whole dynamical state, for a checkpoint that
+    /// [`Device::restore_state`] takes back; `None` when the backend cannot save one.
+    fn save_state(&self) -> Option<Vec<u8>> {
+        None
+    }
+    /// Restores a state saved by [`Device::save_state`] of a device built from the same
+    /// settings; afterwards the device continues exactly as the saved one would have.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] when the backend cannot restore states; format errors
+    /// when `state` is not one of this device's.
+    fn restore_state(&mut self, _state: &[u8]) -> Result<()> {
+        Err(Error::invalid(
+            "checkpoint",
+            self.backend(),
+            "a backend that saves its state (llg)",
+        ))
+    }
+    /// The film's magnetisation now, for tables and snapshots; `None` for backends
+    /// without a simulated film (`response`, `kernel`).
+    fn film(&self) -> Option<FilmView<'_>> {
+        None
+    }
 }
+
+/// Wraps each device a task driver builds, before it is driven: the index counts the
+/// devices of one run (0, 1, ...: a Lorenz run builds one per trajectory). Checkpoints,
+/// tables and snapshots are such wrappers.
+pub type DeviceWrap = dyn Fn(usize, Box<dyn Device>) -> Result<Box<dyn Device>> + Send + Sync;
 
 /// Checks a segment at the device boundary and returns its number of slots.
 ///

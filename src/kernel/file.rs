@@ -1,5 +1,5 @@
 //! The kernel file: one `llg` film's measured step responses and everything needed to know
-//! which film, and how well (README, "Kernel files").
+//! which film, and how well (docs/KERNELS.md, "File format").
 //!
 //! An `.npz` archive (numpy: `z = np.load(path)`) with three members:
 //! - `step`, float64 `[3][Np][Np][T]`: `step[c, i, j, k]` is component c (x, y, z) of the

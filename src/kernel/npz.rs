@@ -129,7 +129,8 @@ pub(crate) fn load_tagged(path: &Path, tag: &str) -> Option<F64Members> {
     tagged.then_some(arrays)
 }
 
-fn npy_bytes(array: &Array) -> Vec<u8> {
+/// One `.npy` array (version 1.0, header padded to 64 bytes), as a member or a file.
+pub(crate) fn npy_bytes(array: &Array) -> Vec<u8> {
     let (descr, shape, payload): (String, Vec<usize>, Vec<u8>) = match array {
         Array::F64 { shape, data } => (
             "<f8".into(),
@@ -247,7 +248,8 @@ pub fn read(bytes: &[u8], what: &str) -> Result<Vec<(String, Array)>> {
     Ok(members)
 }
 
-fn parse_npy(b: &[u8]) -> std::result::Result<Array, String> {
+/// Parses one `.npy` array of float64 or 0-d unicode dtype; the error says what is wrong.
+pub(crate) fn parse_npy(b: &[u8]) -> std::result::Result<Array, String> {
     if !b.starts_with(b"\x93NUMPY") {
         return Err("not an .npy array".into());
     }

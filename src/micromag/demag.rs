@@ -45,7 +45,7 @@
 use super::mesh::{Mesh, VectorField};
 use super::newell::{DemagTensor, SymTensor};
 use super::parallel::{Threads, split1, split3};
-use super::term::{EnergyKind, FieldTerm};
+use super::term::{EnergyKind, FieldTerm, energy_of_field};
 use crate::{Error, Result};
 use num_complex::Complex64;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
@@ -623,6 +623,14 @@ impl FieldTerm for Demag {
         self.kernel.set_field(m, ms, h, &mut self.scratch);
     }
 
+    /// Evaluates the field with fresh scratch buffers (the evaluation's one allocation).
+    fn shared_energy(&self, m: &VectorField, ms: f64, cell_volume: f64) -> Option<f64> {
+        let mut h = VectorField::zeros(m.len());
+        self.kernel
+            .set_field(m, ms, &mut h, &mut self.kernel.scratch());
+        Some(energy_of_field(self.energy_kind(), m, &h, ms, cell_volume))
+    }
+
     fn set_threads(&mut self, threads: &Threads) {
         if self.scratch.threads != *threads || self.scratch.work.len() != threads.count() {
             self.scratch = self.kernel.scratch_with(threads);
@@ -860,7 +868,24 @@ mod tests {
             "{ab} vs {ba}"
         );
         let mut d = DemagSpec {}.build(&mesh).unwrap();
-        assert!(d.energy(&a, MS, mesh.cell_volume()) > 0.0);
+        let e = d.energy(&a, MS, mesh.cell_volume());
+        assert!(e > 0.0);
+        assert_eq!(d.shared_energy(&a, MS, mesh.cell_volume()), Some(e));
+    }
+
+    #[test]
+    fn uniform_thin_film_along_its_normal_has_the_energy_mu0_ms2_v_over_2() {
+        // 320 x 320 x 1 nm: N_zz = 1 - O(t / L ln(L / t)), about 0.99 here.
+        let mesh = Mesh::new(64, 64, 1, 5e-9, 5e-9, 1e-9).unwrap();
+        let m = VectorField::uniform(mesh.len(), [0.0, 0.0, 1.0]);
+        let d = DemagSpec {}.build(&mesh).unwrap();
+        let volume = mesh.len() as f64 * mesh.cell_volume();
+        let infinite_film = 0.5 * crate::physics::MU0 * MS * MS * volume;
+        let ratio = d.shared_energy(&m, MS, mesh.cell_volume()).unwrap() / infinite_film;
+        assert!(
+            (0.97..1.0).contains(&ratio),
+            "E / (mu0 Ms^2 V / 2) = {ratio}"
+        );
     }
 
     #[test]

@@ -49,6 +49,11 @@ use crate::sys::physical_memory;
 use crate::{Error, Result};
 use std::time::Instant;
 
+/// Saving and restoring the device's state (checkpoints).
+mod checkpoint;
+/// The film as tables and snapshots see it.
+mod film;
+
 /// Cells per side of the paper's film (1000 nm of 5 nm cells).
 pub const PAPER_MESH: usize = 200;
 /// Cell size of the paper's film, in m.
@@ -79,6 +84,10 @@ pub struct LlgSpec {
     pub slots_per_step: usize,
     /// Report progress to the installed observer ([`crate::progress`]).
     pub progress: bool,
+    /// The run's planned input steps on this film and the devices that share them, for
+    /// one progress task over every call (default: unknown, one task per call of two or
+    /// more input steps).
+    pub progress_plan: crate::progress::RunPlan,
     /// Threads of the field and torque evaluation (default 1); the results do not
     /// depend on it.
     pub threads: usize,
@@ -109,6 +118,7 @@ impl LlgSpec {
             relax_alpha: 0.5,
             slots_per_step: 1,
             progress: false,
+            progress_plan: crate::progress::RunPlan::default(),
             threads: 1,
             max_memory: DEFAULT_LLG_MAX_MEMORY,
         }
@@ -324,6 +334,10 @@ pub struct LlgDevice {
     wall_s: f64,
     evaluations: u64,
     relax_wall_s: f64,
+    /// The run's progress task, open from the first call when the plan is known.
+    progress: Option<crate::progress::RunTask>,
+    /// Input steps reported to the progress task (kept by checkpoints).
+    progress_steps: u64,
 }
 
 impl std::fmt::Debug for LlgDevice {
@@ -422,6 +436,8 @@ impl LlgDevice {
             wall_s: 0.0,
             evaluations: 0,
             relax_wall_s: t0.elapsed().as_secs_f64(),
+            progress: None,
+            progress_steps: 0,
         })
     }
 
@@ -603,15 +619,27 @@ impl LlgDevice {
         Ok(())
     }
 
-    /// A progress task of `n_slots / slots_per_step` input steps, when asked for.
-    fn progress_task(&self, n_slots: usize) -> crate::progress::Handle {
-        let steps = (n_slots / self.spec.slots_per_step) as u64;
-        if !self.spec.progress || steps < 2 {
-            return crate::progress::Handle::hidden();
+    /// The progress task of a call of `n_slots` slots, when asked for: the run's task
+    /// (opened at the first call, put back by `process`) when the plan is known, else a
+    /// task of this call's `n_slots / slots_per_step` input steps when they are two or more.
+    fn progress_task(&mut self, n_slots: usize) -> crate::progress::RunTask {
+        use crate::progress::{RunPlan, RunTask, TaskSpec};
+        if let Some(task) = self.progress.take() {
+            return task;
         }
-        let mut spec = crate::progress::TaskSpec::new("llg", "input steps", steps);
+        let plan = self.spec.progress_plan;
+        let steps = (n_slots / self.spec.slots_per_step) as u64;
+        if !self.spec.progress || (!plan.is_known() && steps < 2) {
+            return RunTask::hidden();
+        }
+        let mut spec = TaskSpec::new("llg", "input steps", steps);
         spec.quiet_when_piped = true;
-        crate::progress::start(spec)
+        spec.lines_without_terminal = true;
+        if plan.is_known() {
+            RunTask::start(spec, plan, self.progress_steps)
+        } else {
+            RunTask::start(spec, RunPlan::single(steps), 0)
+        }
     }
 }
 
@@ -665,7 +693,7 @@ impl Device for LlgDevice {
         let n_slots = validate_segment(currents, np)?;
         out.n_contacts = np;
         out.resize(n_slots);
-        let bar = self.progress_task(n_slots);
+        let mut bar = self.progress_task(n_slots);
         let t0 = Instant::now();
         let e0 = self.solver.counts().evaluations;
         let result = (|| {
@@ -698,13 +726,20 @@ impl Device for LlgDevice {
                     out.mz[k] = z;
                 }
                 self.slots_done += 1;
-                if (s + 1) % self.spec.slots_per_step == 0 {
+                // Counted on the device's own slots: callers may send one slot a call.
+                if self
+                    .slots_done
+                    .is_multiple_of(self.spec.slots_per_step as u64)
+                {
                     bar.inc(1);
+                    self.progress_steps += 1;
                 }
             }
             Ok(())
         })();
-        drop(bar);
+        if self.spec.progress_plan.is_known() {
+            self.progress = Some(bar);
+        }
         self.wall_s += t0.elapsed().as_secs_f64();
         self.evaluations += self.solver.counts().evaluations - e0;
         result
@@ -727,6 +762,18 @@ impl Device for LlgDevice {
 
     fn cost_report(&self) -> Option<String> {
         LlgDevice::cost_report(self)
+    }
+
+    fn save_state(&self) -> Option<Vec<u8>> {
+        Some(self.encode_state())
+    }
+
+    fn restore_state(&mut self, state: &[u8]) -> Result<()> {
+        self.decode_state(state)
+    }
+
+    fn film(&self) -> Option<crate::device::FilmView<'_>> {
+        Some(self.film_view())
     }
 }
 

@@ -13,7 +13,7 @@
 
 use super::mesh::{Mesh, VectorField};
 use super::parallel::{Threads, split3};
-use super::term::{EnergyKind, FieldTerm};
+use super::term::{EnergyKind, FieldTerm, energy_of_field};
 use crate::physics::MU0;
 use crate::{Error, Result};
 
@@ -73,9 +73,7 @@ impl FieldTerm for Exchange {
         if self.aex == 0.0 {
             return;
         }
-        let pre = 2.0 * self.aex / (MU0 * ms);
-        let [dx, dy, dz] = self.mesh.cell_size();
-        let w = [pre / (dx * dx), pre / (dy * dy), pre / (dz * dz)];
+        let w = self.weights(ms);
         let [nx, ny, nz] = self.mesh.counts();
         let t = self.threads.count();
         let mc = m.components();
@@ -87,12 +85,37 @@ impl FieldTerm for Exchange {
         });
     }
 
+    /// The field on one thread: every row is computed as in [`FieldTerm::add_field`].
+    fn shared_energy(&self, m: &VectorField, ms: f64, cell_volume: f64) -> Option<f64> {
+        let n = self.mesh.len();
+        assert_eq!(m.len(), n, "exchange: m has the wrong length");
+        if self.aex == 0.0 {
+            return Some(0.0);
+        }
+        let w = self.weights(ms);
+        let [_, ny, nz] = self.mesh.counts();
+        let mut h = VectorField::zeros(n);
+        for (mc, hc) in m.components().into_iter().zip(h.components_mut()) {
+            add_laplacian(&self.mesh, w, mc, hc, 0..ny * nz);
+        }
+        Some(energy_of_field(self.energy_kind(), m, &h, ms, cell_volume))
+    }
+
     fn set_threads(&mut self, threads: &Threads) {
         self.threads = threads.clone();
     }
 
     fn is_zero(&self) -> bool {
         self.aex == 0.0
+    }
+}
+
+impl Exchange {
+    /// The weights `2 Aex / (mu0 Ms d_a^2)` of the three second differences.
+    fn weights(&self, ms: f64) -> [f64; 3] {
+        let pre = 2.0 * self.aex / (MU0 * ms);
+        let [dx, dy, dz] = self.mesh.cell_size();
+        [pre / (dx * dx), pre / (dy * dy), pre / (dz * dz)]
     }
 }
 
@@ -211,6 +234,11 @@ mod tests {
         let e = ex.energy(&m, MS, mesh.cell_volume());
         assert!((e - e_ref).abs() < 1e-12 * e_ref, "{e} vs {e_ref}");
         assert!(e > 0.0);
+        // The shared evaluation on one thread equals the term's own on several.
+        ex.set_threads(&Threads::new(2).unwrap());
+        let e2 = ex.energy(&m, MS, mesh.cell_volume());
+        assert_eq!(ex.shared_energy(&m, MS, mesh.cell_volume()), Some(e2));
+        assert_eq!(e2, e);
     }
 
     #[test]

@@ -153,6 +153,25 @@ impl EffectiveField {
             .collect()
     }
 
+    /// Energy of each term in J as [`EffectiveField::energies`], through a shared
+    /// reference ([`FieldTerm::shared_energy`]); `None` when a term cannot evaluate it so.
+    ///
+    /// # Panics
+    /// As [`EffectiveField::set_field`].
+    pub fn shared_energies(&self, m: &VectorField, ms: f64) -> Option<Vec<f64>> {
+        let dv = self.mesh.cell_volume();
+        self.terms
+            .iter()
+            .map(|t| {
+                if t.is_zero() {
+                    Some(0.0)
+                } else {
+                    t.shared_energy(m, ms, dv)
+                }
+            })
+            .collect()
+    }
+
     /// Total energy in J.
     ///
     /// # Panics
@@ -202,6 +221,7 @@ mod tests {
         assert!(h.max_rel_diff(&sum) < 1e-14, "{}", h.max_rel_diff(&sum));
         let e = total.energies(&m, ms);
         assert!(e.iter().all(|e| e.is_finite()));
+        assert_eq!(total.shared_energies(&m, ms).as_ref(), Some(&e));
         assert!((total.total_energy(&m, ms) - e.iter().sum::<f64>()).abs() < 1e-30);
     }
 

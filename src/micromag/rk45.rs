@@ -11,7 +11,9 @@
 //!
 //! The cached first stage is invalid whenever m or the right-hand side changes
 //! outside a step (a new current density, a new field): the solver calls
-//! [`Stepper::reset`] then.
+//! [`Stepper::reset`] then. Between steps it is the only state: a checkpoint keeps it
+//! ([`Stepper::cached_stage`]), since the derivative at the renormalised m would differ
+//! in the last bits.
 
 use super::mesh::VectorField;
 use super::stepper::{Stepper, lincomb_on, max_vec_norm_lincomb_on};
@@ -163,6 +165,20 @@ impl Stepper for Rk45 {
 
     fn reset(&mut self) {
         self.k1_valid = false;
+    }
+
+    fn cached_stage(&self) -> Option<&VectorField> {
+        self.k1_valid.then_some(&self.k[0])
+    }
+
+    fn restore_cached_stage(&mut self, stage: Option<&VectorField>) {
+        match stage {
+            Some(k1) if k1.len() == self.k[0].len() => {
+                self.k[0].copy_from(k1);
+                self.k1_valid = true;
+            }
+            _ => self.k1_valid = false,
+        }
     }
 }
 

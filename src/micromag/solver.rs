@@ -182,6 +182,30 @@ pub struct StepCounts {
     pub evaluations: u64,
 }
 
+/// What a solver carries from one step to the next, beyond its settings: with it a
+/// solver built from the same right-hand side and integrator continues bit for bit
+/// ([`Solver::state`], [`Solver::restore`]). The trial buffer and the stages other than
+/// the cached one are scratch, written before they are read in every step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolverState {
+    /// The magnetisation, exactly as held (unit vectors).
+    pub m: VectorField,
+    /// Simulated time in s.
+    pub time: f64,
+    /// The controller's step in s.
+    pub dt: f64,
+    /// Error estimate of the last accepted step.
+    pub last_err: f64,
+    /// Accepted steps so far.
+    pub accepted: u64,
+    /// Rejected trial steps so far.
+    pub rejected: u64,
+    /// Torque evaluations so far.
+    pub evaluations: u64,
+    /// The stepper's cached first stage ([`Stepper::cached_stage`]), when valid.
+    pub cached_stage: Option<VectorField>,
+}
+
 /// The LLG time integrator: owns m, the right-hand side, the stepper and its scratch.
 pub struct Solver {
     llg: Llg,
@@ -195,6 +219,9 @@ pub struct Solver {
     accepted: u64,
     rejected: u64,
     last_err: f64,
+    /// Added to the right-hand side's evaluation count, so that a restored solver
+    /// reports the saved one's count.
+    evaluations_offset: u64,
 }
 
 impl std::fmt::Debug for Solver {
@@ -237,6 +264,7 @@ impl Solver {
             accepted: 0,
             rejected: 0,
             last_err: 0.0,
+            evaluations_offset: 0,
         })
     }
 
@@ -307,8 +335,82 @@ impl Solver {
         StepCounts {
             accepted: self.accepted,
             rejected: self.rejected,
-            evaluations: self.llg.evaluations(),
+            evaluations: self.llg.evaluations().wrapping_add(self.evaluations_offset),
         }
+    }
+
+    /// The state a checkpoint keeps ([`SolverState`]).
+    pub fn state(&self) -> SolverState {
+        SolverState {
+            m: self.m.clone(),
+            time: self.time,
+            dt: self.dt,
+            last_err: self.last_err,
+            accepted: self.accepted,
+            rejected: self.rejected,
+            evaluations: self.counts().evaluations,
+            cached_stage: self.stepper.cached_stage().cloned(),
+        }
+    }
+
+    /// Takes back a [`Solver::state`] of a solver with the same right-hand side and
+    /// integrator; m is taken as it is (not renormalised), so the steps that follow are
+    /// the saved solver's. Set the right-hand side (the current density) first:
+    /// [`Solver::llg_mut`] discards the cached stage.
+    ///
+    /// # Errors
+    /// [`Error::Shape`] when a field does not have one vector per cell;
+    /// [`Error::NonFinite`] for a non-finite m, time or step; [`Error::InvalidParameter`]
+    /// for a step that is not positive. The solver is unchanged then.
+    pub fn restore(&mut self, state: &SolverState) -> Result<()> {
+        let n = self.m.len();
+        let fields = std::iter::once(("m", &state.m))
+            .chain(state.cached_stage.as_ref().map(|k| ("cached stage", k)));
+        for (what, f) in fields {
+            for len in [f.x.len(), f.y.len(), f.z.len()] {
+                if len != n {
+                    return Err(Error::shape(what, n, len));
+                }
+            }
+        }
+        if let Some(i) = (0..n).find(|&i| state.m.get(i).iter().any(|v| !v.is_finite())) {
+            return Err(Error::NonFinite {
+                what: "magnetisation".into(),
+                index: format!("cell {i}"),
+                value: state
+                    .m
+                    .get(i)
+                    .into_iter()
+                    .find(|v| !v.is_finite())
+                    .unwrap_or(f64::NAN),
+            });
+        }
+        for (what, v) in [
+            ("time", state.time),
+            ("dt", state.dt),
+            ("last error", state.last_err),
+        ] {
+            if !v.is_finite() {
+                return Err(Error::NonFinite {
+                    what: format!("solver {what}"),
+                    index: "state".into(),
+                    value: v,
+                });
+            }
+        }
+        if state.dt <= 0.0 {
+            return Err(Error::invalid("dt", state.dt, "a step > 0 s"));
+        }
+        self.m.copy_from(&state.m);
+        self.time = state.time;
+        self.dt = state.dt;
+        self.last_err = state.last_err;
+        self.accepted = state.accepted;
+        self.rejected = state.rejected;
+        self.evaluations_offset = state.evaluations.wrapping_sub(self.llg.evaluations());
+        self.stepper
+            .restore_cached_stage(state.cached_stage.as_ref());
+        Ok(())
     }
 
     /// Largest |dm/dt| over the cells at the current m, in rad/s (one torque

@@ -31,6 +31,21 @@ pub trait Stepper: Send {
 
     /// m or the right-hand side changed outside a step: forget cached stages.
     fn reset(&mut self);
+
+    /// The stage a later step reuses without recomputing it (FSAL: the derivative at
+    /// the last accepted solution, before its renormalisation), when one is held. A
+    /// checkpoint keeps it: recomputing it at the renormalised m would differ in the
+    /// last bits.
+    fn cached_stage(&self) -> Option<&VectorField> {
+        None
+    }
+
+    /// Takes back a stage of [`Stepper::cached_stage`] (`None`: forget any), for a
+    /// stepper of the same method and size. Methods that cache nothing ignore it.
+    fn restore_cached_stage(&mut self, stage: Option<&VectorField>) {
+        let _ = stage;
+        self.reset();
+    }
 }
 
 /// `out = base + sum_s c_s k_s`, component-wise, without allocating.

@@ -5,7 +5,9 @@
 //! `E = -k mu0 Ms sum_i m_i . H_i dV`, with `k = 1/2` for self-interactions whose field
 //! is linear in m (exchange, demag) and `k = 1` for fields that do not depend on m
 //! (Zeeman). A term with a cheaper or independent formula overrides
-//! [`FieldTerm::energy`].
+//! [`FieldTerm::energy`]. These are mumax3's conventions (`E_exch`, `E_demag`:
+//! `-1/2 dV sum M . B`; `E_Zeeman`: `-dV sum M . B_ext`; with M = Ms m and B = mu0 H), so
+//! tables of both programs compare directly.
 
 use super::mesh::VectorField;
 use super::parallel::Threads;
@@ -72,7 +74,19 @@ pub trait FieldTerm: Send {
     fn energy(&mut self, m: &VectorField, ms: f64, cell_volume: f64) -> f64 {
         let mut h = VectorField::zeros(m.len());
         self.add_field(m, ms, &mut h);
-        -self.energy_kind().factor() * MU0 * ms * cell_volume * dot_sum(m, &h)
+        energy_of_field(self.energy_kind(), m, &h, ms, cell_volume)
+    }
+
+    /// [`FieldTerm::energy`] through a shared reference, with scratch space of its own:
+    /// the energy of a film that a running solver holds, read between its steps (tables).
+    /// `None` when the term cannot evaluate its field without its own scratch (the
+    /// default); the crate's terms all can, and give [`FieldTerm::energy`]'s value.
+    ///
+    /// # Panics
+    /// As [`FieldTerm::add_field`].
+    fn shared_energy(&self, m: &VectorField, ms: f64, cell_volume: f64) -> Option<f64> {
+        let _ = (m, ms, cell_volume);
+        None
     }
 
     /// True when the term provably contributes nothing (mumax+'s "assured zero"), so
@@ -86,6 +100,20 @@ pub trait FieldTerm: Send {
     fn set_threads(&mut self, threads: &Threads) {
         let _ = threads;
     }
+}
+
+/// `E = -k mu0 Ms sum_i m_i . H_i dV` of the field `h` of a term of `kind` (J).
+///
+/// # Panics
+/// When the lengths of `m` and `h` differ.
+pub fn energy_of_field(
+    kind: EnergyKind,
+    m: &VectorField,
+    h: &VectorField,
+    ms: f64,
+    cell_volume: f64,
+) -> f64 {
+    -kind.factor() * MU0 * ms * cell_volume * dot_sum(m, h)
 }
 
 /// `sum_i a_i . b_i`.

@@ -50,6 +50,18 @@ impl Zeeman {
     pub fn field(&self) -> [f64; 3] {
         self.h
     }
+
+    /// `-mu0 Ms dV H0 . sum_i m_i`.
+    fn closed_form_energy(&self, m: &VectorField, ms: f64, cell_volume: f64) -> f64 {
+        assert_eq!(m.len(), self.n, "zeeman: m has the wrong length");
+        let sum: f64 = m
+            .components()
+            .into_iter()
+            .zip(self.h)
+            .map(|(c, v)| v * c.iter().sum::<f64>())
+            .sum();
+        -MU0 * ms * cell_volume * sum
+    }
 }
 
 impl FieldTerm for Zeeman {
@@ -79,14 +91,11 @@ impl FieldTerm for Zeeman {
 
     /// `-mu0 Ms dV H0 . sum_i m_i`, without evaluating the field.
     fn energy(&mut self, m: &VectorField, ms: f64, cell_volume: f64) -> f64 {
-        assert_eq!(m.len(), self.n, "zeeman: m has the wrong length");
-        let sum: f64 = m
-            .components()
-            .into_iter()
-            .zip(self.h)
-            .map(|(c, v)| v * c.iter().sum::<f64>())
-            .sum();
-        -MU0 * ms * cell_volume * sum
+        self.closed_form_energy(m, ms, cell_volume)
+    }
+
+    fn shared_energy(&self, m: &VectorField, ms: f64, cell_volume: f64) -> Option<f64> {
+        Some(self.closed_form_energy(m, ms, cell_volume))
     }
 
     fn is_zero(&self) -> bool {
@@ -130,6 +139,26 @@ mod tests {
                 .unwrap()
                 .is_zero()
         );
+    }
+
+    #[test]
+    fn energy_of_a_uniform_film_along_the_field_is_minus_mu0_ms_h_v() {
+        let mesh = Mesh::new(16, 16, 1, 5e-9, 5e-9, 1e-9).unwrap();
+        let (ms, b) = (8.6e5, 1.5);
+        let z = ZeemanSpec {
+            mu0_h: [0.0, 0.0, b],
+        }
+        .build(&mesh)
+        .unwrap();
+        let m = VectorField::uniform(mesh.len(), [0.0, 0.0, 1.0]);
+        let volume = mesh.len() as f64 * mesh.cell_volume();
+        let analytic = -ms * b * volume;
+        let e = z.shared_energy(&m, ms, mesh.cell_volume()).unwrap();
+        assert!(
+            (e - analytic).abs() < 1e-12 * analytic.abs(),
+            "{e} vs {analytic}"
+        );
+        assert_eq!(e, z.clone().energy(&m, ms, mesh.cell_volume()));
     }
 
     #[test]

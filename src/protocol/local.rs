@@ -6,7 +6,7 @@ use crate::device::{ContactStates, Device};
 use crate::protocol::data::{Output, ReadoutReport};
 use crate::protocol::stream::Protocol;
 use crate::{Error, Result};
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 
 /// Hands every `(input, target)` step to `protocol`, then answers each current it asks for
 /// with `device` (fresh: the reset before step 0 is already done) until the schedule ends.
@@ -19,6 +19,22 @@ pub fn run_local<'a>(
     protocol: &mut Protocol,
     device: &mut dyn Device,
     steps: impl IntoIterator<Item = (&'a [f64], &'a [f64])>,
+) -> Result<ReadoutReport> {
+    run_local_keeping(task, protocol, device, steps, None)
+}
+
+/// [`run_local`], also keeping in `rows` the feature row of every step the device was
+/// driven for, by step: the protocol's feature map applied to the same states, so the rows
+/// are those the readout sees.
+///
+/// # Errors
+/// As [`run_local`].
+pub fn run_local_keeping<'a>(
+    task: &str,
+    protocol: &mut Protocol,
+    device: &mut dyn Device,
+    steps: impl IntoIterator<Item = (&'a [f64], &'a [f64])>,
+    mut rows: Option<&mut BTreeMap<u64, Vec<f64>>>,
 ) -> Result<ReadoutReport> {
     let mut queue = VecDeque::new();
     for (n, (input, target)) in steps.into_iter().enumerate() {
@@ -40,6 +56,12 @@ pub fn run_local<'a>(
             device.reset();
         }
         device.process(&current_density, &mut states)?;
+        if let Some(rows) = rows.as_deref_mut() {
+            let features = protocol.config().readout;
+            let mut row = vec![0.0; features.count(np, states.n_slots())];
+            features.extract(&states, &mut row)?;
+            rows.insert(step, row);
+        }
         let m = [
             states.mx.as_slice(),
             states.my.as_slice(),

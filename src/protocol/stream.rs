@@ -12,7 +12,9 @@ use crate::linalg::LinearReadout;
 use crate::protocol::data::{Mode, OnGap, Output, ReadoutReport, Status, Task};
 use crate::protocol::schedule::{Phase, Schedule, TEACHER_STEPS};
 use crate::protocol::scoring::{self, FreeRun, FreeRunStep, LorenzTrajectory};
-use crate::protocol::trainer::{Batch, Lstsq, PartialFit, Rls, StandardisedRidge};
+use crate::protocol::trainer::{
+    Batch, Lstsq, PartialFit, Rls, StandardisedRidge, few_rows_warning,
+};
 use crate::reservoir::encoder::{Encoder, InputScale};
 use crate::reservoir::features::FeatureKind;
 use crate::reservoir::mask::MaskValues;
@@ -96,6 +98,8 @@ pub struct Protocol {
     test_lost: usize,
     lost_ranges: Vec<[u64; 2]>,
     failure: Option<String>,
+    /// Whether a fit on fewer rows than features is warned about here.
+    fit_warnings: bool,
 }
 
 impl Protocol {
@@ -180,6 +184,7 @@ impl Protocol {
             test_lost: 0,
             lost_ranges: Vec::new(),
             failure: None,
+            fit_warnings: true,
         })
     }
 
@@ -227,7 +232,21 @@ impl Protocol {
             self.status.nrmse =
                 metrics::nrmse(&self.test_pred, &self.test_truth).unwrap_or(f64::NAN);
         }
+        if !self.status.done && self.status.nrmse > 1.0 {
+            crate::progress::notice(&format!(
+                "warning: {} test NRMSE {:.4} > 1: the readout predicts worse than the \
+                 target's mean would",
+                self.task.name(),
+                self.status.nrmse
+            ));
+        }
         self.status.done = true;
+    }
+
+    /// Leaves the warning about a fit on fewer rows than features to another protocol of
+    /// the same run (runs of several Lorenz trajectories, one protocol each, give it once).
+    pub fn mute_fit_warnings(&mut self) {
+        self.fit_warnings = false;
     }
 
     /// Sets what a lost step does.
@@ -605,6 +624,10 @@ impl Protocol {
             return Ok(());
         }
         let fitted = self.trainer.readout()?;
+        let rows = self.trainer.rows().filter(|_| self.fit_warnings);
+        if let Some(w) = rows.and_then(|r| few_rows_warning(r, self.n_features, Some("train"))) {
+            crate::progress::notice(&w);
+        }
         if let Some(batch) = self.trainer.as_batch() {
             self.rank = fitted.rank;
             let (x, y) = batch.matrices();
@@ -711,6 +734,13 @@ impl Protocol {
             ridge: self.cfg.lorenz_ridge,
         })?;
         let (x, y) = batch.matrices();
+        // Every episode trains on as many rows: one warning for the run.
+        if self.fit_warnings
+            && self.episodes_done.is_empty()
+            && let Some(w) = few_rows_warning(x.nrows(), x.ncols(), None)
+        {
+            crate::progress::notice(&w);
+        }
         let fit = fitted.readout.predict(&x)?;
         let (sigma, train_nrmse) = scoring::teacher_fit(&y, &fit);
         self.episode.run = FreeRun::new(sigma, self.cfg.lorenz_threshold);

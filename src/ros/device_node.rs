@@ -197,7 +197,7 @@ async fn serve(args: RosArgs) -> Result<()> {
         device.backend(),
         cfg.np,
         cfg.nv,
-        cfg.theta,
+        crate::error::Si(cfg.theta),
         node.resolve("current")?,
         max_bytes
     ));

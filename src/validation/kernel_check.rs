@@ -1,5 +1,5 @@
 //! `swrc physics kernel-check`: the kernel backend against direct LLG on the same film and
-//! the same input (README, "Kernel vs direct LLG").
+//! the same input (docs/KERNELS.md, "Kernel vs direct LLG: results").
 //!
 //! A reduced film, calibrated (or given), is driven by the paper's masked NARMA10 input
 //! (seed 1) through both models: the relative RMS error of m_x over every contact and slot
