@@ -9,7 +9,7 @@
 //! same protocol runs offline ([`tasks`]), as ROS 2 nodes (feature `ros`) and on MCAP
 //! recordings ([`recording`]).
 //!
-//! Layers, lowest first (README, "Architecture"; a module imports only its own layer and
+//! Layers, lowest first (docs/ARCHITECTURE.md; a module imports only its own layer and
 //! those below):
 //!
 //! 1. foundation: [`error`], [`sys`], [`progress`], [`physics`], [`geometry`], [`linalg`],
@@ -18,7 +18,8 @@
 //!    [`kernel`], [`reservoir`];
 //! 3. experiments: [`config`], [`protocol`] (encoder, schedule, trainers, scoring),
 //!    [`tasks`], [`validation`];
-//! 4. outputs: [`recording`] and `plot` (feature `plot`);
+//! 4. outputs: [`recording`], [`output`] (tables, snapshots, feature files, input series)
+//!    and `plot` (feature `plot`);
 //! 5. middleware: `ros` (feature `ros`) and [`launch`];
 //! 6. application: the `swrc` command (and, beside the crate, the fuzz harness in `fuzz/`).
 //!
@@ -67,6 +68,7 @@ pub mod launch;
 pub mod linalg;
 pub mod micromag;
 mod named;
+pub mod output;
 pub mod physics;
 #[cfg(feature = "plot")]
 pub mod plot;

@@ -134,6 +134,31 @@ fn sweep_writes_csv_json_and_heat_map() {
     ]);
     assert!(ok, "{err}");
     assert!(out.contains("sweep.csv"));
+    // The summary table: a header, one aligned row per point, then where the files are.
+    let lines: Vec<&str> = out.lines().collect();
+    let header = lines
+        .iter()
+        .position(|l| l.starts_with("theta"))
+        .unwrap_or_else(|| panic!("no table:\n{out}"));
+    assert_eq!(
+        lines[header].split_whitespace().collect::<Vec<_>>(),
+        ["theta", "alpha", "MC", "MC", "rank"],
+        "{out}"
+    );
+    let rows = &lines[header + 1..header + 5];
+    let width = lines[header].len();
+    for (row, (theta, alpha)) in rows.iter().zip([
+        ("1e-10", "5e-4"),
+        ("2e-10", "5e-4"),
+        ("1e-10", "0.05"),
+        ("2e-10", "0.05"),
+    ]) {
+        let cells: Vec<&str> = row.split_whitespace().collect();
+        assert_eq!(cells[..2], [theta, alpha], "{out}");
+        assert!(cells[2].parse::<f64>().unwrap() > 0.0, "{out}");
+        assert_eq!(row.len(), width, "aligned columns:\n{out}");
+    }
+    assert!(lines[header + 5].starts_with("wrote "), "{out}");
     let csv = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
     assert_eq!(csv.lines().count(), 5, "{csv}");
     let summary: serde_json::Value =
@@ -237,5 +262,148 @@ fn bad_flags_and_configs_name_the_field() {
     ]);
     assert_eq!(f(&v, "theta"), 5e-11);
     assert_eq!(v["seed"], 3);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn help_shows_the_defaults_and_the_possible_values() {
+    let (ok, run, _) = swrc(&["run", "--help"]);
+    assert!(ok);
+    for needle in [
+        "Slot duration theta in s [default: 2e-10]",
+        "Gilbert damping [default: 5e-4]",
+        "--train <TRAIN>",
+        "[default: 5000]",
+        "--burn-in <BURN_IN>",
+        "Device model [default: response]",
+        "[possible values: response, llg, kernel]",
+    ] {
+        assert!(run.contains(needle), "run --help lacks {needle}:\n{run}");
+    }
+    let (_, sweep, _) = swrc(&["sweep", "--help"]);
+    assert!(
+        sweep.contains("[possible values: mc, ipc, narma10]") && sweep.contains("--json"),
+        "{sweep}"
+    );
+    let (_, calibrate, _) = swrc(&["calibrate", "--help"]);
+    assert!(calibrate.contains("[default: 2.5e-11]"), "{calibrate}");
+}
+
+#[test]
+fn negative_values_reach_the_range_check_in_scientific_notation() {
+    let output = "/nonexistent-swrc/k.npz";
+    for (args, message) in [
+        (
+            vec!["run", "narma10", "--theta", "-1e-10"],
+            "error: invalid theta = -1e-10: expected 1e-12 s <= theta <= 1e-7 s",
+        ),
+        (
+            vec!["run", "narma10", "--r0", "3e-8"],
+            "error: invalid r0 = 3e-8: expected a circle",
+        ),
+        (
+            vec!["run", "narma10", "--train", "-200"],
+            "error: invalid train = -200",
+        ),
+        (
+            vec!["calibrate", "-o", output, "--sample-dt", "-1e-12"],
+            "error: invalid sample_dt = -1e-12:",
+        ),
+        (
+            vec!["calibrate", "-o", output, "--linearity", "-1,2"],
+            "error: invalid linearity = -1:",
+        ),
+        (
+            sweep_args(&["--values", "-1,2"]),
+            "error: invalid theta = -1: expected 1e-12 s <= theta",
+        ),
+    ] {
+        let (ok, _, err) = swrc(&args);
+        assert!(!ok && err.contains(message), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn train_test_and_burn_in_flags_set_the_schedule() {
+    let ipc = json(&["run", "ipc", "--train", "300", "--json"]);
+    assert_eq!(ipc["n_samples"], 300, "{ipc}");
+    let (ok, _, err) = swrc(&["run", "mc", "--burn-in", "50"]);
+    assert!(
+        !ok && err.contains("invalid burn_in = 50: expected at least mc_max_delay = 100"),
+        "{err}"
+    );
+}
+
+/// NARMA10 reads no memory-capacity key: a short schedule without `mc_max_delay` runs.
+#[test]
+fn narma10_runs_a_short_schedule_that_mc_refuses() {
+    let dir = tmp("short");
+    let cfg = dir.join("short.toml");
+    std::fs::write(&cfg, "burn_in = 50\ntrain = 200\ntest = 100\n").unwrap();
+    let cfg = cfg.to_str().unwrap();
+    let n = json(&["run", "narma10", "--config", cfg, "--json"]);
+    assert!(f(&n, "nrmse") > 0.0, "{n}");
+    let (ok, _, err) = swrc(&["run", "mc", "--config", cfg]);
+    assert!(!ok && err.contains("invalid burn_in = 50"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn fewer_training_rows_than_features_and_nrmse_above_one_are_warned_once() {
+    let (ok, out, err) = swrc(&[
+        "run",
+        "narma10",
+        "--train",
+        "20",
+        "--test",
+        "200",
+        "--burn-in",
+        "100",
+    ]);
+    assert!(ok, "{err}");
+    let rows = "warning: the readout is fitted on 20 training rows for 128 features";
+    assert_eq!(err.matches(rows).count(), 1, "{err}");
+    assert!(err.contains("use at least 128 `train` steps"), "{err}");
+    assert_eq!(
+        err.matches("warning: narma10 test NRMSE").count(),
+        1,
+        "{err}"
+    );
+    assert!(
+        err.contains("> 1: the readout predicts worse than"),
+        "{err}"
+    );
+    assert!(!out.contains("warning"), "{out}");
+    // One fit for all delays of the memory capacity: one warning.
+    let (ok, _, err) = swrc(&["run", "mc", "--train", "120", "--burn-in", "100"]);
+    assert!(ok, "{err}");
+    let rows = "warning: the readout is fitted on 120 training rows for 128 features";
+    assert_eq!(err.matches(rows).count(), 1, "{err}");
+    // Enough rows: no warning.
+    let (ok, _, err) = swrc(&["run", "narma10", "--train", "500", "--test", "200"]);
+    assert!(ok && !err.contains("warning"), "{err}");
+}
+
+#[test]
+fn sweep_json_is_the_last_line() {
+    let dir = tmp("sweep-json");
+    let v = json(&[
+        "sweep",
+        "--task",
+        "narma10",
+        "--param",
+        "np",
+        "--values",
+        "4,8",
+        "--train",
+        "500",
+        "--test",
+        "200",
+        "--out",
+        dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(v["points"].as_array().unwrap().len(), 2, "{v}");
+    assert_eq!(v["base"]["train"], 500, "{v}");
     std::fs::remove_dir_all(&dir).ok();
 }

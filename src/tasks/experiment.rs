@@ -1,11 +1,16 @@
 //! The paper's protocol end to end (DESIGN §3): build the device from a [`RunConfig`],
 //! drive it with the seeded input through seeded masks, train the readout and score.
 //! Each task returns its figures as a struct that serialises to the CLI's JSON.
+//!
+//! The `*_with_options` entry points take [`RunOptions`]: an input series in place of the
+//! generated one, wrappers applied to each device the run builds (tables, snapshots,
+//! checkpoints), and a request for the run's inputs, targets and feature rows
+//! ([`RunFeatures`]). With the default options they are the plain entry points.
 
-use crate::config::{Backend, ReadoutSolver, ResponseKernel, RunConfig, ValidConfig};
-use crate::device::Device;
-use crate::device::factory::{DeviceInfo, KernelsRef, build_device};
-use crate::protocol::local::run_local;
+use crate::config::{Backend, ReadoutSolver, ResponseKernel, RunConfig, TaskKind, ValidConfig};
+use crate::device::factory::{DeviceInfo, KernelsRef, build_device, build_device_for};
+use crate::device::{Device, DeviceWrap};
+use crate::protocol::local::run_local_keeping;
 use crate::protocol::schedule::Schedule;
 use crate::protocol::stream::task_encoder;
 use crate::protocol::trainer::{Fit, Lstsq};
@@ -18,6 +23,102 @@ use crate::tasks::{metrics, narma};
 use crate::{Error, Result};
 use nalgebra::DMatrix;
 use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// An input series from outside (`swrc run --input`) in place of the generated one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InputSeries {
+    /// One value per input step.
+    pub values: Vec<f64>,
+    /// Where the values come from (the file), for messages.
+    pub source: String,
+}
+
+impl InputSeries {
+    /// The first `needed` values, which a run of `task` uses (`what` says why that many).
+    ///
+    /// # Errors
+    /// [`Error::Format`] naming the source when it has fewer values.
+    pub fn first(&self, needed: usize, task: &str, what: &str) -> Result<&[f64]> {
+        let n = self.values.len();
+        if n < needed {
+            return Err(Error::format(
+                &format!("input {}", self.source),
+                format!("{n} values: expected at least {needed} for {task} ({what})"),
+            ));
+        }
+        if n > needed {
+            crate::progress::notice(&format!(
+                "input {}: {n} values; {task} uses the first {needed} ({what})",
+                self.source
+            ));
+        }
+        Ok(&self.values[..needed])
+    }
+}
+
+/// What a run does beyond its figures; the default changes nothing.
+#[derive(Default)]
+pub struct RunOptions {
+    /// Drive the run with this series instead of the generated input (narma10, mc, ipc).
+    pub input: Option<InputSeries>,
+    /// Applied in order to each device the run builds, with the device's index in the run
+    /// (0, 1, ...: Lorenz builds one per trajectory).
+    pub wraps: Vec<Box<DeviceWrap>>,
+    /// Return the run's inputs, targets and feature rows ([`RunFeatures`]).
+    pub keep_features: bool,
+}
+
+impl std::fmt::Debug for RunOptions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunOptions")
+            .field("input", &self.input.as_ref().map(|i| &i.source))
+            .field("wraps", &self.wraps.len())
+            .field("keep_features", &self.keep_features)
+            .finish()
+    }
+}
+
+impl RunOptions {
+    /// `device`, the run's `index`-th, through every wrapper in order.
+    ///
+    /// # Errors
+    /// The first wrapper's error.
+    pub fn wrap(&self, index: usize, device: Box<dyn Device>) -> Result<Box<dyn Device>> {
+        self.wraps.iter().try_fold(device, |d, wrap| wrap(index, d))
+    }
+}
+
+/// A run's inputs, targets and features, one row per input step (`swrc run --features`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunFeatures {
+    /// The input of each step: one column (narma10, mc, ipc) or three (lorenz: the truth
+    /// A(t) the protocol is given; in the free run the device is driven by the fed-back
+    /// prediction instead).
+    pub u: DMatrix<f64>,
+    /// The target of each step where the task has one (narma10: Y_{n+1}; lorenz:
+    /// A_{n+1}); MC and IPC have none of their own: their targets are delays of `u`.
+    pub y: Option<DMatrix<f64>>,
+    /// The feature row of each step as the readout sees it (layout:
+    /// [`crate::reservoir::features`]); a step the device was never driven for (the rest of
+    /// a Lorenz episode whose free run diverged) is a row of NaN.
+    pub x: DMatrix<f64>,
+    /// lorenz: the trajectory of each row (several trajectories are stacked in order).
+    pub trajectory: Option<Vec<usize>>,
+}
+
+/// `rows` (by step) as a `steps x n_features` matrix, NaN where a step has no row.
+pub(crate) fn feature_matrix(
+    steps: usize,
+    n_features: usize,
+    rows: &BTreeMap<u64, Vec<f64>>,
+) -> DMatrix<f64> {
+    let mut x = DMatrix::from_element(steps, n_features, f64::NAN);
+    for (&n, row) in rows.range(..steps as u64) {
+        x.row_mut(n as usize).copy_from_slice(row);
+    }
+    x
+}
 
 /// What every report carries: the settings that produced the figures.
 #[derive(Debug, Clone, Serialize)]
@@ -92,16 +193,20 @@ pub fn input_seed(seed: u64, redraw: u64) -> u64 {
     seed ^ 0x5eed_0000_0000_0000 ^ redraw.wrapping_mul(0x9e37_79b9_7f4a_7c15)
 }
 
-/// Builds the reservoir with `n_masks` masks drawn from `cfg.seed` (streams 0, 1, ...).
+/// Builds the reservoir with `n_masks` masks drawn from `cfg.seed` (streams 0, 1, ...),
+/// its device planned for `task`'s run and passed through `opts`' wrappers.
 ///
 /// # Errors
-/// Invalid config or device construction failure.
+/// Invalid config, device construction or wrapper failure.
 pub(crate) fn build_reservoir(
     cfg: &ValidConfig,
     values: MaskValues,
     n_masks: usize,
+    task: TaskKind,
+    opts: &RunOptions,
 ) -> Result<(Reservoir, DeviceInfo)> {
-    let (device, info) = build_device(cfg)?;
+    let (device, info) = build_device_for(cfg, task)?;
+    let device = opts.wrap(0, device)?;
     let encoder = task_encoder(cfg, values, n_masks)?;
     let res = Reservoir::new(device, encoder, cfg.readout)?;
     Ok((res, info))
@@ -121,6 +226,8 @@ pub fn uniform_series(cfg: &RunConfig, redraw: u64) -> Vec<f64> {
 struct Blocks {
     train: DMatrix<f64>,
     test: DMatrix<f64>,
+    /// Every step's features, when `opts.keep_features` asked for them.
+    all: Option<DMatrix<f64>>,
     n_features: usize,
     info: DeviceInfo,
 }
@@ -130,8 +237,20 @@ struct Blocks {
 ///
 /// With `exact_streaming` the device takes no open-loop fast path, so the features equal a
 /// live run streamed one step per message bit for bit (the NARMA10 pipeline's check).
-fn drive(cfg: &ValidConfig, u: &[f64], with_test: bool, exact_streaming: bool) -> Result<Blocks> {
-    let (mut res, info) = build_reservoir(cfg, MaskValues::ZeroOne, 1)?;
+fn drive(
+    cfg: &ValidConfig,
+    u: &[f64],
+    with_test: bool,
+    exact_streaming: bool,
+    opts: &RunOptions,
+) -> Result<Blocks> {
+    // Without the test block it is IPC's run (burn-in and training steps only).
+    let task = if with_test {
+        TaskKind::Mc
+    } else {
+        TaskKind::Ipc
+    };
+    let (mut res, info) = build_reservoir(cfg, MaskValues::ZeroOne, 1, task, opts)?;
     res.device_mut().set_fast_paths(!exact_streaming);
     let schedule = Schedule::blocks(cfg);
     let (train, test) = (schedule.train_range(), schedule.test_range());
@@ -143,8 +262,19 @@ fn drive(cfg: &ValidConfig, u: &[f64], with_test: bool, exact_streaming: bool) -
     Ok(Blocks {
         train: x.rows(train.start, train.len()).into_owned(),
         test: x.rows(train.end, end - train.end).into_owned(),
+        all: opts.keep_features.then_some(x),
         n_features: res.n_features(),
         info,
+    })
+}
+
+/// The features of a scalar task without targets of its own (MC, IPC): `u` and `x` per step.
+fn scalar_features(u: &[f64], x: Option<DMatrix<f64>>) -> Option<RunFeatures> {
+    x.map(|x| RunFeatures {
+        u: DMatrix::from_column_slice(x.nrows(), 1, &u[..x.nrows()]),
+        y: None,
+        x,
+        trajectory: None,
     })
 }
 
@@ -179,16 +309,34 @@ pub struct NarmaReport {
 }
 
 /// NARMA10: the readout at step n (after U_n) is trained on Y_{n+1}; the run is the readout
-/// node's protocol ([`run_local`]) on the configured device ([`build_device`]).
+/// node's protocol ([`run_local`](crate::protocol::local::run_local)) on the configured
+/// device ([`build_device`]).
 ///
 /// # Errors
 /// Invalid config, device or solver failure.
 pub fn run_narma10(cfg: &ValidConfig) -> Result<NarmaReport> {
+    run_narma10_with_options(cfg, &RunOptions::default()).map(|(report, _)| report)
+}
+
+/// [`run_narma10`] with `opts`: the input U_n from `opts.input` (at least burn_in + train +
+/// test values; the targets follow from it by the NARMA10 recursion), the device through
+/// `opts`' wrappers, and the run's `u`, `y` (Y_{n+1}) and `X` when asked for.
+///
+/// # Errors
+/// As [`run_narma10`]; an input that is too short or on which NARMA10 diverges (named).
+pub fn run_narma10_with_options(
+    cfg: &ValidConfig,
+    opts: &RunOptions,
+) -> Result<(NarmaReport, Option<RunFeatures>)> {
     cfg.check_task(crate::config::TaskKind::Narma10)?;
     let t0 = std::time::Instant::now();
-    let series = narma_series(cfg)?;
-    let (mut device, info) = build_device(cfg)?;
-    narma10_on(cfg, device.as_mut(), &info, series, t0)
+    let series = match &opts.input {
+        None => narma_series(cfg)?,
+        Some(input) => narma_series_of(cfg, input)?,
+    };
+    let (device, info) = build_device(cfg)?;
+    let mut device = opts.wrap(0, device)?;
+    narma10_on(cfg, device.as_mut(), &info, series, t0, opts.keep_features)
 }
 
 /// NARMA10 as [`run_narma10`] on a device the caller built: any [`Device`] with `cfg.np`
@@ -216,23 +364,26 @@ pub fn run_narma10_with(cfg: &ValidConfig, device: &mut dyn Device) -> Result<Na
         capped: false,
         kernels: None,
     };
-    narma10_on(cfg, device, &info, series, t0)
+    narma10_on(cfg, device, &info, series, t0, false).map(|(report, _)| report)
 }
 
-/// The NARMA10 run itself: input `u`, target `y` and the number of redraws on `device`.
+/// The NARMA10 run itself: input `u`, target `y` and the number of redraws on `device`;
+/// with `keep_features`, also the run's [`RunFeatures`].
 fn narma10_on(
     cfg: &ValidConfig,
     device: &mut dyn Device,
     info: &DeviceInfo,
     (u, y, redraws): (Vec<f64>, Vec<f64>, u64),
     t0: std::time::Instant,
-) -> Result<NarmaReport> {
+    keep_features: bool,
+) -> Result<(NarmaReport, Option<RunFeatures>)> {
     // The readout node's protocol on a device streamed one step per message.
     device.set_fast_paths(false);
     let mut run = Protocol::new(cfg, Task::Narma10, ReadoutSolver::Lstsq, 0.0, 1)?;
     let total = run.total_steps() as usize;
     let steps = (0..total).map(|n| (&u[n..n + 1], &y[n + 1..n + 2]));
-    let r = run_local("narma10", &mut run, device, steps)?;
+    let mut rows = keep_features.then(BTreeMap::new);
+    let r = run_local_keeping("narma10", &mut run, device, steps, rows.as_mut())?;
     if let Some(note) = device.cost_report() {
         crate::progress::notice(&note);
     }
@@ -241,7 +392,13 @@ fn narma10_on(
         v.filter(|v| v.is_finite())
             .ok_or_else(|| Error::numerical("narma10", format!("no finite {what}")))
     };
-    Ok(NarmaReport {
+    let features = rows.map(|rows| RunFeatures {
+        u: DMatrix::from_column_slice(total, 1, &u[..total]),
+        y: Some(DMatrix::from_column_slice(total, 1, &y[1..total + 1])),
+        x: feature_matrix(total, r.n_features, &rows),
+        trajectory: None,
+    });
+    let report = NarmaReport {
         header: header_for(cfg, "narma10", info),
         nrmse: figure(r.nrmse, "test NRMSE")?,
         nrmse_paper: figure(r.nrmse_paper, "test NRMSE (paper's form)")?,
@@ -253,7 +410,8 @@ fn narma10_on(
         wall_s: t0.elapsed().as_secs_f64(),
         test_target: truth.to_vec(),
         test_prediction: pred.to_vec(),
-    })
+    };
+    Ok((report, features))
 }
 
 /// Input, NARMA10 target and the number of redraws; inputs whose recursion diverges are
@@ -273,6 +431,33 @@ pub fn narma_series(cfg: &RunConfig) -> Result<(Vec<f64>, Vec<f64>, u64)> {
         "narma10",
         "the recursion diverged for 64 input draws",
     ))
+}
+
+/// [`narma_series`] for a given input: its first burn_in + train + test values, the target
+/// from the recursion, no redraws.
+///
+/// # Errors
+/// [`Error::Format`] naming the input when it is too short or the recursion diverges.
+fn narma_series_of(cfg: &RunConfig, input: &InputSeries) -> Result<(Vec<f64>, Vec<f64>, u64)> {
+    let steps = cfg.total_steps();
+    let mut u = input
+        .first(steps, "narma10", "burn_in + train + test steps")?
+        .to_vec();
+    // The last step's target Y_{steps} needs the recursion one step further; Y_n depends on
+    // U_0..U_{n-1} only, so the value appended never enters a target.
+    u.push(0.0);
+    let y = narma::narma10(&u);
+    if let Some(n) = y.iter().position(|v| !(v.is_finite() && v.abs() <= 10.0)) {
+        return Err(Error::format(
+            &format!("input {}", input.source),
+            format!(
+                "NARMA10 diverges on this input (|Y_{n}| = {:.4} > 10): expected an input that \
+                 keeps the recursion bounded, such as values in [0, 0.5]",
+                y[n].abs()
+            ),
+        ));
+    }
+    Ok((u, y, 0))
 }
 
 /// Memory-capacity figures.
@@ -304,13 +489,31 @@ pub struct McReport {
 /// # Errors
 /// Invalid config, device or solver failure.
 pub fn run_mc(cfg: &ValidConfig) -> Result<McReport> {
+    run_mc_with_options(cfg, &RunOptions::default()).map(|(report, _)| report)
+}
+
+/// [`run_mc`] with `opts`: the input from `opts.input` (at least burn_in + train + test
+/// values; the MC targets are its delays), the device through `opts`' wrappers, and the
+/// run's `u` and `X` when asked for.
+///
+/// # Errors
+/// As [`run_mc`]; an input that is too short (named).
+pub fn run_mc_with_options(
+    cfg: &ValidConfig,
+    opts: &RunOptions,
+) -> Result<(McReport, Option<RunFeatures>)> {
     cfg.check_task(crate::config::TaskKind::Mc)?;
     let t0 = std::time::Instant::now();
     check_mc_burn_in(cfg)?;
-    let u = uniform_series(cfg, 0);
-    let x = drive(cfg, &u, true, false)?;
+    let u = match &opts.input {
+        None => uniform_series(cfg, 0),
+        Some(input) => input
+            .first(cfg.total_steps(), "mc", "burn_in + train + test steps")?
+            .to_vec(),
+    };
+    let x = drive(cfg, &u, true, false, opts)?;
     let mc = capacity_of_blocks(cfg, &u, &x.train, &x.test)?;
-    Ok(McReport {
+    let report = McReport {
         header: header_for(cfg, "mc", &x.info),
         mc: mc.mc,
         mc_0: mc.mc0,
@@ -320,7 +523,8 @@ pub fn run_mc(cfg: &ValidConfig) -> Result<McReport> {
         rcond: cfg.rcond,
         n_features: x.n_features,
         wall_s: t0.elapsed().as_secs_f64(),
-    })
+    };
+    Ok((report, scalar_features(&u, x.all)))
 }
 
 /// NARMA10 NRMSE (std-normalised, test block) and MC from one drive of the NARMA10 input
@@ -335,7 +539,7 @@ pub fn narma10_and_mc(cfg: &ValidConfig) -> Result<(f64, f64)> {
     check_mc_burn_in(cfg)?;
     let (b, tr, te) = (cfg.burn_in, cfg.train, cfg.test);
     let (u, y, _) = narma_series(cfg)?;
-    let x = drive(cfg, &u, true, true)?;
+    let x = drive(cfg, &u, true, true, &RunOptions::default())?;
     // The least-squares readout of the target Y_{n+1}.
     let target = DMatrix::from_column_slice(tr, 1, &y[b + 1..b + tr + 1]);
     let readout = Lstsq { rcond: cfg.rcond }.fit(&x.train, &target)?.readout;
@@ -389,7 +593,7 @@ pub(crate) fn capacity_of_blocks(
 /// Invalid config, a short input or a failed fit.
 pub fn memory_capacity_for_input(cfg: &ValidConfig, u: &[f64]) -> Result<capacity::MemoryCapacity> {
     check_mc_burn_in(cfg)?;
-    let x = drive(cfg, u, true, true)?;
+    let x = drive(cfg, u, true, true, &RunOptions::default())?;
     capacity_of_blocks(cfg, u, &x.train, &x.test)
 }
 
@@ -436,6 +640,20 @@ pub struct IpcReport {
 /// # Errors
 /// Invalid config, device or solver failure.
 pub fn run_ipc(cfg: &ValidConfig) -> Result<IpcReport> {
+    run_ipc_with_options(cfg, &RunOptions::default()).map(|(report, _)| report)
+}
+
+/// [`run_ipc`] with `opts`: the input from `opts.input` (at least burn_in + train values:
+/// IPC is measured in sample; its Legendre basis assumes inputs spread over [0, 0.5] as the
+/// generated ones are), the device through `opts`' wrappers, and the run's `u` and `X`
+/// when asked for.
+///
+/// # Errors
+/// As [`run_ipc`]; an input that is too short (named).
+pub fn run_ipc_with_options(
+    cfg: &ValidConfig,
+    opts: &RunOptions,
+) -> Result<(IpcReport, Option<RunFeatures>)> {
     cfg.check_task(crate::config::TaskKind::Ipc)?;
     let t0 = std::time::Instant::now();
     let b = cfg.burn_in;
@@ -449,9 +667,14 @@ pub fn run_ipc(cfg: &ValidConfig) -> Result<IpcReport> {
             ),
         ));
     }
-    let u = uniform_series(cfg, 0);
-    let x = drive(cfg, &u, false, false)?;
-    let opts = IpcOptions {
+    let u = match &opts.input {
+        None => uniform_series(cfg, 0),
+        Some(input) => input
+            .first(cfg.burn_in + cfg.train, "ipc", "burn_in + train steps")?
+            .to_vec(),
+    };
+    let x = drive(cfg, &u, false, false, opts)?;
+    let ipc_opts = IpcOptions {
         k1_max: cfg.mc_max_delay.min(b),
         k2_window: cfg.ipc_delays,
         short_window: 20.min(cfg.ipc_delays),
@@ -459,14 +682,14 @@ pub fn run_ipc(cfg: &ValidConfig) -> Result<IpcReport> {
         rcond: cfg.rcond,
         ..Default::default()
     };
-    let ipc = capacity::ipc2(&u, StepBlock::new(&x.train, b), &opts)?;
+    let ipc = capacity::ipc2(&u, StepBlock::new(&x.train, b), &ipc_opts)?;
     let mut ipc2_by_delay = vec![0.0; cfg.ipc_delays];
     for t in &ipc.ipc2_terms {
         if let Some(v) = ipc2_by_delay.get_mut(t.k2) {
             *v += t.capacity;
         }
     }
-    Ok(IpcReport {
+    let report = IpcReport {
         header: header_for(cfg, "ipc", &x.info),
         ipc: ipc.ipc2,
         ipc_raw: ipc.ipc2_raw,
@@ -482,5 +705,6 @@ pub fn run_ipc(cfg: &ValidConfig) -> Result<IpcReport> {
         wall_s: t0.elapsed().as_secs_f64(),
         ipc1_curve: ipc.ipc1_curve.clone(),
         ipc2_by_delay,
-    })
+    };
+    Ok((report, scalar_features(&u, x.all)))
 }

@@ -9,15 +9,17 @@
 //! the training window, in Lyapunov times (lambda_max = 0.9056).
 
 use crate::config::{ReadoutSolver, RunConfig, ValidConfig};
-use crate::device::factory::build_device;
-use crate::protocol::local::run_local;
+use crate::device::factory::build_device_for;
+use crate::protocol::local::run_local_keeping;
 use crate::protocol::stream::LORENZ_INPUT_WIDTH;
 use crate::protocol::{Protocol, Task};
-use crate::tasks::experiment::RunHeader;
+use crate::tasks::experiment::{RunFeatures, RunHeader, RunOptions, feature_matrix};
 use crate::tasks::lorenz_system::{LorenzParams, integrate, random_initial_condition};
 use crate::tasks::metrics;
 use crate::{Error, Result};
+use nalgebra::DMatrix;
 use serde::Serialize;
+use std::collections::BTreeMap;
 
 pub use crate::protocol::schedule::{DT, EPISODE_STEPS, LAMBDA_MAX, TEACHER_STEPS};
 pub use crate::protocol::scoring::LorenzTrajectory;
@@ -55,19 +57,44 @@ pub struct LorenzReport {
 /// # Errors
 /// Invalid config, device or solver failure.
 pub fn run_lorenz(cfg: &ValidConfig) -> Result<LorenzReport> {
+    run_lorenz_with_options(cfg, &RunOptions::default()).map(|(report, _)| report)
+}
+
+/// [`run_lorenz`] with `opts`: each trajectory's device (index t) through `opts`' wrappers,
+/// and, when asked for, the run's `u` (the truth A(n) given to the protocol), `y` (A_{n+1})
+/// and `X`, the trajectories stacked in order with their index in `trajectory`.
+///
+/// # Errors
+/// As [`run_lorenz`]; [`Error::InvalidParameter`] for an `opts.input`: the input of this
+/// task is the Lorenz system itself.
+pub fn run_lorenz_with_options(
+    cfg: &ValidConfig,
+    opts: &RunOptions,
+) -> Result<(LorenzReport, Option<RunFeatures>)> {
     cfg.check_task(crate::config::TaskKind::Lorenz)?;
+    if let Some(input) = &opts.input {
+        return Err(Error::invalid(
+            "input",
+            &input.source,
+            "no input file for lorenz, whose input is the Lorenz system itself (--input \
+             replaces the generated series of narma10, mc and ipc)",
+        ));
+    }
     let t0 = std::time::Instant::now();
     let mut trajectories = Vec::new();
+    let mut features = Vec::new();
     let mut last = None;
     for t in 0..cfg.lorenz_trajectories {
-        let (traj, header, rank, n_features) = run_one(cfg, t)?;
+        let (traj, header, rank, n_features, f) = run_one(cfg, t, opts)?;
         trajectories.push(traj);
+        features.extend(f);
         last = Some((header, rank, n_features));
     }
     let each: Vec<f64> = trajectories.iter().map(|t| t.vpt_lyapunov).collect();
     let (header, rank, n_features) =
         last.ok_or_else(|| Error::invalid("lorenz_trajectories", 0, "at least 1"))?;
-    Ok(LorenzReport {
+    let features = opts.keep_features.then(|| stack(&features));
+    let report = LorenzReport {
         header,
         vpt_lyapunov: metrics::median(each.clone()),
         vpt_each: each,
@@ -78,7 +105,35 @@ pub fn run_lorenz(cfg: &ValidConfig) -> Result<LorenzReport> {
         n_features,
         wall_s: t0.elapsed().as_secs_f64(),
         trajectories,
-    })
+    };
+    Ok((report, features))
+}
+
+/// The trajectories' features one after the other, each row marked with its trajectory.
+fn stack(parts: &[RunFeatures]) -> RunFeatures {
+    let rows: usize = parts.iter().map(|p| p.u.nrows()).sum();
+    let n_features = parts.first().map_or(0, |p| p.x.ncols());
+    let mut u = DMatrix::zeros(rows, 3);
+    let mut y = DMatrix::zeros(rows, 3);
+    let mut x = DMatrix::zeros(rows, n_features);
+    let mut trajectory = Vec::with_capacity(rows);
+    let mut at = 0;
+    for (t, p) in parts.iter().enumerate() {
+        let n = p.u.nrows();
+        u.rows_mut(at, n).copy_from(&p.u);
+        if let Some(py) = &p.y {
+            y.rows_mut(at, n).copy_from(py);
+        }
+        x.rows_mut(at, n).copy_from(&p.x);
+        trajectory.extend(std::iter::repeat_n(t, n));
+        at += n;
+    }
+    RunFeatures {
+        u,
+        y: Some(y),
+        x,
+        trajectory: Some(trajectory),
+    }
 }
 
 /// The truth of trajectory `t`: A(0), A(dt), ... over one episode and one step beyond
@@ -92,13 +147,27 @@ pub fn lorenz_truth(cfg: &RunConfig, t: usize) -> Vec<[f64; 3]> {
     )
 }
 
+/// One trajectory's figures, its report header, rank, feature count and, when asked for,
+/// its features.
+type OneTrajectory = (
+    LorenzTrajectory,
+    RunHeader,
+    usize,
+    usize,
+    Option<RunFeatures>,
+);
+
 /// One trajectory through the streaming protocol (the readout node's) on a fresh device:
 /// every input and target first, then each current the protocol asks for, answered at once.
-fn run_one(cfg: &ValidConfig, t: usize) -> Result<(LorenzTrajectory, RunHeader, usize, usize)> {
-    let (mut device, info) = build_device(cfg)?;
+fn run_one(cfg: &ValidConfig, t: usize, opts: &RunOptions) -> Result<OneTrajectory> {
+    let (device, info) = build_device_for(cfg, crate::config::TaskKind::Lorenz)?;
+    let mut device = opts.wrap(t, device)?;
     let truth = lorenz_truth(cfg, t);
     let one = cfg.one_trajectory();
     let mut run = Protocol::new(&one, Task::Lorenz, ReadoutSolver::Lstsq, 0.0, 1)?;
+    if t > 0 {
+        run.mute_fit_warnings();
+    }
     let window = truth[..TEACHER_STEPS + 1].iter().map(|a| a.as_slice());
     if !run
         .encoder()
@@ -108,11 +177,29 @@ fn run_one(cfg: &ValidConfig, t: usize) -> Result<(LorenzTrajectory, RunHeader, 
         return Err(Error::numerical("lorenz", "the masked input has no range"));
     }
     let steps = truth.windows(2).map(|a| (a[0].as_slice(), a[1].as_slice()));
-    let mut report = run_local("lorenz", &mut run, device.as_mut(), steps)?;
+    let mut rows = opts.keep_features.then(BTreeMap::new);
+    let mut report = run_local_keeping("lorenz", &mut run, device.as_mut(), steps, rows.as_mut())?;
     let traj = report
         .trajectories
         .pop()
         .ok_or_else(|| Error::numerical("lorenz", "the episode was not scored"))?;
     let header = crate::tasks::experiment::header_for(cfg, "lorenz", &info);
-    Ok((traj, header, report.rank.unwrap_or(0), report.n_features))
+    let features = rows.map(|rows| {
+        let n = truth.len() - 1;
+        let flat =
+            |a: &[[f64; 3]]| DMatrix::from_row_iterator(a.len(), 3, a.iter().flatten().copied());
+        RunFeatures {
+            u: flat(&truth[..n]),
+            y: Some(flat(&truth[1..])),
+            x: feature_matrix(n, report.n_features, &rows),
+            trajectory: None,
+        }
+    });
+    Ok((
+        traj,
+        header,
+        report.rank.unwrap_or(0),
+        report.n_features,
+        features,
+    ))
 }
