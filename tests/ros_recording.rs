@@ -167,13 +167,19 @@ fn logs(nodes: &[Proc]) -> String {
         .join("\n")
 }
 
-/// Waits until the recording on disk holds `chunks` complete chunks.
+/// Waits until the recording on disk holds `chunks` complete chunks and some steps of the
+/// source's `signal`: status topics alone fill chunks while the source still waits for the
+/// recorder's subscriptions to match, which takes seconds on a loaded machine.
 fn wait_for_chunks(file: &Path, chunks: u64, limit: Duration, nodes: &[Proc]) {
     let t0 = Instant::now();
     loop {
         if file.exists() {
             let r = py_report("mcap_prefix.py", file);
-            if r["chunks"].as_u64().unwrap_or(0) >= chunks {
+            let streaming = r["topics"].as_object().is_some_and(|t| {
+                t.iter()
+                    .any(|(name, n)| name.ends_with("/signal") && n.as_u64() > Some(0))
+            });
+            if streaming && r["chunks"].as_u64().unwrap_or(0) >= chunks {
                 return;
             }
         }
