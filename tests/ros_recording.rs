@@ -2,7 +2,8 @@
 //! every stream to MCAP, an independent reader (Python `mcap` + `mcap-ros2-support`)
 //! decodes every message, `swrc eval` scores the file to the live run's NRMSE, a recorder
 //! killed with SIGKILL leaves a file `swrc recover` restores up to its last complete chunk,
-//! and SIGINT / SIGTERM close the file cleanly.
+//! SIGINT / SIGTERM close the file cleanly, and what is recorded is the sender's bytes
+//! (malformed samples refused and counted).
 //!
 //! DDS traffic must stay on this machine (tests/common's `dds_isolation`); without it, or
 //! without the Python reader, the tests are reported as ignored with the reason.
@@ -186,6 +187,24 @@ fn wait_for_chunks(file: &Path, chunks: u64, limit: Duration, nodes: &[Proc]) {
     }
 }
 
+/// Waits until the complete chunks on disk hold a message of `topic`: the status topics
+/// alone fill chunks while the source is still waiting for the graph.
+fn wait_for_topic(file: &Path, topic: &str, limit: Duration, nodes: &[Proc]) {
+    let t0 = Instant::now();
+    while py_report("mcap_prefix.py", file)["topics"][topic]
+        .as_u64()
+        .unwrap_or(0)
+        == 0
+    {
+        assert!(
+            t0.elapsed() < limit,
+            "no {topic} message recorded in {limit:?}\n{}",
+            logs(nodes)
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
 fn sigkilled_recorder_file_is_recovered_up_to_its_last_complete_chunk() {
     let dir = work_dir("ros_recording", "sigkill");
     let file = dir.join("killed.mcap");
@@ -291,6 +310,12 @@ fn recorder_closes_the_file_on_sigint_and_sigterm() {
             &[("flush_period", "0.2".into())],
         );
         wait_for_chunks(&file, 2, Duration::from_secs(60), &nodes);
+        wait_for_topic(
+            &file,
+            &format!("{ns}/signal"),
+            Duration::from_secs(60),
+            &nodes,
+        );
         let pid = nodes[2].child.id() as i32;
         // SAFETY: signalling a child process this test started.
         unsafe {
@@ -409,6 +434,262 @@ fn a_second_recorder_on_the_same_file_is_refused() {
     }
 }
 
+/// Sends raw payloads under a chosen encapsulation: what a faulty publisher could put on a
+/// topic, which a typed publisher never would.
+struct RawBytes<const PL: bool>;
+
+impl<const PL: bool> ros2_client::dds::rustdds::no_key::SerializerAdapter<Vec<u8>>
+    for RawBytes<PL>
+{
+    type Error = std::io::Error;
+
+    fn output_encoding() -> ros2_client::dds::rustdds::RepresentationIdentifier {
+        use ros2_client::dds::rustdds::RepresentationIdentifier as R;
+        if PL { R::PL_CDR_LE } else { R::CDR_LE }
+    }
+
+    fn to_bytes(value: &Vec<u8>) -> Result<ros2_client::dds::rustdds::bytes::Bytes, Self::Error> {
+        Ok(value.clone().into())
+    }
+}
+
+/// The raw recorder writes each payload exactly as a typed publisher serialized it (the
+/// `to_cdr` bytes of the published message), with the source timestamp as publish time,
+/// and refuses, counts and reports a sample with a foreign encapsulation and one whose
+/// body does not decode, writing neither.
+fn raw_recording_is_the_senders_bytes_and_malformed_samples_are_refused() {
+    use ros2_client::dds::rustdds::{
+        DataWriterStatus, StatusEvented, TopicKind, no_key::DataWriter,
+    };
+    use swrc::launch::ros_args::DiscoveryRange;
+    use swrc::ros::node::{NetworkSettings, new_context, now_ns, status_qos, stream_qos};
+    use swrc::wire::msgs::{ContactReadout, Header, RecorderStatus, Signal, Time, to_cdr};
+
+    let dir = work_dir("ros_recording", "raw_bytes");
+    let file = dir.join("raw.mcap");
+    let ns = format!("/t_raw_{}", std::process::id());
+    let domain = domain_id(230, 4, 0);
+    let mut rec = start_node(
+        "recorder",
+        &ns,
+        None,
+        domain,
+        &[
+            ("output", file.display().to_string()),
+            ("topics", "signal,readout".into()),
+            ("status_period", "0.05".into()),
+        ],
+        &dir,
+    );
+    let signals: Vec<Signal> = (0..50u64)
+        .map(|n| Signal {
+            header: Header {
+                stamp: Time::from_nanos(1_700_000_000_000_000_000 + n * 1000),
+                frame_id: format!("sender_{n}"),
+            },
+            step: n,
+            values: (0..n % 4).map(|k| k as f64 * 0.5 - n as f64).collect(),
+        })
+        .collect();
+    let readouts: Vec<ContactReadout> = (0..20u64)
+        .map(|n| ContactReadout {
+            header: Header {
+                stamp: Time::from_nanos(1_700_000_000_000_000_000 + n),
+                frame_id: "dev".into(),
+            },
+            step: n,
+            sim_time: n as f64 * 1e-9,
+            contacts: 2,
+            m_x: vec![0.1 * n as f64, f64::MIN_POSITIVE],
+            m_y: vec![-0.0, f64::MAX],
+            m_z: vec![1.0, (n as f64).sqrt()],
+        })
+        .collect();
+
+    let rt = swrc::ros::node::runtime().unwrap();
+    let t_start = now_ns();
+    let outcome: Result<(), String> = rt.block_on(async {
+        use futures::StreamExt;
+        let ctx = new_context(NetworkSettings {
+            domain_id: domain as u16,
+            range: DiscoveryRange::Localhost,
+        })
+        .map_err(|e| e.to_string())?;
+        let name = ros2_client::NodeName::new(&ns, "raw_sender").unwrap();
+        let mut node = ctx
+            .new_node(name, ros2_client::NodeOptions::new())
+            .map_err(|e| format!("{e:?}"))?;
+        tokio::spawn(node.spinner().map_err(|e| format!("{e:?}"))?.spin());
+        let topic =
+            |node: &mut ros2_client::Node, base: &str, ty: &str, qos: &ros2_client::QosProfile| {
+                node.create_topic(
+                    &ros2_client::Name::new(&ns, base).unwrap(),
+                    ros2_client::MessageTypeName::new("spinwave_msgs", ty),
+                    qos,
+                )
+                .unwrap()
+            };
+        let (sig_t, ro_t) = (
+            topic(&mut node, "signal", "Signal", &stream_qos()),
+            topic(&mut node, "readout", "ContactReadout", &stream_qos()),
+        );
+        let status_t = topic(
+            &mut node,
+            "recorder_status",
+            "RecorderStatus",
+            &status_qos(),
+        );
+        let sig_pub = node
+            .create_publisher::<Signal>(&sig_t, Some(stream_qos()))
+            .unwrap();
+        let ro_pub = node
+            .create_publisher::<ContactReadout>(&ro_t, Some(stream_qos()))
+            .unwrap();
+        let status = node
+            .create_subscription::<RecorderStatus>(&status_t, Some(status_qos()))
+            .unwrap();
+        // The faulty writers, on the signal topic as DDS names it.
+        let dp = ctx.domain_participant();
+        let publisher = dp.create_publisher(&stream_qos().into()).unwrap();
+        let dds_topic = dp
+            .create_topic(
+                format!("rt{ns}/signal"),
+                "spinwave_msgs::msg::dds_::Signal_".into(),
+                &stream_qos().into(),
+                TopicKind::NoKey,
+            )
+            .unwrap();
+        let pl: DataWriter<Vec<u8>, RawBytes<true>> = publisher
+            .create_datawriter_no_key(&dds_topic, Some(stream_qos().into()))
+            .unwrap();
+        let cut: DataWriter<Vec<u8>, RawBytes<false>> = publisher
+            .create_datawriter_no_key(&dds_topic, Some(stream_qos().into()))
+            .unwrap();
+
+        let mut statuses = Box::pin(status.async_stream());
+        let deadline = Instant::now() + Duration::from_secs(60);
+        let mut next_status = async || -> Result<RecorderStatus, String> {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match tokio::time::timeout(left, statuses.next()).await {
+                Ok(Some(Ok((s, _)))) => Ok(s),
+                other => Err(format!("no recorder_status: {other:?}")),
+            }
+        };
+        // Every writer matched to the recorder's readers before anything is sent
+        // (volatile topics: a sample sent before matching reaches nobody).
+        while !next_status().await?.ready {}
+        // (The recorder's is the only reader of the signal topic on this domain.)
+        let matched = |w: &dyn Fn() -> Option<DataWriterStatus>| {
+            std::iter::from_fn(w)
+                .any(|st| matches!(st, DataWriterStatus::PublicationMatched { .. }))
+        };
+        let (mut pl_matched, mut cut_matched) = (false, false);
+        while !(pl_matched && cut_matched) {
+            pl_matched |= matched(&|| pl.try_recv_status());
+            cut_matched |= matched(&|| cut.try_recv_status());
+            if Instant::now() > deadline {
+                return Err("the faulty writers never matched the recorder".into());
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        sig_pub.wait_for_subscription(&node).await;
+        ro_pub.wait_for_subscription(&node).await;
+
+        for (n, s) in signals.iter().enumerate() {
+            sig_pub
+                .async_publish(s.clone())
+                .await
+                .map_err(|e| format!("{e:?}"))?;
+            if n == 10 {
+                // A parameter-list encapsulation, and a CDR body cut inside the header.
+                pl.write(to_cdr(s).unwrap()[4..].to_vec(), None).unwrap();
+                cut.write(to_cdr(s).unwrap()[4..14].to_vec(), None).unwrap();
+            }
+        }
+        for r in &readouts {
+            ro_pub
+                .async_publish(r.clone())
+                .await
+                .map_err(|e| format!("{e:?}"))?;
+        }
+        loop {
+            let s = next_status().await?;
+            if s.counts == [signals.len() as u64, readouts.len() as u64] {
+                break;
+            }
+        }
+        Ok(())
+    });
+    let t_end = now_ns();
+    // SAFETY: signalling a child process this test started.
+    unsafe {
+        libc::kill(rec.child.id() as i32, libc::SIGINT);
+    }
+    let code = rec.wait_for(Duration::from_secs(15));
+    let log = std::fs::read_to_string(&rec.log).unwrap_or_default();
+    assert!(outcome.is_ok(), "{outcome:?}\n{}", rec.report());
+    assert_eq!(code, Some(0), "{}", rec.report());
+    let closing: serde_json::Value = log
+        .lines()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .unwrap_or_else(|| panic!("no closing JSON in the recorder log:\n{log}"));
+    let refused = &closing["refused_malformed"][format!("{ns}/signal")];
+    assert_eq!(refused["encapsulation"], 1, "{closing}");
+    assert_eq!(refused["body"], 1, "{closing}");
+    assert_eq!(refused["oversize"], 0, "{closing}");
+    assert!(
+        closing["refused_malformed"]
+            .get(format!("{ns}/readout"))
+            .is_none(),
+        "{closing}"
+    );
+    assert_eq!(
+        closing["messages"].as_u64(),
+        Some((signals.len() + readouts.len()) as u64),
+        "{closing}"
+    );
+
+    // Every recorded payload is the sender's serialization, in order, byte for byte.
+    let recording = swrc::recording::Recording::open(&file).unwrap();
+    let mut got: Vec<(String, Vec<u8>, u64)> = Vec::new();
+    recording
+        .for_each(|m| {
+            got.push((m.channel.topic.clone(), m.data.to_vec(), m.publish_time));
+            Ok(())
+        })
+        .unwrap();
+    let want_sig: Vec<Vec<u8>> = signals.iter().map(|s| to_cdr(s).unwrap()).collect();
+    let want_ro: Vec<Vec<u8>> = readouts.iter().map(|s| to_cdr(s).unwrap()).collect();
+    let of = |t: &str| -> Vec<&(String, Vec<u8>, u64)> {
+        got.iter().filter(|g| g.0 == format!("{ns}/{t}")).collect()
+    };
+    for (t, want) in [("signal", &want_sig), ("readout", &want_ro)] {
+        let have = of(t);
+        assert_eq!(have.len(), want.len(), "{t}");
+        for (k, (h, w)) in have.iter().zip(want.iter()).enumerate() {
+            assert!(
+                h.1 == *w,
+                "{t} message {k}: recorded bytes differ from to_cdr"
+            );
+            // The DDS source timestamp (the send time), not the header's made-up stamp.
+            assert!(
+                (t_start..=t_end).contains(&h.2),
+                "{t} {k}: publish_time {}",
+                h.2
+            );
+        }
+    }
+    // And the independent reader decodes them all.
+    let r = py_report("read_mcap.py", &file);
+    assert_eq!(r["messages"].as_u64(), Some(70), "{r}");
+    assert_eq!(
+        r["topics"][format!("{ns}/signal")]["steps_consecutive"],
+        true,
+        "{r}"
+    );
+}
+
 fn main() {
     common::run(vec![
         trial!(
@@ -428,6 +709,11 @@ fn main() {
         ),
         trial!(
             a_second_recorder_on_the_same_file_is_refused,
+            dds_isolation,
+            MCAP_READER
+        ),
+        trial!(
+            raw_recording_is_the_senders_bytes_and_malformed_samples_are_refused,
             dds_isolation,
             MCAP_READER
         ),

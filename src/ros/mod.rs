@@ -5,6 +5,7 @@ pub mod device_node;
 pub mod node;
 pub mod pairing;
 pub mod params;
+pub mod raw;
 pub mod readout_node;
 pub mod recorder_node;
 pub mod replay;

@@ -1,11 +1,16 @@
 //! `recorder`: logs the graph's topics to an MCAP file in the ROS 2 profile (DESIGN §6).
 //!
-//! One typed subscription per topic takes messages as they arrive and hands their CDR
-//! payloads (receive time as `log_time`, the sender's stamp as `publish_time`) to a writer
-//! thread, which compresses chunks and closes the open chunk every `flush_period`, so a
-//! recorder killed with SIGKILL leaves a file readable up to its last complete chunk. On
-//! SIGINT / SIGTERM it keeps taking messages until the graph has been quiet for `drain`
-//! seconds, then writes the summary and closes the file.
+//! It records the serialized bytes it receives, as rosbag2 does: one raw DDS reader per
+//! topic (`crate::ros::raw`), never decoded into a message. A taker thread drains every
+//! reader about once a millisecond while samples flow (one batch per pass, not one wake
+//! and one channel message per sample) and hands the batch to a writer thread, which
+//! checks each payload only as far as it must (size, encapsulation, a body that decodes;
+//! `raw::check_payload`), compresses chunks and closes the open chunk every
+//! `flush_period`, so a recorder killed with SIGKILL leaves a file readable up to its last
+//! complete chunk. A payload that fails the check is not written (as before, when the
+//! typed subscription dropped a sample that did not decode) and is counted per topic and
+//! reason in the closing report. On SIGINT / SIGTERM it keeps taking messages until the
+//! graph has been quiet for `drain` seconds, then writes the summary and closes the file.
 //!
 //! `recorder_status` reports progress and a flow-control credit: a source started with
 //! `wait_for_recorder` waits until the recorder has a publisher on every topic and never
@@ -14,18 +19,16 @@
 
 use crate::launch::ros_args::{ParamValue, RosArgs};
 use crate::recording::writer::{ChunkCompression, MAX_MESSAGE_BYTES, OfferedQos, Overwrite};
-use crate::recording::{AnyMessage, McapRecorder, MessageType, RUN_METADATA, RecordOptions};
+use crate::recording::{McapRecorder, MessageType, RUN_METADATA, RecordOptions};
 use crate::ros::node::{RosNode, now_ns, shutdown_signal, status_qos, stream_qos};
 use crate::ros::params::NodeParams;
+use crate::ros::raw::{Malformed, RawReader, check_payload, raw_subscription};
 use crate::wire::FLOW_WINDOW;
-use crate::wire::msgs::{
-    ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, RecorderStatus, Signal,
-    SpinwaveMessage, to_cdr,
-};
+use crate::wire::msgs::{Header, RecorderStatus};
 use crate::{Error, Result};
-use futures::StreamExt;
 use ros2_client::qos::History;
 use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -114,17 +117,39 @@ fn topic_spec(s: &str) -> Result<TopicSpec> {
     Ok(TopicSpec { name, ty })
 }
 
-/// A message on its way to the writer thread.
+/// A sample on its way to the writer thread, as received.
+struct Received {
+    topic: usize,
+    /// When DDS received it, ns since the Unix epoch.
+    log_time: u64,
+    /// The sender's DDS source timestamp, if it gave one.
+    source_ns: Option<u64>,
+    /// Encapsulation header and body; empty for a sample RustDDS refused (an encapsulation
+    /// other than CDR_LE / CDR_BE), which the writer's check counts as such.
+    data: Vec<u8>,
+}
+
+/// What the writer thread is handed.
 enum Item {
-    Message {
-        topic: usize,
-        log_time: u64,
-        publish_time: u64,
-        step: Option<u64>,
-        data: Vec<u8>,
-    },
+    /// Every sample one pass of the taker found, in the order taken per topic.
+    Batch(Vec<Received>),
     Flush,
 }
+
+/// Pause between the taker's passes while samples flow: batches of about a millisecond
+/// of traffic, for a delay nothing downstream of the recorder waits on.
+const TAKE_PERIOD: Duration = Duration::from_millis(1);
+
+/// Pause after a pass that found nothing.
+const IDLE_PERIOD: Duration = Duration::from_millis(5);
+
+/// Passes between reads of the readers' wake-up channels (a few hundred bytes each by
+/// then, far below a socket buffer).
+const DRAIN_EVERY: u64 = 64;
+
+/// Most samples of one topic one pass takes, so a flood on one topic neither starves the
+/// others nor makes one batch unbounded.
+const MAX_PER_PASS: usize = 4096;
 
 /// Keep-last depth of the recorder's data subscriptions. The credit keeps every data topic
 /// within `window + DOWNSTREAM_SLACK` steps of what has been written, well inside this, so
@@ -160,6 +185,8 @@ struct Progress {
     /// Last step written of each data topic, and when.
     last_step: Vec<Option<(u64, Instant)>>,
     messages: u64,
+    /// Payloads refused per topic: oversize, bad encapsulation, undecodable body.
+    malformed: Vec<[u64; 3]>,
     bytes: u64,
     chunks: u64,
     error: Option<String>,
@@ -170,6 +197,7 @@ impl Progress {
         Progress {
             counts: vec![0; roles.len()],
             last_step: vec![None; roles.len()],
+            malformed: vec![[0; 3]; roles.len()],
             roles,
             messages: 0,
             bytes: 0,
@@ -199,39 +227,50 @@ impl Progress {
     }
 }
 
-/// Forwards each message of `sub` to the writer thread; `wrap` makes it an [`AnyMessage`]
-/// for its step and header stamp (the publish time when DDS gives no source timestamp).
-fn spawn_topic<M: SpinwaveMessage>(
-    sub: ros2_client::Subscription<M>,
-    index: usize,
-    tx: tokio::sync::mpsc::Sender<Item>,
-    wrap: fn(M) -> AnyMessage,
-) -> tokio::task::JoinHandle<()> {
-    tokio::spawn(async move {
-        let mut stream = Box::pin(sub.async_stream());
-        while let Some(item) = stream.next().await {
-            let Ok((m, info)) = item else { continue };
-            let log_time = now_ns();
-            let Ok(data) = to_cdr(&m) else { continue };
-            let m = wrap(m);
-            let publish_time = info
-                .source_timestamp()
-                .map(|t| t.to_nanos())
-                .and_then(|t| u64::try_from(t).ok())
-                .filter(|&t| t > 0)
-                .unwrap_or_else(|| m.header().stamp.as_nanos());
-            let it = Item::Message {
-                topic: index,
-                log_time,
-                publish_time,
-                step: m.step(),
-                data,
-            };
-            if tx.send(it).await.is_err() {
-                break;
+/// The taker: drains every reader in turn until `stop`, sending what one pass found as
+/// one batch. It only moves bytes; checking and writing are the writer thread's.
+fn take_loop(readers: Vec<RawReader>, tx: tokio::sync::mpsc::Sender<Item>, stop: Arc<AtomicBool>) {
+    for pass in 0u64.. {
+        if pass % DRAIN_EVERY == 0 {
+            readers.iter().for_each(RawReader::drain_notifications);
+        }
+        // Read before the pass, so the pass after `stop` is set still takes everything
+        // received up to then.
+        let stopping = stop.load(Ordering::Acquire);
+        let mut batch = Vec::new();
+        for (topic, r) in readers.iter().enumerate() {
+            for _ in 0..MAX_PER_PASS {
+                let (data, source_ns, received) = match r.try_take() {
+                    Ok(Some(t)) => (t.data, t.source_ns, t.received_ns),
+                    Ok(None) => break,
+                    Err(_) => (Vec::new(), None, None),
+                };
+                batch.push(Received {
+                    topic,
+                    log_time: received.unwrap_or_else(now_ns),
+                    source_ns,
+                    data,
+                });
             }
         }
-    })
+        let idle = batch.is_empty();
+        if !idle && tx.blocking_send(Item::Batch(batch)).is_err() {
+            return;
+        }
+        if stopping {
+            return;
+        }
+        std::thread::sleep(if idle { IDLE_PERIOD } else { TAKE_PERIOD });
+    }
+}
+
+/// Index of a [`Malformed`] reason in [`Progress::malformed`].
+fn reason_index(m: Malformed) -> usize {
+    match m {
+        Malformed::Oversize => 0,
+        Malformed::Encapsulation => 1,
+        Malformed::Body => 2,
+    }
 }
 
 async fn serve(args: RosArgs) -> Result<()> {
@@ -310,6 +349,8 @@ async fn serve(args: RosArgs) -> Result<()> {
     }
     recorder.flush()?;
 
+    // Counted in batches; what they hold is bounded by the credit, which follows what has
+    // been written.
     let (tx, mut rx) = tokio::sync::mpsc::channel::<Item>(4 * window as usize + 64);
     let is_input = |s: &TopicSpec| {
         let base = s.name.rsplit('/').next().unwrap_or(&s.name);
@@ -327,29 +368,59 @@ async fn serve(args: RosArgs) -> Result<()> {
         })
         .collect();
     let progress = Arc::new(Mutex::new(Progress::new(roles)));
-    // The writer thread: compression and file I/O off the runtime's threads.
+    let types: Vec<MessageType> = specs.iter().map(|s| s.ty).collect();
+    // The writer thread: checks, compression and file I/O, apart from both the DDS
+    // receive thread and the taker, so a chunk being compressed never delays a take.
     let writer = {
         let progress = progress.clone();
         std::thread::spawn(move || -> Result<crate::recording::writer::WriteSummary> {
             let mut since_flush = Instant::now();
+            let n = types.len();
+            // Kept here and published once per batch, not locked per message.
+            let (mut counts, mut malformed) = (vec![0u64; n], vec![[0u64; 3]; n]);
+            let mut last_step: Vec<Option<u64>> = vec![None; n];
+            let mut messages = 0u64;
             while let Some(item) = rx.blocking_recv() {
                 let r = match item {
-                    Item::Message {
-                        topic,
-                        log_time,
-                        publish_time,
-                        step,
-                        data,
-                    } => recorder
-                        .write(channels[topic], log_time, publish_time, &data)
-                        .map(|()| {
-                            let mut p = progress.lock().unwrap_or_else(|e| e.into_inner());
-                            p.counts[topic] += 1;
-                            p.messages += 1;
-                            if let Some(step) = step {
-                                p.last_step[topic] = Some((step, Instant::now()));
+                    Item::Batch(batch) => {
+                        let mut touched = vec![false; n];
+                        let mut r = Ok(());
+                        for m in batch {
+                            let checked = match check_payload(types[m.topic], &m.data) {
+                                Ok(c) => c,
+                                Err(why) => {
+                                    malformed[m.topic][reason_index(why)] += 1;
+                                    continue;
+                                }
+                            };
+                            // The header stamp when DDS gives no source timestamp.
+                            let publish_time = m.source_ns.unwrap_or(checked.stamp_ns);
+                            r = recorder.write(
+                                channels[m.topic],
+                                m.log_time,
+                                publish_time,
+                                &m.data,
+                            );
+                            if r.is_err() {
+                                break;
                             }
-                        }),
+                            counts[m.topic] += 1;
+                            messages += 1;
+                            if let Some(step) = checked.step {
+                                last_step[m.topic] = Some(step);
+                                touched[m.topic] = true;
+                            }
+                        }
+                        let now = Instant::now();
+                        let mut p = progress.lock().unwrap_or_else(|e| e.into_inner());
+                        p.counts.clone_from(&counts);
+                        p.malformed.clone_from(&malformed);
+                        p.messages = messages;
+                        for (i, _) in touched.iter().enumerate().filter(|(_, t)| **t) {
+                            p.last_step[i] = last_step[i].map(|s| (s, now));
+                        }
+                        r
+                    }
                     Item::Flush => {
                         if since_flush.elapsed() < flush_period / 2 {
                             continue;
@@ -371,7 +442,7 @@ async fn serve(args: RosArgs) -> Result<()> {
         })
     };
 
-    let mut tasks = Vec::new();
+    let mut readers = Vec::new();
     let mut limits = Vec::new();
     for (i, s) in specs.iter().enumerate() {
         let qos = match OfferedQos::for_type(s.ty) {
@@ -380,35 +451,18 @@ async fn serve(args: RosArgs) -> Result<()> {
             }),
             _ => status_qos(),
         };
-        let tx = tx.clone();
-        // The variants of MessageType are named as the message types.
-        macro_rules! spawn {
-            ($($t:ident),*) => {
-                match s.ty {
-                    $(MessageType::$t => {
-                        // A sample the writer would refuse is refused by the DDS reader
-                        // before reassembly, and counted, instead of ending the recording.
-                        let (sub, limit) = node.capped_subscription::<$t>(
-                            &s.name,
-                            qos,
-                            MAX_MESSAGE_BYTES as usize,
-                        )?;
-                        limits.push((fqns[i].clone(), limit));
-                        spawn_topic::<$t>(sub, i, tx, AnyMessage::$t)
-                    })*
-                }
-            };
-        }
-        let h = spawn!(
-            Signal,
-            CurrentWaveform,
-            ContactReadout,
-            DeviceStatus,
-            ReadoutStatus,
-            RecorderStatus
-        );
-        tasks.push(h);
+        // A sample the writer would refuse is refused by the DDS reader before reassembly,
+        // and counted, instead of ending the recording.
+        let (reader, limit) =
+            raw_subscription(&mut node, &s.name, s.ty, qos, MAX_MESSAGE_BYTES as usize)?;
+        limits.push((fqns[i].clone(), limit));
+        readers.push(reader);
     }
+    let stop_taking = Arc::new(AtomicBool::new(false));
+    let taker = {
+        let (tx, stop) = (tx.clone(), stop_taking.clone());
+        std::thread::spawn(move || take_loop(readers, tx, stop))
+    };
     let status_pub = node.publisher::<RecorderStatus>("recorder_status", status_qos())?;
     node.log(&format!(
         "recording {} topics to {output} ({:?}, {} B chunks): {}",
@@ -494,12 +548,9 @@ async fn serve(args: RosArgs) -> Result<()> {
             break;
         }
     }
-    for t in &tasks {
-        t.abort();
-    }
-    for t in tasks {
-        let _ = t.await;
-    }
+    stop_taking.store(true, Ordering::Release);
+    // The taker blocks only on a full queue, which the writer keeps draining.
+    let _ = tokio::task::spawn_blocking(move || taker.join()).await;
     drop(tx);
     let summary = writer
         .join()
@@ -521,6 +572,21 @@ async fn serve(args: RosArgs) -> Result<()> {
         ));
         oversize.insert(name.as_str(), l.rejected());
     }
+    let mut malformed = BTreeMap::new();
+    for (name, m) in fqns
+        .iter()
+        .zip(&p.malformed)
+        .filter(|(_, m)| m.iter().sum::<u64>() > 0)
+    {
+        node.log(&format!(
+            "{name}: samples refused, not recorded: {} over {MAX_MESSAGE_BYTES} bytes, {} with an encapsulation other than CDR_LE / CDR_BE, {} whose body does not decode",
+            m[0], m[1], m[2]
+        ));
+        malformed.insert(
+            name.as_str(),
+            serde_json::json!({"oversize": m[0], "encapsulation": m[1], "body": m[2]}),
+        );
+    }
     let topics: BTreeMap<&str, u64> = fqns
         .iter()
         .map(String::as_str)
@@ -536,6 +602,7 @@ async fn serve(args: RosArgs) -> Result<()> {
             "chunks": summary.chunks,
             "topics": topics,
             "refused_oversize": oversize,
+            "refused_malformed": malformed,
         })
     );
     // Let the final status reach its subscribers.

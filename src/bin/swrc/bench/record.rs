@@ -45,6 +45,12 @@ pub struct RecordRun {
     pub recorder_peak_rss_mb: Option<f64>,
     pub peak_rss_mb: Vec<(String, f64)>,
     pub recording: Option<RecordingCheck>,
+    /// CPU seconds per step over the streaming window (the profile's cores over the
+    /// run's steps/s): the recorder's, and the three node processes' together.
+    pub recorder_cpu_per_step_s: Option<f64>,
+    pub graph_cpu_per_step_s: Option<f64>,
+    /// recorder / graph, both measured in this run.
+    pub cpu_ratio: Option<f64>,
     pub profile: RunProfile,
 }
 
@@ -81,6 +87,12 @@ pub struct RecordBench {
     pub ratio_goal: f64,
     /// Every run without a lost or rejected step, and every recording complete.
     pub lossless: bool,
+    /// Medians over the `on` runs of the per-run figures of the same names; the goal for
+    /// the ratio is <= 0.25.
+    pub recorder_cpu_per_step_s: Option<f64>,
+    pub graph_cpu_per_step_s: Option<f64>,
+    pub cpu_ratio: Option<f64>,
+    pub cpu_ratio_goal: f64,
     pub write: Vec<WriteRate>,
     pub memory_short_steps: u64,
     pub memory_long_steps: u64,
@@ -169,6 +181,7 @@ fn record_run(
     eprintln!("[bench record] {mode}: {steps} steps");
     let (r, profile, result) = run_graph(ns, steps, 0.0, mode, &extra, true)?;
     let predictions = result["predictions"].as_u64().unwrap_or(0);
+    let (recorder_cpu_per_step_s, graph_cpu_per_step_s) = cpu_per_step(&profile, r.steps_per_s);
     let recording = record.map(|p| {
         let c = check_recording(p, steps, predictions);
         let _ = std::fs::remove_file(p);
@@ -191,8 +204,31 @@ fn record_run(
             .map(|p| p.1),
         peak_rss_mb: r.peak_rss_mb.clone(),
         recording,
+        recorder_cpu_per_step_s,
+        graph_cpu_per_step_s,
+        cpu_ratio: recorder_cpu_per_step_s
+            .zip(graph_cpu_per_step_s)
+            .map(|(a, b)| a / b),
         profile,
     })
+}
+
+/// CPU seconds per step of the recorder and of the graph's three nodes (source, readout,
+/// device), from the cores each used in the streaming window at `steps_per_s`; `None`
+/// where the profile has no such process or no rate.
+fn cpu_per_step(p: &RunProfile, steps_per_s: f64) -> (Option<f64>, Option<f64>) {
+    if !(steps_per_s.is_finite() && steps_per_s > 0.0) {
+        return (None, None);
+    }
+    let cores = |k: &str| p.cpu_cores.iter().find(|(n, _)| n == k).map(|c| c.1);
+    let graph = ["source", "readout", "device"]
+        .into_iter()
+        .map(cores)
+        .sum::<Option<f64>>();
+    (
+        cores("recorder").map(|c| c / steps_per_s),
+        graph.map(|c| c / steps_per_s),
+    )
 }
 
 /// CDR payloads of the throughput graph's messages, `pool` steps of them: the readout's
@@ -473,6 +509,17 @@ fn record_bench_in(
             .and_then(|r| r.recorder_peak_rss_mb)
     };
     let (rs, rl) = (rss("memory S"), rss("memory 10S"));
+    let on_median = |f: fn(&RecordRun) -> Option<f64>| {
+        let v: Vec<f64> = runs
+            .iter()
+            .filter(|r| r.mode == "on")
+            .filter_map(f)
+            .collect();
+        (!v.is_empty()).then(|| median(&v))
+    };
+    let recorder_cpu = on_median(|r| r.recorder_cpu_per_step_s);
+    let graph_cpu = on_median(|r| r.graph_cpu_per_step_s);
+    let cpu_ratio = on_median(|r| r.cpu_ratio);
     let lossless = runs
         .iter()
         .all(|r| r.lost == 0 && r.rejected == 0 && r.recording.as_ref().is_none_or(|c| c.complete));
@@ -486,6 +533,10 @@ fn record_bench_in(
         ratio: on / off,
         ratio_goal: 0.9,
         lossless,
+        recorder_cpu_per_step_s: recorder_cpu,
+        graph_cpu_per_step_s: graph_cpu,
+        cpu_ratio,
+        cpu_ratio_goal: 0.25,
         write,
         memory_short_steps: short,
         memory_long_steps: long,
@@ -498,6 +549,15 @@ fn record_bench_in(
         total_s: started.elapsed().as_secs_f64(),
         runs,
     })
+}
+
+/// `graph / recorder (ratio)` in us per step, `-` where a figure is missing.
+fn per_step(graph: Option<f64>, recorder: Option<f64>, ratio: Option<f64>) -> String {
+    match (graph, recorder, ratio) {
+        (Some(g), Some(r), Some(x)) => format!("{:.1} / {:.1} ({x:.3})", g * 1e6, r * 1e6),
+        (Some(g), None, _) => format!("{:.1} / -", g * 1e6),
+        _ => "-".into(),
+    }
 }
 
 fn print_record(b: &RecordBench) {
@@ -513,9 +573,9 @@ fn print_record(b: &RecordBench) {
     );
     println!();
     println!(
-        "| run | steps | steps/s | latency p50 / p99 ms | lost | rejected | recorded signal / current / readout / prediction | complete | file MB | recorder peak RSS MB | CPU cores: source / readout / device / recorder (machine busy) | recorder credit tighter |"
+        "| run | steps | steps/s | latency p50 / p99 ms | lost | rejected | recorded signal / current / readout / prediction | complete | file MB | recorder peak RSS MB | CPU cores: source / readout / device / recorder (machine busy) | CPU us per step: graph / recorder (ratio) | recorder credit tighter |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &b.runs {
         let c = r.recording.as_ref();
         let count = |t: &str| {
@@ -531,7 +591,7 @@ fn print_record(b: &RecordBench) {
         };
         let counts = ["signal", "current", "readout", "prediction"].map(count);
         println!(
-            "| {} | {} | {:.0} | {:.1} / {:.1} | {} | {} | {} | {} | {} | {} | {} ({:.0} %) | {} |",
+            "| {} | {} | {:.0} | {:.1} / {:.1} | {} | {} | {} | {} | {} | {} | {} ({:.0} %) | {} | {} |",
             r.mode,
             r.steps,
             r.steps_per_s,
@@ -553,6 +613,11 @@ fn print_record(b: &RecordBench) {
                 .map(cpu)
                 .join(" / "),
             r.profile.machine_busy * 100.0,
+            per_step(
+                r.graph_cpu_per_step_s,
+                r.recorder_cpu_per_step_s,
+                r.cpu_ratio
+            ),
             r.profile
                 .recorder_credit_tighter
                 .map_or("-".into(), |x| format!("{:.0} %", x * 100.0)),
@@ -573,6 +638,20 @@ fn print_record(b: &RecordBench) {
         b.ratio,
         b.ratio_goal,
         if b.ratio >= b.ratio_goal {
+            ""
+        } else {
+            " (missed)"
+        }
+    );
+    println!(
+        "| CPU per recorded step, us: graph (3 nodes) / recorder (ratio; median of the on runs) | {} | ratio <= {:.2}{} |",
+        per_step(
+            b.graph_cpu_per_step_s,
+            b.recorder_cpu_per_step_s,
+            b.cpu_ratio
+        ),
+        b.cpu_ratio_goal,
+        if b.cpu_ratio.is_some_and(|r| r <= b.cpu_ratio_goal) {
             ""
         } else {
             " (missed)"
@@ -644,6 +723,28 @@ mod tests {
     use super::*;
     use swrc::recording::{McapRecorder, MessageType, RecordOptions};
     use swrc::ros::recorder_node::GRAPH_TOPICS;
+
+    #[test]
+    fn cpu_per_step_divides_each_part_by_the_rate() {
+        let cores = |v: &[(&str, f64)]| RunProfile {
+            cpu_cores: v.iter().map(|(k, c)| (k.to_string(), *c)).collect(),
+            ..Default::default()
+        };
+        let on = cores(&[
+            ("device", 0.8),
+            ("readout", 0.6),
+            ("recorder", 0.3),
+            ("source", 0.1),
+        ]);
+        let (rec, graph) = cpu_per_step(&on, 10_000.0);
+        assert!((rec.unwrap() - 30e-6).abs() < 1e-15, "{rec:?}");
+        assert!((graph.unwrap() - 150e-6).abs() < 1e-15, "{graph:?}");
+        let off = cores(&[("device", 0.8), ("readout", 0.6), ("source", 0.1)]);
+        assert_eq!(cpu_per_step(&off, 10_000.0).0, None);
+        // A graph missing a node, or no rate, gives no figure rather than a wrong one.
+        assert_eq!(cpu_per_step(&cores(&[("device", 0.8)]), 1e4).1, None);
+        assert_eq!(cpu_per_step(&on, 0.0), (None, None));
+    }
 
     #[test]
     fn medians() {
