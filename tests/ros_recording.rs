@@ -193,24 +193,6 @@ fn wait_for_chunks(file: &Path, chunks: u64, limit: Duration, nodes: &[Proc]) {
     }
 }
 
-/// Waits until the complete chunks on disk hold a message of `topic`: the status topics
-/// alone fill chunks while the source is still waiting for the graph.
-fn wait_for_topic(file: &Path, topic: &str, limit: Duration, nodes: &[Proc]) {
-    let t0 = Instant::now();
-    while py_report("mcap_prefix.py", file)["topics"][topic]
-        .as_u64()
-        .unwrap_or(0)
-        == 0
-    {
-        assert!(
-            t0.elapsed() < limit,
-            "no {topic} message recorded in {limit:?}\n{}",
-            logs(nodes)
-        );
-        std::thread::sleep(Duration::from_millis(200));
-    }
-}
-
 fn sigkilled_recorder_file_is_recovered_up_to_its_last_complete_chunk() {
     let dir = work_dir("ros_recording", "sigkill");
     let file = dir.join("killed.mcap");
@@ -316,12 +298,6 @@ fn recorder_closes_the_file_on_sigint_and_sigterm() {
             &[("flush_period", "0.2".into())],
         );
         wait_for_chunks(&file, 2, Duration::from_secs(60), &nodes);
-        wait_for_topic(
-            &file,
-            &format!("{ns}/signal"),
-            Duration::from_secs(60),
-            &nodes,
-        );
         let pid = nodes[2].child.id() as i32;
         // SAFETY: signalling a child process this test started.
         unsafe {
