@@ -1,8 +1,8 @@
 # Throughput and latency of the graph: the source streams the uniform input (as fast as
 # the graph takes it, or at `rate` Hz), the readout encodes it, the device answers and the
 # readout predicts every step; the run ends after `steps` readouts with a JSON line of
-# steps/s, step latency (current published -> readout received) p50 / p99, gaps and
-# rejections. `swrc bench pipeline` runs this file.
+# steps/s, step latency (current published -> readout received) p50 / p99 / p99.9 and its
+# histogram, gaps and rejections. `swrc bench pipeline` runs this file.
 # record:=run.mcap also logs every topic to MCAP (the source waits for the recorder and
 # stays within its credit, so the file holds every step); `swrc bench record` compares
 # the graph's throughput with and without it.
@@ -22,6 +22,7 @@ launch:
 - arg: {name: overwrite, default: "false", description: "replace an existing record:= file (otherwise it is refused)"}
 - arg: {name: step_deadline, default: "0.0", description: "s a step may wait for the device (0: from the backend)"}
 - arg: {name: on_gap, default: fail, description: "a lost step fails the run, or is skipped and the result marked partial", choice: [{value: fail}, {value: skip}]}
+- arg: {name: realtime_priority, default: "0", description: "SCHED_FIFO priority of the device, the readout and the source (0: the default scheduler; needs CAP_SYS_NICE)"}
 - let: {name: recording, value: "$(not-equals '$(var record)' '')"}
 - node:
     pkg: swrc
@@ -35,6 +36,7 @@ launch:
     - {name: nv, value: $(var nv)}
     - {name: theta, value: $(var theta)}
     - {name: status_period, value: $(var status_period)}
+    - {name: realtime_priority, value: $(var realtime_priority)}
 - node:
     pkg: swrc
     exec: reservoir_readout
@@ -52,6 +54,7 @@ launch:
     - {name: np, value: $(var np)}
     - {name: nv, value: $(var nv)}
     - {name: theta, value: $(var theta)}
+    - {name: realtime_priority, value: $(var realtime_priority)}
 - node:
     pkg: swrc
     exec: recorder
@@ -73,3 +76,4 @@ launch:
     - {name: wait_for_recorder, value: $(var recording)}
     - {name: steps, value: $(var steps)}
     - {name: rate, value: $(var rate)}
+    - {name: realtime_priority, value: $(var realtime_priority)}

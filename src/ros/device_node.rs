@@ -22,6 +22,9 @@ use std::time::{Duration, Instant};
 /// The node's own parameters (besides the run config's keys).
 pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
     vec![
+        // SCHED_FIFO priority of the process (0: the default scheduler), see
+        // `set_realtime_priority`.
+        (crate::ros::node::REALTIME_PRIORITY, ParamValue::Int(0)),
         ("status_period", ParamValue::Double(0.5)),
         // Largest serialized CurrentWaveform taken, bytes (0: from np x nv, see
         // `default_max_message_bytes`); larger ones are refused and counted.
@@ -169,6 +172,10 @@ impl Intake {
 /// # Errors
 /// Bad parameters, device construction or middleware failure.
 pub fn run(args: RosArgs) -> Result<()> {
+    // Before any thread exists, so that all of them inherit it.
+    let params = NodeParams::parse(&args.params, &own_parameters())?;
+    let rt = crate::ros::node::REALTIME_PRIORITY;
+    crate::ros::node::set_realtime_priority("spinwave_device", params.u64(rt))?;
     crate::ros::node::runtime()?.block_on(serve(args))
 }
 

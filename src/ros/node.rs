@@ -309,6 +309,43 @@ pub async fn shutdown_signal() {
     }
 }
 
+/// Parameter of the data-path nodes (device, readout): SCHED_FIFO priority of the process.
+pub const REALTIME_PRIORITY: &str = "realtime_priority";
+
+/// Puts the calling thread, and every thread it starts afterwards (the runtime's workers,
+/// the DDS event loop), under SCHED_FIFO at `priority` (1 to 99); 0 leaves the default
+/// scheduler. Call it before the runtime and the DDS participant exist. On a busy host a
+/// node that sleeps between steps otherwise waits behind other processes' time slices when
+/// its sample arrives, which sets the latency tail, not the work per step. Without the
+/// privilege (CAP_SYS_NICE) the node says so and runs with the default scheduler.
+///
+/// # Errors
+/// A priority above 99.
+pub fn set_realtime_priority(node: &str, priority: u64) -> Result<()> {
+    if priority == 0 {
+        return Ok(());
+    }
+    if priority > 99 {
+        return Err(Error::invalid(
+            REALTIME_PRIORITY,
+            priority,
+            "0 (default scheduler) or a SCHED_FIFO priority in 1..=99",
+        ));
+    }
+    let param = libc::sched_param {
+        sched_priority: priority as i32,
+    };
+    // SAFETY: sched_setscheduler reads `param` only; pid 0 is the calling thread.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if rc != 0 {
+        eprintln!(
+            "[{node}] {REALTIME_PRIORITY} {priority} not applied ({}): running with the default scheduler",
+            std::io::Error::last_os_error()
+        );
+    }
+    Ok(())
+}
+
 /// A current-thread-free runtime for one node process.
 ///
 /// # Errors

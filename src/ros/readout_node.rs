@@ -6,10 +6,11 @@ use crate::Result;
 use crate::config::ReadoutSolver;
 use crate::launch::ros_args::{ParamValue, RosArgs};
 use crate::protocol::messages::{Mode, OnGap, Output, ReadoutCore, Task};
-use crate::ros::node::{RosNode, shutdown_signal, status_qos, stream_qos};
+use crate::ros::node::{RosNode, now_ns, shutdown_signal, status_qos, stream_qos};
 use crate::ros::pairing::{Partner, Verdict, gid_text, participant_of};
 use crate::ros::params::NodeParams;
 use crate::wire::FLOW_WINDOW;
+use crate::wire::latency::LatencyHistogram;
 use crate::wire::msgs::{
     ContactReadout, CurrentWaveform, DeviceStatus, Header, ReadoutStatus, Signal,
 };
@@ -35,6 +36,9 @@ pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
         ("step_deadline", ParamValue::Double(0.0)),
         // What a step that missed its deadline (or that the stream skipped) does: fail or skip.
         ("on_gap", ParamValue::Str("fail".into())),
+        // SCHED_FIFO priority of the process (0: the default scheduler), see
+        // `set_realtime_priority`.
+        (crate::ros::node::REALTIME_PRIORITY, ParamValue::Int(0)),
     ]
 }
 
@@ -60,6 +64,10 @@ enum Event {
 /// # Errors
 /// Bad parameters or middleware failure.
 pub fn run(args: RosArgs) -> Result<()> {
+    // Before any thread exists, so that all of them inherit it.
+    let params = NodeParams::parse(&args.params, &own_parameters())?;
+    let rt = crate::ros::node::REALTIME_PRIORITY;
+    crate::ros::node::set_realtime_priority("reservoir_readout", params.u64(rt))?;
     crate::ros::node::runtime()?.block_on(serve(args))
 }
 
@@ -173,8 +181,16 @@ async fn serve(args: RosArgs) -> Result<()> {
     let mut foreign_since: Option<(String, u64, f64)> = None;
     let mut last_grant = 0u64;
     let credit_step = (params.u64("window") / 4).max(1);
-    let mut sent_at: std::collections::VecDeque<(u64, Instant)> = Default::default();
+    // Step, monotonic and wall-clock time of each current in flight (allocated once: the
+    // credit window bounds how many are).
+    let mut sent_at: std::collections::VecDeque<(u64, Instant, u64)> =
+        std::collections::VecDeque::with_capacity(params.u64("window").min(1 << 16) as usize + 1);
     let mut latencies = LatencyHistogram::default();
+    // The two legs of a step, split at the device's readout stamp (taken after its
+    // compute; same host, same wall clock): current out -> device done, and device done
+    // -> readout in.
+    let mut to_device = LatencyHistogram::default();
+    let mut from_device = LatencyHistogram::default();
     let stop_after = params.u64("stop_after");
     let mut first_encode: Option<Instant> = None;
     loop {
@@ -200,7 +216,7 @@ async fn serve(args: RosArgs) -> Result<()> {
                 let Some(n) = core.awaited() else { continue };
                 // Waiting since the step went out or the device last answered, whichever
                 // is later: a slow device answering in order is not late.
-                let sent = sent_at.iter().find(|(s, _)| *s == n).map(|p| p.1);
+                let sent = sent_at.iter().find(|(s, ..)| *s == n).map(|p| p.1);
                 let since = sent.map_or(last_partner_readout, |t| t.max(last_partner_readout));
                 if since.elapsed() <= deadline {
                     continue;
@@ -220,7 +236,7 @@ async fn serve(args: RosArgs) -> Result<()> {
                     ));
                     Ok(Vec::new())
                 } else {
-                    while sent_at.front().is_some_and(|(s, _)| *s <= n) {
+                    while sent_at.front().is_some_and(|(s, ..)| *s <= n) {
                         sent_at.pop_front();
                     }
                     // The next step's wait starts now.
@@ -286,11 +302,16 @@ async fn serve(args: RosArgs) -> Result<()> {
                         last_partner_readout = Instant::now();
                         partner_last = Some((m.step, m.sim_time));
                         foreign_since = None;
-                        while let Some(&(s, t)) = sent_at.front() {
+                        while let Some(&(s, t, wall)) = sent_at.front() {
                             if s > m.step { break; }
                             sent_at.pop_front();
                             if s == m.step {
                                 latencies.add(t.elapsed().as_secs_f64());
+                                let done = m.header.stamp.as_nanos();
+                                if done > 0 {
+                                    to_device.add(done.saturating_sub(wall) as f64 * 1e-9);
+                                    from_device.add(now_ns().saturating_sub(done) as f64 * 1e-9);
+                                }
                             }
                         }
                         core.on_readout(&m)
@@ -310,7 +331,7 @@ async fn serve(args: RosArgs) -> Result<()> {
                 Output::Current(c) => {
                     let now = Instant::now();
                     first_encode.get_or_insert(now);
-                    sent_at.push_back((c.step, now));
+                    sent_at.push_back((c.step, now, now_ns()));
                     if let Err(e) = current_pub.async_publish(c).await {
                         node.log(&format!("current publish failed: {e:?}"));
                     }
@@ -339,7 +360,17 @@ async fn serve(args: RosArgs) -> Result<()> {
             let extra = serde_json::json!({
                 "latency_p50_s": latencies.quantile(0.5),
                 "latency_p99_s": latencies.quantile(0.99),
+                "latency_p999_s": latencies.quantile(0.999),
                 "latency_max_s": latencies.max,
+                "latency_hist": latencies.to_json(),
+                "to_device_p50_s": to_device.quantile(0.5),
+                "to_device_p99_s": to_device.quantile(0.99),
+                "to_device_p999_s": to_device.quantile(0.999),
+                "to_device_max_s": to_device.max,
+                "from_device_p50_s": from_device.quantile(0.5),
+                "from_device_p99_s": from_device.quantile(0.99),
+                "from_device_p999_s": from_device.quantile(0.999),
+                "from_device_max_s": from_device.max,
                 "wall_s": started.elapsed().as_secs_f64(),
                 "streaming_s": streaming,
                 "steps_per_s": core.status.received as f64 / streaming.max(1e-9),
@@ -387,53 +418,6 @@ async fn serve(args: RosArgs) -> Result<()> {
         }
     }
     Ok(())
-}
-
-/// Step latencies in log-spaced bins (1 us to 100 s, 2% wide): constant memory however
-/// long the run, quantiles to the bin width.
-struct LatencyHistogram {
-    bins: Vec<u64>,
-    count: u64,
-    max: f64,
-}
-
-const LAT_MIN: f64 = 1e-6;
-const LAT_BINS_PER_DECADE: f64 = 115.0;
-
-impl Default for LatencyHistogram {
-    fn default() -> Self {
-        LatencyHistogram {
-            bins: vec![0; (8.0 * LAT_BINS_PER_DECADE) as usize + 1],
-            count: 0,
-            max: 0.0,
-        }
-    }
-}
-
-impl LatencyHistogram {
-    fn add(&mut self, s: f64) {
-        let i = ((s.max(LAT_MIN) / LAT_MIN).log10() * LAT_BINS_PER_DECADE) as usize;
-        let last = self.bins.len() - 1;
-        self.bins[i.min(last)] += 1;
-        self.count += 1;
-        self.max = self.max.max(s);
-    }
-
-    /// Upper edge of the bin holding quantile `q` (NaN when empty).
-    fn quantile(&self, q: f64) -> f64 {
-        if self.count == 0 {
-            return f64::NAN;
-        }
-        let want = (q * self.count as f64).ceil().max(1.0) as u64;
-        let mut seen = 0;
-        for (i, &b) in self.bins.iter().enumerate() {
-            seen += b;
-            if seen >= want {
-                return (LAT_MIN * 10f64.powf((i + 1) as f64 / LAT_BINS_PER_DECADE)).min(self.max);
-            }
-        }
-        self.max
-    }
 }
 
 async fn publish_status(publisher: &ros2_client::Publisher<ReadoutStatus>, core: &ReadoutCore) {

@@ -34,6 +34,9 @@ pub fn own_parameters() -> Vec<(&'static str, ParamValue)> {
         // Wait for a recorder on `recorder_status` and stay within its credit too, so a
         // recording holds every step.
         ("wait_for_recorder", ParamValue::Bool(false)),
+        // SCHED_FIFO priority of the process (0: the default scheduler), see
+        // `set_realtime_priority`.
+        (crate::ros::node::REALTIME_PRIORITY, ParamValue::Int(0)),
     ]
 }
 
@@ -139,6 +142,11 @@ pub fn task_series(
 /// # Errors
 /// Bad parameters or middleware failure.
 pub fn run(args: RosArgs) -> Result<()> {
+    // Before any thread exists, so that all of them inherit it. A paced source woken late
+    // sends its late steps in a burst, and the burst queues at the readout and the device.
+    let params = NodeParams::parse(&args.params, &own_parameters())?;
+    let rt = crate::ros::node::REALTIME_PRIORITY;
+    crate::ros::node::set_realtime_priority("signal_source", params.u64(rt))?;
     crate::ros::node::runtime()?.block_on(serve(args))
 }
 

@@ -10,3 +10,5 @@ pub const STREAM_DEPTH: usize = 1024;
 /// Largest number of messages a producer keeps in flight before it waits for the
 /// consumer's progress (credit-based flow control).
 pub const FLOW_WINDOW: u64 = 512;
+
+pub mod latency;

@@ -69,6 +69,18 @@ pub struct BenchArgs {
     /// Print one JSON object on the last line.
     #[arg(long)]
     pub json: bool,
+    // --- pipeline: rates, histogram folder, real-time scheduling ---
+    /// pipeline: source rate in Hz (0: unpaced), repeatable or comma separated; default
+    /// unpaced, 100, 1000 and 10000 in turn. With --json, one JSON line per run.
+    #[arg(long = "rate", value_delimiter = ',', allow_hyphen_values = true)]
+    pub pipeline_rates: Vec<f64>,
+    /// pipeline: folder of the step-latency histogram PNG.
+    #[arg(long = "out", default_value = "bench-pipeline")]
+    pub pipeline_out: std::path::PathBuf,
+    /// pipeline: SCHED_FIFO priority (1-99) of the source, the readout and the device in
+    /// paced runs (0: the default scheduler).
+    #[arg(long, default_value_t = 0, allow_hyphen_values = true)]
+    pub realtime_priority: u64,
 }
 
 /// Runs the benchmark and prints its table.
@@ -87,7 +99,14 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
                 .into_iter()
                 .filter_map(|(k, v)| Some((k.to_string(), v.clone()?)))
                 .collect();
-            return pipeline::run(args.seconds.unwrap_or(60.0), args.json, &extra);
+            let o = pipeline::PipelineOptions {
+                seconds: args.seconds.unwrap_or(60.0),
+                rates: args.pipeline_rates.clone(),
+                out: args.pipeline_out.clone(),
+                realtime_priority: args.realtime_priority,
+                json: args.json,
+            };
+            return pipeline::run(&o, &extra);
         }
     }
     narma10::run_narma10_bench(args)

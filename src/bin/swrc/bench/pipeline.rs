@@ -13,6 +13,7 @@ use std::time::{Duration, Instant};
 use swrc::launch::run::run_plan;
 use swrc::launch::schema::load_launch_file;
 use swrc::ros::node::{RosNode, status_qos};
+use swrc::wire::latency::{HistogramJson, LatencyHistogram};
 use swrc::wire::msgs::{DeviceStatus, ReadoutStatus, RecorderStatus};
 use swrc::{Error, Result};
 
@@ -20,13 +21,27 @@ use swrc::{Error, Result};
 #[derive(Debug, Clone, Serialize)]
 pub struct PipelineRun {
     pub mode: String,
+    /// Source rate, Hz (0: unpaced).
+    pub rate: f64,
     pub steps: u64,
     pub rate_hz: f64,
     pub wall_s: f64,
     pub steps_per_s: f64,
     pub latency_p50_s: f64,
     pub latency_p99_s: f64,
+    pub latency_p999_s: f64,
     pub latency_max_s: f64,
+    /// The two legs of the step latency, split at the device's readout stamp: current
+    /// published -> device done (DDS to the device, its queue and compute), and device
+    /// done -> readout received (DDS back).
+    pub to_device_p50_s: f64,
+    pub to_device_p99_s: f64,
+    pub to_device_max_s: f64,
+    pub from_device_p50_s: f64,
+    pub from_device_p99_s: f64,
+    pub from_device_max_s: f64,
+    /// Steps lost: gaps seen by the readout plus those seen by the device.
+    pub lost: u64,
     pub gaps: u64,
     pub rejected: u64,
     /// From `device_status` as the monitor saw it.
@@ -40,6 +55,11 @@ pub struct PipelineRun {
     /// Peak resident memory of the three processes together, and per process.
     pub peak_rss_total_mb: f64,
     pub peak_rss_mb: Vec<(String, f64)>,
+    /// Load average (1 min) when the run ended: the machine may be shared.
+    pub load_average: f64,
+    /// The readout's step-latency histogram (plotted, not printed).
+    #[serde(skip)]
+    pub histogram: Option<LatencyHistogram>,
 }
 
 #[derive(Default)]
@@ -303,15 +323,27 @@ pub fn run_graph(
     if g.credit_samples > 0 {
         prof.recorder_credit_tighter = Some(g.recorder_tighter as f64 / g.credit_samples as f64);
     }
+    let histogram = serde_json::from_value::<HistogramJson>(r["latency_hist"].clone())
+        .ok()
+        .and_then(|j| LatencyHistogram::from_json(&j));
     let run = PipelineRun {
         mode: mode.to_string(),
+        rate,
         steps: u("steps"),
         rate_hz: rate,
         wall_s: f("streaming_s"),
         steps_per_s: f("steps_per_s"),
         latency_p50_s: f("latency_p50_s"),
         latency_p99_s: f("latency_p99_s"),
+        latency_p999_s: f("latency_p999_s"),
         latency_max_s: f("latency_max_s"),
+        to_device_p50_s: f("to_device_p50_s"),
+        to_device_p99_s: f("to_device_p99_s"),
+        to_device_max_s: f("to_device_max_s"),
+        from_device_p50_s: f("from_device_p50_s"),
+        from_device_p99_s: f("from_device_p99_s"),
+        from_device_max_s: f("from_device_max_s"),
+        lost: u("gaps") + last.gaps,
         gaps: u("gaps"),
         rejected: u("rejected"),
         device_processed: last.processed,
@@ -327,6 +359,8 @@ pub fn run_graph(
             .iter()
             .map(|(l, b)| (l.clone(), *b as f64 / 1e6))
             .collect(),
+        load_average: swrc::sys::load_average().unwrap_or(f64::NAN),
+        histogram,
     };
     Ok((run, prof, r))
 }
@@ -396,46 +430,188 @@ async fn monitor_profiled(
     Ok(())
 }
 
-/// The benchmark: a short calibration, then `seconds` unpaced and `seconds` at 1 kHz;
-/// `extra` launch arguments pick the device (`backend`, `kernels`).
+/// What `swrc bench pipeline` runs.
+#[derive(Debug, Clone)]
+pub struct PipelineOptions {
+    /// Wall time of each run, s.
+    pub seconds: f64,
+    /// Source rates, Hz (0: unpaced); empty: unpaced, 100 Hz, 1 kHz and 10 kHz.
+    pub rates: Vec<f64>,
+    /// Folder of the latency histogram PNG.
+    pub out: std::path::PathBuf,
+    /// SCHED_FIFO priority of the source, the readout and the device in paced runs (0: off).
+    pub realtime_priority: u64,
+    /// One JSON line per run.
+    pub json: bool,
+}
+
+/// Rates run when none is given.
+pub const DEFAULT_RATES: [f64; 4] = [0.0, 100.0, 1000.0, 10_000.0];
+
+/// A rate's label: "unpaced", "100 Hz", "1 kHz", "10 kHz".
+fn rate_label(rate: f64) -> String {
+    match rate {
+        r if r == 0.0 => "unpaced".into(),
+        r if r >= 1000.0 && (r / 1000.0).fract() == 0.0 => format!("{} kHz", r / 1000.0),
+        r => format!("{r} Hz"),
+    }
+}
+
+/// Checks the options: a finite positive run length, rates finite and >= 0, a priority
+/// in 0..=99.
 ///
 /// # Errors
-/// As [`run_graph`].
-pub fn run(seconds: f64, json: bool, extra: &[(String, String)]) -> Result<()> {
+/// [`Error::invalid`] naming the flag.
+pub fn check_options(o: &PipelineOptions) -> Result<()> {
+    if !(o.seconds.is_finite() && o.seconds > 0.0 && o.seconds <= 86_400.0) {
+        return Err(Error::invalid(
+            "--seconds",
+            o.seconds,
+            "seconds in (0, 86400]",
+        ));
+    }
+    if let Some(r) = o
+        .rates
+        .iter()
+        .find(|r| !(r.is_finite() && **r >= 0.0 && **r <= 1e6))
+    {
+        return Err(Error::invalid("--rate", r, "Hz in [0, 1e6] (0: unpaced)"));
+    }
+    if o.realtime_priority > 99 {
+        return Err(Error::invalid(
+            "--realtime-priority",
+            o.realtime_priority,
+            "0 (off) or 1..=99",
+        ));
+    }
+    Ok(())
+}
+
+/// The benchmark: for an unpaced run a short calibration sets the step count of
+/// `seconds`; each rate then runs `seconds`. Prints a table (p50 / p99 / p99.9 / max per
+/// rate), with `json` one JSON line per run, and writes the latency histogram PNG to
+/// `out`; `extra` launch arguments pick the device (`backend`, `kernels`).
+///
+/// # Errors
+/// Bad options, or as [`run_graph`].
+pub fn run(o: &PipelineOptions, extra: &[(String, String)]) -> Result<()> {
+    check_options(o)?;
     let ns = format!("/swrc_bench_{}", std::process::id());
-    let run = |steps, rate, mode| run_graph(&ns, steps, rate, mode, extra, false).map(|r| r.0);
-    let calib = run(20_000, 0.0, "calibration")?;
-    let unpaced_steps = ((seconds * calib.steps_per_s) as u64).max(2_000);
-    let runs = [
-        run(unpaced_steps, 0.0, "unpaced")?,
-        run((seconds * 1000.0) as u64, 1000.0, "1 kHz")?,
-    ];
+    let rates = if o.rates.is_empty() {
+        DEFAULT_RATES.to_vec()
+    } else {
+        o.rates.clone()
+    };
+    let mut runs = Vec::new();
+    let mut calibrated: Option<f64> = None;
+    for &rate in &rates {
+        let mut args = extra.to_vec();
+        // A paced node sleeps between steps; unpaced, SCHED_FIFO would take both cores
+        // from everything else on the host.
+        if rate > 0.0 && o.realtime_priority > 0 {
+            args.push(("realtime_priority".into(), o.realtime_priority.to_string()));
+        }
+        let steps = if rate > 0.0 {
+            ((o.seconds * rate) as u64).max(1)
+        } else {
+            let per_s = match calibrated {
+                Some(v) => v,
+                None => {
+                    let c = run_graph(&ns, 20_000, 0.0, "calibration", &args, false)?.0;
+                    *calibrated.insert(c.steps_per_s)
+                }
+            };
+            ((o.seconds * per_s) as u64).max(2_000)
+        };
+        let r = run_graph(&ns, steps, rate, &rate_label(rate), &args, false)?.0;
+        if o.json {
+            println!("{}", serde_json::to_string(&r)?);
+        }
+        runs.push(r);
+    }
     let backend = extra
         .iter()
         .find(|(k, _)| k == "backend")
         .map_or("response", |(_, v)| v.as_str());
-    println!("device backend: {backend}");
     println!(
-        "| mode | steps | wall s | steps/s | latency p50 ms | p99 ms | max ms | lost (gaps) | rejected | device RTF (median) | device max lag ms | max queue | peak RSS MB (3 processes) |"
+        "device backend: {backend}; load average (1 min) at the end: {:.2}",
+        swrc::sys::load_average().unwrap_or(f64::NAN)
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!(
+        "| mode | steps | wall s | steps/s | latency p50 ms | p99 ms | p99.9 ms | max ms | to device p99 ms | from device p99 ms | lost | rejected | device max lag ms | max queue | peak RSS MB (3 processes) | load avg |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &runs {
         println!(
-            "| {} | {} | {:.1} | {:.0} | {:.3} | {:.3} | {:.1} | {} | {} | {:.3e} | {:.1} | {} | {:.1} |",
+            "| {} | {} | {:.1} | {:.0} | {:.3} | {:.3} | {:.3} | {:.1} | {:.3} | {:.3} | {} | {} | {:.1} | {} | {:.1} | {:.2} |",
             r.mode,
             r.steps,
             r.wall_s,
             r.steps_per_s,
             r.latency_p50_s * 1e3,
             r.latency_p99_s * 1e3,
+            r.latency_p999_s * 1e3,
             r.latency_max_s * 1e3,
-            r.gaps + r.device_gaps,
+            r.to_device_p99_s * 1e3,
+            r.from_device_p99_s * 1e3,
+            r.lost,
             r.rejected + r.device_rejected,
-            r.real_time_factor_median,
             r.max_lag_s * 1e3,
             r.max_queue_depth,
-            r.peak_rss_total_mb
+            r.peak_rss_total_mb,
+            r.load_average
         );
     }
-    crate::print_json(json, &runs)
+    let png = o.out.join("latency_histogram.png");
+    match latency_plot(&runs, &png) {
+        Ok(()) => println!("latency histogram: {}", png.display()),
+        Err(e) => eprintln!("latency histogram not written: {e}"),
+    }
+    Ok(())
+}
+
+/// One series per run: the share of its steps per histogram bin (merged 4 at a time,
+/// 8% wide, so that sparse tails stay visible) against latency on a log axis.
+///
+/// # Errors
+/// The folder cannot be made or the plot fails.
+fn latency_plot(runs: &[PipelineRun], png: &std::path::Path) -> Result<()> {
+    const MERGE: usize = 4;
+    let series: Vec<swrc::plot::Series> = runs
+        .iter()
+        .filter_map(|r| {
+            let h = r.histogram.as_ref()?;
+            let mut merged: BTreeMap<usize, u64> = BTreeMap::new();
+            for (i, c) in h.nonempty() {
+                *merged.entry(i / MERGE).or_insert(0) += c;
+            }
+            let total = h.count.max(1) as f64;
+            let (x, y) = merged
+                .into_iter()
+                .map(|(j, c)| {
+                    let lo = LatencyHistogram::lower_edge(j * MERGE);
+                    let hi = LatencyHistogram::lower_edge((j + 1) * MERGE);
+                    ((lo * hi).sqrt() * 1e3, c as f64 / total)
+                })
+                .unzip();
+            Some(swrc::plot::Series::new(r.mode.clone(), x, y))
+        })
+        .collect();
+    if series.is_empty() {
+        return Err(Error::format(
+            "bench pipeline",
+            "no run reported a histogram",
+        ));
+    }
+    if let Some(dir) = png.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| Error::format(&dir.display().to_string(), e))?;
+    }
+    swrc::plot::line_plot(
+        png,
+        "Step latency (current published -> readout received)",
+        "latency, ms (log)",
+        "share of steps per 8% bin",
+        &series,
+        true,
+    )
 }
