@@ -19,8 +19,9 @@ pub enum BenchTarget {
     /// device, simulated ns per wall second with RK4 and RK45.
     Llg,
     /// Source + readout + device over DDS on loopback (launch_configs/throughput.yaml):
-    /// `--seconds` as fast as the graph goes, then `--seconds` paced at 1 kHz; steps/s,
-    /// step latency, lost and rejected steps, device_status and peak memory.
+    /// `--seconds` at each `--rate` (default: as fast as the graph goes, then paced at
+    /// 100 Hz, 1 kHz and 10 kHz); steps/s, step latency p50 / p99 / p99.9 / max and its
+    /// histogram (PNG in `--out`), lost and rejected steps, device_status and peak memory.
     Pipeline,
     /// The recorder: the throughput graph's steps/s with recording off vs on (alternated,
     /// `--pairs` of each, `--seconds` each; medians and their ratio), lost steps and the
