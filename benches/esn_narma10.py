@@ -5,8 +5,15 @@ least squares with cut-off 1e-10).
 
     pip install reservoirpy numpy scipy
     python3 benches/esn_narma10.py [--seeds 5]
+    python3 benches/esn_narma10.py --once --seed S --json   # one protocol (swrc bench)
+
+`--once` first runs one untimed protocol (so that first-call costs inside reservoirpy and
+numpy are not counted, as in a run of several seeds), then times one with `--seed`; with
+`--json` it prints {"wall_s", "nrmse", "seed", "nodes"} on one line. As in the seeds
+mode, the wall time is taken inside the script: the imports are not counted.
 """
 import argparse
+import json
 import time
 
 import numpy as np
@@ -52,7 +59,18 @@ def main():
     ap.add_argument("--sr", type=float, default=0.9)
     ap.add_argument("--lr", type=float, default=1.0)
     ap.add_argument("--input-scaling", type=float, default=1.0)
+    ap.add_argument("--once", action="store_true", help="one timed protocol (after an untimed one)")
+    ap.add_argument("--seed", type=int, default=1, help="--once: the seed of the timed protocol")
+    ap.add_argument("--json", action="store_true", help="--once: print one JSON line")
     args = ap.parse_args()
+    if args.once:
+        run(args.seed, args.sr, args.lr, args.input_scaling)
+        nrmse, wall = run(args.seed, args.sr, args.lr, args.input_scaling)
+        if args.json:
+            print(json.dumps({"wall_s": wall, "nrmse": float(nrmse), "seed": args.seed, "nodes": 64}))
+        else:
+            print(f"ESN 64 nodes, seed {args.seed}: NRMSE {nrmse:.3f}, wall {wall:.3f} s")
+        return
     out = [run(s, args.sr, args.lr, args.input_scaling) for s in range(1, args.seeds + 1)]
     n = np.array([o[0] for o in out])
     w = np.array([o[1] for o in out])

@@ -5,10 +5,27 @@
 //! The per-slot cost is O(B + P) per channel with P = L/B partitions, and does not grow
 //! with the number of slots already processed. Outputs are exact up to floating-point
 //! round-off (no truncation beyond the kernel's own length L).
+//!
+//! Every output's sums run in a fixed order (head taps by lag, then routes and partitions
+//! as given), whatever the memory layout: the loops over independent channels and bins
+//! are the ones laid out for vector units, so the figures do not depend on it.
 
 use num_complex::Complex64 as C64;
 use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
+
+/// Channels of the direct head summed side by side (independent accumulators).
+const LANES: usize = 8;
+/// Frequency bins of the delay-line sum kept in registers across partitions.
+const BINS: usize = 8;
+
+/// Whether the processor has AVX.
+fn has_avx() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
 
 /// One routed convolution: output `output` += kernel `kernel` * input `input`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -31,18 +48,34 @@ pub struct PartitionedConvolution {
     /// Number of FFT partitions (taps [B, L) split into blocks of B).
     parts: usize,
     routes: Vec<Route>,
-    /// head[k][l], l < B: the direct taps of kernel k.
+    /// The routes into each output, in the order given.
+    by_output: Vec<Vec<Route>>,
+    /// Whether the first B taps are summed here (else the caller adds them).
+    direct_head: bool,
+    /// Whether route c is input c -> output c for every channel and the head is direct:
+    /// then the head runs [`LANES`] channels side by side.
+    lanes: bool,
+    /// Row length of the time-major arrays: `inputs` rounded up to [`LANES`].
+    width: usize,
+    /// head[k][l], l < B: the direct taps of kernel k (empty without a direct head).
     head: Vec<Vec<C64>>,
+    /// head_re/_im[l * width + c]: tap l of channel c's kernel (the lanes layout).
+    head_re: Vec<f64>,
+    head_im: Vec<f64>,
     /// spectra_re/_im[k][(p * 2B) + bin]: FFT_{2B} of taps [(p+1)B, (p+2)B) of kernel k,
     /// real and imaginary parts apart so that the multiply-accumulate vectorises.
     spectra_re: Vec<Vec<f64>>,
     spectra_im: Vec<Vec<f64>>,
-    /// hist[i][0..2B]: previous block then the current one of input i (time domain).
-    hist: Vec<Vec<C64>>,
+    /// hist_re/_im[t * width + i], t < 2B: previous block then the current one of input i
+    /// (time-major, so that one lag of every channel is contiguous).
+    hist_re: Vec<f64>,
+    hist_im: Vec<f64>,
     /// fdl_re/_im[i][(slot * 2B) + bin]: ring of the last `parts` block spectra of input i.
     fdl_re: Vec<Vec<f64>>,
     fdl_im: Vec<Vec<f64>>,
     fdl_head: usize,
+    /// Ring slot of partition p's input block at the current block end.
+    slot_of: Vec<usize>,
     /// FFT-path output of each output for the current block and the overflow into the next.
     cur: Vec<Vec<C64>>,
     next: Vec<Vec<C64>>,
@@ -51,9 +84,9 @@ pub struct PartitionedConvolution {
     ifft: Arc<dyn Fft<f64>>,
     buf: Vec<C64>,
     acc: Vec<C64>,
-    acc_re: Vec<f64>,
-    acc_im: Vec<f64>,
     scratch: Vec<C64>,
+    /// Whether the processor has AVX (wider lanes for the same lane-wise arithmetic).
+    avx: bool,
 }
 
 impl PartitionedConvolution {
@@ -96,7 +129,7 @@ impl PartitionedConvolution {
             .get_inplace_scratch_len()
             .max(ifft.get_inplace_scratch_len());
         let mut scratch = vec![C64::new(0.0, 0.0); scratch_len];
-        let head = kernels
+        let head: Vec<Vec<C64>> = kernels
             .iter()
             .map(|k| {
                 if !direct_head {
@@ -107,6 +140,25 @@ impl PartitionedConvolution {
                 h
             })
             .collect();
+        let lanes = direct_head
+            && inputs == outputs
+            && routes.len() == inputs
+            && routes
+                .iter()
+                .enumerate()
+                .all(|(c, r)| r.input == c && r.output == c);
+        let width = inputs.div_ceil(LANES).max(1) * LANES;
+        let (mut head_re, mut head_im) = (Vec::new(), Vec::new());
+        if lanes {
+            head_re = vec![0.0; block * width];
+            head_im = vec![0.0; block * width];
+            for (c, r) in routes.iter().enumerate() {
+                for (l, tap) in head[r.kernel].iter().enumerate() {
+                    head_re[l * width + c] = tap.re;
+                    head_im[l * width + c] = tap.im;
+                }
+            }
+        }
         let spectra: Vec<Vec<C64>> = kernels
             .iter()
             .map(|k| {
@@ -125,6 +177,9 @@ impl PartitionedConvolution {
                 s
             })
             .collect();
+        let by_output = (0..outputs)
+            .map(|o| routes.iter().copied().filter(|r| r.output == o).collect())
+            .collect();
         let zeros = |count: usize, len: usize| vec![vec![C64::new(0.0, 0.0); len]; count];
         let real_zeros = |count: usize, len: usize| vec![vec![0.0; len]; count];
         PartitionedConvolution {
@@ -133,7 +188,13 @@ impl PartitionedConvolution {
             outputs,
             parts,
             routes,
+            by_output,
+            direct_head,
+            lanes,
+            width,
             head,
+            head_re,
+            head_im,
             spectra_re: spectra
                 .iter()
                 .map(|s| s.iter().map(|c| c.re).collect())
@@ -142,10 +203,12 @@ impl PartitionedConvolution {
                 .iter()
                 .map(|s| s.iter().map(|c| c.im).collect())
                 .collect(),
-            hist: zeros(inputs, n),
+            hist_re: vec![0.0; n * width],
+            hist_im: vec![0.0; n * width],
             fdl_re: real_zeros(inputs, parts.max(1) * n),
             fdl_im: real_zeros(inputs, parts.max(1) * n),
             fdl_head: 0,
+            slot_of: vec![0; parts],
             cur: zeros(outputs, block),
             next: zeros(outputs, block),
             pos: 0,
@@ -153,9 +216,8 @@ impl PartitionedConvolution {
             ifft,
             buf: vec![C64::new(0.0, 0.0); n],
             acc: vec![C64::new(0.0, 0.0); n],
-            acc_re: vec![0.0; n],
-            acc_im: vec![0.0; n],
             scratch,
+            avx: has_avx(),
         }
     }
 
@@ -166,17 +228,14 @@ impl PartitionedConvolution {
 
     /// Clears the history (state as after construction).
     pub fn reset(&mut self) {
-        for v in self
-            .hist
-            .iter_mut()
-            .chain(&mut self.cur)
-            .chain(&mut self.next)
-        {
+        for v in self.cur.iter_mut().chain(&mut self.next) {
             v.fill(C64::new(0.0, 0.0));
         }
         for v in self.fdl_re.iter_mut().chain(&mut self.fdl_im) {
             v.fill(0.0);
         }
+        self.hist_re.fill(0.0);
+        self.hist_im.fill(0.0);
         self.pos = 0;
         self.fdl_head = 0;
     }
@@ -185,22 +244,37 @@ impl PartitionedConvolution {
     /// `inputs` and `outputs` entries (checked by the caller).
     pub fn push(&mut self, x: &[C64], y: &mut [C64]) {
         let b = self.block;
+        let w = self.width;
         let at = b + self.pos;
-        for (hist, &v) in self.hist.iter_mut().zip(x) {
-            hist[at] = v;
+        let row = at * w;
+        for (i, &v) in x.iter().enumerate().take(self.inputs) {
+            self.hist_re[row + i] = v.re;
+            self.hist_im[row + i] = v.im;
         }
         for (o, cur) in y.iter_mut().zip(&self.cur) {
             *o = cur[self.pos];
         }
-        for r in &self.routes {
-            let h = &self.head[r.kernel];
-            // hist[at - l] for l = 0..B-1 reaches back into the previous block.
-            let window = &self.hist[r.input][at + 1 - b..=at];
-            let mut s = y[r.output];
-            for (tap, v) in h.iter().zip(window.iter().rev()) {
-                s += tap * v;
+        if self.lanes {
+            #[cfg(target_arch = "x86_64")]
+            if self.avx {
+                // SAFETY: the processor supports AVX (checked at construction).
+                unsafe { self.head_lanes_avx(y) };
+            } else {
+                self.head_lanes(y);
             }
-            y[r.output] = s;
+            #[cfg(not(target_arch = "x86_64"))]
+            self.head_lanes(y);
+        } else if self.direct_head {
+            for r in &self.routes {
+                let h = &self.head[r.kernel];
+                // hist[at - l] for l = 0..B-1 reaches back into the previous block.
+                let mut s = y[r.output];
+                for (l, tap) in h.iter().enumerate() {
+                    let k = (at - l) * w + r.input;
+                    s += tap * C64::new(self.hist_re[k], self.hist_im[k]);
+                }
+                y[r.output] = s;
+            }
         }
         self.pos += 1;
         if self.pos == b {
@@ -208,59 +282,87 @@ impl PartitionedConvolution {
         }
     }
 
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn head_lanes_avx(&self, y: &mut [C64]) {
+        self.head_lanes(y);
+    }
+
+    /// The direct head of channels that each feed their own output, [`LANES`] at a time;
+    /// each channel's sum runs over the lags in order, as a plain loop would.
+    #[inline(always)]
+    fn head_lanes(&self, y: &mut [C64]) {
+        let b = self.block;
+        let w = self.width;
+        let at = b + self.pos;
+        for c0 in (0..self.inputs).step_by(LANES) {
+            let live = LANES.min(self.inputs - c0);
+            let mut sr = [0.0; LANES];
+            let mut si = [0.0; LANES];
+            for k in 0..live {
+                sr[k] = y[c0 + k].re;
+                si[k] = y[c0 + k].im;
+            }
+            for l in 0..b {
+                let t = (at - l) * w + c0;
+                let h = l * w + c0;
+                let (Ok(xr), Ok(xi), Ok(kr), Ok(ki)) = (
+                    <&[f64; LANES]>::try_from(&self.hist_re[t..t + LANES]),
+                    <&[f64; LANES]>::try_from(&self.hist_im[t..t + LANES]),
+                    <&[f64; LANES]>::try_from(&self.head_re[h..h + LANES]),
+                    <&[f64; LANES]>::try_from(&self.head_im[h..h + LANES]),
+                ) else {
+                    continue;
+                };
+                for k in 0..LANES {
+                    // tap * x in num-complex's order, then the sum.
+                    sr[k] += kr[k] * xr[k] - ki[k] * xi[k];
+                    si[k] += kr[k] * xi[k] + ki[k] * xr[k];
+                }
+            }
+            for k in 0..live {
+                y[c0 + k] = C64::new(sr[k], si[k]);
+            }
+        }
+    }
+
     fn end_block(&mut self) {
         let b = self.block;
         let n = 2 * b;
+        let w = self.width;
         self.pos = 0;
         if self.parts == 0 {
-            for hist in &mut self.hist {
-                hist.copy_within(b..n, 0);
-            }
+            self.hist_re.copy_within(b * w..n * w, 0);
+            self.hist_im.copy_within(b * w..n * w, 0);
             return;
         }
         self.fdl_head = (self.fdl_head + 1) % self.parts;
+        let slot = self.fdl_head * n;
         for i in 0..self.inputs {
             // Spectrum of the block just completed goes into the delay line.
-            self.buf[..b].copy_from_slice(&self.hist[i][b..n]);
+            for (m, v) in self.buf[..b].iter_mut().enumerate() {
+                let k = (b + m) * w + i;
+                *v = C64::new(self.hist_re[k], self.hist_im[k]);
+            }
             self.buf[b..].fill(C64::new(0.0, 0.0));
             self.fft
                 .process_with_scratch(&mut self.buf, &mut self.scratch);
-            let slot = self.fdl_head * n;
+            let (re, im) = (&mut self.fdl_re[i], &mut self.fdl_im[i]);
             for (m, v) in self.buf.iter().enumerate() {
-                self.fdl_re[i][slot + m] = v.re;
-                self.fdl_im[i][slot + m] = v.im;
+                re[slot + m] = v.re;
+                im[slot + m] = v.im;
             }
-            self.hist[i].copy_within(b..n, 0);
+        }
+        self.hist_re.copy_within(b * w..n * w, 0);
+        self.hist_im.copy_within(b * w..n * w, 0);
+        for (p, s) in self.slot_of.iter_mut().enumerate() {
+            *s = (self.fdl_head + self.parts - p) % self.parts;
         }
         for o in 0..self.outputs {
             // Output block m = b + 1: sum over routes and p of K_p X_{m - p}, p = 1..parts.
-            self.acc_re.fill(0.0);
-            self.acc_im.fill(0.0);
-            for r in self.routes.iter().filter(|r| r.output == o) {
-                let (spec_re, spec_im) = (&self.spectra_re[r.kernel], &self.spectra_im[r.kernel]);
-                let (fdl_re, fdl_im) = (&self.fdl_re[r.input], &self.fdl_im[r.input]);
-                for p in 0..self.parts {
-                    let slot = (self.fdl_head + self.parts - p) % self.parts;
-                    let (kr, ki) = (&spec_re[p * n..(p + 1) * n], &spec_im[p * n..(p + 1) * n]);
-                    let xr = &fdl_re[slot * n..(slot + 1) * n];
-                    let xi = &fdl_im[slot * n..(slot + 1) * n];
-                    // The complex product and sum in num-complex's order, so the results
-                    // do not depend on the layout.
-                    let acc = self.acc_re.iter_mut().zip(self.acc_im.iter_mut());
-                    let terms = kr.iter().zip(ki).zip(xr.iter().zip(xi));
-                    for ((ar, ai), ((&a, &b), (&c, &d))) in acc.zip(terms) {
-                        *ar += a * c - b * d;
-                        *ai += a * d + b * c;
-                    }
-                }
-            }
-            for (a, (&re, &im)) in self
-                .acc
-                .iter_mut()
-                .zip(self.acc_re.iter().zip(&self.acc_im))
-            {
-                *a = C64::new(re, im);
-            }
+            let mut acc = std::mem::take(&mut self.acc);
+            self.delay_line_sum(o, &mut acc);
+            self.acc = acc;
             self.ifft
                 .process_with_scratch(&mut self.acc, &mut self.scratch);
             for m in 0..b {
@@ -268,6 +370,74 @@ impl PartitionedConvolution {
                 self.next[o][m] = self.acc[b + m];
             }
         }
+    }
+
+    /// Output `o`'s delay-line sum of every bin into `acc`, with the widest vector unit
+    /// the processor has (lane-wise arithmetic only, so the sums do not depend on it).
+    fn delay_line_sum(&self, o: usize, acc: &mut [C64]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx {
+            // SAFETY: the processor supports AVX (checked at construction).
+            unsafe { self.delay_line_sum_avx(o, acc) };
+            return;
+        }
+        self.delay_line_sum_body(o, acc);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn delay_line_sum_avx(&self, o: usize, acc: &mut [C64]) {
+        self.delay_line_sum_body(o, acc);
+    }
+
+    #[inline(always)]
+    fn delay_line_sum_body(&self, o: usize, acc: &mut [C64]) {
+        let n = 2 * self.block;
+        let mut j0 = 0;
+        while j0 + BINS <= n {
+            let (re, im) = self.mac::<BINS>(o, j0);
+            for k in 0..BINS {
+                acc[j0 + k] = C64::new(re[k], im[k]);
+            }
+            j0 += BINS;
+        }
+        for j in j0..n {
+            let (re, im) = self.mac::<1>(o, j);
+            acc[j] = C64::new(re[0], im[0]);
+        }
+    }
+
+    /// Bins `j0..j0 + W` of output `o`'s delay-line sum, over its routes then the
+    /// partitions in order, in registers.
+    #[inline(always)]
+    fn mac<const W: usize>(&self, o: usize, j0: usize) -> ([f64; W], [f64; W]) {
+        let n = 2 * self.block;
+        let mut ar = [0.0; W];
+        let mut ai = [0.0; W];
+        fn window<const W: usize>(v: &[f64], at: usize) -> Option<&[f64; W]> {
+            v.get(at..at + W)?.try_into().ok()
+        }
+        for r in &self.by_output[o] {
+            let (spec_re, spec_im) = (&self.spectra_re[r.kernel], &self.spectra_im[r.kernel]);
+            let (fdl_re, fdl_im) = (&self.fdl_re[r.input], &self.fdl_im[r.input]);
+            for (p, &slot) in self.slot_of.iter().enumerate() {
+                let (ks, xs) = (p * n + j0, slot * n + j0);
+                let (Some(a), Some(b), Some(c), Some(d)) = (
+                    window::<W>(spec_re, ks),
+                    window::<W>(spec_im, ks),
+                    window::<W>(fdl_re, xs),
+                    window::<W>(fdl_im, xs),
+                ) else {
+                    continue;
+                };
+                // The complex product and sum in num-complex's order.
+                for k in 0..W {
+                    ar[k] += a[k] * c[k] - b[k] * d[k];
+                    ai[k] += a[k] * d[k] + b[k] * c[k];
+                }
+            }
+        }
+        (ar, ai)
     }
 }
 

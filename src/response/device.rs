@@ -155,6 +155,12 @@ pub struct ResponseDevice {
     sigma_per_current: f64,
     /// w[a * np + b] = e^{2 pi i a b / np}.
     twiddle: Vec<C64>,
+    /// conj_re/_im[j * np + q]: conj(w[j * np + q]) (the forward transform, q inside).
+    conj_re: Vec<f64>,
+    conj_im: Vec<f64>,
+    /// back_re/_im[q * np + i]: w[i * np + q] (the inverse transform, i inside).
+    back_re: Vec<f64>,
+    back_im: Vec<f64>,
     conv: PartitionedConvolution,
     /// Time-domain kernel of each spatial mode (for the batch path).
     mode_kernels: Vec<Vec<C64>>,
@@ -207,7 +213,16 @@ impl ResponseDevice {
             .collect();
         let kernel_of = (0..np).map(|q| q.min(np - q)).collect();
         let conv = PartitionedConvolution::new(&mode_kernels, kernel_of, 32);
+        let conj_re = twiddle.iter().map(|w| w.conj().re).collect();
+        let conj_im = twiddle.iter().map(|w| w.conj().im).collect();
+        let back = |q_i: usize| twiddle[(q_i % np) * np + q_i / np];
+        let back_re = (0..np * np).map(|k| back(k).re).collect();
+        let back_im = (0..np * np).map(|k| back(k).im).collect();
         Ok(ResponseDevice {
+            conj_re,
+            conj_im,
+            back_re,
+            back_im,
             mode_kernels,
             batch_spectra: None,
             sigma_per_current: 1.0 / spec.material.current_unit(),
@@ -382,27 +397,42 @@ impl Device for ResponseDevice {
             return Ok(());
         }
         let inv_np = 1.0 / np as f64;
+        let (mut in_re, mut in_im) = (vec![0.0; np], vec![0.0; np]);
+        let (mut m_re, mut m_im) = (vec![0.0; np], vec![0.0; np]);
         for s in 0..n_slots {
             let row = &currents[s * np..(s + 1) * np];
-            // x~_q = sum_j sigma_j w^{-j q}
-            for q in 0..np {
-                let mut acc = C64::new(0.0, 0.0);
-                for (j, &cur) in row.iter().enumerate() {
-                    acc += self.twiddle[j * np + q].conj() * (cur * self.sigma_per_current);
+            // x~_q = sum_j sigma_j w^{-j q}: the loop over q inside, each sum still over j
+            // in order (the same arithmetic as one q at a time).
+            in_re.fill(0.0);
+            in_im.fill(0.0);
+            for (j, &cur) in row.iter().enumerate() {
+                let x = cur * self.sigma_per_current;
+                let (wr, wi) = (&self.conj_re[j * np..][..np], &self.conj_im[j * np..][..np]);
+                for q in 0..np {
+                    in_re[q] += wr[q] * x;
+                    in_im[q] += wi[q] * x;
                 }
-                self.modes_in[q] = acc;
+            }
+            for q in 0..np {
+                self.modes_in[q] = C64::new(in_re[q], in_im[q]);
             }
             self.conv.push(&self.modes_in, &mut self.modes_out);
-            for i in 0..np {
-                let mut m = C64::new(0.0, 0.0);
-                for q in 0..np {
-                    m += self.twiddle[i * np + q] * self.modes_out[q];
+            // m_i = sum_q w^{i q} y~_q / np, the loop over i inside.
+            m_re.fill(0.0);
+            m_im.fill(0.0);
+            for (q, y) in self.modes_out.iter().enumerate() {
+                let (wr, wi) = (&self.back_re[q * np..][..np], &self.back_im[q * np..][..np]);
+                for i in 0..np {
+                    m_re[i] += wr[i] * y.re - wi[i] * y.im;
+                    m_im[i] += wr[i] * y.im + wi[i] * y.re;
                 }
-                m *= inv_np;
+            }
+            for i in 0..np {
+                let (re, im) = (m_re[i] * inv_np, m_im[i] * inv_np);
                 let k = s * np + i;
-                out.mx[k] = m.re;
-                out.my[k] = m.im;
-                out.mz[k] = 1.0 - 0.5 * m.norm_sqr();
+                out.mx[k] = re;
+                out.my[k] = im;
+                out.mz[k] = 1.0 - 0.5 * (re * re + im * im);
             }
         }
         self.slots += n_slots as u64;

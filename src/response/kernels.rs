@@ -22,6 +22,7 @@ use super::quadrature::{Tolerance, integrate};
 use crate::{Error, Result};
 use num_complex::Complex64 as C64;
 use std::f64::consts::PI;
+use std::sync::atomic::{AtomicUsize, Ordering as AtomicOrdering};
 
 /// Which response function the device uses.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -339,6 +340,23 @@ impl SlotKernels {
     }
 }
 
+/// Threads of the kernel set-up (0: the default, two).
+static SETUP_THREADS: AtomicUsize = AtomicUsize::new(0);
+
+/// Sets how many threads compute the slot integrals (0 restores the default, two); the
+/// taps are the same for every count. Benchmarks use it for their 1-thread figures.
+pub fn set_setup_threads(threads: usize) {
+    SETUP_THREADS.store(threads.min(64), AtomicOrdering::Relaxed);
+}
+
+/// Threads of the kernel set-up: [`set_setup_threads`], or two.
+pub fn setup_threads() -> usize {
+    match SETUP_THREADS.load(AtomicOrdering::Relaxed) {
+        0 => 2,
+        n => n,
+    }
+}
+
 /// Computes the slot integrals for the given pair kernels (one per class), slot length
 /// `theta` (tau0), keeping slots until every class has stayed below `rel_cutoff` times the
 /// largest |K| for 16 slots past the last front, or until `max_slots`.
@@ -362,35 +380,46 @@ pub fn slot_kernels(
     let mut quiet = 0usize;
     let mut l = 0usize;
     let mut capped = false;
-    // Slots are computed in chunks, the classes of a chunk on two threads: the quadratures
-    // are independent and this is most of a device's set-up time.
+    // Slots are computed in chunks, the (class, slot) integrals of a chunk dealt out in
+    // turn to the set-up threads: they are independent, so the taps do not depend on the
+    // thread count, and this is most of a device's set-up time.
     const CHUNK: usize = 64;
+    let threads = setup_threads();
     'outer: loop {
-        let chunk: Vec<Result<Vec<C64>>> = std::thread::scope(|s| {
-            let handles: Vec<_> = classes
-                .chunks(classes.len().div_ceil(2).max(1))
-                .map(|group| {
-                    s.spawn(move || -> Result<Vec<Vec<C64>>> {
-                        group
-                            .iter()
-                            .map(|k| {
-                                (l..l + CHUNK)
-                                    .map(|j| k.integral(j as f64 * theta, (j + 1) as f64 * theta))
-                                    .collect()
-                            })
-                            .collect()
+        let jobs = classes.len() * CHUNK;
+        let integral = |job: usize| {
+            let (c, j) = (job / CHUNK, l + job % CHUNK);
+            classes[c].integral(j as f64 * theta, (j + 1) as f64 * theta)
+        };
+        let mut values: Vec<Result<C64>> = if threads <= 1 {
+            (0..jobs).map(integral).collect()
+        } else {
+            let parts: Vec<Vec<Result<C64>>> = std::thread::scope(|s| {
+                let handles: Vec<_> = (0..threads)
+                    .map(|t| s.spawn(move || (t..jobs).step_by(threads).map(integral).collect()))
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| {
+                        h.join().unwrap_or_else(|_| {
+                            vec![Err(Error::numerical("slot integral", "worker panicked"))]
+                        })
                     })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .flat_map(|h| match h.join() {
-                    Ok(Ok(v)) => v.into_iter().map(Ok).collect::<Vec<_>>(),
-                    Ok(Err(e)) => vec![Err(e)],
-                    Err(_) => vec![Err(Error::numerical("slot integral", "worker panicked"))],
-                })
-                .collect()
-        });
+                    .collect()
+            });
+            let mut out = Vec::with_capacity(jobs);
+            let mut iters: Vec<_> = parts.into_iter().map(Vec::into_iter).collect();
+            for job in 0..jobs {
+                match iters[job % threads].next() {
+                    Some(v) => out.push(v),
+                    None => out.push(Err(Error::numerical("slot integral", "worker panicked"))),
+                }
+            }
+            out
+        };
+        let chunk: Vec<Result<Vec<C64>>> = (0..classes.len())
+            .map(|_| values.drain(..CHUNK).collect())
+            .collect();
         let chunk: Vec<Vec<C64>> = chunk.into_iter().collect::<Result<_>>()?;
         for j in 0..CHUNK {
             let t0 = l as f64 * theta;
@@ -641,6 +670,32 @@ mod tests {
             0.0,
             1.0,
         )
+    }
+
+    /// The set-up deals its integrals to threads; the taps must not depend on how many.
+    #[test]
+    fn taps_do_not_depend_on_the_thread_count() {
+        let classes: Vec<PairKernel> = [0.0, 100.0, 190.0]
+            .iter()
+            .map(|&r| default_kernel(KernelKind::Dipole, r))
+            .collect();
+        let theta = 0.2e-9 / Material::default().tau0();
+        let taps = |threads: usize| {
+            set_setup_threads(threads);
+            let k = slot_kernels(&classes, vec![0.0, 1.0, 2.0], theta, 1e-6, 1 << 16).unwrap();
+            set_setup_threads(0);
+            k.taps
+        };
+        let bits = |t: Vec<Vec<C64>>| -> Vec<(u64, u64)> {
+            t.iter()
+                .flatten()
+                .map(|v| (v.re.to_bits(), v.im.to_bits()))
+                .collect()
+        };
+        let one = bits(taps(1));
+        assert!(one.len() > 3 * 64, "{} taps", one.len());
+        assert_eq!(one, bits(taps(2)));
+        assert_eq!(one, bits(taps(3)));
     }
 
     #[test]

@@ -69,6 +69,15 @@ pub struct BenchArgs {
     /// Print one JSON object on the last line.
     #[arg(long)]
     pub json: bool,
+    // narma10: the ESN baseline timed in the same runs (benches/esn_narma10.py).
+    /// narma10: the Python (with reservoirpy, numpy, scipy) that runs the 64-node ESN
+    /// baseline once per run, interleaved with ours (default: $SWRC_ESN_PYTHON; neither:
+    /// the baseline is skipped with a note).
+    #[arg(long)]
+    pub esn_python: Option<std::path::PathBuf>,
+    /// narma10: the ESN baseline script (default: benches/esn_narma10.py of the source tree).
+    #[arg(long)]
+    pub esn_script: Option<std::path::PathBuf>,
 }
 
 /// Runs the benchmark and prints its table.
