@@ -19,7 +19,7 @@ use ros2_client::dds::rustdds::no_key::{
 };
 use ros2_client::dds::rustdds::sample_limit::{SampleLimit, set_max_sample_size};
 use ros2_client::dds::rustdds::{
-    QosPolicies, RepresentationIdentifier, Subscriber, Timestamp, TopicDescription,
+    QosPolicies, RepresentationIdentifier, Subscriber, Timestamp, TopicDescription, mio1,
 };
 use ros2_client::{MessageTypeName, Name, QosProfile};
 use std::sync::Arc;
@@ -114,8 +114,7 @@ pub struct Taken {
 impl RawReader {
     /// The next sample already received, if any; never waits. A sample RustDDS refuses
     /// (an encapsulation other than CDR_LE / CDR_BE) comes back as `Err` with its reason.
-    /// It reads the reader's cache only: call [`RawReader::drain_notifications`] now and
-    /// then.
+    /// It reads the reader's cache only.
     pub fn try_take(&self) -> std::result::Result<Option<Taken>, String> {
         match self.reader.try_take_one() {
             Ok(Some(dcc)) => {
@@ -132,12 +131,22 @@ impl RawReader {
         }
     }
 
-    /// Empties the reader's wake-up channels (RustDDS writes one byte to a socket pair per
-    /// sample received, for poll-based readers). A reader that only polls its cache needs
-    /// them for nothing, but they must be read now and then, or each later sample's wake-up
-    /// write fails against a full socket; reading them costs system calls, so not per take.
+    /// Empties the reader's wake-up channels. RustDDS writes one byte to a socket pair
+    /// when a sample arrives and none is unread since the last drain, so a reader waiting
+    /// on [`RawReader::register`] must drain before it takes, or no new wake-up comes.
+    /// A reader that only polls its cache need not drain at all.
     pub fn drain_notifications(&self) {
         self.reader.drain_read_notifications();
+    }
+
+    /// Registers the reader's wake-up (readable, edge-triggered) with `registry`.
+    ///
+    /// # Errors
+    /// The operating system refused the registration.
+    pub fn register(&mut self, registry: &mio1::Registry, token: mio1::Token) -> Result<()> {
+        registry
+            .register(&mut self.reader, token, mio1::Interest::READABLE)
+            .map_err(|e| Error::middleware("register reader", e.to_string()))
     }
 }
 

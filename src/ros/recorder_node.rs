@@ -1,13 +1,13 @@
 //! `recorder`: logs the graph's topics to an MCAP file in the ROS 2 profile (DESIGN §6).
 //!
 //! It records the serialized bytes it receives, as rosbag2 does: one raw DDS reader per
-//! topic (`crate::ros::raw`), never decoded into a message. A taker thread drains every
-//! reader about once a millisecond while samples flow (one batch per pass, not one wake
-//! and one channel message per sample) and hands the batch to a writer thread, which
-//! checks each payload only as far as it must (size, encapsulation, a body that decodes;
-//! `raw::check_payload`), compresses chunks and closes the open chunk every
-//! `flush_period`, so a recorder killed with SIGKILL leaves a file readable up to its last
-//! complete chunk. A payload that fails the check is not written (as before, when the
+//! topic (`crate::ros::raw`), never decoded into a message. A taker thread waits on the
+//! readers' wake-ups and, while samples flow, takes from those that woke about once a
+//! millisecond (one batch per pass, not one wake and one channel message per sample) and
+//! hands the batch to a writer thread, which checks each payload only as far as it must
+//! (size, encapsulation, a body that decodes; `raw::check_payload`), compresses chunks and
+//! closes the open chunk every `flush_period`, so a recorder killed with SIGKILL leaves a
+//! file readable up to its last complete chunk. A payload that fails the check is not written (as before, when the
 //! typed subscription dropped a sample that did not decode) and is counted per topic and
 //! reason in the closing report. On SIGINT / SIGTERM it keeps taking messages until the
 //! graph has been quiet for `drain` seconds, then writes the summary and closes the file.
@@ -26,6 +26,7 @@ use crate::ros::raw::{Malformed, RawReader, check_payload, raw_subscription};
 use crate::wire::FLOW_WINDOW;
 use crate::wire::msgs::{Header, RecorderStatus};
 use crate::{Error, Result};
+use ros2_client::dds::rustdds::mio1;
 use ros2_client::qos::History;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -140,12 +141,8 @@ enum Item {
 /// of traffic, for a delay nothing downstream of the recorder waits on.
 const TAKE_PERIOD: Duration = Duration::from_millis(1);
 
-/// Pause after a pass that found nothing.
+/// Longest wait for a wake-up, so a `stop` is seen this soon when nothing arrives.
 const IDLE_PERIOD: Duration = Duration::from_millis(5);
-
-/// Passes between reads of the readers' wake-up channels (a few hundred bytes each by
-/// then, far below a socket buffer).
-const DRAIN_EVERY: u64 = 64;
 
 /// Most samples of one topic one pass takes, so a flood on one topic neither starves the
 /// others nor makes one batch unbounded.
@@ -227,19 +224,53 @@ impl Progress {
     }
 }
 
-/// The taker: drains every reader in turn until `stop`, sending what one pass found as
-/// one batch. It only moves bytes; checking and writing are the writer thread's.
-fn take_loop(readers: Vec<RawReader>, tx: tokio::sync::mpsc::Sender<Item>, stop: Arc<AtomicBool>) {
-    for pass in 0u64.. {
-        if pass % DRAIN_EVERY == 0 {
-            readers.iter().for_each(RawReader::drain_notifications);
-        }
+/// The taker: waits for the readers' wake-ups and takes from those that woke (each one
+/// drained before it is read, so a sample arriving after its take wakes it again), until
+/// `stop`; what one pass found goes to the writer as one batch. It only moves bytes;
+/// checking and writing are the writer thread's.
+fn take_loop(
+    readers: Vec<RawReader>,
+    mut poll: mio1::Poll,
+    tx: tokio::sync::mpsc::Sender<Item>,
+    stop: Arc<AtomicBool>,
+) {
+    let mut events = mio1::Events::with_capacity(readers.len().max(1));
+    // Samples received before registering raised no event: the first pass reads them all.
+    let mut ready = vec![true; readers.len()];
+    loop {
         // Read before the pass, so the pass after `stop` is set still takes everything
         // received up to then.
         let stopping = stop.load(Ordering::Acquire);
+        let wait = if stopping || ready.contains(&true) {
+            Duration::ZERO
+        } else {
+            IDLE_PERIOD
+        };
+        if let Err(e) = poll.poll(&mut events, Some(wait)) {
+            // Interrupted by a signal, or (never seen) a failing poll: read every reader
+            // after a pause, as a polling taker would, rather than lose a wake-up.
+            if e.kind() != std::io::ErrorKind::Interrupted {
+                std::thread::sleep(TAKE_PERIOD);
+            }
+            events.clear();
+            ready.fill(true);
+        }
+        for ev in &events {
+            if let Some(x) = ready.get_mut(ev.token().0) {
+                *x = true;
+            }
+        }
+        if stopping {
+            ready.fill(true);
+        }
         let mut batch = Vec::new();
         for (topic, r) in readers.iter().enumerate() {
-            for _ in 0..MAX_PER_PASS {
+            if !std::mem::take(&mut ready[topic]) {
+                continue;
+            }
+            r.drain_notifications();
+            let mut taken = 0;
+            while taken < MAX_PER_PASS {
                 let (data, source_ns, received) = match r.try_take() {
                     Ok(Some(t)) => (t.data, t.source_ns, t.received_ns),
                     Ok(None) => break,
@@ -251,7 +282,10 @@ fn take_loop(readers: Vec<RawReader>, tx: tokio::sync::mpsc::Sender<Item>, stop:
                     source_ns,
                     data,
                 });
+                taken += 1;
             }
+            // Its wake-up was spent on this pass: what is left is read on the next.
+            ready[topic] = taken == MAX_PER_PASS;
         }
         let idle = batch.is_empty();
         if !idle && tx.blocking_send(Item::Batch(batch)).is_err() {
@@ -260,7 +294,9 @@ fn take_loop(readers: Vec<RawReader>, tx: tokio::sync::mpsc::Sender<Item>, stop:
         if stopping {
             return;
         }
-        std::thread::sleep(if idle { IDLE_PERIOD } else { TAKE_PERIOD });
+        if !idle {
+            std::thread::sleep(TAKE_PERIOD);
+        }
     }
 }
 
@@ -458,10 +494,14 @@ async fn serve(args: RosArgs) -> Result<()> {
         limits.push((fqns[i].clone(), limit));
         readers.push(reader);
     }
+    let poll = mio1::Poll::new().map_err(|e| Error::middleware("recorder poll", e))?;
+    for (i, r) in readers.iter_mut().enumerate() {
+        r.register(poll.registry(), mio1::Token(i))?;
+    }
     let stop_taking = Arc::new(AtomicBool::new(false));
     let taker = {
         let (tx, stop) = (tx.clone(), stop_taking.clone());
-        std::thread::spawn(move || take_loop(readers, tx, stop))
+        std::thread::spawn(move || take_loop(readers, poll, tx, stop))
     };
     let status_pub = node.publisher::<RecorderStatus>("recorder_status", status_qos())?;
     node.log(&format!(
