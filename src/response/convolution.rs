@@ -551,6 +551,36 @@ mod tests {
         assert!(worst < 1e-12, "worst {worst:e}");
     }
 
+    /// The AVX path is the plain one compiled for wider registers: the same operations in
+    /// the same order, so the same bits (on a processor without AVX both runs are plain).
+    #[test]
+    fn avx_and_plain_paths_agree_to_the_bit() {
+        let mut seed = 3;
+        let kernels: Vec<Vec<C64>> = (0..12)
+            .map(|k| {
+                (0..(70 + 9 * k))
+                    .map(|_| C64::new(lcg(&mut seed), lcg(&mut seed)))
+                    .collect()
+            })
+            .collect();
+        let kernel_of: Vec<usize> = (0..12).collect();
+        let mut fast = PartitionedConvolution::new(&kernels, kernel_of.clone(), 16);
+        let mut plain = PartitionedConvolution::new(&kernels, kernel_of, 16);
+        plain.avx = false;
+        let (mut a, mut b) = (vec![C64::new(0.0, 0.0); 12], vec![C64::new(0.0, 0.0); 12]);
+        for _ in 0..400 {
+            let x: Vec<C64> = (0..12)
+                .map(|_| C64::new(lcg(&mut seed), lcg(&mut seed)))
+                .collect();
+            fast.push(&x, &mut a);
+            plain.push(&x, &mut b);
+            for (p, q) in a.iter().zip(&b) {
+                assert_eq!(p.re.to_bits(), q.re.to_bits());
+                assert_eq!(p.im.to_bits(), q.im.to_bits());
+            }
+        }
+    }
+
     #[test]
     fn reset_restarts_from_rest() {
         let k = vec![vec![C64::new(1.0, 0.0); 20]];
