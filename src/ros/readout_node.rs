@@ -358,19 +358,7 @@ async fn serve(args: RosArgs) -> Result<()> {
             let mut report = serde_json::to_value(&done).unwrap_or_default();
             let streaming = first_encode.map_or(0.0, |t| t.elapsed().as_secs_f64());
             let extra = serde_json::json!({
-                "latency_p50_s": latencies.quantile(0.5),
-                "latency_p99_s": latencies.quantile(0.99),
-                "latency_p999_s": latencies.quantile(0.999),
-                "latency_max_s": latencies.max,
                 "latency_hist": latencies.to_json(),
-                "to_device_p50_s": to_device.quantile(0.5),
-                "to_device_p99_s": to_device.quantile(0.99),
-                "to_device_p999_s": to_device.quantile(0.999),
-                "to_device_max_s": to_device.max,
-                "from_device_p50_s": from_device.quantile(0.5),
-                "from_device_p99_s": from_device.quantile(0.99),
-                "from_device_p999_s": from_device.quantile(0.999),
-                "from_device_max_s": from_device.max,
                 "wall_s": started.elapsed().as_secs_f64(),
                 "streaming_s": streaming,
                 "steps_per_s": core.status.received as f64 / streaming.max(1e-9),
@@ -380,6 +368,12 @@ async fn serve(args: RosArgs) -> Result<()> {
             });
             if let (Some(obj), serde_json::Value::Object(extra)) = (report.as_object_mut(), extra) {
                 obj.extend(extra);
+                let legs = [
+                    ("latency", &latencies),
+                    ("to_device", &to_device),
+                    ("from_device", &from_device),
+                ];
+                obj.extend(legs.into_iter().flat_map(|(name, h)| h.summary(name)));
             }
             let plot = params.str("plot");
             if !plot.is_empty() && task == Task::Lorenz {

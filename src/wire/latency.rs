@@ -82,6 +82,16 @@ impl LatencyHistogram {
         self.max
     }
 
+    /// `NAME_p50_s`, `NAME_p99_s`, `NAME_p999_s` and `NAME_max_s`, as the readout reports them.
+    pub fn summary(&self, name: &str) -> [(String, serde_json::Value); 4] {
+        [
+            (format!("{name}_p50_s"), self.quantile(0.5).into()),
+            (format!("{name}_p99_s"), self.quantile(0.99).into()),
+            (format!("{name}_p999_s"), self.quantile(0.999).into()),
+            (format!("{name}_max_s"), self.max.into()),
+        ]
+    }
+
     /// The non-empty bins, for a JSON report.
     pub fn to_json(&self) -> HistogramJson {
         HistogramJson {
