@@ -450,7 +450,7 @@ fn raw_recording_is_the_senders_bytes_and_malformed_samples_are_refused() {
     let dir = work_dir("ros_recording", "raw_bytes");
     let file = dir.join("raw.mcap");
     let ns = format!("/t_raw_{}", std::process::id());
-    let domain = domain_id(230, 4, 0);
+    let domain = domain_id(200, 4, 4);
     let mut rec = start_node(
         "recorder",
         &ns,

@@ -183,7 +183,13 @@ pub fn work_dir(suite: &str, test: &str) -> PathBuf {
 
 /// A test-specific DDS domain in `base..base + span` (plus `offset`), so that parallel
 /// test runs do not meet.
+/// Panics when the range could leave the valid 0..=232, whatever the process id, so a bad
+/// allocation fails on every run rather than for one pid in `span`.
 pub fn domain_id(base: u32, span: u32, offset: u32) -> u32 {
+    assert!(
+        span > 0 && base + span - 1 + offset <= 232,
+        "domain_id({base}, {span}, {offset}) can exceed ROS_DOMAIN_ID 232"
+    );
     base + std::process::id() % span + offset
 }
 
