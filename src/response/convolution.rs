@@ -16,8 +16,10 @@ use std::sync::Arc;
 
 /// Channels of the direct head summed side by side (independent accumulators).
 const LANES: usize = 8;
+const _: () = assert!(LANES % 4 == 0, "LANES is a whole number of AVX registers");
 /// Frequency bins of the delay-line sum kept in registers across partitions.
 const BINS: usize = 8;
+const _: () = assert!(BINS % 4 == 0, "BINS is a whole number of AVX registers");
 
 /// Whether the processor has AVX.
 fn has_avx() -> bool {
@@ -282,10 +284,65 @@ impl PartitionedConvolution {
         }
     }
 
+    /// [`Self::head_lanes`] in AVX operations, four channels a register: per channel the
+    /// same products, differences and sums in the same order, so the same bits.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     fn head_lanes_avx(&self, y: &mut [C64]) {
-        self.head_lanes(y);
+        use std::arch::x86_64::{
+            __m256d, _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_storeu_pd, _mm256_sub_pd,
+        };
+        #[target_feature(enable = "avx")]
+        fn load(v: &[f64; LANES], g: usize) -> __m256d {
+            // SAFETY: v[4 * g..4 * g + 4] is in bounds for g < REGS.
+            unsafe { _mm256_loadu_pd(v[4 * g..][..4].as_ptr()) }
+        }
+        fn window(v: &[f64], at: usize) -> Option<&[f64; LANES]> {
+            v.get(at..at + LANES)?.try_into().ok()
+        }
+        const REGS: usize = LANES / 4;
+        let b = self.block;
+        let w = self.width;
+        let at = b + self.pos;
+        for c0 in (0..self.inputs).step_by(LANES) {
+            let live = LANES.min(self.inputs - c0);
+            let (mut sr, mut si) = ([0.0; LANES], [0.0; LANES]);
+            for k in 0..live {
+                sr[k] = y[c0 + k].re;
+                si[k] = y[c0 + k].im;
+            }
+            let mut ar: [__m256d; REGS] = std::array::from_fn(|g| load(&sr, g));
+            let mut ai: [__m256d; REGS] = std::array::from_fn(|g| load(&si, g));
+            for l in 0..b {
+                let t = (at - l) * w + c0;
+                let h = l * w + c0;
+                let (Some(xr), Some(xi), Some(kr), Some(ki)) = (
+                    window(&self.hist_re, t),
+                    window(&self.hist_im, t),
+                    window(&self.head_re, h),
+                    window(&self.head_im, h),
+                ) else {
+                    continue;
+                };
+                for g in 0..REGS {
+                    let (xr, xi, kr, ki) = (load(xr, g), load(xi, g), load(kr, g), load(ki, g));
+                    let re = _mm256_sub_pd(_mm256_mul_pd(kr, xr), _mm256_mul_pd(ki, xi));
+                    let im = _mm256_add_pd(_mm256_mul_pd(kr, xi), _mm256_mul_pd(ki, xr));
+                    ar[g] = _mm256_add_pd(ar[g], re);
+                    ai[g] = _mm256_add_pd(ai[g], im);
+                }
+            }
+            for g in 0..REGS {
+                // SAFETY: sr/si[4 * g..4 * g + 4] is in bounds for g < REGS.
+                unsafe {
+                    _mm256_storeu_pd(sr[4 * g..][..4].as_mut_ptr(), ar[g]);
+                    _mm256_storeu_pd(si[4 * g..][..4].as_mut_ptr(), ai[g]);
+                }
+            }
+            for k in 0..live {
+                y[c0 + k] = C64::new(sr[k], si[k]);
+            }
+        }
     }
 
     /// The direct head of channels that each feed their own output, [`LANES`] at a time;
@@ -384,10 +441,68 @@ impl PartitionedConvolution {
         self.delay_line_sum_body(o, acc);
     }
 
+    /// [`Self::delay_line_sum_body`] written in AVX operations, four bins a register: the
+    /// same products, differences and sums per bin in the same order (no fused
+    /// multiply-add), so the same bits; the compiler alone pairs re/im in 128-bit halves.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     fn delay_line_sum_avx(&self, o: usize, acc: &mut [C64]) {
-        self.delay_line_sum_body(o, acc);
+        use std::arch::x86_64::{
+            __m256d, _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_setzero_pd,
+            _mm256_storeu_pd, _mm256_sub_pd,
+        };
+        #[target_feature(enable = "avx")]
+        fn load(v: &[f64; BINS], half: usize) -> __m256d {
+            // SAFETY: v[4 * half..4 * half + 4] is in bounds for half < BINS / 4.
+            unsafe { _mm256_loadu_pd(v[4 * half..][..4].as_ptr()) }
+        }
+        fn window(v: &[f64], at: usize) -> Option<&[f64; BINS]> {
+            v.get(at..at + BINS)?.try_into().ok()
+        }
+        let n = 2 * self.block;
+        let mut j0 = 0;
+        while j0 + BINS <= n {
+            let mut ar = [_mm256_setzero_pd(); BINS / 4];
+            let mut ai = [_mm256_setzero_pd(); BINS / 4];
+            for r in &self.by_output[o] {
+                let (spec_re, spec_im) = (&self.spectra_re[r.kernel], &self.spectra_im[r.kernel]);
+                let (fdl_re, fdl_im) = (&self.fdl_re[r.input], &self.fdl_im[r.input]);
+                for (p, &slot) in self.slot_of.iter().enumerate() {
+                    let (ks, xs) = (p * n + j0, slot * n + j0);
+                    let (Some(a), Some(b), Some(c), Some(d)) = (
+                        window(spec_re, ks),
+                        window(spec_im, ks),
+                        window(fdl_re, xs),
+                        window(fdl_im, xs),
+                    ) else {
+                        continue;
+                    };
+                    for h in 0..BINS / 4 {
+                        let (a, b, c, d) = (load(a, h), load(b, h), load(c, h), load(d, h));
+                        let re = _mm256_sub_pd(_mm256_mul_pd(a, c), _mm256_mul_pd(b, d));
+                        let im = _mm256_add_pd(_mm256_mul_pd(a, d), _mm256_mul_pd(b, c));
+                        ar[h] = _mm256_add_pd(ar[h], re);
+                        ai[h] = _mm256_add_pd(ai[h], im);
+                    }
+                }
+            }
+            let (mut re, mut im) = ([0.0; BINS], [0.0; BINS]);
+            for h in 0..BINS / 4 {
+                // SAFETY: re/im[4 * h..4 * h + 4] is in bounds for h < BINS / 4.
+                unsafe {
+                    _mm256_storeu_pd(re[4 * h..][..4].as_mut_ptr(), ar[h]);
+                    _mm256_storeu_pd(im[4 * h..][..4].as_mut_ptr(), ai[h]);
+                }
+            }
+            for k in 0..BINS {
+                acc[j0 + k] = C64::new(re[k], im[k]);
+            }
+            j0 += BINS;
+        }
+        for j in j0..n {
+            let (re, im) = self.mac::<1>(o, j);
+            acc[j] = C64::new(re[0], im[0]);
+        }
     }
 
     #[inline(always)]
