@@ -13,7 +13,7 @@ use crate::protocol::data::{Mode, OnGap, Output, ReadoutReport, Status, Task};
 use crate::protocol::schedule::{Phase, Schedule, TEACHER_STEPS};
 use crate::protocol::scoring::{self, FreeRun, FreeRunStep, LorenzTrajectory};
 use crate::protocol::trainer::{
-    Batch, Lstsq, PartialFit, Rls, StandardisedRidge, few_rows_warning,
+    Batch, BatchFit, Lstsq, PartialFit, Rls, StandardisedRidge, few_rows_warning,
 };
 use crate::reservoir::encoder::{Encoder, InputScale};
 use crate::reservoir::features::FeatureKind;
@@ -100,6 +100,11 @@ pub struct Protocol {
     failure: Option<String>,
     /// Whether a fit on fewer rows than features is warned about here.
     fit_warnings: bool,
+    /// Whether the batch readout of the test phase is fitted on its own thread while the
+    /// device streams on ([`Protocol::fit_in_background`]).
+    background_fit: bool,
+    /// The batch fit in progress on its own thread.
+    fitting: Option<std::thread::JoinHandle<Result<BatchFit>>>,
 }
 
 impl Protocol {
@@ -129,7 +134,7 @@ impl Protocol {
         let n_features = features.count(cfg.np, cfg.nv);
         let trainer: Box<dyn PartialFit + Send> = match solver {
             ReadoutSolver::Lstsq => Box::new(Batch::new(
-                Box::new(Lstsq { rcond: cfg.rcond }),
+                std::sync::Arc::new(Lstsq { rcond: cfg.rcond }),
                 n_features,
                 task.dims(),
             )),
@@ -185,6 +190,8 @@ impl Protocol {
             lost_ranges: Vec::new(),
             failure: None,
             fit_warnings: true,
+            background_fit: false,
+            fitting: None,
         })
     }
 
@@ -247,6 +254,14 @@ impl Protocol {
     /// the same run (runs of several Lorenz trajectories, one protocol each, give it once).
     pub fn mute_fit_warnings(&mut self) {
         self.fit_warnings = false;
+    }
+
+    /// Fits the test phase's batch readout on its own thread once training ends: test
+    /// rows wait for it while steps are still in flight, so a driver that keeps streaming
+    /// (the offline runner) overlaps the fit with the device. The readout and every
+    /// figure are the same as with the fit in line.
+    pub fn fit_in_background(&mut self) {
+        self.background_fit = true;
     }
 
     /// Sets what a lost step does.
@@ -619,22 +634,63 @@ impl Protocol {
         Ok(true)
     }
 
-    fn solve(&mut self) -> Result<()> {
-        if self.readout.is_some() {
-            return Ok(());
-        }
-        let fitted = self.trainer.readout()?;
+    fn warn_few_rows(&self) {
         let rows = self.trainer.rows().filter(|_| self.fit_warnings);
         if let Some(w) = rows.and_then(|r| few_rows_warning(r, self.n_features, Some("train"))) {
             crate::progress::notice(&w);
         }
-        if let Some(batch) = self.trainer.as_batch() {
-            self.rank = fitted.rank;
-            let (x, y) = batch.matrices();
-            let fit = fitted.readout.predict(&x)?;
-            self.fit = (0..x.nrows()).map(|i| (fit[(i, 0)], y[(i, 0)])).collect();
+    }
+
+    /// Starts the batch fit on its own thread, where [`Protocol::fit_in_background`] asks
+    /// for it and none is fitted or running.
+    fn start_fit(&mut self) {
+        if !self.background_fit || self.readout.is_some() || self.fitting.is_some() {
+            return;
         }
-        self.readout = Some(fitted.readout);
+        if let Some(batch) = self.trainer.as_batch() {
+            self.warn_few_rows();
+            self.fitting = Some(std::thread::spawn(batch.fit_job()));
+        }
+    }
+
+    /// Whether the readout can be had now: fitted, or fitted on its own thread and done,
+    /// or `wait` (nothing else left to do), or to be fitted in line.
+    fn readout_ready(&self, wait: bool) -> bool {
+        self.readout.is_some() || wait || self.fitting.as_ref().is_none_or(|h| h.is_finished())
+    }
+
+    /// Whether the device still has steps to do: one in flight, or one that can be sent.
+    fn streaming(&self) -> bool {
+        self.next_encode > self.next_readout
+            || (self.next_encode < self.total_steps()
+                && !self.status.done
+                && self.input_for(self.next_encode).is_some())
+    }
+
+    fn solve(&mut self) -> Result<()> {
+        if self.readout.is_some() {
+            return Ok(());
+        }
+        let solved = match self.fitting.take() {
+            Some(handle) => handle
+                .join()
+                .map_err(|_| Error::numerical("readout fit", "the fit thread panicked"))??,
+            None => {
+                self.warn_few_rows();
+                match self.trainer.as_batch() {
+                    Some(batch) => batch.fit_job()()?,
+                    None => BatchFit {
+                        fitted: self.trainer.readout()?,
+                        in_sample: Vec::new(),
+                    },
+                }
+            }
+        };
+        if self.trainer.as_batch().is_some() {
+            self.rank = solved.fitted.rank;
+            self.fit = solved.in_sample;
+        }
+        self.readout = Some(solved.fitted.readout);
         Ok(())
     }
 
@@ -670,6 +726,10 @@ impl Protocol {
             }
             Phase::Train => return self.train_row(n),
             Phase::Test => {
+                self.start_fit();
+                if !self.readout_ready(!self.streaming()) {
+                    return Ok(false);
+                }
                 let pred = self.predict_one(n, out)?;
                 self.pending_scores.insert(n, pred[0]);
             }

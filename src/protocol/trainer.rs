@@ -11,6 +11,7 @@ use crate::reservoir::rls::QrRls;
 use crate::reservoir::standardise::Standardiser;
 use crate::{Error, Result};
 use nalgebra::DMatrix;
+use std::sync::Arc;
 
 /// A fitted readout and the rank of the standardised features (where the solver knows it).
 #[derive(Debug, Clone)]
@@ -127,9 +128,18 @@ pub trait PartialFit {
     fn clear(&mut self);
 }
 
+/// A batch readout with its in-sample predictions, `(fit, target)` per training row.
+#[derive(Debug, Clone)]
+pub struct BatchFit {
+    /// The readout and rank.
+    pub fitted: Fitted,
+    /// First output's prediction and target on each training row.
+    pub in_sample: Vec<(f64, f64)>,
+}
+
 /// Keeps every row and fits with `solver` when asked.
 pub struct Batch {
-    solver: Box<dyn Fit + Send>,
+    solver: Arc<dyn Fit + Send + Sync>,
     n_features: usize,
     dims: usize,
     rows: Vec<f64>,
@@ -138,7 +148,7 @@ pub struct Batch {
 
 impl Batch {
     /// Rows of `n_features` and targets of `dims` values, fitted by `solver`.
-    pub fn new(solver: Box<dyn Fit + Send>, n_features: usize, dims: usize) -> Self {
+    pub fn new(solver: Arc<dyn Fit + Send + Sync>, n_features: usize, dims: usize) -> Self {
         Batch {
             solver,
             n_features,
@@ -164,6 +174,24 @@ impl Batch {
     pub fn fit_with(&self, solver: &dyn Fit) -> Result<Fitted> {
         let (x, y) = self.matrices();
         solver.fit(&x, &y)
+    }
+
+    /// The readout of the rows kept so far and its in-sample predictions, as a job for
+    /// another thread: it works on a copy of the rows, so the batch goes on meanwhile.
+    pub fn fit_job(&self) -> impl FnOnce() -> Result<BatchFit> + Send + 'static {
+        let (rows, targets) = (self.rows.clone(), self.targets.clone());
+        let (n_features, dims) = (self.n_features, self.dims);
+        let solver = Arc::clone(&self.solver);
+        move || {
+            let t = rows.len() / n_features.max(1);
+            let x = DMatrix::from_row_slice(t, n_features, &rows);
+            let y = DMatrix::from_row_slice(t, dims, &targets);
+            drop((rows, targets));
+            let fitted = solver.fit(&x, &y)?;
+            let fit = fitted.readout.predict(&x)?;
+            let in_sample = (0..x.nrows()).map(|i| (fit[(i, 0)], y[(i, 0)])).collect();
+            Ok(BatchFit { fitted, in_sample })
+        }
     }
 }
 

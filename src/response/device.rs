@@ -373,29 +373,20 @@ impl ResponseDevice {
     }
 }
 
-impl Device for ResponseDevice {
-    fn n_contacts(&self) -> usize {
-        self.np
+impl ResponseDevice {
+    /// [`Self::stream`] compiled for AVX: the same operations in the same order (no fused
+    /// multiply-add), so the same bits, on wider registers.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn stream_avx(&mut self, currents: &[f64], n_slots: usize, out: &mut ContactStates) {
+        self.stream(currents, n_slots, out);
     }
 
-    fn slot_duration(&self) -> f64 {
-        self.spec.theta
-    }
-
-    fn backend(&self) -> &'static str {
-        "response"
-    }
-
-    fn process(&mut self, currents: &[f64], out: &mut ContactStates) -> Result<()> {
-        let n_slots = validate_segment(currents, self.np)?;
+    /// Streams `n_slots` slots one at a time: spatial modes in, the convolution, contacts
+    /// out.
+    #[inline(always)]
+    fn stream(&mut self, currents: &[f64], n_slots: usize, out: &mut ContactStates) {
         let np = self.np;
-        out.n_contacts = np;
-        out.resize(n_slots);
-        if self.fast_paths && self.slots == 0 && n_slots >= BATCH_MIN_SLOTS {
-            self.process_batch(currents, n_slots, out);
-            self.slots += n_slots as u64;
-            return Ok(());
-        }
         let inv_np = 1.0 / np as f64;
         let (mut in_re, mut in_im) = (vec![0.0; np], vec![0.0; np]);
         let (mut m_re, mut m_im) = (vec![0.0; np], vec![0.0; np]);
@@ -435,6 +426,41 @@ impl Device for ResponseDevice {
                 out.mz[k] = 1.0 - 0.5 * (re * re + im * im);
             }
         }
+    }
+}
+
+impl Device for ResponseDevice {
+    fn n_contacts(&self) -> usize {
+        self.np
+    }
+
+    fn slot_duration(&self) -> f64 {
+        self.spec.theta
+    }
+
+    fn backend(&self) -> &'static str {
+        "response"
+    }
+
+    fn process(&mut self, currents: &[f64], out: &mut ContactStates) -> Result<()> {
+        let n_slots = validate_segment(currents, self.np)?;
+        let np = self.np;
+        out.n_contacts = np;
+        out.resize(n_slots);
+        if self.fast_paths && self.slots == 0 && n_slots >= BATCH_MIN_SLOTS {
+            self.process_batch(currents, n_slots, out);
+            self.slots += n_slots as u64;
+            return Ok(());
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the processor supports AVX (checked just above).
+            unsafe { self.stream_avx(currents, n_slots, out) };
+        } else {
+            self.stream(currents, n_slots, out);
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        self.stream(currents, n_slots, out);
         self.slots += n_slots as u64;
         Ok(())
     }
