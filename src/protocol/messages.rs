@@ -189,9 +189,24 @@ mod tests {
         on_gap: OnGap,
         drop: &[u64],
     ) -> ReadoutCore {
+        drive_core_fitting(cfg, task, solver, on_gap, drop, false)
+    }
+
+    /// [`drive_core`], with the readout fitted on its own thread when `background`.
+    fn drive_core_fitting(
+        cfg: &ValidConfig,
+        task: Task,
+        solver: ReadoutSolver,
+        on_gap: OnGap,
+        drop: &[u64],
+        background: bool,
+    ) -> ReadoutCore {
         let (mut device, _) = build_device(cfg).unwrap();
         let mut core = ReadoutCore::new(cfg, task, solver, 1e-20, 64).unwrap();
         core.set_on_gap(on_gap);
+        if background {
+            core.fit_in_background();
+        }
         let series = task_series(cfg, task.name(), 0).unwrap();
         let mut queue = feed_series(&mut core, &series);
         let mut states = ContactStates::new(cfg.np);
@@ -285,6 +300,42 @@ mod tests {
             offline.nrmse
         );
         assert_eq!(r.rank, Some(offline.rank));
+    }
+
+    /// The fit on its own thread changes when predictions go out, not what they are: the
+    /// same predictions to the bit, with 64 steps in flight and lost test readouts skipped.
+    #[test]
+    fn a_background_fit_gives_the_same_predictions_to_the_bit() {
+        let cfg = small();
+        let drop = [700, 801, 949];
+        let fitted = |background| {
+            let core = drive_core_fitting(
+                &cfg,
+                Task::Narma10,
+                ReadoutSolver::Lstsq,
+                OnGap::Skip,
+                &drop,
+                background,
+            );
+            assert!(core.is_done());
+            let (pred, truth) = core.test_scores();
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let r = core.report();
+            (
+                bits(pred),
+                bits(truth),
+                r.nrmse.map(f64::to_bits),
+                r.rank,
+                r.predictions,
+            )
+        };
+        let (inline, background) = (fitted(false), fitted(true));
+        assert_eq!(
+            inline.4,
+            (cfg.test - 3) as u64,
+            "three test readouts were lost"
+        );
+        assert_eq!(inline, background);
     }
 
     #[test]
