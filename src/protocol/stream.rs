@@ -647,9 +647,16 @@ impl Protocol {
         if !self.background_fit || self.readout.is_some() || self.fitting.is_some() {
             return;
         }
-        if let Some(batch) = self.trainer.as_batch() {
+        let Some(batch) = self.trainer.as_batch() else {
+            return;
+        };
+        // Where no thread can be had, the readout is fitted in line when first needed.
+        let spawned = std::thread::Builder::new()
+            .name("readout-fit".into())
+            .spawn(batch.fit_job());
+        if let Ok(handle) = spawned {
             self.warn_few_rows();
-            self.fitting = Some(std::thread::spawn(batch.fit_job()));
+            self.fitting = Some(handle);
         }
     }
 

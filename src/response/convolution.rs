@@ -16,10 +16,16 @@ use std::sync::Arc;
 
 /// Channels of the direct head summed side by side (independent accumulators).
 const LANES: usize = 8;
-const _: () = assert!(LANES.is_multiple_of(4), "LANES is a whole number of AVX registers");
+const _: () = assert!(
+    LANES.is_multiple_of(4),
+    "LANES is a whole number of AVX registers"
+);
 /// Frequency bins of the delay-line sum kept in registers across partitions.
 const BINS: usize = 8;
-const _: () = assert!(BINS.is_multiple_of(4), "BINS is a whole number of AVX registers");
+const _: () = assert!(
+    BINS.is_multiple_of(4),
+    "BINS is a whole number of AVX registers"
+);
 
 /// Whether the processor has AVX.
 fn has_avx() -> bool {

@@ -380,7 +380,8 @@ fn narma10_on(
     // The readout node's protocol on a device streamed one step per message.
     device.set_fast_paths(false);
     let mut run = Protocol::new(cfg, Task::Narma10, ReadoutSolver::Lstsq, 0.0, 1)?;
-    // The readout node fits while the device goes on streaming; so does this driver.
+    // In the graph the device node goes on with the steps in flight while the readout
+    // node fits; here the fit runs on its own thread for the same overlap.
     run.fit_in_background();
     let total = run.total_steps() as usize;
     let steps = (0..total).map(|n| (&u[n..n + 1], &y[n + 1..n + 2]));
