@@ -684,20 +684,25 @@ mod tests {
                     .collect()
             })
             .collect();
-        let kernel_of: Vec<usize> = (0..12).collect();
-        let mut fast = PartitionedConvolution::new(&kernels, kernel_of.clone(), 16);
-        let mut plain = PartitionedConvolution::new(&kernels, kernel_of, 16);
-        plain.avx = false;
-        let (mut a, mut b) = (vec![C64::new(0.0, 0.0); 12], vec![C64::new(0.0, 0.0); 12]);
-        for _ in 0..400 {
-            let x: Vec<C64> = (0..12)
-                .map(|_| C64::new(lcg(&mut seed), lcg(&mut seed)))
-                .collect();
-            fast.push(&x, &mut a);
-            plain.push(&x, &mut b);
-            for (p, q) in a.iter().zip(&b) {
-                assert_eq!(p.re.to_bits(), q.re.to_bits());
-                assert_eq!(p.im.to_bits(), q.im.to_bits());
+        // Every channel its own kernel; then channels q and 12 - q sharing one, as a
+        // device's spatial modes do.
+        let own: Vec<usize> = (0..12).collect();
+        let shared: Vec<usize> = (0..12).map(|q: usize| q.min(12 - q)).collect();
+        for kernel_of in [own, shared] {
+            let mut fast = PartitionedConvolution::new(&kernels, kernel_of.clone(), 16);
+            let mut plain = PartitionedConvolution::new(&kernels, kernel_of, 16);
+            plain.avx = false;
+            let (mut a, mut b) = (vec![C64::new(0.0, 0.0); 12], vec![C64::new(0.0, 0.0); 12]);
+            for _ in 0..400 {
+                let x: Vec<C64> = (0..12)
+                    .map(|_| C64::new(lcg(&mut seed), lcg(&mut seed)))
+                    .collect();
+                fast.push(&x, &mut a);
+                plain.push(&x, &mut b);
+                for (p, q) in a.iter().zip(&b) {
+                    assert_eq!(p.re.to_bits(), q.re.to_bits());
+                    assert_eq!(p.im.to_bits(), q.im.to_bits());
+                }
             }
         }
     }
