@@ -447,12 +447,48 @@ impl PartitionedConvolution {
         self.delay_line_sum_body(o, acc);
     }
 
-    /// [`Self::delay_line_sum_body`] written in AVX operations, four bins a register: the
+    /// The delay-line sum in AVX operations: [`Self::mac_avx`] for each block of bins.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn delay_line_sum_avx(&self, o: usize, acc: &mut [C64]) {
+        self.delay_line_sum_by(o, acc, |j0| self.mac_avx(o, j0));
+    }
+
+    #[inline(always)]
+    fn delay_line_sum_body(&self, o: usize, acc: &mut [C64]) {
+        self.delay_line_sum_by(o, acc, |j0| self.mac::<BINS>(o, j0));
+    }
+
+    /// Every bin of output `o`'s delay-line sum into `acc`: blocks of [`BINS`] bins from
+    /// `bins`, the remainder one at a time.
+    #[inline(always)]
+    fn delay_line_sum_by(
+        &self,
+        o: usize,
+        acc: &mut [C64],
+        bins: impl Fn(usize) -> ([f64; BINS], [f64; BINS]),
+    ) {
+        let n = 2 * self.block;
+        let mut j0 = 0;
+        while j0 + BINS <= n {
+            let (re, im) = bins(j0);
+            for k in 0..BINS {
+                acc[j0 + k] = C64::new(re[k], im[k]);
+            }
+            j0 += BINS;
+        }
+        for j in j0..n {
+            let (re, im) = self.mac::<1>(o, j);
+            acc[j] = C64::new(re[0], im[0]);
+        }
+    }
+
+    /// [`Self::mac`] of [`BINS`] bins written in AVX operations, four bins a register: the
     /// same products, differences and sums per bin in the same order (no fused
     /// multiply-add), so the same bits; the compiler alone pairs re/im in 128-bit halves.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
-    fn delay_line_sum_avx(&self, o: usize, acc: &mut [C64]) {
+    fn mac_avx(&self, o: usize, j0: usize) -> ([f64; BINS], [f64; BINS]) {
         use std::arch::x86_64::{
             __m256d, _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_setzero_pd,
             _mm256_storeu_pd, _mm256_sub_pd,
@@ -466,66 +502,39 @@ impl PartitionedConvolution {
             v.get(at..at + BINS)?.try_into().ok()
         }
         let n = 2 * self.block;
-        let mut j0 = 0;
-        while j0 + BINS <= n {
-            let mut ar = [_mm256_setzero_pd(); BINS / 4];
-            let mut ai = [_mm256_setzero_pd(); BINS / 4];
-            for r in &self.by_output[o] {
-                let (spec_re, spec_im) = (&self.spectra_re[r.kernel], &self.spectra_im[r.kernel]);
-                let (fdl_re, fdl_im) = (&self.fdl_re[r.input], &self.fdl_im[r.input]);
-                for (p, &slot) in self.slot_of.iter().enumerate() {
-                    let (ks, xs) = (p * n + j0, slot * n + j0);
-                    let (Some(a), Some(b), Some(c), Some(d)) = (
-                        window(spec_re, ks),
-                        window(spec_im, ks),
-                        window(fdl_re, xs),
-                        window(fdl_im, xs),
-                    ) else {
-                        continue;
-                    };
-                    for h in 0..BINS / 4 {
-                        let (a, b, c, d) = (load(a, h), load(b, h), load(c, h), load(d, h));
-                        let re = _mm256_sub_pd(_mm256_mul_pd(a, c), _mm256_mul_pd(b, d));
-                        let im = _mm256_add_pd(_mm256_mul_pd(a, d), _mm256_mul_pd(b, c));
-                        ar[h] = _mm256_add_pd(ar[h], re);
-                        ai[h] = _mm256_add_pd(ai[h], im);
-                    }
+        let mut ar = [_mm256_setzero_pd(); BINS / 4];
+        let mut ai = [_mm256_setzero_pd(); BINS / 4];
+        for r in &self.by_output[o] {
+            let (spec_re, spec_im) = (&self.spectra_re[r.kernel], &self.spectra_im[r.kernel]);
+            let (fdl_re, fdl_im) = (&self.fdl_re[r.input], &self.fdl_im[r.input]);
+            for (p, &slot) in self.slot_of.iter().enumerate() {
+                let (ks, xs) = (p * n + j0, slot * n + j0);
+                let (Some(a), Some(b), Some(c), Some(d)) = (
+                    window(spec_re, ks),
+                    window(spec_im, ks),
+                    window(fdl_re, xs),
+                    window(fdl_im, xs),
+                ) else {
+                    continue;
+                };
+                for h in 0..BINS / 4 {
+                    let (a, b, c, d) = (load(a, h), load(b, h), load(c, h), load(d, h));
+                    let re = _mm256_sub_pd(_mm256_mul_pd(a, c), _mm256_mul_pd(b, d));
+                    let im = _mm256_add_pd(_mm256_mul_pd(a, d), _mm256_mul_pd(b, c));
+                    ar[h] = _mm256_add_pd(ar[h], re);
+                    ai[h] = _mm256_add_pd(ai[h], im);
                 }
             }
-            let (mut re, mut im) = ([0.0; BINS], [0.0; BINS]);
-            for h in 0..BINS / 4 {
-                // SAFETY: re/im[4 * h..4 * h + 4] is in bounds for h < BINS / 4.
-                unsafe {
-                    _mm256_storeu_pd(re[4 * h..][..4].as_mut_ptr(), ar[h]);
-                    _mm256_storeu_pd(im[4 * h..][..4].as_mut_ptr(), ai[h]);
-                }
+        }
+        let (mut re, mut im) = ([0.0; BINS], [0.0; BINS]);
+        for h in 0..BINS / 4 {
+            // SAFETY: re/im[4 * h..4 * h + 4] is in bounds for h < BINS / 4.
+            unsafe {
+                _mm256_storeu_pd(re[4 * h..][..4].as_mut_ptr(), ar[h]);
+                _mm256_storeu_pd(im[4 * h..][..4].as_mut_ptr(), ai[h]);
             }
-            for k in 0..BINS {
-                acc[j0 + k] = C64::new(re[k], im[k]);
-            }
-            j0 += BINS;
         }
-        for j in j0..n {
-            let (re, im) = self.mac::<1>(o, j);
-            acc[j] = C64::new(re[0], im[0]);
-        }
-    }
-
-    #[inline(always)]
-    fn delay_line_sum_body(&self, o: usize, acc: &mut [C64]) {
-        let n = 2 * self.block;
-        let mut j0 = 0;
-        while j0 + BINS <= n {
-            let (re, im) = self.mac::<BINS>(o, j0);
-            for k in 0..BINS {
-                acc[j0 + k] = C64::new(re[k], im[k]);
-            }
-            j0 += BINS;
-        }
-        for j in j0..n {
-            let (re, im) = self.mac::<1>(o, j);
-            acc[j] = C64::new(re[0], im[0]);
-        }
+        (re, im)
     }
 
     /// Bins `j0..j0 + W` of output `o`'s delay-line sum, over its routes then the

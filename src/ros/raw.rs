@@ -248,24 +248,22 @@ impl<'a> Cdr<'a> {
         self.take(pad).map(|_| ())
     }
 
+    /// The next aligned N bytes, in little-endian order whatever the stream's.
+    fn le_bytes<const N: usize>(&mut self) -> Option<[u8; N]> {
+        self.align(N)?;
+        let mut b: [u8; N] = self.take(N)?.try_into().ok()?;
+        if !self.little {
+            b.reverse();
+        }
+        Some(b)
+    }
+
     fn u32(&mut self) -> Option<u32> {
-        self.align(4)?;
-        let b: [u8; 4] = self.take(4)?.try_into().ok()?;
-        Some(if self.little {
-            u32::from_le_bytes(b)
-        } else {
-            u32::from_be_bytes(b)
-        })
+        self.le_bytes().map(u32::from_le_bytes)
     }
 
     fn u64(&mut self) -> Option<u64> {
-        self.align(8)?;
-        let b: [u8; 8] = self.take(8)?.try_into().ok()?;
-        Some(if self.little {
-            u64::from_le_bytes(b)
-        } else {
-            u64::from_be_bytes(b)
-        })
+        self.le_bytes().map(u64::from_le_bytes)
     }
 
     fn bool(&mut self) -> Option<()> {
