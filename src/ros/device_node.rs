@@ -172,11 +172,8 @@ impl Intake {
 /// # Errors
 /// Bad parameters, device construction or middleware failure.
 pub fn run(args: RosArgs) -> Result<()> {
-    // Before any thread exists, so that all of them inherit it.
-    let params = NodeParams::parse(&args.params, &own_parameters())?;
-    let rt = crate::ros::node::REALTIME_PRIORITY;
-    crate::ros::node::set_realtime_priority("spinwave_device", params.u64(rt))?;
-    crate::ros::node::runtime()?.block_on(serve(args))
+    crate::ros::node::data_path_runtime("spinwave_device", &args, &own_parameters())?
+        .block_on(serve(args))
 }
 
 async fn serve(args: RosArgs) -> Result<()> {

@@ -309,7 +309,8 @@ pub async fn shutdown_signal() {
     }
 }
 
-/// Parameter of the data-path nodes (device, readout): SCHED_FIFO priority of the process.
+/// Parameter of the data-path nodes (source, device, readout): SCHED_FIFO priority of the
+/// process.
 pub const REALTIME_PRIORITY: &str = "realtime_priority";
 
 /// Puts the calling thread, and every thread it starts afterwards (the runtime's workers,
@@ -344,6 +345,22 @@ pub fn set_realtime_priority(node: &str, priority: u64) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The runtime of a data-path node process, under SCHED_FIFO first where its own
+/// `realtime_priority` parameter (among `own`) asks for it: before any thread exists, so
+/// that all of them inherit it.
+///
+/// # Errors
+/// Bad parameters, a priority above 99, or no runtime.
+pub fn data_path_runtime(
+    node: &str,
+    args: &crate::launch::ros_args::RosArgs,
+    own: &[(&str, crate::launch::ros_args::ParamValue)],
+) -> Result<tokio::runtime::Runtime> {
+    let params = crate::ros::params::NodeParams::parse(&args.params, own)?;
+    set_realtime_priority(node, params.u64(REALTIME_PRIORITY))?;
+    runtime()
 }
 
 /// A current-thread-free runtime for one node process.

@@ -64,11 +64,8 @@ enum Event {
 /// # Errors
 /// Bad parameters or middleware failure.
 pub fn run(args: RosArgs) -> Result<()> {
-    // Before any thread exists, so that all of them inherit it.
-    let params = NodeParams::parse(&args.params, &own_parameters())?;
-    let rt = crate::ros::node::REALTIME_PRIORITY;
-    crate::ros::node::set_realtime_priority("reservoir_readout", params.u64(rt))?;
-    crate::ros::node::runtime()?.block_on(serve(args))
+    crate::ros::node::data_path_runtime("reservoir_readout", &args, &own_parameters())?
+        .block_on(serve(args))
 }
 
 fn forward<M: crate::wire::msgs::SpinwaveMessage>(

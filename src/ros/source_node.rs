@@ -142,12 +142,10 @@ pub fn task_series(
 /// # Errors
 /// Bad parameters or middleware failure.
 pub fn run(args: RosArgs) -> Result<()> {
-    // Before any thread exists, so that all of them inherit it. A paced source woken late
-    // sends its late steps in a burst, and the burst queues at the readout and the device.
-    let params = NodeParams::parse(&args.params, &own_parameters())?;
-    let rt = crate::ros::node::REALTIME_PRIORITY;
-    crate::ros::node::set_realtime_priority("signal_source", params.u64(rt))?;
-    crate::ros::node::runtime()?.block_on(serve(args))
+    // A paced source woken late sends its late steps in a burst, and the burst queues at
+    // the readout and the device: it takes a realtime_priority too.
+    crate::ros::node::data_path_runtime("signal_source", &args, &own_parameters())?
+        .block_on(serve(args))
 }
 
 async fn serve(args: RosArgs) -> Result<()> {
