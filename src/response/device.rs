@@ -212,7 +212,7 @@ impl ResponseDevice {
             })
             .collect();
         let kernel_of = (0..np).map(|q| q.min(np - q)).collect();
-        let conv = PartitionedConvolution::new(&mode_kernels, kernel_of, 32);
+        let conv = PartitionedConvolution::growing(&mode_kernels, kernel_of, 32);
         let conj_re = twiddle.iter().map(|w| w.conj().re).collect();
         let conj_im = twiddle.iter().map(|w| w.conj().im).collect();
         let back = |q_i: usize| twiddle[(q_i % np) * np + q_i / np];
@@ -382,10 +382,82 @@ impl ResponseDevice {
         self.stream(currents, n_slots, out);
     }
 
+    /// Streams `n_slots` slots: [`Self::stream_fixed`] for the usual ring sizes, whose
+    /// transforms the compiler lays out in registers, else [`Self::stream_any`].
+    #[inline(always)]
+    fn stream(&mut self, currents: &[f64], n_slots: usize, out: &mut ContactStates) {
+        match self.np {
+            4 => self.stream_fixed::<4>(currents, n_slots, out),
+            8 => self.stream_fixed::<8>(currents, n_slots, out),
+            16 => self.stream_fixed::<16>(currents, n_slots, out),
+            _ => self.stream_any(currents, n_slots, out),
+        }
+    }
+
+    /// [`Self::stream_any`] for `np == N`: the same operations in the same order, on
+    /// arrays of a size known here, so the same bits.
+    #[inline(always)]
+    fn stream_fixed<const N: usize>(
+        &mut self,
+        currents: &[f64],
+        n_slots: usize,
+        out: &mut ContactStates,
+    ) {
+        let inv_np = 1.0 / N as f64;
+        let mut conj_re = [[0.0; N]; N];
+        let mut conj_im = [[0.0; N]; N];
+        let mut back_re = [[0.0; N]; N];
+        let mut back_im = [[0.0; N]; N];
+        for a in 0..N {
+            for b in 0..N {
+                conj_re[a][b] = self.conj_re[a * N + b];
+                conj_im[a][b] = self.conj_im[a * N + b];
+                back_re[a][b] = self.back_re[a * N + b];
+                back_im[a][b] = self.back_im[a * N + b];
+            }
+        }
+        let slots = currents.chunks_exact(N).take(n_slots);
+        let outs = out
+            .mx
+            .chunks_exact_mut(N)
+            .zip(out.my.chunks_exact_mut(N))
+            .zip(out.mz.chunks_exact_mut(N));
+        let mut modes_in = [C64::new(0.0, 0.0); N];
+        let mut modes_out = [C64::new(0.0, 0.0); N];
+        for (row, ((mx, my), mz)) in slots.zip(outs) {
+            let (mut in_re, mut in_im) = ([0.0; N], [0.0; N]);
+            for j in 0..N {
+                let x = row[j] * self.sigma_per_current;
+                for q in 0..N {
+                    in_re[q] += conj_re[j][q] * x;
+                    in_im[q] += conj_im[j][q] * x;
+                }
+            }
+            for q in 0..N {
+                modes_in[q] = C64::new(in_re[q], in_im[q]);
+            }
+            self.conv.push(&modes_in, &mut modes_out);
+            let (mut m_re, mut m_im) = ([0.0; N], [0.0; N]);
+            for q in 0..N {
+                let y = modes_out[q];
+                for i in 0..N {
+                    m_re[i] += back_re[q][i] * y.re - back_im[q][i] * y.im;
+                    m_im[i] += back_re[q][i] * y.im + back_im[q][i] * y.re;
+                }
+            }
+            for i in 0..N {
+                let (re, im) = (m_re[i] * inv_np, m_im[i] * inv_np);
+                mx[i] = re;
+                my[i] = im;
+                mz[i] = 1.0 - 0.5 * (re * re + im * im);
+            }
+        }
+    }
+
     /// Streams `n_slots` slots one at a time: spatial modes in, the convolution, contacts
     /// out.
     #[inline(always)]
-    fn stream(&mut self, currents: &[f64], n_slots: usize, out: &mut ContactStates) {
+    fn stream_any(&mut self, currents: &[f64], n_slots: usize, out: &mut ContactStates) {
         let np = self.np;
         let inv_np = 1.0 / np as f64;
         let (mut in_re, mut in_im) = (vec![0.0; np], vec![0.0; np]);
@@ -579,6 +651,36 @@ mod tests {
         b.process(&currents[split * np..], &mut ob).unwrap();
         for (x, y) in oa.mx.iter().zip(&ob.mx) {
             assert!((x - y).abs() < 1e-12 * scale, "after the batch: {x} vs {y}");
+        }
+    }
+
+    /// The transforms written for a known ring size do the general ones' arithmetic in
+    /// the same order: the same bits, for every size that has them.
+    #[test]
+    fn fixed_size_transforms_equal_the_general_ones_to_the_bit() {
+        for np in [4, 8, 16] {
+            let ring = ContactRing::new(np, 40e-9 * np as f64, 20e-9).unwrap();
+            let mut spec = ResponseSpec::new(ring, 0.2e-9, KernelKind::Dipole);
+            spec.material.alpha = 5e-3;
+            let mut fixed = ResponseDevice::new(spec.clone()).unwrap();
+            let mut any = ResponseDevice::new(spec).unwrap();
+            let slots = 300;
+            let currents: Vec<f64> = (0..slots * np)
+                .map(|k| ((k * 7919) % 1000) as f64 * 3e8)
+                .collect();
+            let (mut a, mut b) = (ContactStates::new(np), ContactStates::new(np));
+            for seg in currents.chunks(np * 8) {
+                let n = seg.len() / np;
+                a.resize(n);
+                b.resize(n);
+                fixed.stream(seg, n, &mut a);
+                any.stream_any(seg, n, &mut b);
+                for (x, y) in [(&a.mx, &b.mx), (&a.my, &b.my), (&a.mz, &b.mz)] {
+                    let bits = |v: &Vec<f64>| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(x), bits(y), "np {np}");
+                }
+            }
+            assert!(a.mx.iter().any(|&v| v != 0.0));
         }
     }
 
