@@ -131,13 +131,13 @@ impl PairKernel {
                 if self.is_self() {
                     // (s - 1)/s with s - 1 = x/(s + 1): no cancellation once x = a^2/z^2 << 1.
                     let x = self.a * self.a / z2;
-                    let s = (1.0 + x).sqrt();
+                    let s = principal_sqrt(1.0 + x);
                     decay * x / ((s + 1.0) * s) / (2.0 * PI)
                 } else {
                     let w = 1.0 + self.r * self.r / z2;
                     // w^{3/2} on the principal branch: w sqrt(w) = exp(1.5 Log w). Im w < 0
                     // for every t > 0 (alpha > 0), so the branch is continuous in t.
-                    decay * (self.a * self.a) / (2.0 * PI * z2 * w * w.sqrt())
+                    decay * (self.a * self.a) / (2.0 * PI * z2 * w * principal_sqrt(w))
                 }
             }
         }
@@ -337,6 +337,31 @@ impl SlotKernels {
     /// True when there are no taps.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+}
+
+/// The principal square root, in the algebraic form (|z|, then real square roots):
+/// the same branch as `C64::sqrt` (cut along the negative real axis), without its polar
+/// detour through atan2, sin and cos, which made up a third of the kernels' set-up time;
+/// no cancellation on either half-plane.
+fn principal_sqrt(z: C64) -> C64 {
+    let (x, y) = (z.re, z.im);
+    if x == 0.0 && y == 0.0 {
+        return C64::new(0.0, y);
+    }
+    // |z| without hypot's care where squaring cannot overflow or underflow.
+    let big = x.abs().max(y.abs());
+    let r = if big > 1e-150 && big < 1e150 {
+        (x * x + y * y).sqrt()
+    } else {
+        x.hypot(y)
+    };
+    if x >= 0.0 {
+        let t = (0.5 * (r + x)).sqrt();
+        C64::new(t, y / (2.0 * t))
+    } else {
+        let t = (0.5 * (r - x)).sqrt();
+        C64::new(y.abs() / (2.0 * t), t.copysign(y))
     }
 }
 
