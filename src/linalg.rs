@@ -32,6 +32,7 @@ use nalgebra::{DMatrix, DMatrixView, DVector, Dyn, Matrix, SVD, Storage};
 type StridedView<'a> = DMatrixView<'a, f64, Dyn, Dyn>;
 
 use crate::{Error, Result};
+use std::sync::OnceLock;
 
 /// Default relative singular-value cutoff: singular values of the standardised feature
 /// matrix at or below `1e-10` times the largest are treated as zero (`reference/ipc.md` §3).
@@ -63,8 +64,15 @@ pub struct LstsqBasis {
     kept: Vec<usize>,
     /// All singular values of the standardised kept columns, descending.
     singular_values: Vec<f64>,
-    /// Orthonormal basis of the retained column space, T x r.
-    q: DMatrix<f64>,
+    /// Numerical rank r.
+    rank: usize,
+    /// The QR factorisation of the standardised kept columns (none without any).
+    qr: Option<BlockedQr>,
+    /// Left singular vectors of R for the retained directions, k x r.
+    u_r: DMatrix<f64>,
+    /// Orthonormal basis of the retained column space, T x r: `Q U_R[:, ..r]`, formed on
+    /// first use (a fit needs only its projections, from the reflectors).
+    q: OnceLock<DMatrix<f64>>,
     /// Right singular vectors of the retained directions, n_kept x r.
     v: DMatrix<f64>,
 }
@@ -133,7 +141,10 @@ impl LstsqBasis {
                 stds,
                 kept,
                 singular_values: Vec::new(),
-                q: DMatrix::zeros(t, 0),
+                rank: 0,
+                qr: None,
+                u_r: DMatrix::zeros(0, 0),
+                q: OnceLock::from(DMatrix::zeros(t, 0)),
                 v: DMatrix::zeros(0, 0),
             });
         }
@@ -178,11 +189,7 @@ impl LstsqBasis {
                 ));
             }
         };
-        // Q_r = Q [U_R[:, ..r]; 0], by applying the reflectors to the padded U_R.
-        let mut q = DMatrix::<f64>::zeros(t, rank);
-        q.view_mut((0, 0), (k, rank))
-            .copy_from(&u_r.view((0, 0), (k, rank)));
-        qr.apply_q(&mut q);
+        let u_r = u_r.columns(0, rank).into_owned();
         let v = v_t.view((0, 0), (rank, nk)).transpose();
 
         Ok(Self {
@@ -193,14 +200,17 @@ impl LstsqBasis {
             stds,
             kept,
             singular_values,
-            q,
+            rank,
+            qr: Some(qr),
+            u_r,
+            q: OnceLock::new(),
             v,
         })
     }
 
     /// Numerical rank r: the number of singular values above `cutoff() * largest`.
     pub fn rank(&self) -> usize {
-        self.q.ncols()
+        self.rank
     }
 
     /// The relative singular-value cutoff (`rcond`) this basis was built with.
@@ -231,7 +241,25 @@ impl LstsqBasis {
 
     /// The orthonormal basis `Q_r` (T x r) of the centred feature column space.
     pub fn basis(&self) -> &DMatrix<f64> {
-        &self.q
+        self.q.get_or_init(|| {
+            // Q_r = Q [U_R[:, ..r]; 0], by applying the reflectors to the padded U_R.
+            let mut q = DMatrix::<f64>::zeros(self.n_samples, self.rank);
+            if let Some(qr) = &self.qr {
+                q.view_mut((0, 0), self.u_r.shape()).copy_from(&self.u_r);
+                qr.apply_q(&mut q);
+            }
+            q
+        })
+    }
+
+    /// `Q_r' y` (r x M) from the reflectors, `U_R[:, ..r]' (Q' y)[..k]`: the same
+    /// projection as `basis()' y` without forming the basis, which is most of a fit's work.
+    fn project(&self, mut y: DMatrix<f64>) -> DMatrix<f64> {
+        let Some(qr) = &self.qr else {
+            return DMatrix::zeros(0, y.ncols());
+        };
+        qr.apply_qt(&mut y);
+        tr_mul(&self.u_r, &y.rows(0, self.u_r.nrows()))
     }
 
     /// Minimum-norm least-squares readout for each column of `y` (T x M).
@@ -269,7 +297,7 @@ impl LstsqBasis {
         let mut weights = DMatrix::<f64>::zeros(self.n_features, m);
         if r > 0 {
             // w_std = V_r S_r^-1 Q_r' y_c.
-            let mut c = tr_mul(&self.q, &yc);
+            let mut c = self.project(yc);
             for i in 0..r {
                 let inv = 1.0 / self.singular_values[i];
                 c.row_mut(i).scale_mut(inv);
@@ -351,7 +379,7 @@ impl LstsqBasis {
         if self.rank() == 0 {
             return Ok(vec![0.0; m]);
         }
-        let p = tr_mul(&self.q, &z);
+        let p = tr_mul(self.basis(), &z);
         Ok((0..m)
             .map(|c| (p.column(c).norm_squared() / norms[c]).clamp(0.0, 1.0))
             .collect())
@@ -564,6 +592,7 @@ fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
 }
 
 /// One panel of reflectors in compact WY form: `H_j0 ... H_j1-1 = I - V T V'`.
+#[derive(Debug, Clone)]
 struct ReflectorBlock {
     /// First row/column of the block.
     j0: usize,
@@ -576,6 +605,7 @@ struct ReflectorBlock {
 /// Blocked Householder QR (LAPACK `dgeqrf`/`dlarft`/`dlarfb` scheme): panels of
 /// [`QR_BLOCK`] columns are factored with level-2 operations, the trailing matrix is
 /// updated with matrix products.
+#[derive(Debug, Clone)]
 struct BlockedQr {
     /// R in the upper triangle (reflector tails below it, not used afterwards).
     a: DMatrix<f64>,
@@ -671,6 +701,21 @@ impl BlockedQr {
         )
     }
 
+    /// `B <- Q' B` for B with T rows, `Q' = H_k-1 ... H_1 H_0` (each block's
+    /// `I - V T' V'`, as the factorisation applied it to the trailing columns).
+    fn apply_qt(&self, b: &mut DMatrix<f64>) {
+        let nc = b.ncols();
+        if nc == 0 {
+            return;
+        }
+        let t = b.nrows();
+        for blk in &self.blocks {
+            let m = t - blk.j0;
+            let w = blk.t.tr_mul(&tr_mul(&blk.v, &b.view((blk.j0, 0), (m, nc))));
+            b.view_mut((blk.j0, 0), (m, nc)).gemm(-1.0, &blk.v, &w, 1.0);
+        }
+    }
+
     /// `B <- Q B` for B with T rows, `Q = H_0 H_1 ... H_k-1`.
     fn apply_q(&self, b: &mut DMatrix<f64>) {
         let nc = b.ncols();
@@ -712,6 +757,30 @@ mod tests {
             assert!(err < 1e-12, "({t},{n}) reconstruction error {err}");
             let orth = (q.transpose() * &q - DMatrix::<f64>::identity(k, k)).amax();
             assert!(orth < 1e-12, "({t},{n}) orthogonality error {orth}");
+        }
+    }
+
+    /// The fit's projection from the reflectors equals the one through the formed basis,
+    /// and that basis is orthonormal and spans the standardised columns.
+    #[test]
+    fn projection_from_the_reflectors_equals_the_formed_basis() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for &(t, n) in &[(300usize, 70usize), (90, 40), (64, 33)] {
+            let mut x = random_matrix(&mut rng, t, n);
+            // A rank-deficient block, as a feature set with redundant columns is.
+            for j in n - 5..n {
+                let c = x.column(0) * 0.5 + x.column(1) * (j as f64);
+                x.set_column(j, &c);
+            }
+            let basis = LstsqBasis::new(&x, DEFAULT_RCOND).unwrap();
+            assert_eq!(basis.rank(), n - 5);
+            let y = random_matrix(&mut rng, t, 3);
+            let implicit = basis.project(y.clone());
+            let q = basis.basis();
+            let explicit = tr_mul(q, &y);
+            assert!((implicit - explicit).amax() < 1e-12);
+            let r = basis.rank();
+            assert!((q.transpose() * q - DMatrix::<f64>::identity(r, r)).amax() < 1e-12);
         }
     }
 
