@@ -170,7 +170,9 @@ impl PairKernel {
         match self.kind {
             KernelKind::Exchange => self.exchange_integral(t0, t1),
             _ => {
-                let panels = 2 + ((t1 - t0) * self.hp.im.abs() / PI).ceil() as usize;
+                // About one precession period per initial panel (15 points resolve it to
+                // round-off); the bisection refines wherever the estimate asks for it.
+                let panels = 1 + ((t1 - t0) * self.hp.im.abs() / (2.0 * PI)).ceil() as usize;
                 self.quad(
                     &|t| self.eval(t),
                     (t0, t1),
