@@ -704,42 +704,47 @@ mod tests {
         ((*seed >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
     }
 
+    /// Two random kernels of `len` taps.
+    fn random_kernels(seed: &mut u64, len: usize) -> Vec<Vec<C64>> {
+        (0..2)
+            .map(|_| (0..len).map(|_| C64::new(lcg(seed), lcg(seed))).collect())
+            .collect()
+    }
+
+    /// Largest deviation of `conv` (channels 0, 1, 2 on kernels 0, 1, 1) from the direct
+    /// sum over `steps` random slots.
+    fn worst_against_direct(
+        conv: &mut PartitionedConvolution,
+        kernels: &[Vec<C64>],
+        steps: usize,
+        seed: &mut u64,
+    ) -> f64 {
+        let kernel_of = [0, 1, 1];
+        let xs: Vec<Vec<C64>> = (0..steps)
+            .map(|_| (0..3).map(|_| C64::new(lcg(seed), lcg(seed))).collect())
+            .collect();
+        let mut y = vec![C64::new(0.0, 0.0); 3];
+        let mut worst = 0.0_f64;
+        for s in 0..steps {
+            conv.push(&xs[s], &mut y);
+            for c in 0..3 {
+                let mut direct = C64::new(0.0, 0.0);
+                for (l, tap) in kernels[kernel_of[c]].iter().enumerate().take(s + 1) {
+                    direct += tap * xs[s - l][c];
+                }
+                worst = worst.max((direct - y[c]).norm());
+            }
+        }
+        worst
+    }
+
     #[test]
     fn equals_the_direct_sum() {
         let mut seed = 7;
         for (len, block) in [(1, 4), (5, 8), (37, 4), (100, 8), (64, 16), (3, 1)] {
-            let kernels: Vec<Vec<C64>> = (0..2)
-                .map(|_| {
-                    (0..len)
-                        .map(|_| C64::new(lcg(&mut seed), lcg(&mut seed)))
-                        .collect()
-                })
-                .collect();
-            let kernel_of = vec![0, 1, 1];
-            let mut conv = PartitionedConvolution::new(&kernels, kernel_of.clone(), block);
-            let steps = 300;
-            let xs: Vec<Vec<C64>> = (0..steps)
-                .map(|_| {
-                    (0..3)
-                        .map(|_| C64::new(lcg(&mut seed), lcg(&mut seed)))
-                        .collect()
-                })
-                .collect();
-            let mut y = vec![C64::new(0.0, 0.0); 3];
-            let mut worst = 0.0_f64;
-            for s in 0..steps {
-                conv.push(&xs[s], &mut y);
-                for c in 0..3 {
-                    let k = &kernels[kernel_of[c]];
-                    let mut direct = C64::new(0.0, 0.0);
-                    for (l, tap) in k.iter().enumerate() {
-                        if l <= s {
-                            direct += tap * xs[s - l][c];
-                        }
-                    }
-                    worst = worst.max((direct - y[c]).norm());
-                }
-            }
+            let kernels = random_kernels(&mut seed, len);
+            let mut conv = PartitionedConvolution::new(&kernels, vec![0, 1, 1], block);
+            let worst = worst_against_direct(&mut conv, &kernels, 300, &mut seed);
             assert!(worst < 1e-12, "len {len} block {block}: worst {worst:e}");
         }
     }
@@ -749,7 +754,7 @@ mod tests {
     #[test]
     fn growing_partitions_equal_the_direct_sum() {
         let mut seed = 5;
-        for (len, head) in [
+        let cases = [
             (3, 4),
             (4, 4),
             (15, 4),
@@ -758,41 +763,16 @@ mod tests {
             (70, 4),
             (300, 4),
             (41, 2),
-        ] {
-            let kernels: Vec<Vec<C64>> = (0..2)
-                .map(|_| {
-                    (0..len)
-                        .map(|_| C64::new(lcg(&mut seed), lcg(&mut seed)))
-                        .collect()
-                })
-                .collect();
-            let kernel_of = vec![0, 1, 1];
-            let mut conv = PartitionedConvolution::growing(&kernels, kernel_of.clone(), head);
+        ];
+        for (len, head) in cases {
+            let kernels = random_kernels(&mut seed, len);
+            let mut conv = PartitionedConvolution::growing(&kernels, vec![0, 1, 1], head);
             let blocks = conv.level_blocks();
             assert!(
                 blocks.windows(2).all(|w| w[1] == GROWTH * w[0]),
                 "{blocks:?}"
             );
-            let steps = 700;
-            let xs: Vec<Vec<C64>> = (0..steps)
-                .map(|_| {
-                    (0..3)
-                        .map(|_| C64::new(lcg(&mut seed), lcg(&mut seed)))
-                        .collect()
-                })
-                .collect();
-            let mut y = vec![C64::new(0.0, 0.0); 3];
-            let mut worst = 0.0_f64;
-            for s in 0..steps {
-                conv.push(&xs[s], &mut y);
-                for c in 0..3 {
-                    let mut direct = C64::new(0.0, 0.0);
-                    for (l, tap) in kernels[kernel_of[c]].iter().enumerate().take(s + 1) {
-                        direct += tap * xs[s - l][c];
-                    }
-                    worst = worst.max((direct - y[c]).norm());
-                }
-            }
+            let worst = worst_against_direct(&mut conv, &kernels, 700, &mut seed);
             assert!(
                 worst < 1e-12,
                 "len {len} head {head} {blocks:?}: worst {worst:e}"
