@@ -64,11 +64,9 @@ pub struct LstsqBasis {
     kept: Vec<usize>,
     /// All singular values of the standardised kept columns, descending.
     singular_values: Vec<f64>,
-    /// Numerical rank r.
-    rank: usize,
-    /// The QR factorisation of the standardised kept columns (none without any).
-    qr: Option<BlockedQr>,
-    /// Left singular vectors of R for the retained directions, k x r.
+    /// The QR reflectors of the standardised kept columns (none without any).
+    reflectors: Option<Reflectors>,
+    /// Left singular vectors of R for the retained directions, k x r (r: the rank).
     u_r: DMatrix<f64>,
     /// Orthonormal basis of the retained column space, T x r: `Q U_R[:, ..r]`, formed on
     /// first use (a fit needs only its projections, from the reflectors).
@@ -141,10 +139,9 @@ impl LstsqBasis {
                 stds,
                 kept,
                 singular_values: Vec::new(),
-                rank: 0,
-                qr: None,
+                reflectors: None,
                 u_r: DMatrix::zeros(0, 0),
-                q: OnceLock::from(DMatrix::zeros(t, 0)),
+                q: OnceLock::new(),
                 v: DMatrix::zeros(0, 0),
             });
         }
@@ -200,8 +197,7 @@ impl LstsqBasis {
             stds,
             kept,
             singular_values,
-            rank,
-            qr: Some(qr),
+            reflectors: Some(qr.reflectors),
             u_r,
             q: OnceLock::new(),
             v,
@@ -210,7 +206,7 @@ impl LstsqBasis {
 
     /// Numerical rank r: the number of singular values above `cutoff() * largest`.
     pub fn rank(&self) -> usize {
-        self.rank
+        self.u_r.ncols()
     }
 
     /// The relative singular-value cutoff (`rcond`) this basis was built with.
@@ -243,10 +239,10 @@ impl LstsqBasis {
     pub fn basis(&self) -> &DMatrix<f64> {
         self.q.get_or_init(|| {
             // Q_r = Q [U_R[:, ..r]; 0], by applying the reflectors to the padded U_R.
-            let mut q = DMatrix::<f64>::zeros(self.n_samples, self.rank);
-            if let Some(qr) = &self.qr {
+            let mut q = DMatrix::<f64>::zeros(self.n_samples, self.rank());
+            if let Some(reflectors) = &self.reflectors {
                 q.view_mut((0, 0), self.u_r.shape()).copy_from(&self.u_r);
-                qr.apply_q(&mut q);
+                reflectors.apply_q(&mut q);
             }
             q
         })
@@ -255,10 +251,10 @@ impl LstsqBasis {
     /// `Q_r' y` (r x M) from the reflectors, `U_R[:, ..r]' (Q' y)[..k]`: the same
     /// projection as `basis()' y` without forming the basis, which is most of a fit's work.
     fn project(&self, mut y: DMatrix<f64>) -> DMatrix<f64> {
-        let Some(qr) = &self.qr else {
+        let Some(reflectors) = &self.reflectors else {
             return DMatrix::zeros(0, y.ncols());
         };
-        qr.apply_qt(&mut y);
+        reflectors.apply_qt(&mut y);
         tr_mul(&self.u_r, &y.rows(0, self.u_r.nrows()))
     }
 
@@ -605,12 +601,16 @@ struct ReflectorBlock {
 /// Blocked Householder QR (LAPACK `dgeqrf`/`dlarft`/`dlarfb` scheme): panels of
 /// [`QR_BLOCK`] columns are factored with level-2 operations, the trailing matrix is
 /// updated with matrix products.
-#[derive(Debug, Clone)]
 struct BlockedQr {
     /// R in the upper triangle (reflector tails below it, not used afterwards).
     a: DMatrix<f64>,
-    blocks: Vec<ReflectorBlock>,
+    reflectors: Reflectors,
 }
+
+/// Q of a [`BlockedQr`] as its blocks of reflectors, first block first: all that applying
+/// Q or Q' needs, without the factored matrix.
+#[derive(Debug, Clone)]
+struct Reflectors(Vec<ReflectorBlock>);
 
 impl BlockedQr {
     fn factor(mut a: DMatrix<f64>) -> Self {
@@ -651,7 +651,10 @@ impl BlockedQr {
             blocks.push(ReflectorBlock { j0, v, t: tm });
             j0 = j1;
         }
-        Self { a, blocks }
+        Self {
+            a,
+            reflectors: Reflectors(blocks),
+        }
     }
 
     /// Unblocked Householder factorisation of columns `j0..j1` (rows `j..T` for reflector j).
@@ -700,7 +703,9 @@ impl BlockedQr {
             |i, j| if j >= i { self.a[(i, j)] } else { 0.0 },
         )
     }
+}
 
+impl Reflectors {
     /// `B <- Q' B` for B with T rows, `Q' = H_k-1 ... H_1 H_0` (each block's
     /// `I - V T' V'`, as the factorisation applied it to the trailing columns).
     fn apply_qt(&self, b: &mut DMatrix<f64>) {
@@ -709,7 +714,7 @@ impl BlockedQr {
             return;
         }
         let t = b.nrows();
-        for blk in &self.blocks {
+        for blk in &self.0 {
             let m = t - blk.j0;
             let w = blk.t.tr_mul(&tr_mul(&blk.v, &b.view((blk.j0, 0), (m, nc))));
             b.view_mut((blk.j0, 0), (m, nc)).gemm(-1.0, &blk.v, &w, 1.0);
@@ -723,7 +728,7 @@ impl BlockedQr {
             return;
         }
         let t = b.nrows();
-        for blk in self.blocks.iter().rev() {
+        for blk in self.0.iter().rev() {
             let m = t - blk.j0;
             let w = &blk.t * tr_mul(&blk.v, &b.view((blk.j0, 0), (m, nc)));
             b.view_mut((blk.j0, 0), (m, nc)).gemm(-1.0, &blk.v, &w, 1.0);
@@ -752,7 +757,7 @@ mod tests {
             for i in 0..k {
                 q[(i, i)] = 1.0;
             }
-            qr.apply_q(&mut q);
+            qr.reflectors.apply_q(&mut q);
             let err = (&q * qr.r() - &a).amax();
             assert!(err < 1e-12, "({t},{n}) reconstruction error {err}");
             let orth = (q.transpose() * &q - DMatrix::<f64>::identity(k, k)).amax();

@@ -123,7 +123,6 @@ struct Level {
     buf: Vec<C64>,
     acc: Vec<C64>,
     scratch: Vec<C64>,
-    avx: bool,
 }
 
 impl PartitionedConvolution {
@@ -206,7 +205,7 @@ impl PartitionedConvolution {
         while b < len {
             let last = !grow || len.saturating_sub(b).div_ceil(b) <= LAST_LEVEL_PARTS;
             let end = if last { len } else { GROWTH * b };
-            levels.push(Level::new(kernels, b, end, inputs, outputs, avx));
+            levels.push(Level::new(kernels, b, end, inputs, outputs));
             if last {
                 break;
             }
@@ -299,7 +298,7 @@ impl PartitionedConvolution {
             }
         }
         for level in &mut self.levels {
-            level.push(x, &self.by_output);
+            level.push(x, &self.by_output, self.avx);
         }
         self.pos += 1;
         if self.pos == b {
@@ -424,14 +423,7 @@ fn own_routes(kernel_of: &[usize]) -> Vec<Route> {
 
 impl Level {
     /// Taps [block, end) of `kernels` in partitions of `block` (`end > block`).
-    fn new(
-        kernels: &[Vec<C64>],
-        block: usize,
-        end: usize,
-        inputs: usize,
-        outputs: usize,
-        avx: bool,
-    ) -> Self {
+    fn new(kernels: &[Vec<C64>], block: usize, end: usize, inputs: usize, outputs: usize) -> Self {
         let parts = end.saturating_sub(block).div_ceil(block).max(1);
         let n = 2 * block;
         let mut planner = FftPlanner::new();
@@ -488,7 +480,6 @@ impl Level {
             buf: vec![C64::new(0.0, 0.0); n],
             acc: vec![C64::new(0.0, 0.0); n],
             scratch,
-            avx,
         }
     }
 
@@ -510,17 +501,17 @@ impl Level {
 
     /// Adds one slot's inputs to the current block; a complete block goes into the delay
     /// line and makes the next output block.
-    fn push(&mut self, x: &[C64], by_output: &[Vec<Route>]) {
+    fn push(&mut self, x: &[C64], by_output: &[Vec<Route>], avx: bool) {
         for (block, &v) in self.input.iter_mut().zip(x) {
             block[self.pos] = v;
         }
         self.pos += 1;
         if self.pos == self.block {
-            self.end_block(by_output);
+            self.end_block(by_output, avx);
         }
     }
 
-    fn end_block(&mut self, by_output: &[Vec<Route>]) {
+    fn end_block(&mut self, by_output: &[Vec<Route>], avx: bool) {
         let b = self.block;
         self.pos = 0;
         self.fdl_head = (self.fdl_head + 1) % self.parts;
@@ -544,7 +535,7 @@ impl Level {
         for (o, routes) in by_output.iter().enumerate() {
             // Output block m + 1: sum over routes and p of K_p X_{m - p}, p = 1..parts.
             let mut acc = std::mem::take(&mut self.acc);
-            self.delay_line_sum(routes, &mut acc);
+            self.delay_line_sum(routes, &mut acc, avx);
             self.acc = acc;
             self.ifft
                 .process_with_scratch(&mut self.acc, &mut self.scratch);
@@ -557,12 +548,13 @@ impl Level {
         }
     }
 
-    /// The delay-line sum of the routes into one output, of every bin into `acc`, with the widest vector unit
-    /// the processor has (lane-wise arithmetic only, so the sums do not depend on it).
-    fn delay_line_sum(&self, routes: &[Route], acc: &mut [C64]) {
+    /// The delay-line sum of the routes into one output, of every bin into `acc`, in AVX
+    /// operations where `avx` says the processor has them (lane-wise arithmetic only, so
+    /// the sums do not depend on it).
+    fn delay_line_sum(&self, routes: &[Route], acc: &mut [C64], avx: bool) {
         #[cfg(target_arch = "x86_64")]
-        if self.avx {
-            // SAFETY: the processor supports AVX (checked at construction).
+        if avx {
+            // SAFETY: the processor supports AVX (checked by the convolution's constructor).
             unsafe { self.delay_line_sum_avx(routes, acc) };
             return;
         }
@@ -875,9 +867,6 @@ mod tests {
             let mut fast = make(kernel_of.clone());
             let mut plain = make(kernel_of);
             plain.avx = false;
-            for level in &mut plain.levels {
-                level.avx = false;
-            }
             let (mut a, mut b) = (vec![C64::new(0.0, 0.0); 12], vec![C64::new(0.0, 0.0); 12]);
             for _ in 0..400 {
                 let x: Vec<C64> = (0..12)
